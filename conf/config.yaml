@@ -1,0 +1,32 @@
+# The default study: the compass gait, its hip-torque once-per-step controller, random
+# ground-height patches, LQR refined by a small CMA-ES run. Every key is validated against
+# the typed schemas in pipeline/schema.py before any simulation.
+defaults:
+  - robot: compass_gait
+  - controller: hip_torque
+  - disturbance: ground_height
+  - design: cmaes
+  - evaluation: default
+  - engine: drake
+  - _self_
+
+limit_cycle:
+  tolerance: 1.0e-10     # max |P(x) - x| accepted as a fixed point
+  max_iterations: 20
+  fd_step: 1.0e-6        # central-difference step of the Newton Jacobian
+
+linearize:
+  fd_step: 1.0e-5        # central-difference step for A, B, W (state, input and disturbance units)
+  halving_tolerance: 1.0e-3   # max relative change of [A B W] when the step is halved
+
+store: ${oc.env:LEGSIM_STORE,${hydra:runtime.cwd}/artifacts}   # artifact store (shared by runs and sweeps)
+report_name: report.html
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

@@ -1,0 +1,14 @@
+# CMA-ES (pycma, ask/tell) over the gains K, seeded with the LQR gain; cost 1 / h with h the
+# maximum tolerable disturbance. A small budget so that the default study takes minutes.
+defaults:
+  - lqr
+  - _self_
+name: cmaes
+cmaes:
+  population: 6           # the study used 30
+  sigma0: 0.5             # initial step, in units of the gain scale below
+  scale: null             # per-gain scale; null = |K_lqr| + 0.1 * mean |K_lqr|
+  max_generations: 3      # the study ran 150-300
+  seed: 1
+  workers: 2              # parallel evaluation processes (1 = in process)
+  tolfun: 1.0e-6

@@ -1,0 +1,10 @@
+# Maximum tolerable disturbance: the largest magnitude survived for n_steps on every pattern,
+# found by growing the magnitude until a fall, then bisecting the bracket.
+name: default
+n_steps: 100              # steps a bout must survive (the study's convergence result)
+patterns: 1               # random patterns (common random numbers for every candidate)
+seed: 0
+initial_magnitude: 0.002  # m (or N s): first magnitude tried
+growth: 2.0               # magnitude multiplier while no fall
+bisection_tolerance: 0.05 # stop when (fail - survive) / survive is below this
+max_magnitude: 1.0        # give up growing beyond this

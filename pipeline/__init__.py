@@ -1,0 +1,1 @@
+"""The staged experiment pipeline: config validation, stages, artifact store, design and evaluation."""

@@ -1,0 +1,60 @@
+"""Command line: ``python -m pipeline [overrides]`` runs a study and writes its HTML report.
+
+Runs are driven by Hydra (``-m`` for multirun sweeps). The composed config is validated
+before any simulation; a bad key, value or option exits with status 2 and a message that
+names it, the allowed values and the nearest valid one.
+"""
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from plants import ConfigError
+
+from .schema import check_overrides, validate
+
+log = logging.getLogger("pipeline")
+
+
+def _fail(err: Exception) -> None:
+    print(f"config error: {err}", file=sys.stderr)
+    sys.exit(2)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def app(cfg: DictConfig) -> float | None:
+    try:
+        study = validate(cfg)
+    except ConfigError as err:
+        _fail(err)
+    from reports import write_report
+
+    from .stages import run_study
+    from .store import ArtifactStore
+
+    hc = HydraConfig.get()
+    store = ArtifactStore(study.store)
+    run = run_study(study, store)
+    path = write_report(run, Path(hc.runtime.output_dir) / study.report_name, overrides=list(hc.overrides.task))
+    evaluate = run.artifacts["evaluate"].summary
+    print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
+          f"({run.gains_stage} gains); artifacts in {store.root}")
+    print(f"report: {path}")
+    return float(evaluate["h_mean"])
+
+
+def main() -> None:
+    try:
+        check_overrides([a for a in sys.argv[1:] if not a.startswith("-")])
+    except ConfigError as err:
+        _fail(err)
+    app()
+
+
+if __name__ == "__main__":
+    main()

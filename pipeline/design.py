@@ -1,0 +1,160 @@
+"""Design methods: discrete LQR on the step-to-step linearization, and CMA-ES over the gains.
+
+CMA-ES is driven by ask/tell: each generation's candidates go to an executor (parallel
+worker processes, each holding one step map), the strategy and its history are
+checkpointed after every generation, and a killed run resumes from the checkpoint.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from plants import make_robot
+from plants.engines import make_step_map
+
+from .evaluation import Policy, tolerance
+from .registry import DISTURBANCES
+from .store import atomic_write_bytes
+
+log = logging.getLogger(__name__)
+
+
+def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """K for u = -K x minimizing sum x'Qx + u'Ru on x+ = A x + B u (Drake's DARE solver)."""
+    from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
+
+    K, _ = DiscreteTimeLinearQuadraticRegulator(A, B, Q, R)
+    return np.asarray(K)
+
+
+@dataclass(frozen=True)
+class EvaluationSpec:
+    """Everything a worker needs to evaluate a gain: picklable, built once per process."""
+
+    robot: str
+    robot_params: dict
+    engine: str
+    engine_settings: dict
+    disturbance: str
+    evaluation: dict
+    x_star: tuple[float, ...]
+    u_star: tuple[float, ...]
+    input_index: tuple[int, ...]
+    limits: tuple[float, float]
+
+
+_WORKER_CACHE: dict = {}
+
+
+def _step_map_for(spec: EvaluationSpec):
+    key = (spec.robot, repr(sorted(spec.robot_params.items())), spec.engine, repr(sorted(spec.engine_settings.items())))
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE.clear()
+        _WORKER_CACHE[key] = make_step_map(make_robot(spec.robot, spec.robot_params), spec.engine, **spec.engine_settings)
+    return _WORKER_CACHE[key]
+
+
+def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray) -> dict:
+    """Maximum tolerable disturbance (mean over the patterns) of the closed loop with gain K."""
+    from types import SimpleNamespace
+
+    step_map = _step_map_for(spec)
+    nu = len(spec.u_star)
+    policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
+                    spec.limits, np.array(spec.input_index))
+    results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation))
+    h = float(np.mean([r.magnitude for r in results]))
+    return {"h": h, "per_pattern": [r.magnitude for r in results], "bouts": sum(len(r.trials) for r in results),
+            "steps": sum(t.steps for r in results for _, t in r.trials)}
+
+
+def cost(h: float) -> float:
+    """The study's cost 1/h; h = 0 (falls undisturbed) costs 1e9 rather than inf, which CMA-ES cannot rank."""
+    return 1.0 / h if h > 0 else 1e9
+
+
+class Executor:
+    """Maps ``evaluate_gain`` over a generation: in process (workers = 1) or in worker processes."""
+
+    def __init__(self, spec: EvaluationSpec, workers: int):
+        self.spec, self.workers = spec, workers
+        self._pool = None
+        if workers > 1:
+            import multiprocessing as mp
+
+            # spawn: each worker builds its own Drake objects; nothing Drake-owned crosses a fork.
+            self._pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+
+    def map(self, candidates: list[np.ndarray]) -> list[dict]:
+        if self._pool is None:
+            return [evaluate_gain(self.spec, c) for c in candidates]
+        return list(self._pool.map(evaluate_gain, [self.spec] * len(candidates), candidates))
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike,
+              progress: Callable[[str], None] = log.info) -> dict:
+    """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
+
+    Returns the history (one dict per generation) and the best gain found (the seed K0
+    counts as a candidate, so the result is never worse than the seed on these patterns).
+    """
+    import cma
+
+    checkpoint = os.fspath(checkpoint)
+    k0 = np.asarray(K0, float).ravel()
+    scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + 0.1 * max(np.mean(np.abs(k0)), 1e-3)
+    if scale.shape != k0.shape:
+        raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
+    with Executor(spec, cfg.workers) as executor:
+        if os.path.exists(checkpoint):
+            with open(checkpoint, "rb") as fh:
+                state = pickle.load(fh)
+            es, history, best = state["es"], state["history"], state["best"]
+            progress(f"resuming CMA-ES from generation {len(history)} ({checkpoint})")
+        else:
+            t0 = time.perf_counter()
+            seed_eval = executor.map([k0])[0]
+            best = {"K": k0, "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
+            history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
+                        "h_best_so_far": best["h"], "sigma": cfg.sigma0, "evaluations": 1,
+                        "steps": seed_eval["steps"], "wall_time_s": time.perf_counter() - t0}]
+            es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
+                "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
+                "tolfun": cfg.tolfun, "verbose": -9,
+            })
+            progress(f"CMA-ES seed (LQR gain): h = {best['h']:.4g}")
+        while not es.stop() and len(history) <= cfg.max_generations:
+            t0 = time.perf_counter()
+            thetas = es.ask()
+            evals = executor.map([t * scale for t in thetas])
+            fs = [cost(e["h"]) for e in evals]
+            es.tell(thetas, fs)
+            i = int(np.argmin(fs))
+            if fs[i] < best["f"]:
+                best = {"K": thetas[i] * scale, "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
+            history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
+                            "h_best": evals[i]["h"], "h_best_so_far": best["h"], "sigma": float(es.sigma),
+                            "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
+                            "wall_time_s": time.perf_counter() - t0})
+            atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best}))
+            progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}, "
+                     f"best so far {best['h']:.4g}, sigma {es.sigma:.3g}, {history[-1]['wall_time_s']:.1f} s")
+    stop = {k: (float(v) if isinstance(v, (int, float)) else str(v)) for k, v in es.stop().items()}
+    return {"history": history, "best": best, "stop": stop}

@@ -1,0 +1,40 @@
+"""Seeded disturbance patterns: a unit pattern drawn once per bout, scaled by the magnitude."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .registry import DISTURBANCES
+
+
+@dataclass(frozen=True)
+class GroundHeight:
+    """Flat patches under each landing foot, heights uniform in [-m/2, m/2] (m = range, in m).
+
+    The walker starts on a patch at height 0; the step-map channel is the landing patch's
+    height relative to the stance patch, ``h[k] - h[k-1]``.
+    """
+
+    name: str = "ground_height"
+    channel: str = "ground_height"
+    unit: str = "m"
+
+    def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
+        # PCG64 from a fixed seed sequence: the same numbers on every machine and engine.
+        rng = np.random.default_rng([seed, pattern])
+        return rng.uniform(-0.5, 0.5, size=n_steps)
+
+    def sequence(self, unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
+        heights = magnitude * unit_pattern
+        return np.diff(np.concatenate([[0.0], heights]))
+
+
+DISTURBANCES.add("ground_height")(GroundHeight())
+
+
+def disturbance_matrix(disturbance, channels: tuple[str, ...], unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
+    """Per-step disturbance vectors (n_steps x len(channels)) for the step map."""
+    w = np.zeros((len(unit_pattern), len(channels)))
+    w[:, channels.index(disturbance.channel)] = disturbance.sequence(unit_pattern, magnitude)
+    return w

@@ -1,0 +1,129 @@
+"""Disturbance bouts, the maximum tolerable disturbance, and closed-loop linear measures.
+
+The once-per-step controller is ``u_n = clip(u* - K (x_n - x*))`` with ``x_n`` the state at
+the Poincare section; a bout iterates the step map under a disturbance sequence until
+``n_steps`` steps, a fall or a solver failure.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plants import Outcome, StepMap
+
+from .disturbances import disturbance_matrix
+
+
+@dataclass
+class Policy:
+    """Linear once-per-step feedback around the fixed point."""
+
+    x_star: np.ndarray
+    u_star: np.ndarray
+    K: np.ndarray  # nu x nx
+    limits: tuple[float, float] = (-np.inf, np.inf)
+    input_index: np.ndarray | None = None  # which robot inputs the controller drives
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return np.clip(self.u_star - self.K @ (x - self.x_star), *self.limits)
+
+    def robot_input(self, step_map: StepMap, u: np.ndarray) -> np.ndarray:
+        full = step_map.zero_input()
+        full[self.input_index if self.input_index is not None else slice(None)] = u
+        return full
+
+
+@dataclass
+class BoutResult:
+    steps: int  # steps completed
+    outcome: Outcome  # STEP when all n_steps were completed
+    reason: str = ""
+    positive_work: dict[str, float] = field(default_factory=dict)  # J per step, mean over the steps taken
+    speed: float = float("nan")  # m/s, mean over the steps taken
+
+    @property
+    def survived(self) -> bool:
+        return self.outcome is Outcome.STEP
+
+
+def run_bout(step_map: StepMap, policy: Policy, w: np.ndarray, x0: np.ndarray | None = None) -> BoutResult:
+    """Iterate the closed loop over the disturbance rows ``w`` (one per step)."""
+    x = policy.x_star.copy() if x0 is None else np.asarray(x0, float)
+    work: dict[str, float] = {}
+    speeds = []
+    for n in range(len(w)):
+        x, info = step_map.step(x, policy.robot_input(step_map, policy(x)), w[n])
+        if not info.ok:
+            return BoutResult(n, info.outcome, info.reason, _mean(work, n), _nanmean(speeds))
+        for j, value in info.positive_work.items():
+            work[j] = work.get(j, 0.0) + value
+        speeds.append(info.speed)
+    return BoutResult(len(w), Outcome.STEP, "", _mean(work, len(w)), _nanmean(speeds))
+
+
+def _mean(total: dict[str, float], n: int) -> dict[str, float]:
+    return {k: v / n for k, v in total.items()} if n else {}
+
+
+def _nanmean(values) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+@dataclass
+class ToleranceResult:
+    """Maximum tolerable disturbance of one pattern, with the search that found it."""
+
+    pattern: int
+    magnitude: float  # largest magnitude survived (0 if even the undisturbed bout fails)
+    first_failure: float  # smallest magnitude found to fail (inf if none up to the cap)
+    capped: bool  # no failure up to max_magnitude
+    trials: list[tuple[float, BoutResult]]
+
+
+def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int) -> ToleranceResult:
+    """Grow the magnitude by ``cfg.growth`` until a bout fails, then bisect the bracket.
+
+    Survival need not be monotonic in the magnitude; the result is the largest magnitude
+    survived below the first failure found, which is how the study defines it.
+    """
+    unit = disturbance.unit_pattern(cfg.seed, pattern, cfg.n_steps)
+    channels = step_map.robot.disturbance_names
+    trials: list[tuple[float, BoutResult]] = []
+
+    def survives(m: float) -> bool:
+        result = run_bout(step_map, policy, disturbance_matrix(disturbance, channels, unit, m))
+        trials.append((m, result))
+        return result.survived
+
+    if not survives(0.0):
+        return ToleranceResult(pattern, 0.0, 0.0, False, trials)
+    lo, hi, m = 0.0, np.inf, cfg.initial_magnitude
+    while m <= cfg.max_magnitude:
+        if survives(m):
+            lo, m = m, m * cfg.growth
+        else:
+            hi = m
+            break
+    if not np.isfinite(hi):
+        return ToleranceResult(pattern, lo, np.inf, True, trials)
+    # Bisect; from lo = 0 the relative width halves each time, so this ends in a few dozen bouts.
+    for _ in range(60):
+        if hi - lo <= cfg.bisection_tolerance * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        if survives(mid):
+            lo = mid
+        else:
+            hi = mid
+    return ToleranceResult(pattern, lo, hi, False, trials)
+
+
+def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[ToleranceResult]:
+    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in range(cfg.patterns)]
+
+
+def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the closed-loop step-to-step linear map A - B K, largest modulus first."""
+    eig = np.linalg.eigvals(A - B @ K)
+    return eig[np.argsort(-np.abs(eig))]

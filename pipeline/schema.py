@@ -1,0 +1,205 @@
+"""Typed schemas for every config group, and the validation of a composed config.
+
+``validate(cfg)`` runs before any simulation: it builds one dataclass per group from the
+composed Hydra config, checks every key and value against the declared constraints
+(naming the key, the value given, the allowed values and the nearest valid name) and
+checks that the groups fit together (a controller's inputs exist on the robot, ...).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from plants import ROBOTS, ConfigError
+from plants.engines import ENGINES
+from plants.params import Interval, Options, from_mapping, param
+
+from . import disturbances as _disturbances  # noqa: F401  (registers the disturbances)
+from .registry import DESIGNS, DISTURBANCES
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+
+@dataclass
+class RobotConfig:
+    name: str = param("compass_gait", "", None, "a registered robot")
+    params: dict = param({}, "", None, "the robot's parameters (its Params dataclass)")
+
+
+@dataclass
+class ControllerConfig:
+    name: str = param("hip_torque", "", None, "the controller family")
+    inputs: list[str] = param([], "", None, "once-per-step inputs, from the robot's input_names")
+    nominal: list[float] = param([], "", None, "u*, one per input (input units)")
+    limits: list[float] = param([-1e9, 1e9], "", None, "[low, high] clip of a commanded input")
+
+
+@dataclass
+class DisturbanceConfig:
+    name: str = param("ground_height", "", None, "a registered disturbance")
+
+
+@dataclass
+class LqrConfig:
+    Q: float | list[float] = param(1.0, "", Interval(0, None), "state weight: scalar or diagonal")
+    R: float | list[float] = param(1.0, "", Interval(0, None, "neither"), "input weight: scalar or diagonal")
+
+
+@dataclass
+class CmaesConfig:
+    population: int = param(6, "", Interval(2, None), "candidates per generation")
+    sigma0: float = param(0.5, "", Interval(0, None, "neither"), "initial step in gain-scale units")
+    scale: list[float] | None = param(None, "", Interval(0, None, "neither"), "per-gain scale (null: from K_lqr)")
+    max_generations: int = param(3, "", Interval(1, None), "generation cap")
+    seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
+    workers: int = param(2, "", Interval(1, None), "parallel evaluation processes")
+    tolfun: float = param(1e-6, "", Interval(0, None), "stop when the cost range falls below this")
+
+
+@dataclass
+class DesignConfig:
+    name: str = param("lqr", "", None, "a registered design method")
+    lqr: LqrConfig = dataclasses.field(default_factory=LqrConfig)
+    cmaes: CmaesConfig | None = None
+
+
+@dataclass
+class EvaluationConfig:
+    name: str = param("default", "", None, "name of the preset")
+    n_steps: int = param(100, "steps", Interval(1, None), "steps a bout must survive")
+    patterns: int = param(1, "", Interval(1, None), "random patterns (common random numbers)")
+    seed: int = param(0, "", Interval(0, None), "seed of the disturbance patterns")
+    initial_magnitude: float = param(0.002, "", Interval(0, None, "neither"), "first magnitude tried")
+    growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
+    bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
+    max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+
+
+@dataclass
+class EngineConfig:
+    name: str = param("drake", "", None, "a registered engine")
+    settings: dict = param({}, "", None, "the engine's settings (its Settings dataclass)")
+
+
+@dataclass
+class LimitCycleConfig:
+    tolerance: float = param(1e-10, "", Interval(0, None, "neither"), "accepted max |P(x) - x|")
+    max_iterations: int = param(20, "", Interval(1, None), "Newton iterations")
+    fd_step: float = param(1e-6, "", Interval(0, None, "neither"), "Newton Jacobian step")
+
+
+@dataclass
+class LinearizeConfig:
+    fd_step: float = param(1e-5, "", Interval(0, None, "neither"), "central-difference step")
+    halving_tolerance: float = param(1e-3, "", Interval(0, None, "neither"), "max relative change when halving the step")
+
+
+@dataclass
+class StudyConfig:
+    """The whole composed config, one field per group plus the stage settings."""
+
+    robot: RobotConfig
+    controller: ControllerConfig
+    disturbance: DisturbanceConfig
+    design: DesignConfig
+    evaluation: EvaluationConfig
+    engine: EngineConfig
+    limit_cycle: LimitCycleConfig
+    linearize: LinearizeConfig
+    store: str = param("artifacts", "", None, "artifact store folder")
+    report_name: str = param("report.html", "", None, "file name of the HTML report in the run folder")
+    # Resolved, validated sub-configs (filled by validate):
+    robot_params: Any = None
+    engine_settings: Any = None
+
+
+def group_options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def _check_name(group: str, name: str, registry) -> None:
+    if name not in registry:
+        from plants.registry import UnknownNameError
+
+        raise ConfigError(f"{group}.name: {UnknownNameError(group, name, list(registry))}")
+
+
+def _diag(value: float | list[float], n: int, key: str) -> list[float]:
+    if isinstance(value, list):
+        if len(value) != n:
+            raise ConfigError(f"'{key}' must have {n} entries (one per {'state' if key.endswith('Q') else 'input'}), got {len(value)}: {value}")
+        return value
+    return [float(value)] * n
+
+
+def validate(cfg: Any) -> StudyConfig:
+    """Validate a composed config (a DictConfig or a plain mapping) into a ``StudyConfig``."""
+    try:
+        from omegaconf import DictConfig, OmegaConf
+
+        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    except Exception as err:  # interpolation errors and the like
+        raise ConfigError(f"config does not resolve: {err}") from err
+    data.pop("hydra", None)
+    study = from_mapping(StudyConfig, data, "config")
+    _check_name("robot", study.robot.name, ROBOTS)
+    robot_cls = ROBOTS[study.robot.name]
+    study.robot_params = from_mapping(robot_cls.Params, study.robot.params, "robot.params")
+    _check_name("engine", study.engine.name, ENGINES)
+    study.engine_settings = from_mapping(ENGINES[study.engine.name].Settings, study.engine.settings, "engine.settings")
+    _check_name("disturbance", study.disturbance.name, DISTURBANCES)
+    _check_name("design", study.design.name, DESIGNS)
+    if study.disturbance.name not in robot_cls.disturbance_names:
+        raise ConfigError(
+            f"disturbance '{study.disturbance.name}' is not accepted by robot '{robot_cls.name}'; "
+            f"allowed: {', '.join(robot_cls.disturbance_names)}"
+        )
+    c = study.controller
+    for name in c.inputs:
+        if name not in robot_cls.input_names:
+            import difflib
+
+            near = difflib.get_close_matches(name, robot_cls.input_names, n=1)
+            hint = f" Did you mean '{near[0]}'?" if near else ""
+            raise ConfigError(
+                f"'controller.inputs' has '{name}', not an input of robot '{robot_cls.name}'. "
+                f"Allowed: {', '.join(robot_cls.input_names)}.{hint}"
+            )
+    if not c.inputs:
+        raise ConfigError("'controller.inputs' is empty: list at least one of " + ", ".join(robot_cls.input_names))
+    if len(c.nominal) != len(c.inputs):
+        raise ConfigError(f"'controller.nominal' needs {len(c.inputs)} values (one per input), got {c.nominal}")
+    if len(c.limits) != 2 or c.limits[0] >= c.limits[1]:
+        raise ConfigError(f"'controller.limits' must be [low, high] with low < high, got {c.limits}")
+    n_x = len(robot_cls.state_names)
+    study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
+    study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
+    if DESIGNS[study.design.name].needs_cmaes and study.design.cmaes is None:
+        raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
+    return study
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Reject ``group=option`` overrides whose option has no YAML file, before Hydra runs.
+
+    Hydra's own message lists the options; this one also names the nearest.
+    """
+    import difflib
+
+    groups = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir())
+    for ov in overrides:
+        if "=" not in ov or ov.startswith(("hydra", "+hydra", "~")):
+            continue
+        key, value = ov.split("=", 1)
+        key = key.lstrip("+")
+        if key not in groups:
+            continue
+        options = group_options(key)
+        for option in value.split(","):
+            option = option.strip()
+            if option and option not in options and not option.startswith(("range(", "choice(", "glob(")):
+                near = difflib.get_close_matches(option, options, n=1)
+                hint = f" Did you mean '{near[0]}'?" if near else ""
+                raise ConfigError(f"Unknown {key} '{option}' in override '{ov}'. Allowed: {', '.join(options)}.{hint}")

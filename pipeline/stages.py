@@ -1,0 +1,241 @@
+"""The stages (limit cycle -> linearize -> LQR -> CMA-ES -> evaluate) and their orchestration.
+
+Each stage is a function of its slice of the validated config and its upstream
+artifacts; its result is stored under a key hashing exactly those (``store.stage_key``).
+A stage whose artifact exists is read, not recomputed, and the run says so.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from plants import ROBOTS, make_robot
+from plants.engines import make_step_map
+
+from .design import EvaluationSpec, evaluate_gain, lqr_gain, run_cmaes
+from .evaluation import Policy, floquet_multipliers, tolerance
+from .limit_cycle import fixed_point, linearize
+from .registry import DESIGNS, DISTURBANCES
+from .schema import StudyConfig
+from .store import Artifact, ArtifactStore, stage_key
+
+log = logging.getLogger("pipeline")
+
+# Bump a stage's version when its computation or its artifact's layout changes.
+STAGE_VERSIONS = {"limit_cycle": 1, "linearize": 1, "lqr": 1, "cmaes": 1, "evaluate": 1}
+
+
+@dataclass
+class StudyRun:
+    """The artifacts of one run, in stage order, with the config that produced them."""
+
+    study: StudyConfig
+    artifacts: dict[str, Artifact] = field(default_factory=dict)
+
+    @property
+    def gains_stage(self) -> str:
+        return "cmaes" if "cmaes" in self.artifacts else "lqr"
+
+
+class _Context:
+    """Builds the robot's step map only if some stage has to be computed."""
+
+    def __init__(self, study: StudyConfig):
+        self.study = study
+        self._step_map = None
+
+    @property
+    def step_map(self):
+        if self._step_map is None:
+            s = self.study
+            t0 = time.perf_counter()
+            self._step_map = make_step_map(make_robot(s.robot.name, s.robot.params), s.engine.name, **s.engine.settings)
+            log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, time.perf_counter() - t0)
+        return self._step_map
+
+
+def _input_index(study: StudyConfig) -> list[int]:
+    names = ROBOTS[study.robot.name].input_names
+    return [names.index(n) for n in study.controller.inputs]
+
+
+def _full_input(study: StudyConfig, u: np.ndarray) -> np.ndarray:
+    full = np.zeros(len(ROBOTS[study.robot.name].input_names))
+    full[_input_index(study)] = u
+    return full
+
+
+def _matrix_table(name: str, M: np.ndarray, rows, cols) -> pd.DataFrame:
+    return pd.DataFrame([{"matrix": name, "row": r, "col": c, "value": float(M[i, j])}
+                         for i, r in enumerate(rows) for j, c in enumerate(cols)])
+
+
+def matrix(art: Artifact, name: str) -> np.ndarray:
+    """A matrix stored in long form (matrix, row, col, value), rows and columns in stored order."""
+    t = art.table[art.table["matrix"] == name]
+    rows, cols = list(dict.fromkeys(t["row"])), list(dict.fromkeys(t["col"]))
+    M = np.zeros((len(rows), len(cols)))
+    for r, c, v in zip(t["row"], t["col"], t["value"]):
+        M[rows.index(r), cols.index(c)] = v
+    return M
+
+
+def fixed_state(art: Artifact) -> np.ndarray:
+    return art.table["x_star"].to_numpy(float)
+
+
+# ---- stages ------------------------------------------------------------------------------------
+def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    robot = ROBOTS[s.robot.name]
+    u_full = _full_input(s, np.array(s.controller.nominal))
+    fp = fixed_point(ctx.step_map, ctx.step_map.robot.x_guess(), u_full, ctx.step_map.zero_disturbance(),
+                     s.limit_cycle.tolerance, s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
+    table = pd.DataFrame({"state": list(robot.state_names), "x_star": fp.x, "x_next": fp.x + 0.0})
+    i = fp.info
+    summary = {"residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
+               "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length, "step_width_m": i.step_width,
+               "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
+               "u_star": list(s.controller.nominal), "inputs": list(s.controller.inputs)}
+    log.info("limit cycle: |P(x) - x| = %.2e after %d Newton iterations; period %.6f s, speed %.4f m/s",
+             fp.residual, fp.iterations, i.period, i.speed)
+    return table, summary
+
+
+def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    robot = ROBOTS[s.robot.name]
+    x_star = fixed_state(lc)
+    lin = linearize(ctx.step_map, x_star, _full_input(s, np.array(s.controller.nominal)), _input_index(s), s.linearize.fd_step)
+    if lin.halving_change > s.linearize.halving_tolerance:
+        raise RuntimeError(f"linearization is not converged in its step: halving linearize.fd_step={s.linearize.fd_step:g} "
+                           f"changed [A B W] by {lin.halving_change:.2e} (relative) > linearize.halving_tolerance="
+                           f"{s.linearize.halving_tolerance:g}; tighten the engine's accuracy or change the step")
+    states = list(robot.state_names)
+    table = pd.concat([_matrix_table("A", lin.A, states, states),
+                       _matrix_table("B", lin.B, states, list(s.controller.inputs)),
+                       _matrix_table("W", lin.W, states, list(robot.disturbance_names))], ignore_index=True)
+    eig = floquet_multipliers(lin.A, lin.B, np.zeros((lin.B.shape[1], lin.A.shape[0])))
+    summary = {"fd_step": s.linearize.fd_step, "halving_change": lin.halving_change,
+               "open_loop_multipliers_abs": np.abs(eig).tolist(), "open_loop_max_multiplier": float(np.abs(eig[0]))}
+    log.info("linearized: open-loop largest Floquet multiplier %.4f (halving change %.1e)", abs(eig[0]), lin.halving_change)
+    return table, summary
+
+
+def stage_lqr(ctx: _Context, lin: Artifact) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    A, B = matrix(lin, "A"), matrix(lin, "B")
+    K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(s.design.lqr.R))
+    eig = floquet_multipliers(A, B, K)
+    table = _matrix_table("K", K, list(s.controller.inputs), list(ROBOTS[s.robot.name].state_names))
+    summary = {"Q": s.design.lqr.Q, "R": s.design.lqr.R, "closed_loop_multipliers_abs": np.abs(eig).tolist(),
+               "closed_loop_max_multiplier": float(np.abs(eig[0]))}
+    log.info("LQR: closed-loop largest Floquet multiplier %.4f", abs(eig[0]))
+    return table, summary
+
+
+def _evaluation_spec(s: StudyConfig, lc: Artifact) -> EvaluationSpec:
+    return EvaluationSpec(
+        robot=s.robot.name, robot_params=dict(s.robot.params), engine=s.engine.name,
+        engine_settings=dict(s.engine.settings), disturbance=s.disturbance.name,
+        evaluation=asdict(s.evaluation), x_star=tuple(fixed_state(lc)), u_star=tuple(s.controller.nominal),
+        input_index=tuple(_input_index(s)), limits=tuple(s.controller.limits))
+
+
+def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    K0 = matrix(lqr, "K")
+    result = run_cmaes(_evaluation_spec(s, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), log.info)
+    table = pd.DataFrame(result["history"])
+    best = result["best"]
+    K = np.asarray(best["K"]).reshape(K0.shape)
+    summary = {"K": K.tolist(), "inputs": list(s.controller.inputs), "states": list(ROBOTS[s.robot.name].state_names),
+               "h_best": best["h"], "f_best": best["f"], "best_generation": best["generation"],
+               "generations": int(table["generation"].max()), "stop": result["stop"]}
+    return table, summary
+
+
+def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    K = matrix(gains, "K") if gains.stage == "lqr" else np.asarray(gains.summary["K"])
+    policy = Policy(fixed_state(lc), np.array(s.controller.nominal), K, tuple(s.controller.limits), np.array(_input_index(s)))
+    results = tolerance(ctx.step_map, policy, DISTURBANCES[s.disturbance.name], s.evaluation)
+    rows = []
+    for r in results:
+        for m, bout in r.trials:
+            rows.append({"pattern": r.pattern, "magnitude": m, "steps": bout.steps, "survived": bout.survived,
+                         "outcome": bout.outcome.value, "reason": bout.reason, "speed_mps": bout.speed,
+                         **{f"work_{j}_J": w for j, w in bout.positive_work.items()}})
+    table = pd.DataFrame(rows)
+    h = [r.magnitude for r in results]
+    # Work per step at the largest survived magnitude of each pattern.
+    at_h = [next(b for m, b in reversed(r.trials) if b.survived and m == r.magnitude) for r in results if r.trials[0][1].survived]
+    work = {j: float(np.mean([b.positive_work.get(j, np.nan) for b in at_h])) for j in ROBOTS[s.robot.name].joint_names} if at_h else {}
+    eig = floquet_multipliers(matrix(lin, "A"), matrix(lin, "B"), K)
+    summary = {"h_mean": float(np.mean(h)), "h_std": float(np.std(h)), "h_per_pattern": h,
+               "first_failure": [r.first_failure for r in results], "capped": [r.capped for r in results],
+               "unit": DISTURBANCES[s.disturbance.name].unit, "gains_from": gains.stage, "K": K.tolist(),
+               "closed_loop_max_multiplier": float(np.abs(eig[0])), "positive_work_at_h_J": work,
+               "bouts": len(rows), "n_steps": s.evaluation.n_steps}
+    log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
+             gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
+    return table, summary
+
+
+# ---- orchestration -------------------------------------------------------------------------------
+def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
+    """Exactly the config each stage's key hashes (upstream stages enter through their keys)."""
+    model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
+             "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
+             "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
+    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items() if k != "name"},
+                  "disturbance": s.disturbance.name, "limits": s.controller.limits}
+    return {
+        "limit_cycle": {**model, "limit_cycle": asdict(s.limit_cycle)},
+        "linearize": {"linearize": asdict(s.linearize)},
+        "lqr": {"lqr": asdict(s.design.lqr)},
+        "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
+        "evaluate": evaluation,
+    }
+
+
+def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
+    """Run (or read from the store) every stage the design method needs."""
+    ctx = _Context(study)
+    run = StudyRun(study)
+    configs = stage_configs(study)
+    design = DESIGNS[study.design.name]
+
+    def stage(name: str, upstream: dict[str, Artifact], compute) -> Artifact:
+        up_keys = {k: a.key for k, a in upstream.items()}
+        key = stage_key(name, configs[name], up_keys, STAGE_VERSIONS[name])
+        t0 = time.perf_counter()
+
+        def timed():
+            table, summary = compute(key)
+            summary["wall_time_s"] = time.perf_counter() - t0
+            return table, summary
+
+        art = store.get_or_compute(name, key, configs[name], up_keys, timed)
+        if art.cached:
+            log.info("%s: cached artifact %s (not recomputed)", name, key)
+        else:
+            log.info("%s: computed artifact %s in %.1f s", name, key, art.summary["wall_time_s"])
+        run.artifacts[name] = art
+        return art
+
+    lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
+    lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))
+    gains = stage("lqr", {"linearize": lin}, lambda k: stage_lqr(ctx, lin))
+    if "cmaes" in design.stages:
+        lqr = gains
+        gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr))
+    stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains))
+    return run

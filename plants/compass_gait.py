@@ -1,0 +1,154 @@
+"""The compass gait walker built as a MultibodyPlant, with Drake's CompassGait parameters.
+
+Coordinates (single support, rooted at the stance foot, walking toward +x in the x-z
+plane, rotations about +y): ``q = [stance, hip]`` where ``stance`` is the stance leg's
+angle from the vertical (foot to hip, positive = hip ahead of the foot) and ``hip`` is the
+swing leg's angle relative to the stance leg. Drake's ``CompassGait`` uses absolute
+angles: its ``swing = stance + hip``. Legs and hip are point masses, as in Drake's model.
+
+The ground is a ramp of angle ``slope`` descending toward +x through the stance foot,
+raised by the per-step ground-height disturbance ``w[0]`` (m) under the landing foot:
+the landing patch's height relative to the stance patch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .hybrid import Guard, Point, WalkingRobot
+from .params import Interval, param
+from .registry import ROBOTS
+
+
+@dataclass
+class CompassGaitParams:
+    """Drake's ``CompassGaitParams`` defaults, plus the fall criteria of this project."""
+
+    mass_hip: float = param(10.0, "kg", Interval(0, None, "neither"), "point mass at the hip")
+    mass_leg: float = param(5.0, "kg", Interval(0, None, "neither"), "point mass of each leg")
+    length_leg: float = param(1.0, "m", Interval(0, None, "neither"), "hip to foot")
+    center_of_mass_leg: float = param(0.5, "m", Interval(0, None), "hip to leg centre of mass (Drake's b)")
+    gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "gravitational acceleration")
+    slope: float = param(0.0525, "rad", Interval(-0.5, 0.5), "ramp angle, positive = downhill toward +x")
+    min_hip_height: float = param(0.5, "m", Interval(0, None), "chosen: hip lower than this above the stance foot is a fall")
+    max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
+    x_guess: list[float] = param(
+        [-0.219, 0.543, 1.09, -0.717], "rad, rad/s", None, "initial guess of the fixed point [stance, hip, stance rate, hip rate]"
+    )
+
+
+@ROBOTS.add("compass_gait")
+class CompassGait(WalkingRobot):
+    """Passive (or hip-torque actuated) compass gait on a ramp."""
+
+    Params = CompassGaitParams
+    name = "compass_gait"
+    state_names = ("stance", "hip", "stance_rate", "hip_rate")
+    input_names = ("hip_torque",)  # N m, held for the whole step
+    disturbance_names = ("ground_height",)  # m, landing patch relative to the stance patch
+    joint_names = ("hip",)
+    guard_points = (
+        Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)),
+        Point("hip", "stance_leg", (0.0, 0.0, 0.0)),
+    )
+    impact_points = (Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)),)
+    impact_rows = (0, 2)  # planar: the foot sticks in x and z
+    guards_spec = (
+        Guard("foot_strike", "strike"),
+        Guard("stance_rate", "fall", "fell_backward"),  # the stance leg stopped before the step ended
+        Guard("hip_height", "fall", "hip_too_low"),
+    )
+
+    def __init__(self, params: CompassGaitParams | None = None):
+        super().__init__(params or CompassGaitParams())
+        self.max_step_time = self.params.max_step_time
+
+    # ---- MultibodyPlants ------------------------------------------------------------------
+    def _add_legs(self, plant, parent_frame):
+        """Stance leg on ``parent_frame`` (a revolute joint at the stance foot), hip, swing leg.
+
+        Body frames sit at the feet for the legs (the leg's hip end at +z of the stance
+        leg's frame; the swing leg's frame at its foot, hanging along -z from the hip).
+        """
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.tree import (
+            FixedOffsetFrame,
+            RevoluteJoint,
+            RotationalInertia,
+            SpatialInertia,
+            WeldJoint,
+        )
+
+        p = self.params
+        l, b = p.length_leg, p.center_of_mass_leg
+        point = lambda m, pos: SpatialInertia.MakeFromCentralInertia(m, pos, RotationalInertia(0.0, 0.0, 0.0))
+        stance = plant.AddRigidBody("stance_leg", point(p.mass_leg, [0.0, 0.0, l - b]))
+        hip = plant.AddRigidBody("hip", point(p.mass_hip, [0.0, 0.0, 0.0]))
+        # The swing leg's frame is at its foot; its mass is b below the hip, i.e. l - b above the foot.
+        swing = plant.AddRigidBody("swing_leg", point(p.mass_leg, [0.0, 0.0, l - b]))
+        plant.AddJoint(RevoluteJoint("stance", parent_frame, stance.body_frame(), [0.0, 1.0, 0.0]))
+        hip_on_stance = plant.AddFrame(FixedOffsetFrame("hip_on_stance", stance.body_frame(), RigidTransform([0.0, 0.0, l])))
+        plant.AddJoint(WeldJoint("hip_mass", hip_on_stance, hip.body_frame(), RigidTransform()))
+        # At hip = 0 the swing leg lies along the stance leg, foot at the stance foot's place
+        # relative to the hip: the joint frame on the swing leg is l above its foot.
+        hip_on_swing = plant.AddFrame(FixedOffsetFrame("hip_on_swing", swing.body_frame(), RigidTransform([0.0, 0.0, l])))
+        hip_joint = plant.AddJoint(RevoluteJoint("hip", hip_on_stance, hip_on_swing, [0.0, 1.0, 0.0]))
+        plant.AddJointActuator("hip", hip_joint)
+
+    def _gravity(self, plant):
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.params.gravity])
+
+    def build_single_support_plant(self):
+        from pydrake.multibody.plant import MultibodyPlant
+
+        plant = MultibodyPlant(0.0)
+        self._add_legs(plant, plant.world_frame())
+        self._gravity(plant)
+        plant.Finalize()
+        return plant
+
+    def build_impact_plant(self):
+        """The same legs on a massless planar base (x, z translation) at the stance foot."""
+        from pydrake.multibody.plant import MultibodyPlant
+        from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
+
+        plant = MultibodyPlant(0.0)
+        base_x = plant.AddRigidBody("base_x", SpatialInertia.Zero())
+        base_z = plant.AddRigidBody("base_z", SpatialInertia.Zero())
+        plant.AddJoint(PrismaticJoint("x", plant.world_frame(), base_x.body_frame(), [1.0, 0.0, 0.0]))
+        plant.AddJoint(PrismaticJoint("z", base_x.body_frame(), base_z.body_frame(), [0.0, 0.0, 1.0]))
+        self._add_legs(plant, base_z.body_frame())
+        self._gravity(plant)
+        plant.Finalize()
+        return plant
+
+    def impact_embedding(self) -> np.ndarray:
+        return np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+
+    def leg_swap(self) -> np.ndarray:
+        # new stance = old swing = stance + hip; new hip = -hip (same for the rates).
+        s = np.array([[1.0, 1.0], [0.0, -1.0]])
+        return np.block([[s, np.zeros((2, 2))], [np.zeros((2, 2)), s]])
+
+    # ---- kernels ----------------------------------------------------------------------------
+    def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        p = self.params
+        return np.array([np.tan(p.slope), w[0], p.min_hip_height, u[0]], dtype=float)
+
+    @staticmethod
+    def control(t, q, v, p):
+        return np.array([p[3]])
+
+    @staticmethod
+    def guards(q, v, points, p):
+        tan_slope, ground, min_hip = p[0], p[1], p[2]
+        foot_x, foot_z = points[0, 0], points[0, 2]
+        above_ground = foot_z - (ground - tan_slope * foot_x)
+        # The swing foot passes through the ground when it swings past the stance foot
+        # (equal legs): only a foot ahead of the stance foot can strike (as Drake does).
+        strike = max(above_ground, -foot_x)
+        return np.array([strike, v[0], points[1, 2] - min_hip])
+
+    def step_geometry(self, points: np.ndarray) -> tuple[float, float]:
+        return float(points[0, 0]), 0.0

@@ -1,0 +1,200 @@
+"""The step-map contract shared by every robot and engine, and the hybrid-model description engines consume.
+
+A robot describes its hybrid dynamics as data plus small array kernels:
+
+* a continuous-time MultibodyPlant for single support (``time_step = 0``), whose mass
+  matrix, bias, gravity and actuation give the within-step dynamics;
+* named points on that plant whose world positions feed the guards;
+* guards (witness functions): one ``strike`` guard ends the step, ``fall`` guards end
+  the bout with a reason;
+* an open-chain MultibodyPlant for the impact, the points that stick at the strike, and
+  linear maps from single-support coordinates into it and back with the legs swapped;
+* kernels written in plain NumPy over arrays (``control``, ``guards``), so that a
+  compiled engine can compile the very same functions.
+
+Engines (``plants.engines``) turn a description into a ``StepMap`` with
+``step(x, u, w) -> (x_next, StepInfo)`` from one Poincare section to the next.
+"""
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+class Outcome(str, enum.Enum):
+    """How one step ended. A fall and a solver failure are never folded together."""
+
+    STEP = "step"  # reached the next Poincare section
+    FALL = "fall"  # the walker fell; ``StepInfo.reason`` says how
+    SOLVER_FAILURE = "solver_failure"  # the numerics failed; says nothing about the walker
+
+
+@dataclass
+class StepInfo:
+    """What one step did. Units: s, m, m/s, J."""
+
+    outcome: Outcome
+    reason: str = ""  # empty for a normal step; the fall or failure otherwise
+    period: float = float("nan")  # s, section to section
+    speed: float = float("nan")  # m/s, step_length / period
+    step_length: float = float("nan")  # m, horizontal distance between the feet at the strike
+    step_width: float = 0.0  # m, lateral distance between the feet at the strike (0 if planar)
+    positive_work: dict[str, float] = field(default_factory=dict)  # J per actuated joint
+    impact_loss: float = float("nan")  # J of kinetic energy lost at the strike
+    time: float = float("nan")  # s, time at which the step (or the fall) ended
+    extras: dict[str, float] = field(default_factory=dict)  # robot-specific per-step numbers
+
+    @property
+    def fell(self) -> bool:
+        return self.outcome is Outcome.FALL
+
+    @property
+    def ok(self) -> bool:
+        return self.outcome is Outcome.STEP
+
+
+@dataclass(frozen=True)
+class Point:
+    """A point fixed on a body, given in that body's frame (m)."""
+
+    name: str
+    body: str
+    offset: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A witness function of the step: it fires when its value goes from positive to <= 0."""
+
+    name: str
+    kind: str  # "strike": ends the step and triggers the impact; "fall": ends the bout
+    reason: str = ""  # for a fall: the reason recorded
+
+
+class WalkingRobot(ABC):
+    """The hybrid model of one walking robot, independent of the engine that simulates it.
+
+    Subclasses fill the class attributes and implement the builders and kernels. The
+    state at the Poincare section is ``x = [q, v]`` of the single-support plant, taken
+    just after the strike and the leg swap.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]  # once-per-step parameters the low-level control accepts
+    disturbance_names: tuple[str, ...]  # per-step disturbance channels the robot accepts
+    joint_names: tuple[str, ...]  # actuated joints, in actuation order (for work)
+    guard_points: tuple[Point, ...]  # positions fed to ``guards`` (single-support plant)
+    impact_points: tuple[Point, ...]  # points that stick at the strike (impact plant)
+    impact_rows: tuple[int, ...]  # which translational directions (0 x, 1 y, 2 z) stick
+    guards_spec: tuple[Guard, ...]
+    max_step_time: float  # s; no strike by then is a stall
+
+    def __init__(self, params: Any):
+        self.params = params
+
+    @property
+    def nq(self) -> int:
+        return len(self.state_names) // 2
+
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    # ---- model builders (MultibodyPlant, continuous) ---------------------------------
+    @abstractmethod
+    def build_single_support_plant(self):
+        """Return a finalized ``MultibodyPlant(time_step=0)`` rooted at the stance foot."""
+
+    @abstractmethod
+    def build_impact_plant(self):
+        """Return a finalized open-chain ``MultibodyPlant(time_step=0)`` for the strike."""
+
+    # ---- linear coordinate maps --------------------------------------------------------
+    @abstractmethod
+    def impact_embedding(self) -> np.ndarray:
+        """E with v_impact = E v (and q_impact = E q): single support into the impact plant."""
+
+    @abstractmethod
+    def leg_swap(self) -> np.ndarray:
+        """S with x_next = S x applied to the post-impact state: the legs change roles."""
+
+    # ---- kernels (plain NumPy over arrays, so a compiled engine can compile them) -----
+    @abstractmethod
+    def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Pack what the kernels need for one step (robot parameters, u, w) into one array."""
+
+    @staticmethod
+    @abstractmethod
+    def control(t: float, q: np.ndarray, v: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Actuator efforts (N m) within the step, from the packed step parameters p."""
+
+    @staticmethod
+    @abstractmethod
+    def guards(q: np.ndarray, v: np.ndarray, points: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Values of ``guards_spec`` in order; ``points[k]`` is guard point k in world (m)."""
+
+    # ---- per-step descriptors ------------------------------------------------------------
+    @abstractmethod
+    def step_geometry(self, points: np.ndarray) -> tuple[float, float]:
+        """(step length, step width) in m from the guard points at the strike."""
+
+    def x_guess(self) -> np.ndarray:
+        """An initial guess of the fixed point (from the robot's config)."""
+        return np.asarray(self.params.x_guess, dtype=float)
+
+
+class StepMap(ABC):
+    """``step(x, u, w) -> (x_next, info)``: one step from a Poincare section to the next."""
+
+    robot: WalkingRobot
+
+    @abstractmethod
+    def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, StepInfo]:
+        ...
+
+    @property
+    def nx(self) -> int:
+        return self.robot.nx
+
+    @property
+    def nu(self) -> int:
+        return len(self.robot.input_names)
+
+    @property
+    def nw(self) -> int:
+        return len(self.robot.disturbance_names)
+
+    def zero_input(self) -> np.ndarray:
+        return np.zeros(self.nu)
+
+    def zero_disturbance(self) -> np.ndarray:
+        return np.zeros(self.nw)
+
+
+def check_step_map(step_map: StepMap, x0: np.ndarray | None = None) -> StepInfo:
+    """A public conformance check for a robot + engine; raises AssertionError on a violation.
+
+    Checks shapes, that the map is deterministic, that outputs are finite and that the
+    info fields of a normal step are filled. Returns the info of the checked step.
+    """
+    robot = step_map.robot
+    assert len(robot.state_names) % 2 == 0, "state_names must list q then v"
+    assert len({g.name for g in robot.guards_spec}) == len(robot.guards_spec), "guard names repeat"
+    assert sum(g.kind == "strike" for g in robot.guards_spec) == 1, "exactly one strike guard"
+    assert all(g.kind in ("strike", "fall") for g in robot.guards_spec), "guard kind: strike|fall"
+    x0 = robot.x_guess() if x0 is None else np.asarray(x0, float)
+    assert x0.shape == (robot.nx,), f"x has shape {x0.shape}, expected ({robot.nx},)"
+    u, w = step_map.zero_input(), step_map.zero_disturbance()
+    x1, info = step_map.step(x0, u, w)
+    x1b, info_b = step_map.step(x0, u, w)
+    assert info.outcome is Outcome.STEP, f"the guess does not take a step: {info.outcome} {info.reason}"
+    assert np.all(np.isfinite(x1)), "non-finite state after a step"
+    assert np.array_equal(x1, x1b) and info.period == info_b.period, "step map is not deterministic"
+    assert info.period > 0 and np.isfinite(info.speed) and np.isfinite(info.step_length)
+    assert set(info.positive_work) == set(robot.joint_names), "positive_work must cover every joint"
+    return info

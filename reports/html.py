@@ -1,0 +1,191 @@
+"""The HTML report: one file with inline CSS and SVG figures, viewable with no network.
+
+Every table carries the stage and artifact key that produced it; the provenance section
+lists each artifact's resolved config slice, upstream keys, package versions and time.
+"""
+from __future__ import annotations
+
+import html
+import io
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.store import atomic_write_bytes
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:70em;color:#222;padding:0 1em}
+h1{font-size:1.6em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}
+table{border-collapse:collapse;margin:.5em 0 1em}td,th{border:1px solid #ddd;padding:.25em .6em;text-align:right}
+th{background:#f4f4f4}td.l,th.l{text-align:left}.key{font-family:monospace;font-size:.85em;color:#555}
+.prov{font-size:.85em}pre{background:#f7f7f7;padding:.6em;overflow:auto;font-size:.8em}figure{margin:1em 0}
+figcaption{font-size:.85em;color:#555}.note{color:#555;font-size:.9em}
+"""
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        if not np.isfinite(v):
+            return str(v)
+        return f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return html.escape(str(v))
+
+
+def _table(rows: list[dict], caption: str = "", cls: str = "") -> str:
+    if not rows:
+        return "<p class='note'>(empty)</p>"
+    cols = list(rows[0])
+    head = "".join(f"<th class='l'>{html.escape(str(c))}</th>" if i == 0 else f"<th>{html.escape(str(c))}</th>" for i, c in enumerate(cols))
+    body = "".join("<tr>" + "".join((f"<td class='l'>{_fmt(r[c])}</td>" if i == 0 else f"<td>{_fmt(r[c])}</td>") for i, c in enumerate(cols)) + "</tr>" for r in rows)
+    cap = f"<caption class='key'>{caption}</caption>" if caption else ""
+    return f"<table class='{cls}'>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _source(art) -> str:
+    state = "read from the store" if art.cached else f"computed in {art.summary.get('wall_time_s', float('nan')):.1f} s"
+    return f"{art.stage} artifact <a href='#prov-{art.stage}'>{art.key}</a> ({state})"
+
+
+def _matrix_rows(art, name: str) -> list[dict]:
+    t = art.table[art.table["matrix"] == name]
+    rows: dict[str, dict] = {}
+    for r, c, v in zip(t["row"], t["col"], t["value"]):
+        rows.setdefault(r, {"": r})[c] = v
+    return list(rows.values())
+
+
+def _svg(fig) -> str:
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg", bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    svg = buf.getvalue()
+    return svg[svg.index("<svg"):]
+
+
+def _figure(fig, caption: str) -> str:
+    return f"<figure>{_svg(fig)}<figcaption>{caption}</figcaption></figure>"
+
+
+def _cmaes_figure(art) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = art.table
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(t["generation"], t["h_best"], "o-", label="best of generation")
+    ax.plot(t["generation"], t["h_best_so_far"], "s--", label="best so far")
+    ax.set_xlabel("generation (0 = LQR seed)")
+    ax.set_ylabel("max. tolerable disturbance h")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _figure(fig, f"CMA-ES convergence: cost 1/h. Source: {_source(art)}")
+
+
+def _bouts_figure(art, unit: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = art.table
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for pattern, g in t.groupby("pattern"):
+        ok = g[g["survived"]]
+        bad = g[~g["survived"]]
+        ax.plot(ok["magnitude"], ok["steps"], "o", color="tab:green", label="survived" if pattern == 0 else None)
+        ax.plot(bad["magnitude"], bad["steps"], "x", color="tab:red", label="fell / failed" if pattern == 0 else None)
+    ax.set_xlabel(f"disturbance magnitude ({unit})")
+    ax.set_ylabel("steps completed")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _figure(fig, f"Tolerance search: every bout tried. Source: {_source(art)}")
+
+
+def build_html(run, overrides: list[str] | None = None) -> str:
+    s, arts = run.study, run.artifacts
+    lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
+    gains = arts[run.gains_stage]
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
+             f"<style>{CSS}</style></head><body>"]
+    parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")
+    parts.append(_table([{"robot": s.robot.name, "controller": s.controller.name, "inputs": s.controller.inputs,
+                          "disturbance": s.disturbance.name, "design": s.design.name, "engine": s.engine.name,
+                          "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} pattern(s), seed {s.evaluation.seed})"}]))
+    parts.append(f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
+                 f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>")
+
+    e = ev.summary
+    parts.append("<h2 id='tolerance'>Tolerance per controller and design method</h2>")
+    parts.append(_table([{"controller": s.controller.name, "design": s.design.name, "gains from": e["gains_from"],
+                          f"max. tolerable {s.disturbance.name} ({e['unit']})": e["h_mean"], "std over patterns": e["h_std"],
+                          "per pattern": e["h_per_pattern"], "closed-loop max |Floquet|": e["closed_loop_max_multiplier"],
+                          "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
+                          "artifact": ev.key}], _source(ev)))
+    if "lqr" in arts and run.gains_stage == "cmaes":
+        parts.append(f"<p class='note'>LQR seed tolerance on the same patterns (CMA-ES generation 0): "
+                     f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES best: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}.</p>")
+
+    L = lc.summary
+    parts.append("<h2 id='limit-cycle'>Limit cycle</h2>")
+    parts.append(_table([{"state": r.state, "x* (post-impact)": r.x_star} for r in lc.table.itertuples()], _source(lc)))
+    parts.append(_table([{"quantity": k, "value": L[k]} for k in
+                         ("period_s", "speed_mps", "step_length_m", "step_width_m", "positive_work_J", "impact_loss_J",
+                          "u_star", "residual", "iterations")], _source(lc)))
+
+    parts.append("<h2 id='linearization'>Step-to-step linearization</h2>")
+    parts.append(f"<p class='note'>x<sub>n+1</sub> - x* = A (x<sub>n</sub> - x*) + B (u<sub>n</sub> - u*) + W w<sub>n</sub>; "
+                 f"central differences with step {lin.summary['fd_step']:g}; halving the step changed [A B W] by "
+                 f"{lin.summary['halving_change']:.2e} (relative).</p>")
+    for name in ("A", "B", "W"):
+        parts.append(f"<h3>{name}</h3>" + _table(_matrix_rows(lin, name), _source(lin)))
+    parts.append(_table([{"open-loop |Floquet multipliers|": lin.summary["open_loop_multipliers_abs"]}], _source(lin)))
+
+    parts.append("<h2 id='gains'>Gains</h2>")
+    if "lqr" in arts:
+        q = arts["lqr"]
+        parts.append(f"<h3>LQR (Q = diag{_fmt(q.summary['Q'])}, R = diag{_fmt(q.summary['R'])})</h3>")
+        parts.append(_table(_matrix_rows(q, "K"), _source(q)))
+        parts.append(_table([{"closed-loop |Floquet multipliers| (LQR)": q.summary["closed_loop_multipliers_abs"]}], _source(q)))
+    if "cmaes" in arts:
+        c = arts["cmaes"]
+        K = np.asarray(c.summary["K"])
+        parts.append("<h3>CMA-ES</h3>")
+        parts.append(_table([{"": u, **dict(zip(c.summary["states"], K[i]))} for i, u in enumerate(c.summary["inputs"])], _source(c)))
+        parts.append(_cmaes_figure(c))
+        parts.append(_table(c.table.to_dict("records"), _source(c)))
+        parts.append(f"<p class='note'>Stopped by: {_fmt(c.summary['stop'])}.</p>")
+
+    parts.append("<h2 id='evaluation'>Evaluation bouts</h2>")
+    parts.append(_bouts_figure(ev, e["unit"]))
+    parts.append(_table(ev.table.to_dict("records"), _source(ev)))
+
+    parts.append("<h2 id='provenance'>Provenance</h2>")
+    for name, art in arts.items():
+        parts.append(f"<h3 id='prov-{name}'>{name}: <span class='key'>{art.key}</span></h3><div class='prov'>"
+                     f"<p>File <code>{html.escape(str(art.path))}</code>; "
+                     f"{'read from the store (not recomputed by this run)' if art.cached else 'computed by this run'}; "
+                     f"wall time {art.summary.get('wall_time_s', float('nan')):.2f} s; upstream "
+                     f"{_fmt(art.upstream) or '(none)'}.</p>"
+                     f"<pre>{html.escape(json.dumps(art.config, indent=1))}</pre>"
+                     f"<p class='note'>versions: {_fmt(art.versions)}</p></div>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_report(run, path: Path, overrides: list[str] | None = None) -> Path:
+    """Write the report atomically and return its path."""
+    path = Path(path)
+    atomic_write_bytes(path, build_html(run, overrides).encode("utf-8"))
+    return path
