@@ -19,7 +19,7 @@ linearize:
   fd_step: 1.0e-5        # central-difference step for A, B, W (state, input and disturbance units)
   halving_tolerance: 1.0e-3   # max relative change of [A B W] when the step is halved
 
-store: ${oc.env:LEGSIM_STORE,${hydra:runtime.cwd}/artifacts}   # artifact store (shared by runs and sweeps)
+store: ${oc.env:LEGSIM_STORE,artifacts}   # artifact store, relative to the launch folder (shared by runs and sweeps)
 report_name: report.html
 
 hydra:

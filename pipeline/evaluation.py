@@ -28,11 +28,6 @@ class Policy:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return np.clip(self.u_star - self.K @ (x - self.x_star), *self.limits)
 
-    def robot_input(self, step_map: StepMap, u: np.ndarray) -> np.ndarray:
-        full = step_map.zero_input()
-        full[self.input_index if self.input_index is not None else slice(None)] = u
-        return full
-
 
 @dataclass
 class BoutResult:
@@ -48,26 +43,11 @@ class BoutResult:
 
 
 def run_bout(step_map: StepMap, policy: Policy, w: np.ndarray, x0: np.ndarray | None = None) -> BoutResult:
-    """Iterate the closed loop over the disturbance rows ``w`` (one per step)."""
-    x = policy.x_star.copy() if x0 is None else np.asarray(x0, float)
-    work: dict[str, float] = {}
-    speeds = []
-    for n in range(len(w)):
-        x, info = step_map.step(x, policy.robot_input(step_map, policy(x)), w[n])
-        if not info.ok:
-            return BoutResult(n, info.outcome, info.reason, _mean(work, n), _nanmean(speeds))
-        for j, value in info.positive_work.items():
-            work[j] = work.get(j, 0.0) + value
-        speeds.append(info.speed)
-    return BoutResult(len(w), Outcome.STEP, "", _mean(work, len(w)), _nanmean(speeds))
-
-
-def _mean(total: dict[str, float], n: int) -> dict[str, float]:
-    return {k: v / n for k, v in total.items()} if n else {}
-
-
-def _nanmean(values) -> float:
-    return float(np.mean(values)) if values else float("nan")
+    """Iterate the closed loop over the disturbance rows ``w`` (one per step), in the engine's own loop."""
+    x0 = policy.x_star if x0 is None else np.asarray(x0, float)
+    index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
+    steps, outcome, reason, work, speed = step_map.bout(x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w)
+    return BoutResult(steps, outcome, reason, work, speed)
 
 
 @dataclass

@@ -181,25 +181,54 @@ def validate(cfg: Any) -> StudyConfig:
     return study
 
 
-def check_overrides(overrides: list[str]) -> None:
-    """Reject ``group=option`` overrides whose option has no YAML file, before Hydra runs.
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
 
-    Hydra's own message lists the options; this one also names the nearest.
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Reject bad command-line overrides before Hydra runs, naming the nearest valid name.
+
+    ``group=option`` must name a YAML file of the group; ``a.b.c=value`` must name an
+    existing key (Hydra's own messages say neither what is near nor, for keys, what is allowed).
     """
     import difflib
 
+    from omegaconf import DictConfig
+
     groups = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir())
+    group_overrides, key_overrides = [], []
     for ov in overrides:
-        if "=" not in ov or ov.startswith(("hydra", "+hydra", "~")):
+        if "=" not in ov or ov.startswith(("hydra", "+hydra", "~", "+", "++")):
             continue
         key, value = ov.split("=", 1)
-        key = key.lstrip("+")
-        if key not in groups:
-            continue
-        options = group_options(key)
-        for option in value.split(","):
-            option = option.strip()
-            if option and option not in options and not option.startswith(("range(", "choice(", "glob(")):
-                near = difflib.get_close_matches(option, options, n=1)
-                hint = f" Did you mean '{near[0]}'?" if near else ""
-                raise ConfigError(f"Unknown {key} '{option}' in override '{ov}'. Allowed: {', '.join(options)}.{hint}")
+        if key in groups:
+            options = group_options(key)
+            for option in value.split(","):
+                option = option.strip()
+                if option and option not in options and not option.startswith(("range(", "choice(", "glob(")):
+                    near = difflib.get_close_matches(option, options, n=1)
+                    hint = f" Did you mean '{near[0]}'?" if near else ""
+                    raise ConfigError(f"Unknown {key} '{option}' in override '{ov}'. Allowed: {', '.join(options)}.{hint}")
+            group_overrides.append(f"{key}={value.split(',')[0].strip()}")
+        elif "." in key or key in ("store", "report_name"):
+            key_overrides.append(key)
+    if not key_overrides:
+        return
+    cfg = _compose(group_overrides)
+    for key in key_overrides:
+        node, walked = cfg, []
+        for part in key.split("."):
+            if not isinstance(node, DictConfig):
+                break
+            if part not in node:
+                allowed = [str(k) for k in node.keys()]
+                near = difflib.get_close_matches(part, allowed, n=1)
+                where = ".".join(walked) or "the config"
+                hint = f" Did you mean '{'.'.join([*walked, near[0]])}'?" if near else ""
+                raise ConfigError(f"Unknown key '{key}' in the overrides: {where} has no '{part}'. "
+                                  f"Allowed: {', '.join(allowed)}.{hint} (Prefix with '+' to add a new key.)")
+            node = node[part]
+            walked.append(part)

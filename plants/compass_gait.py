@@ -32,10 +32,42 @@ class CompassGaitParams:
     gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "gravitational acceleration")
     slope: float = param(0.0525, "rad", Interval(-0.5, 0.5), "ramp angle, positive = downhill toward +x")
     min_hip_height: float = param(0.5, "m", Interval(0, None), "chosen: hip lower than this above the stance foot is a fall")
+    min_strike_distance: float = param(
+        0.1, "m", Interval(0, None),
+        "chosen: the swing foot can land only this far ahead of the stance foot; closer, it is over the stance patch")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
     x_guess: list[float] = param(
         [-0.219, 0.543, 1.09, -0.717], "rad, rad/s", None, "initial guess of the fixed point [stance, hip, stance rate, hip rate]"
     )
+
+
+
+# Kernels over p = [tan(slope), min hip height (m), min strike distance (m), hip torque (N m),
+# ground height (m)]: plain NumPy, so that the compiled engine compiles these very functions.
+def _above_ground(points, p):
+    """Swing-foot height above the landing patch (ramp through the stance foot, raised by w)."""
+    return points[0, 2] - (p[4] - p[0] * points[0, 0])
+
+
+def control(t, q, v, p):
+    return np.array([p[3]])
+
+
+def guards(q, v, points, p):
+    # With equal legs the swing foot passes through the ground as it swings past the stance
+    # foot (Drake's CompassGait ignores that scuff the same way): it can strike only once it
+    # is min_strike_distance ahead, where the landing patch begins.
+    strike = max(_above_ground(points, p), p[2] - points[0, 0])
+    return np.array([strike, v[0], points[1, 2] - p[1]])
+
+
+def strike_check(points, p):
+    """0 for a landing; 1 ('tripped') when the foot is under the landing patch as it reaches it."""
+    return 1 if _above_ground(points, p) < -1e-6 else 0
+
+
+def step_geometry(points):
+    return points[0, 0], 0.0
 
 
 @ROBOTS.add("compass_gait")
@@ -50,7 +82,7 @@ class CompassGait(WalkingRobot):
     joint_names = ("hip",)
     guard_points = (
         Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)),
-        Point("hip", "stance_leg", (0.0, 0.0, 0.0)),
+        Point("hip", "hip", (0.0, 0.0, 0.0)),
     )
     impact_points = (Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)),)
     impact_rows = (0, 2)  # planar: the foot sticks in x and z
@@ -59,6 +91,7 @@ class CompassGait(WalkingRobot):
         Guard("stance_rate", "fall", "fell_backward"),  # the stance leg stopped before the step ended
         Guard("hip_height", "fall", "hip_too_low"),
     )
+    strike_fall_reasons = ("tripped",)
 
     def __init__(self, params: CompassGaitParams | None = None):
         super().__init__(params or CompassGaitParams())
@@ -132,23 +165,11 @@ class CompassGait(WalkingRobot):
         return np.block([[s, np.zeros((2, 2))], [np.zeros((2, 2)), s]])
 
     # ---- kernels ----------------------------------------------------------------------------
-    def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def constants(self) -> np.ndarray:
         p = self.params
-        return np.array([np.tan(p.slope), w[0], p.min_hip_height, u[0]], dtype=float)
+        return np.array([np.tan(p.slope), p.min_hip_height, p.min_strike_distance])
 
-    @staticmethod
-    def control(t, q, v, p):
-        return np.array([p[3]])
-
-    @staticmethod
-    def guards(q, v, points, p):
-        tan_slope, ground, min_hip = p[0], p[1], p[2]
-        foot_x, foot_z = points[0, 0], points[0, 2]
-        above_ground = foot_z - (ground - tan_slope * foot_x)
-        # The swing foot passes through the ground when it swings past the stance foot
-        # (equal legs): only a foot ahead of the stance foot can strike (as Drake does).
-        strike = max(above_ground, -foot_x)
-        return np.array([strike, v[0], points[1, 2] - min_hip])
-
-    def step_geometry(self, points: np.ndarray) -> tuple[float, float]:
-        return float(points[0, 0]), 0.0
+    control = staticmethod(control)
+    guards = staticmethod(guards)
+    strike_check = staticmethod(strike_check)
+    step_geometry = staticmethod(step_geometry)

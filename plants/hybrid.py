@@ -92,6 +92,7 @@ class WalkingRobot(ABC):
     impact_points: tuple[Point, ...]  # points that stick at the strike (impact plant)
     impact_rows: tuple[int, ...]  # which translational directions (0 x, 1 y, 2 z) stick
     guards_spec: tuple[Guard, ...]
+    strike_fall_reasons: tuple[str, ...] = ()  # falls that ``strike_check`` can report at a strike
     max_step_time: float  # s; no strike by then is a stall
 
     def __init__(self, params: Any):
@@ -124,24 +125,24 @@ class WalkingRobot(ABC):
         """S with x_next = S x applied to the post-impact state: the legs change roles."""
 
     # ---- kernels (plain NumPy over arrays, so a compiled engine can compile them) -----
+    # The kernels' parameter vector is p = [constants(), u, w]: robot constants, then the
+    # once-per-step inputs (input_names order), then the disturbance (disturbance_names order).
     @abstractmethod
+    def constants(self) -> np.ndarray:
+        """Robot constants the kernels read (the head of p)."""
+
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Pack what the kernels need for one step (robot parameters, u, w) into one array."""
+        return np.concatenate([self.constants(), np.asarray(u, float), np.asarray(w, float)])
 
-    @staticmethod
-    @abstractmethod
-    def control(t: float, q: np.ndarray, v: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Actuator efforts (N m) within the step, from the packed step parameters p."""
-
-    @staticmethod
-    @abstractmethod
-    def guards(q: np.ndarray, v: np.ndarray, points: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Values of ``guards_spec`` in order; ``points[k]`` is guard point k in world (m)."""
-
-    # ---- per-step descriptors ------------------------------------------------------------
-    @abstractmethod
-    def step_geometry(self, points: np.ndarray) -> tuple[float, float]:
-        """(step length, step width) in m from the guard points at the strike."""
+    # Kernels are plain functions (staticmethod-wrapped module-level functions):
+    #   control(t, q, v, p) -> actuator efforts (N m) within the step
+    #   guards(q, v, points, p) -> values of guards_spec in order; points[k] is guard point k (m)
+    #   strike_check(points, p) -> 0 for a landing, k > 0 for the fall strike_fall_reasons[k - 1]
+    #   step_geometry(points) -> (step length, step width) in m from the guard points at the strike
+    control: staticmethod
+    guards: staticmethod
+    strike_check: staticmethod
+    step_geometry: staticmethod
 
     def x_guess(self) -> np.ndarray:
         """An initial guess of the fixed point (from the robot's config)."""
@@ -172,8 +173,34 @@ class StepMap(ABC):
     def zero_input(self) -> np.ndarray:
         return np.zeros(self.nu)
 
+    def bout(self, x0, x_star, u_star, K, limits, input_index, W):
+        """Iterate the closed loop u = clip(u* - K (x - x*)) (on the inputs ``input_index``)
+        over the disturbance rows ``W``, one per step, until the rows run out or a step fails.
+
+        Returns (steps completed, Outcome of the last step, its reason, mean positive
+        work per step by joint, mean speed). Engines may override this with a faster loop.
+        """
+        x = np.asarray(x0, float)
+        work = dict.fromkeys(self.robot.joint_names, 0.0)
+        speed = 0.0
+        for n in range(len(W)):
+            u = self.zero_input()
+            u[list(input_index)] = np.clip(u_star - K @ (x - x_star), *limits)
+            x, info = self.step(x, u, W[n])
+            if not info.ok:
+                return n, info.outcome, info.reason, _per_step(work, n), speed / n if n else float("nan")
+            for j, value in info.positive_work.items():
+                work[j] += value
+            speed += info.speed
+        n = len(W)
+        return n, Outcome.STEP, "", _per_step(work, n), speed / n if n else float("nan")
+
     def zero_disturbance(self) -> np.ndarray:
         return np.zeros(self.nw)
+
+
+def _per_step(total: dict[str, float], n: int) -> dict[str, float]:
+    return {k: v / n for k, v in total.items()} if n else {}
 
 
 def check_step_map(step_map: StepMap, x0: np.ndarray | None = None) -> StepInfo:

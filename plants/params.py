@@ -118,14 +118,15 @@ def from_mapping(cls: type, data: Mapping[str, Any], path: str) -> Any:
                 raise ConfigError(f"Missing key '{key}': {f.metadata.get('doc') or _type_name(hints[name])}")
             continue
         value, tp = data[name], hints[name]
-        if dataclasses.is_dataclass(tp) and isinstance(value, Mapping):
-            kwargs[name] = from_mapping(tp, value, key)
+        nested = [a for a in (typing.get_args(tp) or (tp,)) if dataclasses.is_dataclass(a)]
+        if nested and isinstance(value, Mapping):
+            kwargs[name] = from_mapping(nested[0], value, key)
             continue
         if not _type_ok(value, tp):
             raise ConfigError(f"'{key}' must be {_type_name(tp)}, got {value!r} ({type(value).__name__})")
         check = f.metadata.get("check")
         items = value if isinstance(value, Sequence) and not isinstance(value, str) else [value]
-        if check is not None:
+        if check is not None and value is not None:
             for item in items:
                 if item not in check:
                     near = ""

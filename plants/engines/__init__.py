@@ -2,6 +2,8 @@
 
 ``drake``: Drake's Simulator over a LeafSystem whose dynamics come from the MultibodyPlant,
 guards as witness functions and the strike as an unrestricted-update event (the reference).
+``compiled``: the same model generated from the plant through Drake's symbolic type and
+compiled with numba together with a Dormand-Prince loop (the fast engine).
 """
 from __future__ import annotations
 
@@ -11,11 +13,9 @@ from ..registry import Registry
 ENGINES: Registry = Registry("engine")
 
 
-def make_step_map(robot: WalkingRobot, engine: str = "drake", **settings) -> StepMap:
+def make_step_map(robot: WalkingRobot, engine: str = "compiled", **settings) -> StepMap:
     """The step map of ``robot`` on the named engine; ``settings`` are the engine's options."""
-    if not ENGINES:
-        from . import drake  # noqa: F401  (registers itself)
     return ENGINES[engine](robot, **settings)
 
 
-from . import drake  # noqa: E402,F401
+from . import compiled, drake  # noqa: E402,F401  (register themselves)

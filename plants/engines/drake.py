@@ -196,6 +196,13 @@ class DrakeStepMap(StepMap):
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
         self._armed = self.system.guard_values(ctx) > 0.0
         self._fired, self._steps, self.system.strike = [], 0, None
+        s = self.settings
+        integ = self.simulator.get_mutable_integrator()
+        integ.Reset()  # forget the previous call's step sizes: step() is a pure function of (x, u, w)
+        integ.set_maximum_step_size(s.max_step)
+        integ.set_target_accuracy(s.accuracy)
+        integ.set_requested_minimum_step_size(s.min_step)
+        integ.set_throw_on_minimum_step_size_violation(True)
         try:
             self.simulator.Initialize()
             status = self.simulator.AdvanceTo(robot.max_step_time)
@@ -209,6 +216,11 @@ class DrakeStepMap(StepMap):
                 xs = ctx.get_continuous_state_vector().CopyToVector()[:robot.nx]
                 return xs, StepInfo(Outcome.FALL, falls[0], time=ctx.get_time())
             assert strike is not None
+            q_pre = ctx.get_continuous_state_vector().CopyToVector()[:nq]
+            check = int(robot.strike_check(model.points(q_pre), p))
+            if check:
+                xs = ctx.get_continuous_state_vector().CopyToVector()[:robot.nx]
+                return xs, StepInfo(Outcome.FALL, robot.strike_fall_reasons[check - 1], time=ctx.get_time())
             self.simulator.AdvancePendingEvents()  # applies the strike reset (unrestricted update)
         except RuntimeError as err:  # minimum step size, non-finite derivatives, ...
             return x, StepInfo(Outcome.SOLVER_FAILURE, f"drake: {str(err).splitlines()[0]}", time=ctx.get_time())
@@ -217,7 +229,7 @@ class DrakeStepMap(StepMap):
         if not np.all(np.isfinite(x_next)):
             return x, StepInfo(Outcome.SOLVER_FAILURE, "non-finite state", time=ctx.get_time())
         strike_info = self.system.strike
-        length, width = robot.step_geometry(strike_info["points"])
+        length, width = map(float, robot.step_geometry(strike_info["points"]))
         period = ctx.get_time()
         return x_next, StepInfo(
             Outcome.STEP,

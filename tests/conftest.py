@@ -1,0 +1,41 @@
+"""Shared fixtures: composed configs, a temporary artifact store, and cached step maps."""
+from __future__ import annotations
+
+import functools
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+CONF = ROOT / "conf"
+
+
+def compose(overrides: list[str] | None = None):
+    """The composed Hydra config for ``overrides``, as ``python -m pipeline`` would see it."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return hydra_compose("config", overrides=overrides or [], return_hydra_config=False)
+
+
+@pytest.fixture
+def store_dir(tmp_path):
+    return tmp_path / "artifacts"
+
+
+@functools.lru_cache(maxsize=None)
+def step_map(engine: str = "compiled", **settings):
+    from plants import make_robot
+    from plants.engines import make_step_map
+
+    return make_step_map(make_robot("compass_gait"), engine, **settings)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _codegen_cache(tmp_path_factory):
+    """Tests share one generated-code cache unless the developer set LEGSIM_CACHE."""
+    if "LEGSIM_CACHE" not in os.environ:
+        os.environ["LEGSIM_CACHE"] = str(tmp_path_factory.mktemp("codegen"))
+    yield

@@ -1,0 +1,69 @@
+"""Config schemas: every option of every group composes and validates; bad input fails clearly."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import CONF, compose
+from pipeline.registry import DESIGNS, DISTURBANCES
+from pipeline.schema import check_overrides, group_options, validate
+from plants import ROBOTS, ConfigError
+from plants.engines import ENGINES
+
+
+def test_default_config_validates():
+    study = validate(compose())
+    assert study.robot.name == "compass_gait"
+    assert study.design.lqr.Q == [1.0] * 4  # a scalar weight becomes the diagonal
+
+
+@pytest.mark.parametrize("group", ["robot", "controller", "disturbance", "design", "evaluation", "engine"])
+def test_every_option_of_every_group_validates(group):
+    options = group_options(group)
+    assert options, f"conf/{group} is empty"
+    for option in options:
+        validate(compose([f"{group}={option}"]))
+
+
+@pytest.mark.parametrize("group, registry", [("robot", ROBOTS), ("engine", ENGINES), ("disturbance", DISTURBANCES), ("design", DESIGNS)])
+def test_conf_options_and_registries_agree(group, registry):
+    assert set(group_options(group)) == set(registry), f"conf/{group}/*.yaml and the {group} registry differ"
+
+
+@pytest.mark.parametrize("override, expected", [
+    (["robot.params.mass_hip=-1"], "'robot.params.mass_hip' must be a number in (0, inf) kg, got -1"),
+    (["+robot.params.mass_hipp=3"], "Did you mean 'robot.params.mass_hip'?"),
+    (["evaluation.n_steps=0"], "'config.evaluation.n_steps' must be a number in [1, inf) steps, got 0"),
+    (["evaluation.n_steps=ten"], "'config.evaluation.n_steps' must be int, got 'ten'"),
+    (["engine.settings.integrator=rk4"], "must be one of 'runge_kutta3', 'runge_kutta5'"),
+    (["controller.inputs=[hip_torq]"], "Did you mean 'hip_torque'?"),
+    (["controller.nominal=[0.0,1.0]"], "'controller.nominal' needs 1 values"),
+    (["design.lqr.Q=[1.0,2.0]"], "'design.lqr.Q' must have 4 entries"),
+    (["+design.cmaes.populaton=3"], "Did you mean 'config.design.cmaes.population'?"),
+    (["design.cmaes.sigma0=0"], "'config.design.cmaes.sigma0' must be a number in (0, inf)"),
+])
+def test_bad_values_name_key_value_and_allowed(override, expected):
+    if "engine.settings.integrator" in override[0]:
+        override = ["engine=drake", *override]
+    with pytest.raises(ConfigError) as err:
+        validate(compose(override))
+    assert expected in str(err.value)
+
+
+def test_misspelt_group_option_names_the_nearest():
+    with pytest.raises(ConfigError, match=r"Unknown robot 'compas_gait'.*Allowed: compass_gait.*Did you mean 'compass_gait'"):
+        check_overrides(["robot=compas_gait"])
+    with pytest.raises(ConfigError, match="Did you mean 'cmaes'"):
+        check_overrides(["design=lqr,cmaess"])
+    check_overrides(["design=lqr,cmaes", "evaluation.n_steps=3", "hydra.run.dir=x"])  # fine
+
+
+def test_misspelt_override_key_names_the_nearest():
+    with pytest.raises(ConfigError, match=r"Unknown key 'robot.params.mass_hipp'.*Did you mean 'robot.params.mass_hip'"):
+        check_overrides(["robot.params.mass_hipp=3"])
+    with pytest.raises(ConfigError, match=r"Did you mean 'design.cmaes.population'"):
+        check_overrides(["design=cmaes", "design.cmaes.populaton=3"])
+
+
+def test_every_yaml_is_listed_in_the_conf_tree():
+    groups = sorted(p.name for p in CONF.iterdir() if p.is_dir())
+    assert {"robot", "controller", "disturbance", "design", "evaluation", "engine"} <= set(groups)
