@@ -43,27 +43,26 @@ class CompassGaitParams:
 
 
 # Kernels over p = [tan(slope), min hip height (m), min strike distance (m), hip torque (N m),
-# ground height (m)]: plain NumPy, so that the compiled engine compiles these very functions.
-def _above_ground(points, p):
-    """Swing-foot height above the landing patch (ramp through the stance foot, raised by w)."""
-    return points[0, 2] - (p[4] - p[0] * points[0, 0])
+# ground height (m)]: plain NumPy, self-contained, so that the compiled engine compiles these
+# very functions (a helper would have to be compiled too).
+def control(t, q, v, p, tau):
+    tau[0] = p[3]
 
 
-def control(t, q, v, p):
-    return np.array([p[3]])
-
-
-def guards(q, v, points, p):
+def guards(q, v, points, p, g):
     # With equal legs the swing foot passes through the ground as it swings past the stance
     # foot (Drake's CompassGait ignores that scuff the same way): it can strike only once it
     # is min_strike_distance ahead, where the landing patch begins.
-    strike = max(_above_ground(points, p), p[2] - points[0, 0])
-    return np.array([strike, v[0], points[1, 2] - p[1]])
+    above_ground = points[0, 2] - (p[4] - p[0] * points[0, 0])  # ramp through the stance foot, raised by w
+    g[0] = max(above_ground, p[2] - points[0, 0])  # strike
+    g[1] = v[0]  # stance rate: falling backward when it reaches zero
+    g[2] = points[1, 2] - p[1]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
     """0 for a landing; 1 ('tripped') when the foot is under the landing patch as it reaches it."""
-    return 1 if _above_ground(points, p) < -1e-6 else 0
+    above_ground = points[0, 2] - (p[4] - p[0] * points[0, 0])
+    return 1 if above_ground < -1e-6 else 0
 
 
 def step_geometry(points):

@@ -98,6 +98,16 @@ class WalkingRobot(ABC):
     def __init__(self, params: Any):
         self.params = params
 
+    def guard_values(self, q, v, points, p) -> np.ndarray:
+        g = np.empty(len(self.guards_spec))
+        self.guards(q, v, points, p, g)
+        return g
+
+    def efforts(self, t, q, v, p) -> np.ndarray:
+        tau = np.empty(len(self.joint_names))
+        self.control(t, q, v, p, tau)
+        return tau
+
     @property
     def nq(self) -> int:
         return len(self.state_names) // 2
@@ -134,9 +144,10 @@ class WalkingRobot(ABC):
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         return np.concatenate([self.constants(), np.asarray(u, float), np.asarray(w, float)])
 
-    # Kernels are plain functions (staticmethod-wrapped module-level functions):
-    #   control(t, q, v, p) -> actuator efforts (N m) within the step
-    #   guards(q, v, points, p) -> values of guards_spec in order; points[k] is guard point k (m)
+    # Kernels are plain, self-contained functions (staticmethod-wrapped module-level functions)
+    # that write into their last argument, so that compiled code allocates nothing per call:
+    #   control(t, q, v, p, tau): tau[:] = actuator efforts (N m) within the step
+    #   guards(q, v, points, p, g): g[:] = values of guards_spec in order; points[k] is guard point k (m)
     #   strike_check(points, p) -> 0 for a landing, k > 0 for the fall strike_fall_reasons[k - 1]
     #   step_geometry(points) -> (step length, step width) in m from the guard points at the strike
     control: staticmethod

@@ -51,7 +51,7 @@ def total_energy(x):
 def guards(x, w=0.0, u=0.0):
     q, v = np.asarray(x[:2], float), np.asarray(x[2:], float)
     p = ROBOT.kernel_params(np.array([u]), np.array([w]))
-    return ROBOT.guards(q, v, MODEL.points(q), p)
+    return ROBOT.guard_values(q, v, MODEL.points(q), p)
 
 
 def strike_guard(x, w=0.0):

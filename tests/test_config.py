@@ -64,6 +64,14 @@ def test_misspelt_override_key_names_the_nearest():
         check_overrides(["design=cmaes", "design.cmaes.populaton=3"])
 
 
+@pytest.mark.parametrize("experiment", group_options("experiment"))
+def test_every_experiment_preset_validates(experiment):
+    validate(compose([f"+experiment={experiment}"]))
+    check_overrides([f"+experiment={experiment}"])
+    with pytest.raises(ConfigError, match=f"Did you mean '{experiment}'"):
+        check_overrides([f"+experiment={experiment}x"])
+
+
 def test_every_yaml_is_listed_in_the_conf_tree():
     groups = sorted(p.name for p in CONF.iterdir() if p.is_dir())
     assert {"robot", "controller", "disturbance", "design", "evaluation", "engine"} <= set(groups)

@@ -123,12 +123,12 @@ def _make_system(model: PlantModel):
         def guard_values(self, ctx):
             q, v, _ = self._unpack(ctx)
             p = ctx.get_numeric_parameter(0).get_value()
-            return robot.guards(q, v, model.points(q), p)
+            return robot.guard_values(q, v, model.points(q), p)
 
         def DoCalcTimeDerivatives(self, ctx, derivatives):
             q, v, _ = self._unpack(ctx)
             p = ctx.get_numeric_parameter(0).get_value()
-            tau = np.asarray(robot.control(ctx.get_time(), q, v, p), float)
+            tau = robot.efforts(ctx.get_time(), q, v, p)
             vdot = model.acceleration(q, v, tau)
             power = np.maximum(0.0, tau * (model.B.T @ v))
             derivatives.get_mutable_vector().SetFromVector(np.concatenate([model.qdot(q, v), vdot, power]))

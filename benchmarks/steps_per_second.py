@@ -1,0 +1,148 @@
+"""Walking steps per second on one core, at equal achieved accuracy of the step map.
+
+Engines: our compiled engine (whole bouts in compiled code), our Drake engine (Simulator
+over Python callbacks) and Drake's own C++ ``pydrake.examples.CompassGait`` under its
+Simulator (given its best: integrator target accuracy set, RK3 and RK5 both tried, run as
+one continuous simulation with no Python in the loop). Achieved accuracy is the largest
+error of the state after the strike, over several starts near the limit cycle, against our
+Drake engine at accuracy 1e-13. Prints one table and the ratios.
+
+    python benchmarks/steps_per_second.py [--robot compass_gait] [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from pipeline.limit_cycle import fixed_point  # noqa: E402
+from plants import make_robot  # noqa: E402
+from plants.engines import make_step_map  # noqa: E402
+
+
+def starts_and_references(robot, x_star, n=6, seed=0):
+    ref = make_step_map(robot, "drake", accuracy=1e-13)
+    rng = np.random.default_rng(seed)
+    starts = [x_star + 1e-3 * rng.standard_normal(robot.nx) * np.array([1, 1, 5, 5][: robot.nx] if robot.nx == 4 else 1) for _ in range(n)]
+    refs = []
+    for x in starts:
+        x1, info = ref.step(x, ref.zero_input(), ref.zero_disturbance())
+        assert info.ok, info
+        refs.append(x1)
+    return starts, refs
+
+
+def achieved_error(step, starts, refs) -> float:
+    return max(float(np.max(np.abs(step(x) - r))) for x, r in zip(starts, refs))
+
+
+def timed(fn, min_seconds: float) -> float:
+    """Calls of fn per second over at least min_seconds (fn returns the steps it took)."""
+    steps, t0 = 0, time.perf_counter()
+    while True:
+        steps += fn()
+        dt = time.perf_counter() - t0
+        if dt >= min_seconds:
+            return steps / dt
+
+
+def ours(robot, engine, settings, x_star, starts, refs, seconds):
+    sm = make_step_map(robot, engine, **settings)
+    u, w = sm.zero_input(), sm.zero_disturbance()
+    err = achieved_error(lambda x: sm.step(x, u, w)[0], starts, refs)
+    n = 200 if engine == "compiled" else 3
+    W = np.zeros((n, sm.nw))
+    K = np.zeros((sm.nu, sm.nx))
+    rate = timed(lambda: sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W)[0], seconds)
+    return err, rate
+
+
+def drake_cpp(x_star, integrator, accuracy, starts, refs, seconds):
+    from pydrake.examples import CompassGait
+    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+
+    from plants.reference import DrakeCompassGaitMap, from_drake, to_drake
+
+    m = DrakeCompassGaitMap(accuracy=accuracy, integrator=integrator)
+    err = achieved_error(lambda x: from_drake(m.step(to_drake(x))[0]), starts, refs)
+    # Throughput: one continuous simulation from the fixed point; steps counted by the toe.
+    cg = CompassGait()
+    sim = Simulator(cg)
+    ctx = sim.get_mutable_context()
+    ctx.SetAccuracy(accuracy)
+    ResetIntegratorFromFlags(sim, integrator, 0.05)
+    sim.get_mutable_integrator().set_target_accuracy(accuracy)
+    cg.get_input_port(0).FixValue(ctx, [0.0])
+    ctx.get_mutable_continuous_state_vector().SetFromVector(to_drake(x_star))
+    sim.Initialize()
+    _, _, advance = m.step(to_drake(x_star))
+    t_end, t0 = 0.0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        t_end += 20.0
+        sim.AdvanceTo(t_end)
+    dt = time.perf_counter() - t0
+    steps = ctx.get_discrete_state_vector()[0] / advance
+    return err, steps / dt
+
+
+def best_at(rows, target):
+    ok = [r for r in rows if r["error"] <= target]
+    return max(ok, key=lambda r: r["steps_per_s"]) if ok else None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--robot", default="compass_gait")
+    ap.add_argument("--quick", action="store_true", help="shorter timings (0.3 s per setting)")
+    args = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
+    except (AttributeError, OSError):
+        pass
+    seconds = 0.3 if args.quick else 1.5
+    robot = make_robot(args.robot)
+    t0 = time.perf_counter()
+    compiled = make_step_map(robot, "compiled", tolerance=1e-12)
+    info = compiled.module.BUILD_INFO
+    print(f"compiled engine for {robot.name}: build (generation + compile, or cache load) {time.perf_counter() - t0:.1f} s; "
+          f"generation {info['single_support']['generate_seconds'] + info['impact']['generate_seconds']:.2f} s "
+          f"(0 = from the cache); first step {info['seconds_to_first_step']:.2f} s")
+    fp = fixed_point(compiled, robot.x_guess(), compiled.zero_input(), compiled.zero_disturbance(), 1e-11, 20, 1e-6)
+    starts, refs = starts_and_references(robot, fp.x)
+
+    rows = []
+    for tol in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
+        err, rate = ours(robot, "compiled", {"tolerance": tol}, fp.x, starts, refs, seconds)
+        rows.append({"engine": "compiled (ours)", "setting": f"DP5 tol {tol:g}", "error": err, "steps_per_s": rate})
+    for integ in ("runge_kutta3", "runge_kutta5"):
+        for acc in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
+            err, rate = ours(robot, "drake", {"accuracy": acc, "integrator": integ}, fp.x, starts, refs, seconds)
+            rows.append({"engine": "drake (ours, MultibodyPlant)", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
+    if robot.name == "compass_gait":
+        for integ in ("runge_kutta3", "runge_kutta5"):
+            for acc in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
+                err, rate = drake_cpp(fp.x, integ, acc, starts, refs, seconds)
+                rows.append({"engine": "Drake C++ CompassGait", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
+
+    print(f"\n{'engine':30s} {'setting':28s} {'achieved error':>15s} {'steps/s':>12s}")
+    for r in rows:
+        print(f"{r['engine']:30s} {r['setting']:28s} {r['error']:15.2e} {r['steps_per_s']:12.1f}")
+    engines = list(dict.fromkeys(r["engine"] for r in rows))
+    for target in (1e-6, 1e-8):
+        print(f"\nat achieved accuracy <= {target:g} (fastest setting of each engine):")
+        best = {e: best_at([r for r in rows if r["engine"] == e], target) for e in engines}
+        for e, b in best.items():
+            print(f"  {e:30s} " + (f"{b['steps_per_s']:10.1f} steps/s  ({b['setting']}, error {b['error']:.1e})" if b else "not reached"))
+        c = best.get("compiled (ours)")
+        for e, b in best.items():
+            if c and b and e != "compiled (ours)":
+                print(f"  compiled / {e}: {c['steps_per_s'] / b['steps_per_s']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

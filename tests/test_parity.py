@@ -1,0 +1,88 @@
+"""Parity: the compiled engine and the Drake reference agree on every registered robot."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.disturbances import GroundHeight, disturbance_matrix
+from pipeline.limit_cycle import fixed_point, jacobian
+from plants import ROBOTS, Outcome, check_step_map, make_robot
+from plants.engines import make_step_map
+
+TIGHT = {"drake": {"accuracy": 1e-12}, "compiled": {"tolerance": 1e-12}}
+
+
+@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def engines(request):
+    robot = make_robot(request.param)
+    return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}
+
+
+@pytest.fixture(scope="module")
+def fixed_points(engines):
+    robot, maps = engines
+    out = {}
+    for name, sm in maps.items():
+        u, w = sm.zero_input(), sm.zero_disturbance()
+        out[name] = fixed_point(sm, robot.x_guess(), u, w, tolerance=1e-11, max_iterations=20, fd_step=1e-6)
+    return out
+
+
+def test_same_fixed_point(fixed_points):
+    d, c = fixed_points["drake"], fixed_points["compiled"]
+    assert np.max(np.abs(d.x - c.x)) < 1e-8
+    assert abs(d.info.period - c.info.period) < 1e-8
+    assert abs(d.info.step_length - c.info.step_length) < 1e-8
+    for j in d.info.positive_work:
+        assert d.info.positive_work[j] == pytest.approx(c.info.positive_work[j], abs=1e-8)
+    assert d.info.impact_loss == pytest.approx(c.info.impact_loss, rel=1e-8)
+
+
+def test_same_step_map_jacobian(engines, fixed_points):
+    robot, maps = engines
+    x = fixed_points["drake"].x
+    J = {}
+    for name, sm in maps.items():
+        u, w = sm.zero_input(), sm.zero_disturbance()
+        J[name] = np.hstack([
+            jacobian(lambda z: sm.step(z, u, w)[0], x, 1e-5),
+            jacobian(lambda du: sm.step(x, u + du, w)[0], np.zeros(sm.nu), 1e-5),
+            jacobian(lambda dw: sm.step(x, u, w + dw)[0], np.zeros(sm.nw), 1e-5),
+        ])
+    scale = np.max(np.abs(J["drake"]))
+    assert np.max(np.abs(J["drake"] - J["compiled"])) / scale < 1e-6
+
+
+def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
+    robot, maps = engines
+    x_star = fixed_points["drake"].x
+    unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=40)
+    results = {}
+    for magnitude in (0.0005, 0.05):
+        W = disturbance_matrix(GroundHeight(), robot.disturbance_names, unit, magnitude)
+        for name, sm in maps.items():
+            K = np.zeros((sm.nu, sm.nx))
+            results[name, magnitude] = sm.bout(x_star, x_star, sm.zero_input(), K, (-1e9, 1e9), np.arange(sm.nu), W)[:3]
+    for magnitude in (0.0005, 0.05):
+        assert results["drake", magnitude] == results["compiled", magnitude]
+    assert results["compiled", 0.05][1] is Outcome.FALL  # the large one falls, the small one walks
+    assert results["compiled", 0.0005][1] is Outcome.STEP
+
+
+def test_compiled_engine_conforms(engines):
+    check_step_map(engines[1]["compiled"])
+
+
+def test_compiled_failures_are_typed():
+    robot = make_robot("compass_gait")
+    x = robot.x_guess()
+    sm = make_step_map(robot, "compiled", max_integrator_steps=3)
+    assert sm.step(x, [0.0], [0.0])[1].outcome is Outcome.SOLVER_FAILURE
+    slow = x.copy()
+    slow[2] = 0.3
+    _, info = make_step_map(robot, "compiled").step(slow, [0.0], [0.0])
+    assert info.outcome is Outcome.FALL and info.reason == "fell_backward"
+    _, info = make_step_map(make_robot("compass_gait", {"max_step_time": 0.05}), "compiled").step(x, [0.0], [0.0])
+    assert info.outcome is Outcome.FALL and info.reason == "stall"
+    _, info = make_step_map(robot, "compiled").step(x, [0.0], [0.05])
+    assert info.outcome is Outcome.FALL and info.reason == "tripped"

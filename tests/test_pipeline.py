@@ -1,0 +1,199 @@
+"""The pipeline end to end on tiny budgets: stages, caching, resumption, report, CLI, DVC."""
+from __future__ import annotations
+
+import html.parser
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, compose
+from pipeline import design as design_module
+from pipeline.evaluation import Policy, max_tolerable_disturbance
+from pipeline.registry import DISTURBANCES
+from pipeline.schema import validate
+from pipeline.stages import matrix, run_study
+from pipeline.store import ArtifactStore
+from reports import write_report
+
+TINY = ["evaluation=quick", "evaluation.n_steps=8"]
+TINY_CMAES = ["design.cmaes.population=4", "design.cmaes.max_generations=2", "design.cmaes.workers=1"]
+
+
+def study(overrides, store):
+    extra = TINY_CMAES if "design=cmaes" in overrides else []
+    return validate(compose([*TINY, *extra, f"store={store}", *overrides]))
+
+
+@pytest.fixture(scope="module")
+def cmaes_run(tmp_path_factory):
+    store = tmp_path_factory.mktemp("artifacts")
+    s = study(["design=cmaes"], store)
+    return s, run_study(s, ArtifactStore(store)), store
+
+
+def test_all_stages_run_and_agree(cmaes_run):
+    s, run, _ = cmaes_run
+    arts = run.artifacts
+    assert list(arts) == ["limit_cycle", "linearize", "lqr", "cmaes", "evaluate"]
+    assert arts["limit_cycle"].summary["residual"] <= s.limit_cycle.tolerance
+    assert arts["limit_cycle"].summary["period_s"] == pytest.approx(0.73446, abs=1e-4)
+    A, B = matrix(arts["linearize"], "A"), matrix(arts["linearize"], "B")
+    K = matrix(arts["lqr"], "K")
+    assert A.shape == (4, 4) and B.shape == (4, 1) and K.shape == (1, 4)
+    assert arts["linearize"].summary["halving_change"] < s.linearize.halving_tolerance
+    # The LQR gain stabilizes the linear map (and the passive gait is already stable).
+    assert arts["lqr"].summary["closed_loop_max_multiplier"] < 1.0
+    assert arts["linearize"].summary["open_loop_max_multiplier"] < 1.0
+    hist = arts["cmaes"].table
+    assert list(hist["generation"]) == [0, 1, 2]
+    assert np.all(np.diff(hist["h_best_so_far"]) >= 0)  # best so far never gets worse
+    ev = arts["evaluate"].summary
+    assert ev["gains_from"] == "cmaes" and ev["h_mean"] == pytest.approx(arts["cmaes"].summary["h_best"])
+    assert ev["h_mean"] > 0 and ev["closed_loop_max_multiplier"] > 0
+
+
+def test_second_identical_run_recomputes_nothing(cmaes_run, caplog):
+    s, _, store = cmaes_run
+    with caplog.at_level("INFO", logger="pipeline"):
+        again = run_study(s, ArtifactStore(store))
+    assert all(a.cached for a in again.artifacts.values())
+    assert "computed artifact" not in caplog.text and caplog.text.count("cached artifact") == 5
+
+
+def test_changing_one_stage_recomputes_it_and_later_ones_only(cmaes_run):
+    s, first, store = cmaes_run
+    s2 = study(["design=cmaes", "design.lqr.R=3.0"], store)
+    run = run_study(s2, ArtifactStore(store))
+    cached = {k: a.cached for k, a in run.artifacts.items()}
+    assert cached == {"limit_cycle": True, "linearize": True, "lqr": False, "cmaes": False, "evaluate": False}
+
+
+def test_tolerance_search_brackets_a_fall(cmaes_run):
+    s, run, _ = cmaes_run
+    ev = run.artifacts["evaluate"]
+    t = ev.table
+    h, fail = ev.summary["h_per_pattern"][0], ev.summary["first_failure"][0]
+    assert h < fail
+    assert bool(t[t["magnitude"] == h]["survived"].iloc[0]) and not bool(t[t["magnitude"] == fail]["survived"].iloc[0])
+    assert (fail - h) <= s.evaluation.bisection_tolerance * fail
+    assert set(t[~t["survived"]]["outcome"]) <= {"fall", "solver_failure"}
+
+
+def test_common_random_numbers_give_the_same_tolerance(cmaes_run):
+    from conftest import step_map as cached_step_map
+
+    s, run, _ = cmaes_run
+    lc, K = run.artifacts["limit_cycle"], matrix(run.artifacts["lqr"], "K")
+    sm = cached_step_map("compiled", **s.engine.settings)
+    policy = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), K, tuple(s.controller.limits), np.array([0]))
+    a = max_tolerable_disturbance(sm, policy, DISTURBANCES["ground_height"], s.evaluation, 0)
+    b = max_tolerable_disturbance(sm, policy, DISTURBANCES["ground_height"], s.evaluation, 0)
+    assert a.magnitude == b.magnitude and [m for m, _ in a.trials] == [m for m, _ in b.trials]
+
+
+def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    s = study(["design=cmaes", "design.cmaes.max_generations=3"], tmp_path / "a")
+    full = run_study(s, ArtifactStore(tmp_path / "a")).artifacts["cmaes"].table
+
+    s2 = study(["design=cmaes", "design.cmaes.max_generations=3"], tmp_path / "b")
+    real = design_module.atomic_write_bytes
+    writes = []
+
+    def killed_after_first_generation(path, data):
+        real(path, data)
+        writes.append(path)
+        if len(writes) == 1:
+            raise KeyboardInterrupt("killed")
+
+    monkeypatch.setattr(design_module, "atomic_write_bytes", killed_after_first_generation)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(s2, ArtifactStore(tmp_path / "b"))
+    assert not list((tmp_path / "b" / "cmaes").glob("*.parquet"))  # no half-made artifact
+    ckpts = list((tmp_path / "b" / "cmaes").glob("*.ckpt.pkl"))
+    assert len(ckpts) == 1
+    evaluations = []
+    real_eval = design_module.evaluate_gain
+    monkeypatch.setattr(design_module, "evaluate_gain", lambda spec, k: evaluations.append(1) or real_eval(spec, k))
+    resumed = run_study(s2, ArtifactStore(tmp_path / "b")).artifacts["cmaes"].table
+    # Generation 0 (the seed) and 1 were not evaluated again; the history equals an unbroken run.
+    assert len(evaluations) == 2 * s2.design.cmaes.population
+    np.testing.assert_array_equal(resumed["f_best"].to_numpy(), full["f_best"].to_numpy())
+
+
+class _Parser(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.tags, self.stack = [], []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        if tag not in ("meta", "br", "img", "link", "input", "hr", "col"):
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self.tags.append(tag)
+
+    def handle_endtag(self, tag):
+        if self.stack and self.stack[-1] == tag:
+            self.stack.pop()
+
+
+def test_report_is_self_contained_and_complete(cmaes_run, tmp_path):
+    s, run, _ = cmaes_run
+    path = write_report(run, tmp_path / "report.html", overrides=["design=cmaes"])
+    text = path.read_text()
+    p = _Parser()
+    p.feed(text)
+    assert p.stack == [], f"unclosed tags: {p.stack}"
+    assert p.tags.count("svg") == 2  # CMA-ES convergence and the tolerance search
+    assert p.tags.count("table") >= 10
+    for section in ("Limit cycle", "Floquet", "Gains", "CMA-ES", "Tolerance per controller", "Provenance"):
+        assert section in text
+    for art in run.artifacts.values():
+        assert art.key in text  # every artifact key is shown beside its numbers
+    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text  # no network
+
+
+def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "pipeline", *TINY, "design=lqr", f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
+    out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"report: {tmp_path / 'run' / 'report.html'}" in out.stdout
+    assert (tmp_path / "run" / "report.html").is_file()
+    again = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and "computed artifact" not in again.stderr + again.stdout
+    assert (again.stderr + again.stdout).count("cached artifact") == 4
+
+
+def test_cli_bad_config_fails_before_simulating(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for bad, says in [("robot=compas_gait", "Did you mean 'compass_gait'"),
+                      ("evaluation.n_stepz=5", "Did you mean 'evaluation.n_steps'"),
+                      ("robot.params.slope=2.0", "'robot.params.slope' must be a number in [-0.5, 0.5] rad, got 2.0")]:
+        out = subprocess.run([sys.executable, "-m", "pipeline", bad, f"store={tmp_path}", f"hydra.run.dir={tmp_path / 'run'}"],
+                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2, (bad, out.stdout, out.stderr[-2000:])
+        assert says in out.stderr
+        assert not (tmp_path / "limit_cycle").exists()  # nothing was simulated
+
+
+def test_dvc_repro_runs_then_does_nothing(tmp_path):
+    dvc = shutil.which("dvc") or os.path.join(os.path.dirname(sys.executable), "dvc")
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    work = tmp_path / "repo"
+    for f in files:
+        (work / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, work / f)
+    subprocess.run(["git", "init", "-q"], cwd=work, check=True)
+    env = {**os.environ, "PYTHONPATH": str(work)}
+    first = subprocess.run([dvc, "repro", "smoke"], cwd=work, env=env, capture_output=True, text=True, timeout=900)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    assert (work / "results" / "smoke" / "report.html").is_file()
+    second = subprocess.run([dvc, "repro", "smoke"], cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0
+    assert "didn't change, skipping" in second.stdout and "Running stage" not in second.stdout
