@@ -1,5 +1,5 @@
 # The default study: the compass gait, its hip-torque once-per-step controller, random
-# ground-height patches, LQR refined by a small CMA-ES run. Every key is validated against
+# ground-height patches, LQR refined by a small CMA-ES run, on the compiled engine. Every key is validated against
 # the typed schemas in pipeline/schema.py before any simulation.
 defaults:
   - robot: compass_gait
@@ -7,7 +7,8 @@ defaults:
   - disturbance: ground_height
   - design: cmaes
   - evaluation: default
-  - engine: drake
+  - engine: compiled
+  - override hydra/launcher: joblib   # multirun jobs run in parallel local processes
   - _self_
 
 limit_cycle:
@@ -25,6 +26,8 @@ report_name: report.html
 hydra:
   job:
     chdir: false
+  launcher:
+    n_jobs: 2            # parallel sweep jobs (each may start design.cmaes.workers processes)
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

@@ -43,7 +43,7 @@ def app(cfg: DictConfig) -> float | None:
     path = write_report(run, Path(hc.runtime.output_dir) / study.report_name, overrides=list(hc.overrides.task))
     evaluate = run.artifacts["evaluate"].summary
     print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
-          f"({run.gains_stage} gains); artifacts in {store.root}")
+          f"({run.gains_stage} gains); artifacts in {store.root.resolve()}")
     print(f"report: {path}")
     return float(evaluate["h_mean"])
 

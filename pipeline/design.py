@@ -11,7 +11,6 @@ import os
 import pickle
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,10 +86,12 @@ class Executor:
         self.spec, self.workers = spec, workers
         self._pool = None
         if workers > 1:
-            import multiprocessing as mp
+            # loky (joblib's process pool): fresh interpreters, so nothing Drake-owned crosses a
+            # fork, and it nests inside Hydra's joblib launcher, where multiprocessing's spawn
+            # context cannot start children. Each worker builds one step map and keeps it.
+            from joblib.externals.loky import ProcessPoolExecutor
 
-            # spawn: each worker builds its own Drake objects; nothing Drake-owned crosses a fork.
-            self._pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(max_workers=workers)
 
     def map(self, candidates: list[np.ndarray]) -> list[dict]:
         if self._pool is None:
@@ -99,7 +100,7 @@ class Executor:
 
     def close(self):
         if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
+            self._pool.shutdown(wait=True, kill_workers=True)
 
     def __enter__(self):
         return self
@@ -127,7 +128,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             with open(checkpoint, "rb") as fh:
                 state = pickle.load(fh)
             es, history, best = state["es"], state["history"], state["best"]
-            progress(f"resuming CMA-ES from generation {len(history)} ({checkpoint})")
+            np.random.set_state(state["numpy_random"])  # pycma samples from NumPy's global generator
+            progress(f"resuming CMA-ES after generation {len(history) - 1} ({checkpoint})")
         else:
             t0 = time.perf_counter()
             seed_eval = executor.map([k0])[0]
@@ -137,7 +139,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                         "steps": seed_eval["steps"], "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
-                "tolfun": cfg.tolfun, "verbose": -9,
+                "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "verbose": -9,
             })
             progress(f"CMA-ES seed (LQR gain): h = {best['h']:.4g}")
         while not es.stop() and len(history) <= cfg.max_generations:
@@ -153,7 +155,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                             "h_best": evals[i]["h"], "h_best_so_far": best["h"], "sigma": float(es.sigma),
                             "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
-            atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best}))
+            atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
+                                                         "numpy_random": np.random.get_state()}))
             progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}, "
                      f"best so far {best['h']:.4g}, sigma {es.sigma:.3g}, {history[-1]['wall_time_s']:.1f} s")
     stop = {k: (float(v) if isinstance(v, (int, float)) else str(v)) for k, v in es.stop().items()}

@@ -14,7 +14,7 @@ from typing import Any
 
 from plants import ROBOTS, ConfigError
 from plants.engines import ENGINES
-from plants.params import Interval, Options, from_mapping, param
+from plants.params import Interval, from_mapping, param
 
 from . import disturbances as _disturbances  # noqa: F401  (registers the disturbances)
 from .registry import DESIGNS, DISTURBANCES
@@ -49,13 +49,14 @@ class LqrConfig:
 
 @dataclass
 class CmaesConfig:
-    population: int = param(6, "", Interval(2, None), "candidates per generation")
+    population: int = param(8, "", Interval(2, None), "candidates per generation")
     sigma0: float = param(0.5, "", Interval(0, None, "neither"), "initial step in gain-scale units")
     scale: list[float] | None = param(None, "", Interval(0, None, "neither"), "per-gain scale (null: from K_lqr)")
-    max_generations: int = param(3, "", Interval(1, None), "generation cap")
+    max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
     workers: int = param(2, "", Interval(1, None), "parallel evaluation processes")
     tolfun: float = param(1e-6, "", Interval(0, None), "stop when the cost range falls below this")
+    tolflatfitness: int = param(10, "", Interval(1, None), "generations tolerated with a flat cost (h is quantized by the bisection)")
 
 
 @dataclass
@@ -69,7 +70,7 @@ class DesignConfig:
 class EvaluationConfig:
     name: str = param("default", "", None, "name of the preset")
     n_steps: int = param(100, "steps", Interval(1, None), "steps a bout must survive")
-    patterns: int = param(1, "", Interval(1, None), "random patterns (common random numbers)")
+    patterns: int = param(3, "", Interval(1, None), "random patterns (common random numbers); h is their mean")
     seed: int = param(0, "", Interval(0, None), "seed of the disturbance patterns")
     initial_magnitude: float = param(0.002, "", Interval(0, None, "neither"), "first magnitude tried")
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
@@ -201,9 +202,11 @@ def check_overrides(overrides: list[str]) -> None:
     groups = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir())
     group_overrides, key_overrides = [], []
     for ov in overrides:
-        if "=" not in ov or ov.startswith(("hydra", "+hydra", "~", "+", "++")):
+        if "=" not in ov or ov.lstrip("+~").startswith("hydra"):
             continue
         key, value = ov.split("=", 1)
+        added = key.startswith(("+", "~"))
+        key = key.lstrip("+~")
         if key in groups:
             options = group_options(key)
             for option in value.split(","):
@@ -212,8 +215,8 @@ def check_overrides(overrides: list[str]) -> None:
                     near = difflib.get_close_matches(option, options, n=1)
                     hint = f" Did you mean '{near[0]}'?" if near else ""
                     raise ConfigError(f"Unknown {key} '{option}' in override '{ov}'. Allowed: {', '.join(options)}.{hint}")
-            group_overrides.append(f"{key}={value.split(',')[0].strip()}")
-        elif "." in key or key in ("store", "report_name"):
+            group_overrides.append(f"{'+' if added else ''}{key}={value.split(',')[0].strip()}")
+        elif not added and ("." in key or key in ("store", "report_name")):
             key_overrides.append(key)
     if not key_overrides:
         return

@@ -6,11 +6,9 @@ A stage whose artifact exists is read, not recomputed, and the run says so.
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import asdict, dataclass, field
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -19,7 +17,7 @@ import pandas as pd
 from plants import ROBOTS, make_robot
 from plants.engines import make_step_map
 
-from .design import EvaluationSpec, evaluate_gain, lqr_gain, run_cmaes
+from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .evaluation import Policy, floquet_multipliers, tolerance
 from .limit_cycle import fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
@@ -50,6 +48,7 @@ class _Context:
     def __init__(self, study: StudyConfig):
         self.study = study
         self._step_map = None
+        self.build_seconds = 0.0  # generating, compiling or loading the engine (not a stage's work)
 
     @property
     def step_map(self):
@@ -57,7 +56,8 @@ class _Context:
             s = self.study
             t0 = time.perf_counter()
             self._step_map = make_step_map(make_robot(s.robot.name, s.robot.params), s.engine.name, **s.engine.settings)
-            log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, time.perf_counter() - t0)
+            self.build_seconds = time.perf_counter() - t0
+            log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, self.build_seconds)
         return self._step_map
 
 
@@ -219,8 +219,9 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         t0 = time.perf_counter()
 
         def timed():
+            build_before = ctx.build_seconds
             table, summary = compute(key)
-            summary["wall_time_s"] = time.perf_counter() - t0
+            summary["wall_time_s"] = time.perf_counter() - t0 - (ctx.build_seconds - build_before)
             return table, summary
 
         art = store.get_or_compute(name, key, configs[name], up_keys, timed)

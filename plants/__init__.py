@@ -15,4 +15,4 @@ def make_robot(name: str, params: dict | None = None) -> WalkingRobot:
     from .params import from_mapping
 
     cls = ROBOTS[name]
-    return cls(from_mapping(cls.Params, params or {}, f"robot"))
+    return cls(from_mapping(cls.Params, params or {}, "robot"))

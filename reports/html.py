@@ -8,12 +8,12 @@ from __future__ import annotations
 import html
 import io
 import json
+import re
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from pipeline.store import atomic_write_bytes
 
@@ -69,7 +69,8 @@ def _svg(fig) -> str:
 
     plt.close(fig)
     svg = buf.getvalue()
-    return svg[svg.index("<svg"):]
+    svg = svg[svg.index("<svg"):]
+    return re.sub(r"<metadata>.*?</metadata>", "", svg, flags=re.S)  # RDF block: no value to a reader
 
 
 def _figure(fig, caption: str) -> str:
@@ -116,7 +117,6 @@ def _bouts_figure(art, unit: str) -> str:
 def build_html(run, overrides: list[str] | None = None) -> str:
     s, arts = run.study, run.artifacts
     lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
-    gains = arts[run.gains_stage]
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
              f"<style>{CSS}</style></head><body>"]
     parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")

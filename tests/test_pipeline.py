@@ -120,8 +120,10 @@ def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     monkeypatch.setattr(design_module, "evaluate_gain", lambda spec, k: evaluations.append(1) or real_eval(spec, k))
     resumed = run_study(s2, ArtifactStore(tmp_path / "b")).artifacts["cmaes"].table
     # Generation 0 (the seed) and 1 were not evaluated again; the history equals an unbroken run.
-    assert len(evaluations) == 2 * s2.design.cmaes.population
+    assert len(full) >= 3
+    assert len(evaluations) == (len(full) - 2) * s2.design.cmaes.population
     np.testing.assert_array_equal(resumed["f_best"].to_numpy(), full["f_best"].to_numpy())
+    np.testing.assert_array_equal(resumed["sigma"].to_numpy(), full["sigma"].to_numpy())
 
 
 class _Parser(html.parser.HTMLParser):
@@ -155,7 +157,10 @@ def test_report_is_self_contained_and_complete(cmaes_run, tmp_path):
         assert section in text
     for art in run.artifacts.values():
         assert art.key in text  # every artifact key is shown beside its numbers
-    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text  # no network
+    import re
+
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", text)  # nothing fetched over the network
+    assert "<script src" not in text and "<link" not in text
 
 
 def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
@@ -184,13 +189,16 @@ def test_cli_bad_config_fails_before_simulating(tmp_path):
 
 def test_dvc_repro_runs_then_does_nothing(tmp_path):
     dvc = shutil.which("dvc") or os.path.join(os.path.dirname(sys.executable), "dvc")
-    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
     work = tmp_path / "repo"
     for f in files:
         (work / f).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / f, work / f)
+        if (ROOT / f).is_file():
+            shutil.copy2(ROOT / f, work / f)
     subprocess.run(["git", "init", "-q"], cwd=work, check=True)
-    env = {**os.environ, "PYTHONPATH": str(work)}
+    # dvc.yaml's commands call `python`: this interpreter.
+    env = {**os.environ, "PYTHONPATH": str(work), "PATH": f"{os.path.dirname(sys.executable)}:{os.environ['PATH']}"}
     first = subprocess.run([dvc, "repro", "smoke"], cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     assert (work / "results" / "smoke" / "report.html").is_file()

@@ -1,14 +1,16 @@
 # CMA-ES (pycma, ask/tell) over the gains K, seeded with the LQR gain; cost 1 / h with h the
-# maximum tolerable disturbance. A small budget so that the default study takes minutes.
+# maximum tolerable disturbance. A small budget (the study's was population 30 and 150-300
+# generations) so that the default study takes about a minute on a laptop.
 defaults:
   - lqr
   - _self_
 name: cmaes
 cmaes:
-  population: 6           # the study used 30
+  population: 8           # the study used 30
   sigma0: 0.5             # initial step, in units of the gain scale below
   scale: null             # per-gain scale; null = |K_lqr| + 0.1 * mean |K_lqr|
-  max_generations: 3      # the study ran 150-300
+  max_generations: 12     # the study ran 150-300
   seed: 1
   workers: 2              # parallel evaluation processes (1 = in process)
   tolfun: 1.0e-6
+  tolflatfitness: 10      # generations with all costs equal before stopping (h is quantized by the bisection)

@@ -2,7 +2,7 @@
 # found by growing the magnitude until a fall, then bisecting the bracket.
 name: default
 n_steps: 100              # steps a bout must survive (the study's convergence result)
-patterns: 1               # random patterns (common random numbers for every candidate)
+patterns: 3               # random patterns (common random numbers for every candidate); h is their mean
 seed: 0
 initial_magnitude: 0.002  # m (or N s): first magnitude tried
 growth: 2.0               # magnitude multiplier while no fall

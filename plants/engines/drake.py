@@ -11,7 +11,6 @@ import numpy as np
 
 from ..hybrid import Outcome, StepInfo, StepMap, WalkingRobot
 from ..params import Interval, Options, param
-from ..registry import Registry
 
 @dataclass
 class DrakeEngineSettings:

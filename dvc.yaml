@@ -1,0 +1,25 @@
+# `dvc repro` rebuilds the published studies from scratch; a second `dvc repro` does nothing.
+# Each stage is one command of the README; its report and Parquet artifacts land in results/.
+stages:
+  smoke:
+    # every stage of the pipeline on tiny budgets (about a minute)
+    cmd: python -m pipeline +experiment=smoke store=results/smoke/artifacts hydra.run.dir=results/smoke
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/smoke:
+          cache: false
+  compass_gait:
+    # the compass-gait study: LQR and CMA-ES designs against random ground-height patches
+    cmd: python -m pipeline -m +experiment=compass_gait design=lqr,cmaes store=results/compass_gait/artifacts hydra.sweep.dir=results/compass_gait/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/compass_gait:
+          cache: false
