@@ -3,7 +3,9 @@
 Engines: our compiled engine (whole bouts in compiled code), our Drake engine (Simulator
 over Python callbacks) and Drake's own C++ ``pydrake.examples.CompassGait`` under its
 Simulator (given its best: integrator target accuracy set, RK3 and RK5 both tried, run as
-one continuous simulation with no Python in the loop). Achieved accuracy is the largest
+one continuous simulation with no Python in the loop, max step 0.05 s). Our compiled engine
+runs at its defaults (max step 0.25 s) with both of its integrators, DOP853 and DP5; it and
+Drake's C++ get the same grid of tolerances / target accuracies. Achieved accuracy is the largest
 error of the state after the strike, over several starts near the limit cycle, against our
 Drake engine at accuracy 1e-13. Prints one table and the ratios.
 
@@ -116,16 +118,19 @@ def main():
     starts, refs = starts_and_references(robot, fp.x)
 
     rows = []
-    for tol in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
-        err, rate = ours(robot, "compiled", {"tolerance": tol}, fp.x, starts, refs, seconds)
-        rows.append({"engine": "compiled (ours)", "setting": f"DP5 tol {tol:g}", "error": err, "steps_per_s": rate})
+    # the same grid of tolerances (half decades) for our compiled engine and Drake's C++ CompassGait
+    grid = [m * 10.0 ** -k for k in range(5, 12) for m in (3.0, 1.0)][1:]
+    for method in ("dop853", "dp5"):  # max_step etc. at the engine's defaults
+        for tol in grid:
+            err, rate = ours(robot, "compiled", {"tolerance": tol, "method": method}, fp.x, starts, refs, seconds)
+            rows.append({"engine": "compiled (ours)", "setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": rate})
     for integ in ("runge_kutta3", "runge_kutta5"):
         for acc in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
             err, rate = ours(robot, "drake", {"accuracy": acc, "integrator": integ}, fp.x, starts, refs, seconds)
             rows.append({"engine": "drake (ours, MultibodyPlant)", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
     if robot.name == "compass_gait":
         for integ in ("runge_kutta3", "runge_kutta5"):
-            for acc in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11):
+            for acc in grid:
                 err, rate = drake_cpp(fp.x, integ, acc, starts, refs, seconds)
                 rows.append({"engine": "Drake C++ CompassGait", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
 

@@ -8,7 +8,8 @@ defaults:
   - design: cmaes
   - evaluation: default
   - engine: compiled
-  - override hydra/launcher: joblib   # multirun jobs run in parallel local processes
+  - executor: local
+  - override hydra/launcher: parallel   # multirun jobs in parallel local processes (conf/hydra/launcher)
   - _self_
 
 limit_cycle:
@@ -24,10 +25,11 @@ store: ${oc.env:LEGSIM_STORE,artifacts}   # artifact store, relative to the laun
 report_name: report.html
 
 hydra:
+  callbacks:
+    sweep_index:   # every job writes summary.json; a multirun writes <sweep dir>/index.html
+      _target_: pipeline.callbacks.SweepIndex
   job:
     chdir: false
-  launcher:
-    n_jobs: 2            # parallel sweep jobs (each may start design.cmaes.workers processes)
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

@@ -79,28 +79,49 @@ def cost(h: float) -> float:
     return 1.0 / h if h > 0 else 1e9
 
 
-class Executor:
-    """Maps ``evaluate_gain`` over a generation: in process (workers = 1) or in worker processes."""
+class LocalExecutor:
+    """Maps ``evaluate_gain`` over a generation: in process (workers = 1) or in worker processes.
 
-    def __init__(self, spec: EvaluationSpec, workers: int):
-        self.spec, self.workers = spec, workers
+    A worker that dies mid-generation costs a re-run of the generation's evaluations on a
+    fresh pool (up to ``retries`` times), not the optimization.
+    """
+
+    def __init__(self, spec: EvaluationSpec, workers: int, retries: int = 2, fn: Callable = None):
+        self.spec, self.workers, self.retries = spec, workers, retries
+        self.fn = fn or evaluate_gain  # a module-level function (spec, gain) -> dict
         self._pool = None
-        if workers > 1:
-            # loky (joblib's process pool): fresh interpreters, so nothing Drake-owned crosses a
-            # fork, and it nests inside Hydra's joblib launcher, where multiprocessing's spawn
-            # context cannot start children. Each worker builds one step map and keeps it.
-            from joblib.externals.loky import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(max_workers=workers)
+    def _start(self):
+        # loky (joblib's process pool): fresh interpreters, so nothing Drake-owned crosses a
+        # fork, and it nests inside Hydra's joblib launcher, where multiprocessing's spawn
+        # context cannot start children. Each worker builds one step map and keeps it.
+        from joblib.externals.loky import ProcessPoolExecutor
+
+        self._pool = ProcessPoolExecutor(max_workers=self.workers)
 
     def map(self, candidates: list[np.ndarray]) -> list[dict]:
-        if self._pool is None:
-            return [evaluate_gain(self.spec, c) for c in candidates]
-        return list(self._pool.map(evaluate_gain, [self.spec] * len(candidates), candidates))
+        if self.workers == 1:
+            return [self.fn(self.spec, c) for c in candidates]
+        from concurrent.futures.process import BrokenProcessPool
+
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+        for attempt in range(self.retries + 1):
+            if self._pool is None:
+                self._start()
+            try:
+                return list(self._pool.map(self.fn, [self.spec] * len(candidates), candidates))
+            except (TerminatedWorkerError, BrokenProcessPool) as err:
+                log.warning("a CMA-ES worker died (%s); re-running the generation's evaluations", type(err).__name__)
+                self._pool.shutdown(wait=False, kill_workers=True)
+                self._pool = None
+                if attempt == self.retries:
+                    raise
 
     def close(self):
         if self._pool is not None:
             self._pool.shutdown(wait=True, kill_workers=True)
+            self._pool = None
 
     def __enter__(self):
         return self
@@ -109,7 +130,48 @@ class Executor:
         self.close()
 
 
-def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike,
+class DaskExecutor(LocalExecutor):
+    """Evaluations as tasks on a Dask distributed cluster (``address``) or a LocalCluster.
+
+    The evaluation spec is scattered once; each worker process builds the compiled step map
+    on its first task and keeps it (``_WORKER_CACHE``). A task whose worker dies is re-run
+    by the scheduler (``retries``). Results come back in candidate order, so a run equals
+    ``LocalExecutor``'s for the same seed.
+    """
+
+    def __init__(self, spec: EvaluationSpec, address: str | None = None, n_workers: int = 2,
+                 threads_per_worker: int = 1, retries: int = 2, fn: Callable = None):
+        from dask.distributed import Client, LocalCluster
+
+        self.spec, self.retries, self._cluster = spec, retries, None
+        self.fn = fn or evaluate_gain
+        if address:
+            self.client = Client(address)
+        else:
+            self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
+                                         processes=True, dashboard_address=None)
+            self.client = Client(self._cluster)
+        self._spec_future = self.client.scatter(spec, broadcast=True)
+
+    def map(self, candidates: list[np.ndarray]) -> list[dict]:
+        futures = self.client.map(self.fn, [self._spec_future] * len(candidates), candidates,
+                                  retries=self.retries, pure=False)
+        return self.client.gather(futures)
+
+    def close(self):
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_executor(spec: EvaluationSpec, cfg) -> LocalExecutor:
+    """The executor named by the ``executor`` config group."""
+    if cfg.name == "dask":
+        return DaskExecutor(spec, cfg.address, cfg.n_workers, cfg.threads_per_worker, cfg.retries)
+    return LocalExecutor(spec, cfg.workers, cfg.retries)
+
+
+def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike, executor_cfg,
               progress: Callable[[str], None] = log.info) -> dict:
     """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
 
@@ -123,7 +185,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + 0.1 * max(np.mean(np.abs(k0)), 1e-3)
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
-    with Executor(spec, cfg.workers) as executor:
+    with make_executor(spec, executor_cfg) as executor:
         if os.path.exists(checkpoint):
             with open(checkpoint, "rb") as fh:
                 state = pickle.load(fh)

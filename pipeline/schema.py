@@ -14,7 +14,7 @@ from typing import Any
 
 from plants import ROBOTS, ConfigError
 from plants.engines import ENGINES
-from plants.params import Interval, from_mapping, param
+from plants.params import Interval, Options, from_mapping, param
 
 from . import disturbances as _disturbances  # noqa: F401  (registers the disturbances)
 from .registry import DESIGNS, DISTURBANCES
@@ -54,8 +54,7 @@ class CmaesConfig:
     scale: list[float] | None = param(None, "", Interval(0, None, "neither"), "per-gain scale (null: from K_lqr)")
     max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
-    workers: int = param(2, "", Interval(1, None), "parallel evaluation processes")
-    tolfun: float = param(1e-6, "", Interval(0, None), "stop when the cost range falls below this")
+    tolfun: float = param(0.0, "", Interval(0, None), "stop when the cost range falls below this (0: never)")
     tolflatfitness: int = param(10, "", Interval(1, None), "generations tolerated with a flat cost (h is quantized by the bisection)")
 
 
@@ -76,6 +75,16 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+
+
+@dataclass
+class ExecutorConfig:
+    name: str = param("local", "", Options(("local", "dask")), "where a CMA-ES generation is evaluated")
+    workers: int = param(2, "", Interval(1, None), "local: worker processes (1 = in this process)")
+    address: str | None = param(None, "", None, "dask: scheduler address; null starts a LocalCluster")
+    n_workers: int = param(2, "", Interval(1, None), "dask LocalCluster: worker processes")
+    threads_per_worker: int = param(1, "", Interval(1, None), "dask LocalCluster: threads per worker")
+    retries: int = param(2, "", Interval(0, None), "dask: re-runs of a task whose worker died")
 
 
 @dataclass
@@ -107,6 +116,7 @@ class StudyConfig:
     design: DesignConfig
     evaluation: EvaluationConfig
     engine: EngineConfig
+    executor: ExecutorConfig
     limit_cycle: LimitCycleConfig
     linearize: LinearizeConfig
     store: str = param("artifacts", "", None, "artifact store folder")

@@ -152,7 +152,7 @@ def _evaluation_spec(s: StudyConfig, lc: Artifact) -> EvaluationSpec:
 def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     K0 = matrix(lqr, "K")
-    result = run_cmaes(_evaluation_spec(s, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), log.info)
+    result = run_cmaes(_evaluation_spec(s, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info)
     table = pd.DataFrame(result["history"])
     best = result["best"]
     K = np.asarray(best["K"]).reshape(K0.shape)

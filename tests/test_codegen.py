@@ -66,7 +66,9 @@ def reference(plant, points, rows, q, v):
     W = plant.world_frame()
     frames = [(plant.GetBodyByName(b).body_frame(), np.reshape(np.array(o, float), (3, 1))) for b, o in points]
     rows = list(rows)
+    M, C, G = plant.CalcMassMatrix(ctx), plant.CalcBiasTerm(ctx), plant.CalcGravityGeneralizedForces(ctx)
     return {
+        "dynamics": np.hstack([M, (G - C)[:, None]]),
         "mass_matrix": plant.CalcMassMatrix(ctx),
         "bias": plant.CalcBiasTerm(ctx),
         "gravity": plant.CalcGravityGeneralizedForces(ctx),
@@ -78,8 +80,14 @@ def reference(plant, points, rows, q, v):
     }
 
 
+def args(fn, q, v):
+    if fn in codegen.X_FUNCTIONS:
+        return (np.concatenate([q, v]),)
+    return (q, v) if fn in codegen.QV_FUNCTIONS else (q,)
+
+
 def call(mod, fn, q, v):
-    return getattr(mod, fn)(q, v) if fn in ("bias", "point_bias") else getattr(mod, fn)(q)
+    return getattr(mod, fn)(*args(fn, q, v))
 
 
 def assert_matches(mod, plant, points, rows, seed):
@@ -95,7 +103,7 @@ def assert_matches(mod, plant, points, rows, seed):
             err = float(np.max(np.abs(got - ref[fn]))) / scale
             assert err <= RTOL, f"{fn} at q={q}, v={v}: relative error {err:.2e}"
             out = np.full(ref[fn].shape, np.nan)  # the allocation-free twin agrees exactly
-            getattr(mod, fn + "_into")(*((q, v) if fn in ("bias", "point_bias") else (q,)), out)
+            getattr(mod, fn + "_into")(*args(fn, q, v), out)
             np.testing.assert_array_equal(out, got)
 
 

@@ -86,3 +86,31 @@ def test_compiled_failures_are_typed():
     assert info.outcome is Outcome.FALL and info.reason == "stall"
     _, info = make_step_map(robot, "compiled").step(x, [0.0], [0.05])
     assert info.outcome is Outcome.FALL and info.reason == "tripped"
+
+
+def test_compiled_zeno_strike_is_a_fall():
+    """A strike sooner than zeno_period after the previous one is a Zeno fall, not a step."""
+    robot = make_robot("compass_gait")
+    sm = make_step_map(robot, "compiled")
+    u, w = sm.zero_input(), sm.zero_disturbance()
+    x, info = sm.step(robot.x_guess(), u, w)
+    assert info.outcome is Outcome.STEP and info.period > 0.1
+    _, info = make_step_map(robot, "compiled", zeno_period=10.0 * info.period).step(robot.x_guess(), u, w)
+    assert info.outcome is Outcome.FALL and info.reason == "zeno"
+
+
+@pytest.mark.parametrize("method", ["dp5", "dop853"])
+def test_compiled_methods_agree(method):
+    """Both integrators give the same step map (to their tolerance) and keep every record field."""
+    robot = make_robot("compass_gait")
+    ref = make_step_map(robot, "drake", accuracy=1e-12)
+    sm = make_step_map(robot, "compiled", method=method, tolerance=1e-11)
+    u, w = sm.zero_input(), sm.zero_disturbance()
+    x = robot.x_guess()
+    (x1, a), (x2, b) = ref.step(x, u, w), sm.step(x, u, w)
+    assert a.ok and b.ok
+    assert np.max(np.abs(x1 - x2)) < 1e-8
+    assert abs(a.period - b.period) < 1e-8
+    assert b.impact_loss == pytest.approx(a.impact_loss, rel=1e-8)
+    for j in a.positive_work:
+        assert b.positive_work[j] == pytest.approx(a.positive_work[j], abs=1e-8)

@@ -20,7 +20,7 @@ from pipeline.store import ArtifactStore
 from reports import write_report
 
 TINY = ["evaluation=quick", "evaluation.n_steps=8"]
-TINY_CMAES = ["design.cmaes.population=4", "design.cmaes.max_generations=2", "design.cmaes.workers=1"]
+TINY_CMAES = ["design.cmaes.population=4", "design.cmaes.max_generations=2", "executor.workers=1"]
 
 
 def study(overrides, store):

@@ -11,6 +11,5 @@ cmaes:
   scale: null             # per-gain scale; null = |K_lqr| + 0.1 * mean |K_lqr|
   max_generations: 12     # the study ran 150-300
   seed: 1
-  workers: 2              # parallel evaluation processes (1 = in process)
-  tolfun: 1.0e-6
+  tolfun: 0.0             # 0: no stop on a small cost range (h is quantized, equal costs are common)
   tolflatfitness: 10      # generations with all costs equal before stopping (h is quantized by the bisection)

@@ -10,4 +10,3 @@ design:
   cmaes:
     population: 8
     max_generations: 10
-    workers: 2

@@ -3,10 +3,12 @@
 defaults:
   - override /design: cmaes
   - override /evaluation: quick
+  - override /executor: local
 design:
   cmaes:
     population: 4
     max_generations: 2
-    workers: 1
 evaluation:
   n_steps: 8
+executor:
+  workers: 1

@@ -9,6 +9,10 @@ positions and velocities are set to symbolic ``Variable``\\ s, and Drake compute
 * ``points(q) -> (npts, 3)``                        ``CalcPointsPositions`` in world
 * ``point_jacobians(q) -> (npts*nr, nv)``           ``CalcJacobianTranslationalVelocity`` (kV, world)
 * ``point_bias(q, v) -> (npts*nr,)``                ``CalcBiasTranslationalAcceleration`` (Jdot v)
+* ``dynamics(x) -> (nv, nv + 1)``                   ``[M(q) | tau_g(q) - C(q, v) v]`` in one function of
+                                                    the state ``x = [q, v, ...]`` (read in place, no
+                                                    slices), so shared sub-expressions (sines,
+                                                    cosines, ...) are computed once: a simulator's rhs
 
 where ``nr = len(rows)`` (default all three of x, y, z); point k's rows come in the
 block ``k*nr:(k+1)*nr``. The resulting expression graphs are walked directly (no
@@ -53,8 +57,10 @@ from typing import Any
 
 import numpy as np
 
-CODEGEN_VERSION = "1"
-FUNCTIONS = ("mass_matrix", "bias", "gravity", "points", "point_jacobians", "point_bias")
+CODEGEN_VERSION = "3"
+FUNCTIONS = ("mass_matrix", "bias", "gravity", "points", "point_jacobians", "point_bias", "dynamics")
+QV_FUNCTIONS = ("bias", "point_bias")  # the functions of (q, v)
+X_FUNCTIONS = ("dynamics",)  # the functions of the state x = [q, v, ...] (one array, read in place)
 
 # What load_plant_functions did in this process (tests read it).
 STATS = {"generated": 0, "cache_hits": 0}
@@ -142,6 +148,14 @@ class Graph:
             i = self._ids[key] = len(self.nodes)
             self.nodes.append(key)
         return i
+
+    def _sub_nodes(self, a: int, b: int) -> int:
+        """The node of ``a - b`` (two node ids)."""
+        if self.nodes[b] == ("c", 0.0):
+            return a
+        if self.nodes[a] == ("c", 0.0):
+            return self._mul(-1.0, [b])
+        return self._node(("add", 0.0, ((1.0, a), (-1.0, b))))
 
     def const(self, value: float) -> int:
         value = float(value)
@@ -342,6 +356,7 @@ class _Output:
     shape: tuple[int, ...]
     entries: list[tuple[tuple[int, ...], int]]
     doc: str
+    inputs_from: dict[str, tuple[str, int]] | None = None  # input array -> (argument, offset) when remapped
     ops: int = 0
     temps: int = 0
 
@@ -374,7 +389,9 @@ def _emit_function(g: Graph, out: _Output, decorator: str) -> str:
         elif node[0] == "in":
             names[i] = f"{node[1]}{node[2]}"
             inputs.append((node[1], node[2]))
-    lines = [f"    {a}{k} = {a}[{k}]" for a, k in sorted(inputs)]
+    remap = out.inputs_from or {}
+    lines = [f"    {a}{k} = {remap[a][0]}[{remap[a][1] + k}]" if a in remap else f"    {a}{k} = {a}[{k}]"
+             for a, k in sorted(inputs)]
     ops = temps = 0
     for i in sorted(need):
         if i in names:
@@ -532,6 +549,11 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
                 [((k * nr + a,), nm(A[k][r])) for k in range(len(pts)) for a, r in enumerate(rows)],
                 f"Jdot v of the points in world, rows {list(rows)} of each point (CalcBiasTranslationalAcceleration)."),
     ]
+    # tau_g - C v as one node per row, on our graph (its children are shared with gravity and bias)
+    gmc = [g._sub_nodes(nm(G[i]), nm(C[i])) for i in range(nv)]
+    outs.append(_Output("dynamics", ("x",), (nv, nv + 1), m_entries + [((i, nv), gmc[i]) for i in range(nv)],
+                        "M(q) in columns 0..nv-1 and tau_g(q) - C(q, v) v in column nv, fused; x = [q, v, ...].",
+                        inputs_from={"q": ("x", 0), "v": ("x", nq)}))
     t2 = time.perf_counter()
 
     decorator = "@njit(cache=True, error_model=\"numpy\", nogil=True)"
@@ -599,7 +621,9 @@ def model_key(plant, points, rows=None) -> str:
     _check_plant(plant)
     pts, rows = _normalize_points(points), _normalize_rows(rows)
     ctx = plant.CreateDefaultContext()
-    parts = [f"codegen {CODEGEN_VERSION}", f"drake {version('drake')}", f"points {pts!r}", f"rows {rows!r}"]
+    # The generator's own source is part of the key: an edited emitter never reuses old code.
+    source = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
+    parts = [f"codegen {CODEGEN_VERSION} {source}", f"drake {version('drake')}", f"points {pts!r}", f"rows {rows!r}"]
     parts.append(f"nq {plant.num_positions()} nv {plant.num_velocities()} gravity {_fh(plant.gravity_field().gravity_vector())}")
     for b in range(plant.num_bodies()):
         body = plant.get_body(BodyIndex(b))
@@ -710,7 +734,7 @@ def warm_up(mod) -> dict[str, float]:
     times = {}
     for fn in FUNCTIONS:
         f = getattr(mod, fn)
-        args = (q, v) if fn in ("bias", "point_bias") else (q,)
+        args = (q, v) if fn in QV_FUNCTIONS else (np.concatenate([q, v]),) if fn in X_FUNCTIONS else (q,)
         t = time.perf_counter()
         f(*args)
         times[fn] = time.perf_counter() - t
@@ -727,7 +751,7 @@ spec.loader.exec_module(mod)
 import numpy as np
 q, v = np.zeros(mod.NQ), np.zeros(mod.NV)
 for fn in fns:
-    getattr(mod, fn)(*((q, v) if fn in ("bias", "point_bias") else (q,)))
+    getattr(mod, fn)(*((q, v) if fn in ("bias", "point_bias") else (np.concatenate([q, v]),) if fn == "dynamics" else (q,)))
 """
 
 

@@ -9,17 +9,21 @@ generated module that defines, for one robot,
     E_IMP (NVI x NV), S_SWAP      impact embedding and leg swap
     IMPACT_ROWS                   rows of the stacked impact-point Jacobians that stick
     NPTS                          number of guard points
-    ss_mass_matrix_into(q, M), ss_bias_into(q, v, c), ss_gravity_into(q, g), ss_points_into(q, P)
-                                  single-support plant
-    im_mass_matrix(qi), im_point_jacobians(qi)                        impact plant
+    ss_dynamics_into(x, D)        single-support plant: D = [M(q) | tau_g(q) - C(q, v) v], x = [q, v, ...]
+    ss_points_into(q, P)          its guard points
+    im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J)        impact plant (NPTS_IMP points)
+    _dop853, _dop853_error, _dop853_dense_coefficients, _dop853_dense
+                                  Dormand-Prince 8(5,3) stages (generated with its coefficients)
     control(t, q, v, p, tau), guards(q, v, points, p, g), strike_check(points, p),
     step_geometry(points)         the robot's kernels
                                   (strike_check's reason k > 0 is reported as reason NG + k - 1)
 
 and compiles everything with numba (``cache=True``), so a whole bout runs without
-returning to Python. Integration is Dormand-Prince 5(4) with error control; an event is
-located on the step's continuous extension (Illinois), then reached by a step of exactly
-that length, so the event state has the integrator's accuracy rather than an interpolant's.
+returning to Python. Integration is Dormand-Prince 8(5,3) (settings[7] = 1, the default)
+or 5(4) (settings[7] = 0) with error control; an event is located on the step's continuous
+extension (Illinois; order 7 resp. 4), then reached by a step of exactly that length, so
+the event state has the integrator's accuracy rather than an interpolant's. Nothing is
+allocated per integrator step: ``step`` allocates one workspace (``bout`` one per bout).
 """
 import numpy as np
 from numba import njit
@@ -28,7 +32,9 @@ from numba import njit
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s)]
+#             integrator step budget, zeno period (s), method (0 DP5, 1 DOP853)]
+DP5, DOP853 = 0, 1
+SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
 
 _A21 = 1.0 / 5.0
@@ -45,137 +51,154 @@ _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
 @njit(**_JIT)
-def _cholesky(A):
-    """Lower Cholesky factor of a small SPD matrix, and whether it is positive definite."""
-    n = A.shape[0]
-    L = np.zeros_like(A)
+def _cholesky_inplace(A, n):
+    """A[:n, :n] <- its lower Cholesky factor (upper part left alone); False if not positive definite."""
     for j in range(n):
         s = A[j, j]
         for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if s <= 0.0:
-            return L, False
-        L[j, j] = np.sqrt(s)
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        A[j, j] = d
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    return L, True
-
-
-@njit(**_JIT)
-def _chol_solve(L, B):
-    """Solve (L L^T) X = B for a matrix B (n x m)."""
-    n, m = B.shape
-    X = B.copy()
-    for c in range(m):
-        for i in range(n):
-            s = X[i, c]
-            for k in range(i):
-                s -= L[i, k] * X[k, c]
-            X[i, c] = s / L[i, i]
-        for i in range(n - 1, -1, -1):
-            s = X[i, c]
-            for k in range(i + 1, n):
-                s -= L[k, i] * X[k, c]
-            X[i, c] = s / L[i, i]
-    return X
-
-
-@njit(**_JIT)
-def _solve_spd_inplace(M, b):
-    """b <- M^-1 b for SPD M (overwritten by its Cholesky factor); False if M is not SPD."""
-    n = M.shape[0]
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= M[j, k] * M[j, k]
-        if s <= 0.0:
-            return False
-        d = np.sqrt(s)
-        M[j, j] = d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= M[i, k] * M[j, k]
-            M[i, j] = s / d
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= M[i, k] * b[k]
-        b[i] = s / M[i, i]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= M[k, i] * b[k]
-        b[i] = s / M[i, i]
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
     return True
 
 
 @njit(**_JIT)
-def rhs_into(t, y, p, out, M, h, c, tau):
-    """out <- d/dt [q, v, positive work per actuator]; M, h, c, tau are scratch (NV x NV, NV, NV, NA)."""
-    q = y[:NQ]
-    v = y[NQ:NQ + NV]
-    control(t, q, v, p, tau)
-    ss_mass_matrix_into(q, M)
-    ss_gravity_into(q, h)
-    ss_bias_into(q, v, c)
-    for i in range(NV):
-        s = h[i] - c[i]
-        for a in range(NA):
-            s += B_ACT[i, a] * tau[a]
-        h[i] = s
-    if not _solve_spd_inplace(M, h):
-        out[:] = np.nan
-        return
-    for i in range(NQ):
-        out[i] = v[i]  # QDOT_IS_V
-    for i in range(NV):
-        out[NQ + i] = h[i]
-    for a in range(NA):
-        jv = 0.0
-        for i in range(NV):
-            jv += B_ACT[i, a] * v[i]
-        out[NQ + NV + a] = max(0.0, tau[a] * jv)
+def _chol_solve_col(L, n, B, c):
+    """B[:, c] <- (L L^T)^-1 B[:, c], L the lower factor in L[:n, :n]."""
+    for i in range(n):
+        s = B[i, c]
+        for k in range(i):
+            s -= L[i, k] * B[k, c]
+        B[i, c] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = B[i, c]
+        for k in range(i + 1, n):
+            s -= L[k, i] * B[k, c]
+        B[i, c] = s / L[i, i]
 
 
 @njit(**_JIT)
-def _dp5(t, y, h, p, K, ytmp, y1, err, M, hv, c, tau):
-    """One Dormand-Prince step of size h from (t, y) with K[0] = f(t, y).
+def _ldl_solve_inplace(A, n, c):
+    """A[:, c] <- A[:n, :n]^-1 A[:, c] for SPD A[:n, :n] (overwritten by L D L^T, no square roots).
 
-    Fills y1, K[6] = f(t + h, y1) (first-same-as-last) and the error estimate err.
+    False if A[:n, :n] is not positive definite.
+    """
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k] * A[k, k]
+        if not d > 0.0:
+            return False
+        A[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k] * A[k, k]
+            A[i, j] = s * inv
+    for i in range(n):
+        s = A[i, c]
+        for k in range(i):
+            s -= A[i, k] * A[k, c]
+        A[i, c] = s
+    for i in range(n):
+        A[i, c] /= A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = A[i, c]
+        for k in range(i + 1, n):
+            s -= A[k, i] * A[k, c]
+        A[i, c] = s
+    return True
+
+
+@njit(**_JIT)
+def rhs_into(t, y, p, out, r, D, tau, qb, vb):
+    """out[r] <- d/dt [q, v, positive work per actuator] at (t, y).
+
+    D (NV x NV+1), tau (NA), qb (NQ), vb (NV) are scratch; rows and slices are not taken
+    here (a view costs reference counting on every call).
+    """
+    for i in range(NQ):
+        qb[i] = y[i]
+    for i in range(NV):
+        vb[i] = y[NQ + i]
+    control(t, qb, vb, p, tau)
+    ss_dynamics_into(y, D)
+    for i in range(NV):
+        s = D[i, NV]
+        for a in range(NA):
+            s += B_ACT[i, a] * tau[a]
+        D[i, NV] = s
+    if not _ldl_solve_inplace(D, NV, NV):
+        for i in range(out.shape[1]):
+            out[r, i] = np.nan
+        return
+    for i in range(NQ):
+        out[r, i] = y[NQ + i]  # QDOT_IS_V
+    for i in range(NV):
+        out[r, NQ + i] = D[i, NV]
+    for a in range(NA):
+        jv = 0.0
+        for i in range(NV):
+            jv += B_ACT[i, a] * y[NQ + i]
+        out[r, NQ + NV + a] = max(0.0, tau[a] * jv)
+
+
+@njit(**_JIT)
+def _dp5(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
+    """One Dormand-Prince 5(4) step of size h from (t, y) with K[0] = f(t, y).
+
+    Fills y1 and K[1..6], K[6] = f(t + h, y1) (first-same-as-last).
     """
     n = y.shape[0]
     for i in range(n):
         ytmp[i] = y[i] + h * (_A21 * K[0, i])
-    rhs_into(t + h / 5.0, ytmp, p, K[1], M, hv, c, tau)
+    rhs_into(t + h / 5.0, ytmp, p, K, 1, D, tau, qb, vb)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A31 * K[0, i] + _A32 * K[1, i])
-    rhs_into(t + 3.0 * h / 10.0, ytmp, p, K[2], M, hv, c, tau)
+    rhs_into(t + 3.0 * h / 10.0, ytmp, p, K, 2, D, tau, qb, vb)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
-    rhs_into(t + 4.0 * h / 5.0, ytmp, p, K[3], M, hv, c, tau)
+    rhs_into(t + 4.0 * h / 5.0, ytmp, p, K, 3, D, tau, qb, vb)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i] + _A54 * K[3, i])
-    rhs_into(t + 8.0 * h / 9.0, ytmp, p, K[4], M, hv, c, tau)
+    rhs_into(t + 8.0 * h / 9.0, ytmp, p, K, 4, D, tau, qb, vb)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i] + _A64 * K[3, i] + _A65 * K[4, i])
-    rhs_into(t + h, ytmp, p, K[5], M, hv, c, tau)
+    rhs_into(t + h, ytmp, p, K, 5, D, tau, qb, vb)
     for i in range(n):
         y1[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i] + _B5 * K[4, i] + _B6 * K[5, i])
-    rhs_into(t + h, y1, p, K[6], M, hv, c, tau)
-    for i in range(n):
-        err[i] = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i] + _E6 * K[5, i] + _E7 * K[6, i])
+    rhs_into(t + h, y1, p, K, 6, D, tau, qb, vb)
 
 
 @njit(**_JIT)
-def _guard_values(y, p, pts, g):
-    """g <- the guards at state y (pts is scratch for the guard points)."""
-    q = y[:NQ]
-    ss_points_into(q, pts)
-    guards(q, y[NQ:NQ + NV], pts, p, g)
+def _dp5_error(y, y1, h, K, tol):
+    """RMS of the embedded 4th-order error estimate, scaled by tol (1 + |y|)."""
+    m = y.shape[0]
+    e = 0.0
+    for i in range(m):
+        err = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i] + _E6 * K[5, i] + _E7 * K[6, i])
+        sc = tol + tol * max(abs(y[i]), abs(y1[i]))
+        e += (err / sc) ** 2
+    return np.sqrt(e / m)
+
+
+@njit(**_JIT)
+def _guard_values(y, p, pts, g, qb, vb):
+    """g <- the guards at state y (pts, qb, vb are scratch: the guard points, q and v)."""
+    for i in range(NQ):
+        qb[i] = y[i]
+    for i in range(NV):
+        vb[i] = y[NQ + i]
+    ss_points_into(qb, pts)
+    guards(qb, vb, pts, p, g)
 
 
 # Dormand-Prince continuous extension (Hairer, Norsett & Wanner), order 4.
@@ -203,7 +226,7 @@ def _dense(R, th, out):
 
 
 @njit(**_JIT)
-def _locate(R, ga, gb, p, k, tol_th, ys, pts, g):
+def _locate(R, method, ga, gb, p, k, tol_th, ys, pts, g, qb, vb):
     """theta in (0, 1] at which guard k reaches zero on the step's dense output, by Illinois.
 
     ga > 0 and gb <= 0 are its values at the start and the end of the step.
@@ -216,8 +239,11 @@ def _locate(R, ga, gb, p, k, tol_th, ys, pts, g):
         th = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
         if not (a < th < b):
             th = 0.5 * (a + b)
-        _dense(R, th, ys)
-        _guard_values(ys, p, pts, g)
+        if method == DOP853:
+            _dop853_dense(R, th, ys)
+        else:
+            _dense(R, th, ys)
+        _guard_values(ys, p, pts, g, qb, vb)
         fs = g[k]
         if fs > 0.0:
             a, fa = th, fs
@@ -235,115 +261,204 @@ def _locate(R, ga, gb, p, k, tol_th, ys, pts, g):
 
 
 @njit(**_JIT)
-def impact_reset(q, v):
-    """Inelastic strike on the open chain, then the leg swap: (x_next, KE before, KE after)."""
-    qi = E_IMP @ q
-    vi = E_IMP @ v
-    Mi = im_mass_matrix(qi)
-    J = im_point_jacobians(qi)[IMPACT_ROWS, :]
-    L, ok = _cholesky(Mi)
-    x_next = np.empty(NQ + NV)
-    if not ok:
+def _rk_step(method, t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
+    if method == DOP853:
+        _dop853(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+    else:
+        _dp5(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+
+
+NVI = E_IMP.shape[0]
+NRI = IMPACT_ROWS.shape[0]
+
+
+@njit(**_JIT)
+def impact_reset(q, v, x_next, Mi, Jall, Z, qv):
+    """Inelastic strike on the open chain, then the leg swap, into x_next: (KE before, KE after).
+
+    Mi (NVI x NVI), Jall (3 NPTS_IMP x NVI), Z (NVI + NRI x NVI + NRI + 1), qv (2 NVI) are scratch.
+    On failure x_next is NaN.
+    """
+    for r in range(NVI):
+        a, b = 0.0, 0.0
+        for j in range(NQ):
+            a += E_IMP[r, j] * q[j]
+            b += E_IMP[r, j] * v[j]
+        qv[r], qv[NVI + r] = a, b
+    qi, vi = qv[:NVI], qv[NVI:]
+    im_mass_matrix_into(qi, Mi)
+    im_point_jacobians_into(qi, Jall)
+    ke0 = 0.0
+    for r in range(NVI):
+        s = 0.0
+        for j in range(NVI):
+            s += Mi[r, j] * vi[j]
+            Z[r, j] = Mi[r, j]
+        ke0 += 0.5 * vi[r] * s
+    if not _cholesky_inplace(Z, NVI):
         x_next[:] = np.nan
-        return x_next, np.nan, np.nan
-    MinvJt = _chol_solve(L, np.ascontiguousarray(J.T))
-    G = J @ MinvJt
-    Lg, ok = _cholesky(G)
-    lam = _chol_solve(Lg, (J @ vi).reshape(-1, 1))[:, 0]
-    vi_plus = vi - MinvJt @ lam
-    ke0 = 0.5 * vi @ (Mi @ vi)
-    ke1 = 0.5 * vi_plus @ (Mi @ vi_plus)
-    x_next[:NQ] = q
-    x_next[NQ:] = E_IMP.T @ vi_plus
-    return S_SWAP @ x_next, ke0, ke1
+        return np.nan, np.nan
+    # Z[:NVI, NVI + c] <- M^-1 J^T column c; G = J M^-1 J^T in Z[NVI:, NVI:NVI + NRI], J vi next to it
+    for c in range(NRI):
+        s = 0.0
+        for j in range(NVI):
+            Z[j, NVI + c] = Jall[IMPACT_ROWS[c], j]
+            s += Jall[IMPACT_ROWS[c], j] * vi[j]
+        Z[NVI + c, NVI + NRI] = s
+        _chol_solve_col(Z, NVI, Z, NVI + c)
+    for a in range(NRI):
+        for b in range(NRI):
+            s = 0.0
+            for j in range(NVI):
+                s += Jall[IMPACT_ROWS[a], j] * Z[j, NVI + b]
+            Z[NVI + a, NVI + b] = s
+    G = Z[NVI:, NVI:]
+    if not _cholesky_inplace(G, NRI):
+        x_next[:] = np.nan
+        return np.nan, np.nan
+    _chol_solve_col(G, NRI, G, NRI)
+    ke1 = 0.0
+    for r in range(NVI):
+        s = vi[r]
+        for c in range(NRI):
+            s -= Z[r, NVI + c] * G[c, NRI]
+        qv[r] = s  # vi_plus (qi is no longer needed)
+    for r in range(NVI):
+        s = 0.0
+        for j in range(NVI):
+            s += Mi[r, j] * qv[j]
+        ke1 += 0.5 * qv[r] * s
+    n = NQ + NV
+    for i in range(n):
+        s = 0.0
+        for j in range(NQ):
+            s += S_SWAP[i, j] * q[j]
+        for j in range(NV):
+            vp = 0.0
+            for r in range(NVI):
+                vp += E_IMP[r, j] * qv[r]
+            s += S_SWAP[i, NQ + j] * vp
+        x_next[i] = s
+    return ke0, ke1
+
+
+@njit(**_JIT)
+def _workspace():
+    m = NQ + NV + NA
+    return (np.empty((16, m)), np.empty((8, m)), np.empty((5, m)), np.empty((NV, NV + 1)), np.empty(NA),
+            np.empty((NPTS, 3)), np.empty((3, NG)), np.empty((NVI, NVI)), np.empty((3 * NPTS_IMP, NVI)),
+            np.empty((NVI + NRI, NVI + NRI + 1)), np.empty(2 * NVI), np.empty(NQ), np.empty(NV))
 
 
 @njit(**_JIT)
 def step(x, p, settings, record):
-    """One walking step from the section state x; fills record, returns (x_next, status, reason, n_steps).
+    """One walking step from the section state x; fills record, returns (x_next, status, reason, n_steps)."""
+    x_next = np.empty(NQ + NV)
+    status, reason, steps = _step(x, p, settings, record, x_next, _workspace())
+    return x_next, status, reason, steps
+
+
+@njit(**_JIT)
+def _step(x, p, settings, record, x_next, ws):
+    """One walking step from x into x_next; returns (status, reason, n_steps).
 
     An event is located on the accepted step's dense output; the state at the event then
-    comes from a Dormand-Prince step of exactly that length, so it has the integrator's
-    accuracy rather than the interpolant's.
+    comes from a step of exactly that length, so it has the integrator's accuracy rather
+    than the interpolant's. x_next is x itself on a solver failure, the state reached on a
+    fall (stall, fall guard, strike check), the post-impact state on a step or a Zeno fall.
     """
+    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb = ws
+    y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
+    g0, g1, gs = G[0], G[1], G[2]
     tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
+    method = int(settings[7])
+    expo = 1.0 / 8.0 if method == DOP853 else 1.0 / 5.0
+    fsal = 12 if method == DOP853 else 6
     n = NQ + NV
     m = n + NA
-    y = np.zeros(m)
-    y[:n] = x
-    K = np.empty((7, m))
-    R = np.empty((5, m))
-    ytmp, y1, ye, err = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-    M, hv, c, tau = np.empty((NV, NV)), np.empty(NV), np.empty(NV), np.empty(NA)
-    pts, g0, g1, gs = np.empty((NPTS, 3)), np.empty(NG), np.empty(NG), np.empty(NG)
+    for i in range(n):
+        y[i] = x[i]
+        x_next[i] = x[i]
+    for i in range(n, m):
+        y[i] = 0.0
     t = 0.0
-    rhs_into(t, y, p, K[0], M, hv, c, tau)
-    _guard_values(y, p, pts, g0)
+    rhs_into(t, y, p, K, 0, D, tau, qb, vb)
+    _guard_values(y, p, pts, g0, qb, vb)
     armed = g0 > 0.0
     record[:] = np.nan
     steps = 0
+    rejected = False  # the last attempt was rejected: do not grow the step right after (Hairer)
     while True:
         if steps >= budget:
-            return x, SOLVER_FAILURE, R_BUDGET, steps
+            return SOLVER_FAILURE, R_BUDGET, steps
         if t >= t_max:
-            return y[:n].copy(), FALL, R_STALL, steps
+            x_next[:] = y[:n]
+            return FALL, R_STALL, steps
         h = min(h, h_max, t_max - t)
-        _dp5(t, y, h, p, K, ytmp, y1, err, M, hv, c, tau)
-        e = 0.0
-        for i in range(m):
-            sc = tol + tol * max(abs(y[i]), abs(y1[i]))
-            e += (err[i] / sc) ** 2
-        e = np.sqrt(e / m)
+        _rk_step(method, t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+        if method == DOP853:
+            e = _dop853_error(y, y1, h, K, tol)
+        else:
+            e = _dp5_error(y, y1, h, K, tol)
         if not np.isfinite(e):
             h *= 0.25
             if h < h_min:
-                return x, SOLVER_FAILURE, R_NONFINITE, steps
+                return SOLVER_FAILURE, R_NONFINITE, steps
             continue
         if e > 1.0:
-            h *= max(0.2, 0.9 * e ** -0.2)
+            h *= max(0.2, SAFETY * e ** -expo)
+            rejected = True
             if h < h_min:
-                return x, SOLVER_FAILURE, R_MIN_STEP, steps
+                return SOLVER_FAILURE, R_MIN_STEP, steps
             continue
         steps += 1
-        _guard_values(y1, p, pts, g1)
+        _guard_values(y1, p, pts, g1, qb, vb)
         first, th_first = -1, 1.0
         for k in range(NG):
             if armed[k] and g1[k] <= 0.0:
                 if first < 0:
-                    _dense_coefficients(y, y1, h, K, R)
-                th = _locate(R, g0[k], g1[k], p, k, 1e-13, ye, pts, gs)
+                    if method == DOP853:
+                        _dop853_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb)
+                    else:
+                        _dense_coefficients(y, y1, h, K, R)
+                th = _locate(R, method, g0[k], g1[k], p, k, 1e-13, ye, pts, gs, qb, vb)
                 if first < 0 or th < th_first:
                     first, th_first = k, th
         if first >= 0:
             s_first = th_first * h
-            _dp5(t, y, s_first, p, K, ytmp, ye, err, M, hv, c, tau)
+            _rk_step(method, t, y, s_first, p, K, ytmp, ye, D, tau, qb, vb)
             te = t + s_first
-            _guard_values(ye, p, pts, gs)
+            _guard_values(ye, p, pts, gs, qb, vb)
             for k in range(NG):  # a fall that coincides with the strike is still a fall
                 if IS_FALL_GUARD[k] and armed[k] and gs[k] <= 0.0:
-                    return ye[:n].copy(), FALL, k, steps
+                    x_next[:] = ye[:n]
+                    return FALL, k, steps
             if IS_FALL_GUARD[first]:
-                return ye[:n].copy(), FALL, first, steps
-            q = np.ascontiguousarray(ye[:NQ])
-            v = np.ascontiguousarray(ye[NQ:n])
+                x_next[:] = ye[:n]
+                return FALL, first, steps
             check = strike_check(pts, p)
             if check > 0:
-                return ye[:n].copy(), FALL, NG + check - 1, steps
+                x_next[:] = ye[:n]
+                return FALL, NG + check - 1, steps
             length, width = step_geometry(pts)
-            x_next, ke0, ke1 = impact_reset(q, v)
-            if not np.all(np.isfinite(x_next)):
-                return x, SOLVER_FAILURE, R_NONFINITE, steps
+            ke0, ke1 = impact_reset(ye[:NQ], ye[NQ:n], y1, Mi, Jall, Z, qv)
+            for i in range(n):
+                if not np.isfinite(y1[i]):
+                    return SOLVER_FAILURE, R_NONFINITE, steps
+            x_next[:] = y1[:n]
             record[0], record[1], record[2] = te, length, width
             record[3], record[4] = length / te, ke0 - ke1
             record[N_REC_FIXED:N_REC_FIXED + NA] = ye[n:]
             if te < settings[6]:
-                return x_next, FALL, R_ZENO, steps
-            return x_next, STEP, 0, steps
+                return FALL, R_ZENO, steps
+            return STEP, 0, steps
         t += h
         y[:] = y1
-        K[0, :] = K[6, :]
+        K[0, :] = K[fsal, :]
         g0[:] = g1
-        h *= min(5.0, 0.9 * e ** -0.2) if e > 0.0 else 5.0
+        grow = min(5.0, SAFETY * e ** -expo) if e > 0.0 else 5.0
+        h *= min(1.0, grow) if rejected else grow
+        rejected = False
 
 
 @njit(**_JIT)
@@ -356,13 +471,19 @@ def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settin
     nc, nw = consts.shape[0], W.shape[1]
     p = np.zeros(nc + n_inputs + nw)
     p[:nc] = consts
+    ws = _workspace()
     x = x0.copy()
+    x_next = np.empty_like(x)
+    nu, nx = K.shape
     for k in range(W.shape[0]):
-        u = u_star - K @ (x - x_star)
-        for j in range(u.shape[0]):
-            p[nc + input_index[j]] = min(hi, max(lo, u[j]))
+        for j in range(nu):
+            u = u_star[j]
+            for i in range(nx):
+                u -= K[j, i] * (x[i] - x_star[i])
+            p[nc + input_index[j]] = min(hi, max(lo, u))
         p[nc + n_inputs:] = W[k]
-        x, status, reason, _ = step(x, p, settings, records[k])
+        status, reason, _ = _step(x, p, settings, records[k], x_next, ws)
+        x, x_next = x_next, x
         if status != STEP:
             return k, status, reason, x
     return W.shape[0], STEP, 0, x

@@ -1,0 +1,187 @@
+"""Hydra callbacks: every job leaves ``summary.json``; a multirun leaves ``<sweep dir>/index.html``.
+
+Registered in ``conf/config.yaml`` under ``hydra.callbacks``. ``SweepIndex``
+
+- on job start writes the job's ``summary.json`` with status ``running`` (a job that is
+  killed stays visible as such);
+- on job end rewrites it with the status, the return value, the key results and artifact
+  keys (read back from the artifact store, nothing is recomputed) or the error, and in a
+  multirun rewrites the sweep's index under a file lock, so the index is complete even
+  when a failed job stops Hydra before ``on_multirun_end``;
+- on multirun end writes the index once more and prints ``sweep index: <path>``.
+
+A problem in a callback is logged and never fails the job or the sweep.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from hydra.core.utils import JobReturn, JobStatus
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.store import ArtifactStore, atomic_write_bytes
+
+log = logging.getLogger("pipeline.callbacks")
+
+
+def _json_ready(obj: Any) -> Any:
+    """Plain JSON: non-finite floats become null, NumPy scalars and arrays plain numbers and lists."""
+    if isinstance(obj, dict):
+        return {str(k): _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _json_ready(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    return str(obj)
+
+
+def write_summary(run_dir: str | Path, summary: dict[str, Any]) -> Path:
+    """Write ``run_dir/summary.json`` atomically (a reader never sees half of it)."""
+    from reports.sweep_index import SUMMARY_NAME, SUMMARY_SCHEMA
+
+    path = Path(run_dir) / SUMMARY_NAME
+    data = {"schema": SUMMARY_SCHEMA, **summary}
+    atomic_write_bytes(path, (json.dumps(_json_ready(data), indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    return path
+
+
+def error_record(err: BaseException) -> dict[str, str]:
+    """An exception as the summary stores it: type, message and the traceback's last lines."""
+    tb = "".join(traceback.format_exception(type(err), err, err.__traceback__))
+    return {"type": type(err).__name__, "message": str(err), "traceback": tb[-6000:]}
+
+
+class _ReadOnlyStore(ArtifactStore):
+    """An artifact store that only reads: ``run_study`` over it rebuilds a finished run's artifacts."""
+
+    def get_or_compute(self, stage, key, config, upstream, compute):
+        if not self.exists(stage, key):
+            raise LookupError(f"{stage} artifact {key} is not in the store {self.root}")
+        return self.read(stage, key)
+
+
+def finished_run(task_cfg: DictConfig):
+    """The ``StudyRun`` a finished job produced, read from the store (raises if an artifact is missing)."""
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+
+    study = validate(task_cfg)
+    quiet = logging.getLogger("pipeline")
+    was = quiet.disabled
+    quiet.disabled = True  # its "cached artifact" lines would read as if the job had run again
+    try:
+        return run_study(study, _ReadOnlyStore(study.store))
+    finally:
+        quiet.disabled = was
+
+
+def _stamp(t: float | None = None) -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(t))
+
+
+def _sel(cfg: DictConfig, key: str, default: Any = None) -> Any:
+    return OmegaConf.select(cfg, key, default=default)
+
+
+class SweepIndex(Callback):
+    """Job summaries (``summary.json``) and the sweep index (``index.html``); see the module docstring."""
+
+    def __init__(self, lock_name: str = ".index.lock") -> None:
+        self.lock_name = lock_name
+        self._started: dict[str, float] = {}
+
+    # ---- helpers -----------------------------------------------------------------------------
+    @staticmethod
+    def _job(config: DictConfig) -> dict[str, Any]:
+        return {"num": _sel(config, "hydra.job.num"), "id": _sel(config, "hydra.job.id"),
+                "name": _sel(config, "hydra.job.name"),
+                "overrides": [str(o) for o in (_sel(config, "hydra.overrides.task") or [])]}
+
+    @staticmethod
+    def _files(config: DictConfig, run_dir: Path) -> dict[str, str | None]:
+        report = str(_sel(config, "report_name", "report.html"))
+        log_name = f"{_sel(config, 'hydra.job.name', '')}.log"
+        return {"report": report if (run_dir / report).is_file() else None,
+                "log": log_name if (run_dir / log_name).is_file() else None}
+
+    @staticmethod
+    def _sweep_dir(config: DictConfig) -> Path | None:
+        if _sel(config, "hydra.mode") != RunMode.MULTIRUN:
+            return None
+        d = _sel(config, "hydra.sweep.dir")
+        return Path(str(d)) if d is not None else None
+
+    def _write_index(self, sweep_dir: Path) -> Path:
+        from filelock import FileLock
+
+        from reports.sweep_index import write_index
+
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        with FileLock(str(sweep_dir / self.lock_name)):
+            return write_index(sweep_dir)
+
+    # ---- Hydra hooks -------------------------------------------------------------------------
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            run_dir = Path(str(_sel(config, "hydra.runtime.output_dir")))
+            self._started[str(run_dir)] = time.time()
+            write_summary(run_dir, {"status": "running", "job": self._job(config), "return_value": None,
+                                    "started": _stamp(), "report": None, "log": None,
+                                    "results": None, "error": None})
+        except Exception:  # never fail a job for its summary
+            log.warning("could not write the job summary", exc_info=True)
+
+    def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        try:
+            run_dir = Path(str(_sel(config, "hydra.runtime.output_dir")))
+            t0 = self._started.pop(str(run_dir), None)
+            summary: dict[str, Any] = {"status": None, "job": self._job(config), "return_value": None,
+                                       "results": None, "error": None, "started": _stamp(t0) if t0 else None,
+                                       "ended": _stamp(), "wall_time_s": time.time() - t0 if t0 else None}
+            if job_return.status == JobStatus.COMPLETED:
+                summary["status"] = "completed"
+                summary["return_value"] = job_return.return_value
+                try:
+                    from reports.sweep_index import run_results
+
+                    summary["results"] = run_results(finished_run(job_return.cfg))
+                except Exception as err:  # the job ran, but its results cannot be read back
+                    log.warning("job %s: results not readable from the store", summary["job"]["num"], exc_info=True)
+                    summary["error"] = error_record(err)
+            else:
+                summary["status"] = "failed"
+                err = job_return._return_value  # the exception (``return_value`` would raise it)
+                summary["error"] = error_record(err) if isinstance(err, BaseException) else {
+                    "type": "unknown", "message": repr(err), "traceback": ""}
+            summary.update(self._files(config, run_dir))
+            write_summary(run_dir, summary)
+        except Exception:
+            log.warning("could not write the job summary", exc_info=True)
+            return
+        try:
+            sweep_dir = self._sweep_dir(config)
+            if sweep_dir is not None:
+                self._write_index(sweep_dir)
+        except Exception:
+            log.warning("could not update the sweep index", exc_info=True)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            sweep_dir = self._sweep_dir(config) or Path(str(_sel(config, "hydra.sweep.dir")))
+            path = self._write_index(sweep_dir)
+        except Exception:
+            log.warning("could not write the sweep index", exc_info=True)
+            return
+        print(f"sweep index: {path.resolve()}")

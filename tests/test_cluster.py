@@ -1,0 +1,80 @@
+"""Beyond one machine: Dask executor parity, worker deaths, and a submitit sweep sharing artifacts."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, compose
+from pipeline.design import DaskExecutor, EvaluationSpec, LocalExecutor
+from pipeline.schema import validate
+from pipeline.stages import run_study
+from pipeline.store import ArtifactStore
+
+
+@pytest.fixture(scope="module")
+def spec_and_gains(tmp_path_factory):
+    store = tmp_path_factory.mktemp("store")
+    s = validate(compose(["design=lqr", "evaluation=quick", "evaluation.n_steps=8", f"store={store}"]))
+    run = run_study(s, ArtifactStore(store))
+    lc = run.artifacts["limit_cycle"]
+    K = run.artifacts["lqr"].table["value"].to_numpy()
+    spec = EvaluationSpec(robot=s.robot.name, robot_params=dict(s.robot.params), engine=s.engine.name,
+                          engine_settings=dict(s.engine.settings), disturbance=s.disturbance.name,
+                          evaluation=asdict(s.evaluation), x_star=tuple(lc.table["x_star"]), u_star=(0.0,),
+                          input_index=(0,), limits=tuple(s.controller.limits))
+    rng = np.random.default_rng(0)
+    return spec, [K * (1 + 0.3 * rng.standard_normal(K.shape)) for _ in range(4)]
+
+
+def test_dask_local_cluster_matches_the_local_executor(spec_and_gains):
+    spec, gains = spec_and_gains
+    with LocalExecutor(spec, workers=1) as local:
+        expected = local.map(gains)
+    with DaskExecutor(spec, n_workers=2) as dask:
+        got = dask.map(gains)
+    assert got == expected
+
+
+def test_a_dead_local_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path, monkeypatch):
+    from cluster_helpers import die_once_then_evaluate
+
+    spec, gains = spec_and_gains
+    monkeypatch.setenv("LEGSIM_TEST_DIE_ONCE", str(tmp_path / "died"))
+    with LocalExecutor(spec, workers=1) as local:
+        expected = local.map(gains)
+    with LocalExecutor(spec, workers=2, fn=die_once_then_evaluate) as pool:
+        got = pool.map(gains)
+    assert (tmp_path / "died").exists() and got == expected
+
+
+def test_a_dead_dask_worker_costs_a_rerun(spec_and_gains, tmp_path, monkeypatch):
+    from cluster_helpers import die_once_then_evaluate
+
+    spec, gains = spec_and_gains
+    monkeypatch.setenv("LEGSIM_TEST_DIE_ONCE", str(tmp_path / "died"))
+    with LocalExecutor(spec, workers=1) as local:
+        expected = local.map(gains)
+    with DaskExecutor(spec, n_workers=2, fn=die_once_then_evaluate) as dask:
+        got = dask.map(gains)
+    assert (tmp_path / "died").exists() and got == expected
+
+
+def test_submitit_sweep_shares_one_upstream_artifact(tmp_path):
+    """Two jobs through the submitit launcher (the SLURM code path, run locally) need the same
+    limit cycle, linearization and LQR gain: one job computes each, the other waits and reads it."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "pipeline", "-m", "hydra/launcher=local_cluster", "+experiment=smoke",
+           "design.cmaes.seed=1,2", f"store={tmp_path / 'store'}", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    logs = "".join(p.read_text() for p in (tmp_path / "sweep").glob("*/__main__.log"))
+    for stage in ("limit_cycle", "linearize", "lqr"):
+        assert len(list((tmp_path / "store" / stage).glob("*.parquet"))) == 1
+        assert logs.count(f"{stage}: computed artifact") == 1, logs
+        assert logs.count(f"{stage}: cached artifact") == 1, logs
+    assert len(list((tmp_path / "store" / "cmaes").glob("*.parquet"))) == 2  # different seeds

@@ -1,0 +1,173 @@
+"""The sweep index: a real multirun leaves one summary.json per job and <sweep dir>/index.html listing them.
+
+The sweeps run ``python -m pipeline -m ...`` in a subprocess on the smoke budgets; the
+second sweep reuses the first one's artifact store, so its good job is read, not computed.
+"""
+from __future__ import annotations
+
+import html.parser
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+from pipeline.callbacks import write_summary
+from reports.sweep_index import SUMMARY_SCHEMA, read_summaries, write_index
+
+
+def multirun(tmp: Path, sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hydra.sweep.dir={sweep_dir}", f"store={tmp / 'store'}"]
+    return subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=600)
+
+
+class IndexPage(html.parser.HTMLParser):
+    """The jobs table of an index page: header texts, and per row its cell texts and links."""
+
+    def __init__(self, text: str):
+        super().__init__()
+        self.headers: list[str] = []
+        self.rows: list[dict] = []
+        self.scripts: list[str] = []
+        self._in = None  # "th", "td" or "script"
+        self._buf = ""
+        self._body = False
+        self.feed(text)
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "tbody":
+            self._body = True
+        elif tag == "tr" and self._body:
+            self.rows.append({"cells": [], "links": [], "sort": []})
+        elif tag in ("th", "td", "script"):
+            self._in, self._buf = tag, ""
+            if tag == "td" and self.rows:
+                self.rows[-1]["sort"].append(a.get("data-v"))
+        elif tag == "a" and self._in == "td" and self.rows:
+            self.rows[-1]["links"].append(a["href"])
+        elif tag == "br" and self._in:
+            self._buf += " "
+
+    def handle_data(self, data):
+        if self._in:
+            self._buf += data
+
+    def handle_endtag(self, tag):
+        if tag == "tbody":
+            self._body = False
+        elif tag == self._in:
+            text = " ".join(self._buf.split())
+            if tag == "th":
+                self.headers.append(text)
+            elif tag == "td" and self.rows:
+                self.rows[-1]["cells"].append(text)
+            elif tag == "script":
+                self.scripts.append(self._buf)
+            self._in = None
+
+    def row(self, job: int) -> dict[str, str]:
+        (r,) = [r for r in self.rows if r["cells"][0] == str(job)]
+        return {**dict(zip(self.headers, r["cells"])), "_links": r["links"]}
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    out = multirun(tmp, tmp / "sweep", "design=lqr,cmaes", "+experiment=smoke")
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    return tmp, tmp / "sweep", out
+
+
+def test_index_lists_every_job_with_a_link_to_its_report(sweep):
+    _, sweep_dir, out = sweep
+    index = sweep_dir / "index.html"
+    assert f"sweep index: {index.resolve()}" in out.stdout
+    page = IndexPage(index.read_text())
+    assert page.headers[:3] == ["job", "status", "overrides"]
+    assert {"max. tolerable disturbance h", "gains from", "closed-loop max |Floquet|", "period (s)", "artifacts",
+            "report / error"} <= set(page.headers)
+    assert [r["cells"][0] for r in page.rows] == ["0", "1"]
+    for job, design in [(0, "lqr"), (1, "cmaes")]:
+        row = page.row(job)
+        summary = json.loads((sweep_dir / str(job) / "summary.json").read_text())
+        res = summary["results"]
+        assert row["status"] == "completed" and row["report / error"] == f"{job}/report.html log"
+        assert f"design={design}" in row["overrides"] and "+experiment=smoke" in row["overrides"]
+        assert row["gains from"] == design == res["gains_from"]
+        assert row["max. tolerable disturbance h"] == f"{res['h']:.6g} {res['unit']}"
+        assert row["period (s)"] == f"{res['period_s']:.6g}"
+        assert float(row["period (s)"]) == pytest.approx(0.734461, abs=1e-5)
+        # The link is relative and leads to this job's report, which shows the same artifacts.
+        link = row["_links"][0]
+        assert not Path(link).is_absolute() and link == f"{job}/report.html"
+        report = (sweep_dir / link).resolve()
+        assert report == (sweep_dir / str(job) / "report.html").resolve() and report.is_file()
+        text = report.read_text()
+        for stage, key in res["artifacts"].items():
+            assert f"{stage}: {key}" in row["artifacts"] and key in text
+    assert list(page.row(1)["artifacts"].split()[::2]) == ["limit_cycle:", "linearize:", "lqr:", "cmaes:", "evaluate:"]
+    # Sorting is a few lines of inline script; the page loads nothing.
+    assert len(page.scripts) == 1 and "aria-sort" in page.scripts[0]
+    assert "<script src" not in index.read_text() and "<link" not in index.read_text()
+
+
+def test_each_job_leaves_a_machine_readable_summary(sweep):
+    tmp, sweep_dir, _ = sweep
+    for job, design in [(0, "lqr"), (1, "cmaes")]:
+        s = json.loads((sweep_dir / str(job) / "summary.json").read_text())
+        assert s["schema"] == SUMMARY_SCHEMA and s["status"] == "completed" and s["error"] is None
+        assert s["job"]["num"] == job and f"design={design}" in s["job"]["overrides"]
+        assert s["report"] == "report.html" and s["log"] == "__main__.log"
+        r = s["results"]
+        assert r["design"] == r["gains_from"] == design
+        assert r["h"] == s["return_value"] > 0 and r["unit"] == "m"
+        assert 0 < r["closed_loop_max_multiplier"] < 1
+        stages = ["limit_cycle", "linearize", "lqr", *(["cmaes"] if design == "cmaes" else []), "evaluate"]
+        assert list(r["artifacts"]) == stages
+        for stage, key in r["artifacts"].items():
+            assert (tmp / "store" / stage / f"{key}.parquet").is_file()
+    assert not list(sweep_dir.rglob("*.tmp"))  # written atomically
+
+
+def test_a_failed_job_is_listed_with_its_error(sweep):
+    tmp, _, _ = sweep
+    sweep_dir = tmp / "failing"
+    # Job 0 cannot converge its limit cycle in one Newton iteration; job 1 is the first sweep's LQR job.
+    out = multirun(tmp, sweep_dir, "design=lqr", "+experiment=smoke", "limit_cycle.max_iterations=1,20")
+    assert out.returncode != 0 and "LimitCycleError" in out.stderr
+    page = IndexPage((sweep_dir / "index.html").read_text())
+    assert [r["cells"][0] for r in page.rows] == ["0", "1"]
+    bad, good = page.row(0), page.row(1)
+    assert bad["status"] == "failed" and bad["max. tolerable disturbance h"] == "-"
+    # No report: the error instead (its traceback folded), and the log.
+    assert bad["report / error"].startswith("LimitCycleError: Newton did not reach")
+    assert "Traceback (most recent call last):" in bad["report / error"] and "limit_cycle.py" in bad["report / error"]
+    assert bad["_links"] == ["0/__main__.log"] and (sweep_dir / bad["_links"][0]).is_file()
+    assert good["status"] == "completed" and good["_links"][0] == "1/report.html"
+    s = json.loads((sweep_dir / "0" / "summary.json").read_text())
+    assert s["status"] == "failed" and s["error"]["type"] == "LimitCycleError" and "Traceback" in s["error"]["traceback"]
+    assert s["results"] is None and s["report"] is None
+
+
+def test_index_escapes_text_and_shows_unfinished_jobs(tmp_path):
+    """No simulation: summaries written by hand, as a job still running and a job with hostile text."""
+    job = {"num": 0, "overrides": ["design=lqr", "robot.params.slope=<b>0.05</b>"]}
+    write_summary(tmp_path / "0", {"status": "running", "job": job, "results": None, "error": None, "report": None})
+    write_summary(tmp_path / "a" / "b", {"status": "failed", "job": {**job, "num": 1}, "results": None, "report": None,
+                                         "error": {"type": "RuntimeError", "message": "x < y & <script>alert(1)</script>",
+                                                   "traceback": ""}})
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "summary.json").write_text('{"something": "else"}')  # not ours: ignored
+    assert [s["job"]["num"] for _, s in read_summaries(tmp_path)] == [0, 1]
+    text = write_index(tmp_path).read_text()
+    assert "<script>alert" not in text and "&lt;script&gt;alert(1)&lt;/script&gt;" in text and "&lt;b&gt;0.05" in text
+    page = IndexPage(text)
+    assert page.row(0)["status"] == "running" and page.row(1)["status"] == "failed"
+    assert page.row(0)["report / error"] == "(no report)"
+    assert page.row(1)["report / error"] == "RuntimeError: x < y & <script>alert(1)</script>"
+    assert "(multirun.yaml not found)" in text and "2 job(s): 1 failed, 1 running" in text
