@@ -2,8 +2,9 @@
 
 Engines: our compiled engine (whole bouts in compiled code), our Drake engine (Simulator
 over Python callbacks) and Drake's own C++ ``pydrake.examples.CompassGait`` under its
-Simulator (given its best: integrator target accuracy set, RK3 and RK5 both tried, run as
-one continuous simulation with no Python in the loop, max step 0.05 s). Our compiled engine
+Simulator (given its best: integrator target accuracy set, RK3 and RK5 both tried, max step
+0.05 s and 0.25 s both tried, run as one continuous simulation with no Python in the loop).
+Every engine's bout is compiled / warmed up before it is timed. Our compiled engine
 runs at its defaults (max step 0.25 s) with both of its integrators, DOP853 and DP5; it and
 Drake's C++ get the same grid of tolerances / target accuracies. Achieved accuracy is the largest
 error of the state after the strike, over several starts near the limit cycle, against our
@@ -60,24 +61,25 @@ def ours(robot, engine, settings, x_star, starts, refs, seconds):
     n = 200 if engine == "compiled" else 3
     W = np.zeros((n, sm.nw))
     K = np.zeros((sm.nu, sm.nx))
+    sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W[:1])  # compile (or load) the bout first
     rate = timed(lambda: sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W)[0], seconds)
     return err, rate
 
 
-def drake_cpp(x_star, integrator, accuracy, starts, refs, seconds):
+def drake_cpp(x_star, integrator, accuracy, starts, refs, seconds, max_step=0.05):
     from pydrake.examples import CompassGait
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
     from plants.reference import DrakeCompassGaitMap, from_drake, to_drake
 
-    m = DrakeCompassGaitMap(accuracy=accuracy, integrator=integrator)
+    m = DrakeCompassGaitMap(accuracy=accuracy, integrator=integrator, max_step=max_step)
     err = achieved_error(lambda x: from_drake(m.step(to_drake(x))[0]), starts, refs)
     # Throughput: one continuous simulation from the fixed point; steps counted by the toe.
     cg = CompassGait()
     sim = Simulator(cg)
     ctx = sim.get_mutable_context()
     ctx.SetAccuracy(accuracy)
-    ResetIntegratorFromFlags(sim, integrator, 0.05)
+    ResetIntegratorFromFlags(sim, integrator, max_step)
     sim.get_mutable_integrator().set_target_accuracy(accuracy)
     cg.get_input_port(0).FixValue(ctx, [0.0])
     ctx.get_mutable_continuous_state_vector().SetFromVector(to_drake(x_star))
@@ -129,10 +131,12 @@ def main():
             err, rate = ours(robot, "drake", {"accuracy": acc, "integrator": integ}, fp.x, starts, refs, seconds)
             rows.append({"engine": "drake (ours, MultibodyPlant)", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
     if robot.name == "compass_gait":
-        for integ in ("runge_kutta3", "runge_kutta5"):
-            for acc in grid:
-                err, rate = drake_cpp(fp.x, integ, acc, starts, refs, seconds)
-                rows.append({"engine": "Drake C++ CompassGait", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
+        for max_step in (0.05, 0.25):  # Drake's usual max step and ours; the fastest that is accurate enough counts
+            for integ in ("runge_kutta3", "runge_kutta5"):
+                for acc in grid:
+                    err, rate = drake_cpp(fp.x, integ, acc, starts, refs, seconds, max_step)
+                    rows.append({"engine": "Drake C++ CompassGait", "setting": f"{integ} acc {acc:g} h<={max_step:g}",
+                                 "error": err, "steps_per_s": rate})
 
     print(f"\n{'engine':30s} {'setting':28s} {'achieved error':>15s} {'steps/s':>12s}")
     for r in rows:

@@ -31,7 +31,8 @@ class RobotConfig:
 @dataclass
 class ControllerConfig:
     name: str = param("hip_torque", "", None, "the controller family")
-    inputs: list[str] = param([], "", None, "once-per-step inputs, from the robot's input_names")
+    robot: str | None = param(None, "", None, "the robot this family is for (null: any)")
+    inputs: list[str] | str = param([], "", None, "once-per-step inputs, from the robot's input_names, or 'all'")
     nominal: list[float] = param([], "", None, "u*, one per input (input units)")
     limits: list[float] = param([-1e9, 1e9], "", None, "[low, high] clip of a commanded input")
 
@@ -124,6 +125,13 @@ class StudyConfig:
     # Resolved, validated sub-configs (filled by validate):
     robot_params: Any = None
     engine_settings: Any = None
+    robot_inputs: tuple[str, ...] = ()  # the robot's input_names (they may depend on its params)
+
+
+def _controller_robot(option: str) -> str | None:
+    import yaml
+
+    return (yaml.safe_load((CONF_DIR / "controller" / f"{option}.yaml").read_text()) or {}).get("robot")
 
 
 def group_options(group: str) -> list[str]:
@@ -168,18 +176,28 @@ def validate(cfg: Any) -> StudyConfig:
             f"allowed: {', '.join(robot_cls.disturbance_names)}"
         )
     c = study.controller
+    robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
+    study.robot_inputs = tuple(robot.input_names)
+    if c.robot is not None and c.robot != robot.name:
+        fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot.name)]
+        raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot.name}'. "
+                          f"Controllers for {robot.name}: {', '.join(fits) or '(none)'}")
+    if c.inputs == "all":
+        c.inputs = list(robot.input_names)
+    elif isinstance(c.inputs, str):
+        raise ConfigError(f"'controller.inputs' must be a list of input names or 'all', got {c.inputs!r}")
     for name in c.inputs:
-        if name not in robot_cls.input_names:
+        if name not in robot.input_names:
             import difflib
 
-            near = difflib.get_close_matches(name, robot_cls.input_names, n=1)
+            near = difflib.get_close_matches(name, robot.input_names, n=1)
             hint = f" Did you mean '{near[0]}'?" if near else ""
             raise ConfigError(
-                f"'controller.inputs' has '{name}', not an input of robot '{robot_cls.name}'. "
-                f"Allowed: {', '.join(robot_cls.input_names)}.{hint}"
+                f"'controller.inputs' has '{name}', not an input of robot '{robot.name}'. "
+                f"Allowed: {', '.join(robot.input_names)}.{hint}"
             )
     if not c.inputs:
-        raise ConfigError("'controller.inputs' is empty: list at least one of " + ", ".join(robot_cls.input_names))
+        raise ConfigError("'controller.inputs' is empty: list at least one of " + ", ".join(robot.input_names))
     if len(c.nominal) != len(c.inputs):
         raise ConfigError(f"'controller.nominal' needs {len(c.inputs)} values (one per input), got {c.nominal}")
     if len(c.limits) != 2 or c.limits[0] >= c.limits[1]:

@@ -62,12 +62,12 @@ class _Context:
 
 
 def _input_index(study: StudyConfig) -> list[int]:
-    names = ROBOTS[study.robot.name].input_names
+    names = study.robot_inputs
     return [names.index(n) for n in study.controller.inputs]
 
 
 def _full_input(study: StudyConfig, u: np.ndarray) -> np.ndarray:
-    full = np.zeros(len(ROBOTS[study.robot.name].input_names))
+    full = np.zeros(len(study.robot_inputs))
     full[_input_index(study)] = u
     return full
 

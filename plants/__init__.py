@@ -1,11 +1,13 @@
 """Walking robots as Drake MultibodyPlants with their hybrid structure, and the engines that step them."""
 from .compass_gait import CompassGait, CompassGaitParams
+from .planar_biped import PlanarBiped, PlanarBipedParams
 from .registry import ROBOTS
 from .hybrid import Guard, Outcome, Point, StepInfo, StepMap, WalkingRobot, check_step_map
 from .params import ConfigError
 
 __all__ = [
-    "ROBOTS", "CompassGait", "CompassGaitParams", "ConfigError", "Guard", "Outcome", "Point",
+    "ROBOTS", "CompassGait", "CompassGaitParams", "ConfigError", "Guard", "Outcome", "PlanarBiped",
+    "PlanarBipedParams", "Point",
     "StepInfo", "StepMap", "WalkingRobot", "check_step_map", "make_robot",
 ]
 

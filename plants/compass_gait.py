@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hybrid import Guard, Point, WalkingRobot
+from .hybrid import Guard, Point, WalkingRobot, pinned_plant, planar_impact_plant
 from .params import Interval, param
 from .registry import ROBOTS
 
@@ -45,8 +45,12 @@ class CompassGaitParams:
 # Kernels over p = [tan(slope), min hip height (m), min strike distance (m), hip torque (N m),
 # ground height (m)]: plain NumPy, self-contained, so that the compiled engine compiles these
 # very functions (a helper would have to be compiled too).
-def control(t, q, v, p, tau):
+def control(t, q, v, p, D, tau):
     tau[0] = p[3]
+
+
+def step_start(q, v, p):
+    pass  # the hip torque is set once per step by the caller; nothing to re-fit
 
 
 def guards(q, v, points, p, g):
@@ -127,33 +131,13 @@ class CompassGait(WalkingRobot):
         hip_on_swing = plant.AddFrame(FixedOffsetFrame("hip_on_swing", swing.body_frame(), RigidTransform([0.0, 0.0, l])))
         hip_joint = plant.AddJoint(RevoluteJoint("hip", hip_on_stance, hip_on_swing, [0.0, 1.0, 0.0]))
         plant.AddJointActuator("hip", hip_joint)
-
-    def _gravity(self, plant):
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.params.gravity])
 
     def build_single_support_plant(self):
-        from pydrake.multibody.plant import MultibodyPlant
-
-        plant = MultibodyPlant(0.0)
-        self._add_legs(plant, plant.world_frame())
-        self._gravity(plant)
-        plant.Finalize()
-        return plant
+        return pinned_plant(self._add_legs)
 
     def build_impact_plant(self):
-        """The same legs on a massless planar base (x, z translation) at the stance foot."""
-        from pydrake.multibody.plant import MultibodyPlant
-        from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
-
-        plant = MultibodyPlant(0.0)
-        base_x = plant.AddRigidBody("base_x", SpatialInertia.Zero())
-        base_z = plant.AddRigidBody("base_z", SpatialInertia.Zero())
-        plant.AddJoint(PrismaticJoint("x", plant.world_frame(), base_x.body_frame(), [1.0, 0.0, 0.0]))
-        plant.AddJoint(PrismaticJoint("z", base_x.body_frame(), base_z.body_frame(), [0.0, 0.0, 1.0]))
-        self._add_legs(plant, base_z.body_frame())
-        self._gravity(plant)
-        plant.Finalize()
-        return plant
+        return planar_impact_plant(self._add_legs)
 
     def impact_embedding(self) -> np.ndarray:
         return np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
@@ -169,6 +153,7 @@ class CompassGait(WalkingRobot):
         return np.array([np.tan(p.slope), p.min_hip_height, p.min_strike_distance])
 
     control = staticmethod(control)
+    step_start = staticmethod(step_start)
     guards = staticmethod(guards)
     strike_check = staticmethod(strike_check)
     step_geometry = staticmethod(step_geometry)

@@ -103,9 +103,9 @@ class WalkingRobot(ABC):
         self.guards(q, v, points, p, g)
         return g
 
-    def efforts(self, t, q, v, p) -> np.ndarray:
+    def efforts(self, t, q, v, p, D) -> np.ndarray:
         tau = np.empty(len(self.joint_names))
-        self.control(t, q, v, p, tau)
+        self.control(t, q, v, p, D, tau)
         return tau
 
     @property
@@ -146,11 +146,15 @@ class WalkingRobot(ABC):
 
     # Kernels are plain, self-contained functions (staticmethod-wrapped module-level functions)
     # that write into their last argument, so that compiled code allocates nothing per call:
-    #   control(t, q, v, p, tau): tau[:] = actuator efforts (N m) within the step
+    #   control(t, q, v, p, D, tau): tau[:] = actuator efforts (N m) within the step, given
+    #       D = [M(q) | tau_g(q) - C(q, v) v] (nv x (nv + 1)) from the engine (model-based laws)
+    #   step_start(q, v, p): at the Poincare section, before the step; may rewrite entries of p
+    #       (e.g. virtual-constraint coefficients re-fitted to the post-impact state)
     #   guards(q, v, points, p, g): g[:] = values of guards_spec in order; points[k] is guard point k (m)
     #   strike_check(points, p) -> 0 for a landing, k > 0 for the fall strike_fall_reasons[k - 1]
     #   step_geometry(points) -> (step length, step width) in m from the guard points at the strike
     control: staticmethod
+    step_start: staticmethod
     guards: staticmethod
     strike_check: staticmethod
     step_geometry: staticmethod
@@ -210,15 +214,43 @@ class StepMap(ABC):
         return np.zeros(self.nw)
 
 
+def pinned_plant(add_robot):
+    """A finalized continuous MultibodyPlant with ``add_robot(plant, world_frame)``: single
+    support rooted at the stance foot."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    add_robot(plant, plant.world_frame())
+    plant.Finalize()
+    return plant
+
+
+def planar_impact_plant(add_robot):
+    """The same robot on a massless planar base (x and z translation) at the stance foot: the
+    open chain of a planar strike, with the base's two coordinates first."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
+
+    plant = MultibodyPlant(0.0)
+    base_x = plant.AddRigidBody("base_x", SpatialInertia.Zero())
+    base_z = plant.AddRigidBody("base_z", SpatialInertia.Zero())
+    plant.AddJoint(PrismaticJoint("x", plant.world_frame(), base_x.body_frame(), [1.0, 0.0, 0.0]))
+    plant.AddJoint(PrismaticJoint("z", base_x.body_frame(), base_z.body_frame(), [0.0, 0.0, 1.0]))
+    add_robot(plant, base_z.body_frame())
+    plant.Finalize()
+    return plant
+
+
 def _per_step(total: dict[str, float], n: int) -> dict[str, float]:
     return {k: v / n for k, v in total.items()} if n else {}
 
 
-def check_step_map(step_map: StepMap, x0: np.ndarray | None = None) -> StepInfo:
+def check_step_map(step_map: StepMap, x0: np.ndarray | None = None, u: np.ndarray | None = None) -> StepInfo:
     """A public conformance check for a robot + engine; raises AssertionError on a violation.
 
     Checks shapes, that the map is deterministic, that outputs are finite and that the
-    info fields of a normal step are filled. Returns the info of the checked step.
+    info fields of a normal step are filled, from x0 (default: the robot's guess) with
+    input u (default: zeros). Returns the info of the checked step.
     """
     robot = step_map.robot
     assert len(robot.state_names) % 2 == 0, "state_names must list q then v"
@@ -227,7 +259,8 @@ def check_step_map(step_map: StepMap, x0: np.ndarray | None = None) -> StepInfo:
     assert all(g.kind in ("strike", "fall") for g in robot.guards_spec), "guard kind: strike|fall"
     x0 = robot.x_guess() if x0 is None else np.asarray(x0, float)
     assert x0.shape == (robot.nx,), f"x has shape {x0.shape}, expected ({robot.nx},)"
-    u, w = step_map.zero_input(), step_map.zero_disturbance()
+    u = step_map.zero_input() if u is None else np.asarray(u, float)
+    w = step_map.zero_disturbance()
     x1, info = step_map.step(x0, u, w)
     x1b, info_b = step_map.step(x0, u, w)
     assert info.outcome is Outcome.STEP, f"the guess does not take a step: {info.outcome} {info.reason}"

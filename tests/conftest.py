@@ -20,6 +20,23 @@ def compose(overrides: list[str] | None = None):
         return hydra_compose("config", overrides=overrides or [], return_hydra_config=False)
 
 
+def robot_from_conf(name: str):
+    """The robot as ``conf/robot/<name>.yaml`` configures it, and its controller's nominal input."""
+    import numpy as np
+    import yaml
+
+    from pipeline.schema import _controller_robot, group_options
+    from plants import make_robot
+
+    robot = make_robot(name, yaml.safe_load((CONF / "robot" / f"{name}.yaml").read_text())["params"])
+    option = next(o for o in group_options("controller") if _controller_robot(o) == name)
+    controller = yaml.safe_load((CONF / "controller" / f"{option}.yaml").read_text())
+    inputs = robot.input_names if controller["inputs"] == "all" else controller["inputs"]
+    u = np.zeros(len(robot.input_names))
+    u[[robot.input_names.index(i) for i in inputs]] = controller["nominal"]
+    return robot, u
+
+
 @pytest.fixture
 def store_dir(tmp_path):
     return tmp_path / "artifacts"

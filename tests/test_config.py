@@ -16,12 +16,30 @@ def test_default_config_validates():
     assert study.design.lqr.Q == [1.0] * 4  # a scalar weight becomes the diagonal
 
 
-@pytest.mark.parametrize("group", ["robot", "controller", "disturbance", "design", "evaluation", "engine"])
+def _with_its_robot(group: str, option: str) -> list[str]:
+    """Overrides selecting ``option`` together with a robot and controller it fits."""
+    from pipeline.schema import _controller_robot
+
+    if group == "controller":
+        robot = _controller_robot(option)
+        return [f"controller={option}"] + ([f"robot={robot}"] if robot else [])
+    if group == "robot":
+        controller = next(o for o in group_options("controller") if _controller_robot(o) in (None, option))
+        return [f"robot={option}", f"controller={controller}"]
+    return [f"{group}={option}"]
+
+
+@pytest.mark.parametrize("group", ["robot", "controller", "disturbance", "design", "evaluation", "engine", "executor"])
 def test_every_option_of_every_group_validates(group):
     options = group_options(group)
     assert options, f"conf/{group} is empty"
     for option in options:
-        validate(compose([f"{group}={option}"]))
+        validate(compose(_with_its_robot(group, option)))
+
+
+def test_a_controller_for_another_robot_names_the_right_ones():
+    with pytest.raises(ConfigError, match="controller 'hip_torque' is for robot 'compass_gait', not 'planar_biped'.*hzd_bezier"):
+        validate(compose(["robot=planar_biped"]))
 
 
 @pytest.mark.parametrize("group, registry", [("robot", ROBOTS), ("engine", ENGINES), ("disturbance", DISTURBANCES), ("design", DESIGNS)])

@@ -9,22 +9,23 @@ from pipeline.limit_cycle import fixed_point, jacobian
 from plants import ROBOTS, Outcome, check_step_map, make_robot
 from plants.engines import make_step_map
 
+from conftest import robot_from_conf
+
 TIGHT = {"drake": {"accuracy": 1e-12}, "compiled": {"tolerance": 1e-12}}
 
 
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def engines(request):
-    robot = make_robot(request.param)
-    return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}
+    robot, u = robot_from_conf(request.param)
+    return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}, u
 
 
 @pytest.fixture(scope="module")
 def fixed_points(engines):
-    robot, maps = engines
+    robot, maps, u = engines
     out = {}
     for name, sm in maps.items():
-        u, w = sm.zero_input(), sm.zero_disturbance()
-        out[name] = fixed_point(sm, robot.x_guess(), u, w, tolerance=1e-11, max_iterations=20, fd_step=1e-6)
+        out[name] = fixed_point(sm, robot.x_guess(), u, sm.zero_disturbance(), tolerance=1e-11, max_iterations=20, fd_step=1e-6)
     return out
 
 
@@ -39,11 +40,11 @@ def test_same_fixed_point(fixed_points):
 
 
 def test_same_step_map_jacobian(engines, fixed_points):
-    robot, maps = engines
+    robot, maps, u = engines
     x = fixed_points["drake"].x
     J = {}
     for name, sm in maps.items():
-        u, w = sm.zero_input(), sm.zero_disturbance()
+        w = sm.zero_disturbance()
         J[name] = np.hstack([
             jacobian(lambda z: sm.step(z, u, w)[0], x, 1e-5),
             jacobian(lambda du: sm.step(x, u + du, w)[0], np.zeros(sm.nu), 1e-5),
@@ -54,23 +55,23 @@ def test_same_step_map_jacobian(engines, fixed_points):
 
 
 def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
-    robot, maps = engines
+    robot, maps, u = engines
     x_star = fixed_points["drake"].x
-    unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=40)
+    unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=30)
     results = {}
-    for magnitude in (0.0005, 0.05):
+    for magnitude in (0.0005, 0.1):
         W = disturbance_matrix(GroundHeight(), robot.disturbance_names, unit, magnitude)
         for name, sm in maps.items():
             K = np.zeros((sm.nu, sm.nx))
-            results[name, magnitude] = sm.bout(x_star, x_star, sm.zero_input(), K, (-1e9, 1e9), np.arange(sm.nu), W)[:3]
-    for magnitude in (0.0005, 0.05):
+            results[name, magnitude] = sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W)[:3]
+    for magnitude in (0.0005, 0.1):
         assert results["drake", magnitude] == results["compiled", magnitude]
-    assert results["compiled", 0.05][1] is Outcome.FALL  # the large one falls, the small one walks
+    assert results["compiled", 0.1][1] is Outcome.FALL  # the large one falls, the small one walks
     assert results["compiled", 0.0005][1] is Outcome.STEP
 
 
 def test_compiled_engine_conforms(engines):
-    check_step_map(engines[1]["compiled"])
+    check_step_map(engines[1]["compiled"], u=engines[2])
 
 
 def test_compiled_failures_are_typed():

@@ -33,7 +33,11 @@ class CompiledEngineSettings:
 
     tolerance: float = param(1e-10, "", Interval(0, 1, "neither"), "relative and absolute error tolerance of the integrator")
     method: str = param("dop853", "", Options(("dp5", "dop853")), "integrator: dop853 (Dormand-Prince 8(5,3)) or dp5 (Dormand-Prince 5(4))")
-    first_step: float = param(0.05, "s", Interval(0, None, "neither"), "first integrator step of a walking step")
+    first_step: float = param(0.05, "s", Interval(0, None, "neither"),
+                              "first integrator step of a walking step (with probe_first_step: of the probe step only)")
+    probe_first_step: bool = param(True, "", None,
+                                   "start every walking step with the integrator step size chosen on a probe step from the "
+                                   "robot's guess (fixed when the step map is made, so the step map stays a function)")
     max_step: float = param(0.25, "s", Interval(0, None, "neither"),
                             "largest integrator step (guards are checked at step ends, then located on the dense output)")
     min_step: float = param(1e-12, "s", Interval(0, None, "neither"), "a step forced below this is a solver failure")
@@ -120,8 +124,25 @@ def _dop853_source() -> str:
     return "\n".join(L)
 
 
-def build_module(robot: WalkingRobot, cache_dir: str | None = None):
-    """Generate (or load from the cache) and import the compiled module of ``robot``."""
+_DP5_ALIASES = """
+# ---- the integrator of this module: Dormand-Prince 5(4) ----
+METHOD, EXPO, FSAL = DP5, 1.0 / 5.0, 6
+_rk_step, _rk_error, _rk_dense_coefficients, _rk_dense = _dp5, _dp5_error, _dp5_dense_coefficients, _dp5_dense
+"""
+_DOP853_ALIASES = """
+# ---- the integrator of this module: Dormand-Prince 8(5,3) ----
+METHOD, EXPO, FSAL = DOP853, 1.0 / 8.0, 12
+_rk_step, _rk_error, _rk_dense_coefficients, _rk_dense = _dop853, _dop853_error, _dop853_dense_coefficients, _dop853_dense
+"""
+
+
+def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str = "dop853"):
+    """Generate (or load from the cache) and import the compiled module of ``robot`` with ``method``.
+
+    Only that integrator is in the module, so only it is compiled.
+    """
+    if method not in METHODS:
+        raise ValueError(f"engine.method must be one of {sorted(METHODS)}, not {method!r}")
     t0 = time.perf_counter()
     ss_plant, im_plant = robot.build_single_support_plant(), robot.build_impact_plant()
     ss = codegen.load_plant_functions(ss_plant, list(robot.guard_points), None, cache_dir, f"{robot.name}_single_support", warmup=False)
@@ -136,7 +157,7 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None):
         f"from {ss.__name__} import dynamics_into as ss_dynamics_into, points_into as ss_points_into\n",
         f"from {im.__name__} import mass_matrix_into as im_mass_matrix_into\n",
         f"from {im.__name__} import point_jacobians_into as im_point_jacobians_into\n",
-        *(_kernel_import(robot, k) for k in ("control", "guards", "strike_check", "step_geometry")),
+        *(_kernel_import(robot, k) for k in ("control", "step_start", "guards", "strike_check", "step_geometry")),
         f"NQ, NV = {ss_plant.num_positions()}, {ss_plant.num_velocities()}\n",
         f"NA = {ss_plant.num_actuators()}\n",
         f"NG = {len(robot.guards_spec)}\n",
@@ -148,21 +169,21 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None):
         _array("S_SWAP", robot.leg_swap()),
         _array("IMPACT_ROWS", impact_rows, "np.int64"),
         f"NPTS_IMP = {len(robot.impact_points)}\n",
-        _dop853_source(),
+        _dop853_source() if method == "dop853" else "",
         "\n# ---- the loop (plants/engines/compiled_loop.py) ----\n",
     ]
     loop = _LOOP_SOURCE.read_text()
-    source = "".join(header) + loop
+    source = "".join(header) + loop + (_DOP853_ALIASES if method == "dop853" else _DP5_ALIASES)
     digest = hashlib.sha256((source + inspect.getsource(kernels_module)).encode()).hexdigest()[:16]
     cache = Path(cache_dir) if cache_dir else codegen.default_cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
-    path = cache / f"{robot.name}_robot_{digest}.py"
+    path = cache / f"{robot.name}_robot_{method}_{digest}.py"
     if not path.exists():
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=cache)
         with os.fdopen(fd, "w") as fh:
             fh.write(source)
         os.replace(tmp, path)
-    modname = f"_legsim_robot_{robot.name}_{digest}"
+    modname = f"_legsim_robot_{robot.name}_{method}_{digest}"
     mod = sys.modules.get(modname)
     if mod is None:
         spec = importlib.util.spec_from_file_location(modname, path)
@@ -185,14 +206,20 @@ class CompiledStepMap(StepMap):
         self.robot = robot
         self.settings = from_mapping(CompiledEngineSettings, settings, "engine")
         s = self.settings
-        self.module = build_module(robot, s.cache_dir)
         if s.method not in METHODS:
             raise ValueError(f"engine.method must be one of {sorted(METHODS)}, not {s.method!r}")
+        self.module = build_module(robot, s.cache_dir, s.method)
         self._settings = np.array([s.tolerance, s.first_step, s.max_step, s.min_step, robot.max_step_time,
                                    float(s.max_integrator_steps), s.zeno_period, float(METHODS[s.method])])
         self._nrec = self.module.N_REC_FIXED + self.module.NA
         t0 = time.perf_counter()
-        self.step(robot.x_guess(), self.zero_input(), self.zero_disturbance())  # compile or load machine code
+        # the probe step compiles (or loads) the machine code
+        p = robot.kernel_params(np.asarray(self.zero_input(), float), np.asarray(self.zero_disturbance(), float))
+        status, h = self.module.step_probe(np.asarray(robot.x_guess(), float), p, self._settings)
+        if s.probe_first_step and status == self.module.STEP and 0.0 < h < np.inf:
+            # the first step would otherwise be small and then grow into a rejected one
+            self._settings[1] = min(h, s.max_step)
+        self.step(robot.x_guess(), self.zero_input(), self.zero_disturbance())
         self.module.BUILD_INFO["seconds_to_first_step"] = time.perf_counter() - t0
 
     def _reason(self, status: int, reason: int) -> str:

@@ -13,17 +13,25 @@ generated module that defines, for one robot,
     ss_points_into(q, P)          its guard points
     im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J)        impact plant (NPTS_IMP points)
     _dop853, _dop853_error, _dop853_dense_coefficients, _dop853_dense
-                                  Dormand-Prince 8(5,3) stages (generated with its coefficients)
-    control(t, q, v, p, tau), guards(q, v, points, p, g), strike_check(points, p),
+                                  Dormand-Prince 8(5,3) stages (generated with its coefficients;
+                                  only in a DOP853 module)
+    control(t, q, v, p, D, tau), step_start(q, v, p), guards(q, v, points, p, g), strike_check(points, p),
     step_geometry(points)         the robot's kernels
                                   (strike_check's reason k > 0 is reported as reason NG + k - 1)
 
+and, after this file, the integrator it was generated for (one module per robot and method):
+
+    METHOD, EXPO, FSAL            DP5 or DOP853, 1 / (order + 1) of the step size controller,
+                                  the row of K holding f(t + h, y1)
+    _rk_step, _rk_error, _rk_dense_coefficients, _rk_dense
+                                  aliases of that method's stages, error norm and dense output
+
 and compiles everything with numba (``cache=True``), so a whole bout runs without
-returning to Python. Integration is Dormand-Prince 8(5,3) (settings[7] = 1, the default)
-or 5(4) (settings[7] = 0) with error control; an event is located on the step's continuous
+returning to Python. Integration is Dormand-Prince 8(5,3) (the default) or 5(4) with error
+control; only the chosen method is compiled. An event is located on the step's continuous
 extension (Illinois; order 7 resp. 4), then reached by a step of exactly that length, so
 the event state has the integrator's accuracy rather than an interpolant's. Nothing is
-allocated per integrator step: ``step`` allocates one workspace (``bout`` one per bout).
+allocated per walking step: ``step`` allocates one workspace (``bout`` one per bout).
 """
 import numpy as np
 from numba import njit
@@ -32,7 +40,7 @@ from numba import njit
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s), method (0 DP5, 1 DOP853)]
+#             integrator step budget, zeno period (s), method (0 DP5, 1 DOP853: the module's METHOD)]
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
@@ -129,14 +137,25 @@ def rhs_into(t, y, p, out, r, D, tau, qb, vb):
         qb[i] = y[i]
     for i in range(NV):
         vb[i] = y[NQ + i]
-    control(t, qb, vb, p, tau)
     ss_dynamics_into(y, D)
+    control(t, qb, vb, p, D, tau)  # before D's last column becomes the acceleration
     for i in range(NV):
         s = D[i, NV]
         for a in range(NA):
             s += B_ACT[i, a] * tau[a]
         D[i, NV] = s
-    if not _ldl_solve_inplace(D, NV, NV):
+    if NV == 2:  # closed form: one division on the critical path instead of three in a chain
+        m00, m01, m11 = D[0, 0], D[0, 1], D[1, 1]
+        det = m00 * m11 - m01 * m01
+        ok = m00 > 0.0 and det > 0.0
+        if ok:
+            inv = 1.0 / det
+            f0, f1 = D[0, NV], D[1, NV]
+            D[0, NV] = (m11 * f0 - m01 * f1) * inv
+            D[1, NV] = (m00 * f1 - m01 * f0) * inv
+    else:
+        ok = _ldl_solve_inplace(D, NV, NV)
+    if not ok:
         for i in range(out.shape[1]):
             out[r, i] = np.nan
         return
@@ -207,7 +226,7 @@ _D5, _D6, _D7 = 701980252875.0 / 199316789632.0, -1453857185.0 / 822651844.0, 69
 
 
 @njit(**_JIT)
-def _dense_coefficients(y, y1, h, K, R):
+def _dp5_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb):
     """R[0..4] such that y(t + theta h) = R0 + th (R1 + (1 - th) (R2 + th (R3 + (1 - th) R4)))."""
     for i in range(y.shape[0]):
         d = y1[i] - y[i]
@@ -220,13 +239,13 @@ def _dense_coefficients(y, y1, h, K, R):
 
 
 @njit(**_JIT)
-def _dense(R, th, out):
+def _dp5_dense(R, th, out):
     for i in range(out.shape[0]):
         out[i] = R[0, i] + th * (R[1, i] + (1.0 - th) * (R[2, i] + th * (R[3, i] + (1.0 - th) * R[4, i])))
 
 
 @njit(**_JIT)
-def _locate(R, method, ga, gb, p, k, tol_th, ys, pts, g, qb, vb):
+def _locate(R, ga, gb, p, k, tol_th, ys, pts, g, qb, vb):
     """theta in (0, 1] at which guard k reaches zero on the step's dense output, by Illinois.
 
     ga > 0 and gb <= 0 are its values at the start and the end of the step.
@@ -239,10 +258,7 @@ def _locate(R, method, ga, gb, p, k, tol_th, ys, pts, g, qb, vb):
         th = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
         if not (a < th < b):
             th = 0.5 * (a + b)
-        if method == DOP853:
-            _dop853_dense(R, th, ys)
-        else:
-            _dense(R, th, ys)
+        _rk_dense(R, th, ys)
         _guard_values(ys, p, pts, g, qb, vb)
         fs = g[k]
         if fs > 0.0:
@@ -258,14 +274,6 @@ def _locate(R, method, ga, gb, p, k, tol_th, ys, pts, g, qb, vb):
         if fs == 0.0:
             break
     return b
-
-
-@njit(**_JIT)
-def _rk_step(method, t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
-    if method == DOP853:
-        _dop853(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
-    else:
-        _dp5(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
 
 
 NVI = E_IMP.shape[0]
@@ -347,7 +355,8 @@ def _workspace():
     m = NQ + NV + NA
     return (np.empty((16, m)), np.empty((8, m)), np.empty((5, m)), np.empty((NV, NV + 1)), np.empty(NA),
             np.empty((NPTS, 3)), np.empty((3, NG)), np.empty((NVI, NVI)), np.empty((3 * NPTS_IMP, NVI)),
-            np.empty((NVI + NRI, NVI + NRI + 1)), np.empty(2 * NVI), np.empty(NQ), np.empty(NV))
+            np.empty((NVI + NRI, NVI + NRI + 1)), np.empty(2 * NVI), np.empty(NQ), np.empty(NV),
+            np.empty(NG, np.bool_), np.empty(2))
 
 
 @njit(**_JIT)
@@ -359,6 +368,18 @@ def step(x, p, settings, record):
 
 
 @njit(**_JIT)
+def step_probe(x, p, settings):
+    """One walking step from x: (status, size of its second accepted integrator step, NaN if none).
+
+    The second step is the first one the step size controller chose from an error estimate,
+    so it is a good first step for walking steps that start near x.
+    """
+    ws = _workspace()
+    status, _, _ = _step(x, p, settings, np.empty(N_REC_FIXED + NA), np.empty(NQ + NV), ws)
+    return status, ws[-1][0]
+
+
+@njit(**_JIT)
 def _step(x, p, settings, record, x_next, ws):
     """One walking step from x into x_next; returns (status, reason, n_steps).
 
@@ -367,25 +388,29 @@ def _step(x, p, settings, record, x_next, ws):
     than the interpolant's. x_next is x itself on a solver failure, the state reached on a
     fall (stall, fall guard, strike check), the post-impact state on a step or a Zeno fall.
     """
-    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb = ws
+    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb, armed, out = ws
     y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
     g0, g1, gs = G[0], G[1], G[2]
     tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
-    method = int(settings[7])
-    expo = 1.0 / 8.0 if method == DOP853 else 1.0 / 5.0
-    fsal = 12 if method == DOP853 else 6
     n = NQ + NV
     m = n + NA
     for i in range(n):
         y[i] = x[i]
         x_next[i] = x[i]
+    for i in range(NQ):
+        qb[i] = x[i]
+    for i in range(NV):
+        vb[i] = x[NQ + i]
+    step_start(qb, vb, p)  # the robot may re-fit entries of p to the section state
     for i in range(n, m):
         y[i] = 0.0
     t = 0.0
     rhs_into(t, y, p, K, 0, D, tau, qb, vb)
     _guard_values(y, p, pts, g0, qb, vb)
-    armed = g0 > 0.0
+    for k in range(NG):
+        armed[k] = g0[k] > 0.0
     record[:] = np.nan
+    out[0] = np.nan  # the size of the second accepted step's attempt (step_probe)
     steps = 0
     rejected = False  # the last attempt was rejected: do not grow the step right after (Hairer)
     while True:
@@ -395,38 +420,34 @@ def _step(x, p, settings, record, x_next, ws):
             x_next[:] = y[:n]
             return FALL, R_STALL, steps
         h = min(h, h_max, t_max - t)
-        _rk_step(method, t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
-        if method == DOP853:
-            e = _dop853_error(y, y1, h, K, tol)
-        else:
-            e = _dp5_error(y, y1, h, K, tol)
+        _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+        e = _rk_error(y, y1, h, K, tol)
         if not np.isfinite(e):
             h *= 0.25
             if h < h_min:
                 return SOLVER_FAILURE, R_NONFINITE, steps
             continue
         if e > 1.0:
-            h *= max(0.2, SAFETY * e ** -expo)
+            h *= max(0.2, SAFETY * e ** -EXPO)
             rejected = True
             if h < h_min:
                 return SOLVER_FAILURE, R_MIN_STEP, steps
             continue
         steps += 1
+        if steps == 2:
+            out[0] = h
         _guard_values(y1, p, pts, g1, qb, vb)
         first, th_first = -1, 1.0
         for k in range(NG):
             if armed[k] and g1[k] <= 0.0:
                 if first < 0:
-                    if method == DOP853:
-                        _dop853_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb)
-                    else:
-                        _dense_coefficients(y, y1, h, K, R)
-                th = _locate(R, method, g0[k], g1[k], p, k, 1e-13, ye, pts, gs, qb, vb)
+                    _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb)
+                th = _locate(R, g0[k], g1[k], p, k, 1e-13, ye, pts, gs, qb, vb)
                 if first < 0 or th < th_first:
                     first, th_first = k, th
         if first >= 0:
             s_first = th_first * h
-            _rk_step(method, t, y, s_first, p, K, ytmp, ye, D, tau, qb, vb)
+            _rk_step(t, y, s_first, p, K, ytmp, ye, D, tau, qb, vb)
             te = t + s_first
             _guard_values(ye, p, pts, gs, qb, vb)
             for k in range(NG):  # a fall that coincides with the strike is still a fall
@@ -454,9 +475,9 @@ def _step(x, p, settings, record, x_next, ws):
             return STEP, 0, steps
         t += h
         y[:] = y1
-        K[0, :] = K[fsal, :]
+        K[0, :] = K[FSAL, :]
         g0[:] = g1
-        grow = min(5.0, SAFETY * e ** -expo) if e > 0.0 else 5.0
+        grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
         h *= min(1.0, grow) if rejected else grow
         rejected = False
 

@@ -45,12 +45,17 @@ class PlantModel:
         self.plant.SetPositions(self.context, q)
         self.plant.SetVelocities(self.context, v)
 
-    def acceleration(self, q, v, tau):
-        """vdot from M(q) vdot + C(q, v) = tau_g(q) + B tau (single support is a tree)."""
+    def dynamics(self, q, v):
+        """D = [M(q) | tau_g(q) - C(q, v) v], what control kernels and the integrator use."""
         self._set(q, v)
         M = self.plant.CalcMassMatrix(self.context)
-        rhs = self.B @ tau + self.plant.CalcGravityGeneralizedForces(self.context) - self.plant.CalcBiasTerm(self.context)
-        return np.linalg.solve(M, rhs)
+        f = self.plant.CalcGravityGeneralizedForces(self.context) - self.plant.CalcBiasTerm(self.context)
+        return np.column_stack([M, f])
+
+    def acceleration(self, q, v, tau, D=None):
+        """vdot from M(q) vdot + C(q, v) = tau_g(q) + B tau (single support is a tree)."""
+        D = self.dynamics(q, v) if D is None else D
+        return np.linalg.solve(D[:, :-1], self.B @ tau + D[:, -1])
 
     def qdot(self, q, v):
         self._set(q, v)
@@ -127,8 +132,9 @@ def _make_system(model: PlantModel):
         def DoCalcTimeDerivatives(self, ctx, derivatives):
             q, v, _ = self._unpack(ctx)
             p = ctx.get_numeric_parameter(0).get_value()
-            tau = robot.efforts(ctx.get_time(), q, v, p)
-            vdot = model.acceleration(q, v, tau)
+            D = model.dynamics(q, v)
+            tau = robot.efforts(ctx.get_time(), q, v, p, D)
+            vdot = model.acceleration(q, v, tau, D)
             power = np.maximum(0.0, tau * (model.B.T @ v))
             derivatives.get_mutable_vector().SetFromVector(np.concatenate([model.qdot(q, v), vdot, power]))
 
@@ -192,6 +198,7 @@ class DrakeStepMap(StepMap):
         ctx.SetTime(0.0)
         ctx.get_mutable_continuous_state_vector().SetFromVector(np.concatenate([x, np.zeros(model.B.shape[1])]))
         p = robot.kernel_params(np.asarray(u, float), np.asarray(w, float))
+        robot.step_start(x[:nq], x[nq:robot.nx], p)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
         self._armed = self.system.guard_values(ctx) > 0.0
         self._fired, self._steps, self.system.strike = [], 0, None

@@ -1,0 +1,287 @@
+"""A MARLO-like planar five-link biped with virtual-constraint (hybrid zero dynamics) control.
+
+Model (chosen where the study is silent; every value is in ``conf/robot/planar_biped.yaml``):
+torso plus two legs of two segments (thigh, shin) with knees, point feet, 55 kg, 1 m legs,
+rooted at the stance foot (a passive pivot). Rotations are about +y, walking toward +x,
+positive = leaning forward. Generalized coordinates ``q = [stance shin (absolute), stance
+knee, stance hip, swing hip, swing knee]`` (the last four actuated, harmonic drives 50:1,
+motor torque limit 2.5 N m, i.e. 125 N m at the joint).
+
+Outputs in the robot's own terms (for equal thigh and shin, exactly linear in q):
+``LA_st = -q1/2 - q2`` and ``LA_sw = q3 + q4/2`` (virtual-leg angle, hip to foot, relative
+to the torso), ``KA_st = -q1`` and ``KA_sw = q4`` (knee flexion, positive = human-like).
+Phase: ``theta = q0 + q1/2``, the stance virtual leg's angle from the vertical (the study
+measures it clockwise from the horizontal; only ``tau`` matters), ``tau = (theta -
+theta_min) / (theta_max - theta_min)``. Virtual constraints ``y = H0 q - h_d(tau)`` with
+``h_d`` Bezier polynomials of degree M (held at their end values outside tau in [0, 1]),
+coefficients ``alpha`` (4 x (M + 1)); ``alpha[:, 0:2]``
+are recomputed at the start of every step so that y = 0 and ydot = 0 right after impact,
+the rest (``beta``, 4 x (M - 1)) are the once-per-step inputs the gait design chooses.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .hybrid import Guard, Point, WalkingRobot, pinned_plant, planar_impact_plant
+from .kernel_lib import bernstein, solve
+from .params import Interval, Options, param
+from .registry import ROBOTS
+
+N_OUT = 4  # LA_st, LA_sw, KA_st, KA_sw
+H0 = np.array([[0.0, -0.5, -1.0, 0.0, 0.0],
+               [0.0, 0.0, 0.0, 1.0, 0.5],
+               [0.0, -1.0, 0.0, 0.0, 0.0],
+               [0.0, 0.0, 0.0, 0.0, 1.0]])
+PHASE = np.array([1.0, 0.5, 0.0, 0.0, 0.0])  # theta = PHASE @ q
+
+
+@dataclass
+class PlanarBipedParams:
+    """MARLO-like parameters. The study gives total mass (about 55 kg), leg length (1 m), gearing
+    and the torque limit; the split into segments, the inertias and the rotor inertia are chosen."""
+
+    mass_torso: float = param(35.0, "kg", Interval(0, None, "neither"), "chosen: torso, boom share and motors")
+    mass_thigh: float = param(6.0, "kg", Interval(0, None, "neither"), "chosen")
+    mass_shin: float = param(4.0, "kg", Interval(0, None, "neither"), "chosen")
+    length_thigh: float = param(0.5, "m", Interval(0, None, "neither"), "hip to knee (equal to the shin: outputs are then linear)")
+    length_shin: float = param(0.5, "m", Interval(0, None, "neither"), "knee to foot")
+    com_torso: float = param(0.20, "m", Interval(None, None), "chosen: hip to torso centre of mass, upward")
+    com_thigh: float = param(0.20, "m", Interval(0, None), "chosen: hip to thigh centre of mass")
+    com_shin: float = param(0.20, "m", Interval(0, None), "chosen: knee to shin centre of mass")
+    inertia_torso: float = param(1.5, "kg m^2", Interval(0, None, "neither"), "chosen: about its centre of mass")
+    inertia_thigh: float = param(0.12, "kg m^2", Interval(0, None, "neither"), "chosen")
+    inertia_shin: float = param(0.08, "kg m^2", Interval(0, None, "neither"), "chosen")
+    gear_ratio: float = param(50.0, "", Interval(1, None), "harmonic drives 50:1")
+    rotor_inertia: float = param(1.0e-4, "kg m^2", Interval(0, None), "chosen: motor rotor (reflected: gear_ratio^2 times this)")
+    motor_torque_limit: float = param(2.5, "N m", Interval(0, None, "neither"), "peak motor torque")
+    gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "")
+    kp: float = param(1111.1111111111111, "1/s^2", Interval(0, None), "(1/0.03)^2, the study's PD gain on the outputs")
+    kd: float = param(60.0, "1/s", Interval(0, None), "the study's D gain")
+    law: str = param("pd", "", Options(("pd", "full")), "pd: -(LgLf h)^-1 (Kp y + Kd ydot); full: with Lf^2 h (input-output linearization)")
+    bezier_degree: int = param(5, "", Interval(2, 12), "M")
+    theta_min: float = param(-0.28, "rad", Interval(-1.5, 1.5), "phase variable where the designed step starts (tau = 0)")
+    theta_max: float = param(0.28, "rad", Interval(-1.5, 1.5), "phase variable where it ends (tau = 1)")
+    min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
+    min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: the swing foot can land only this far ahead")
+    max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
+    x_guess: list[float] = param(
+        [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
+         2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984],
+        "rad, rad/s", None, "initial guess of the fixed point [q, v] (the hand-designed gait's, pd law)")
+
+
+# Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, theta_min, theta_max, M,
+#               min hip height, min strike distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), d]
+_I_ALPHA0 = 9
+_N_HEAD = _I_ALPHA0 + 2 * N_OUT
+
+
+def control(t, q, v, p, D, tau):
+    """The virtual-constraint law; D = [M(q) | tau_g - C v] from the engine."""
+    M = int(p[6])
+    dth = p[5] - p[4]
+    theta = q[0] + 0.5 * q[1]
+    theta_dot = v[0] + 0.5 * v[1]
+    s = (theta - p[4]) / dth
+    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    # Outside the designed phase range the desired posture holds its end value (a Bezier
+    # polynomial extrapolated past [0, 1] runs away, and so would the torques).
+    bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
+    if s < 0.0 or s > 1.0:
+        b1[:] = 0.0
+        b2[:] = 0.0
+    alpha = np.empty((N_OUT, M + 1))
+    for i in range(N_OUT):
+        alpha[i, 0] = p[9 + i]
+        alpha[i, 1] = p[13 + i]
+        for k in range(M - 1):
+            alpha[i, 2 + k] = p[17 + i * (M - 1) + k]
+    hd, dhd, ddhd = alpha @ b0, alpha @ b1, alpha @ b2
+    # H0 as rows (see the module docstring)
+    Hq = np.array([-0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]])
+    Hv = np.array([-0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]])
+    y = Hq - hd
+    ydot = Hv - dhd * theta_dot / dth
+    Jy = np.zeros((N_OUT, 5))
+    Jy[0, 1], Jy[0, 2] = -0.5, -1.0
+    Jy[1, 3], Jy[1, 4] = 1.0, 0.5
+    Jy[2, 1] = -1.0
+    Jy[3, 4] = 1.0
+    for i in range(N_OUT):
+        Jy[i, 0] -= dhd[i] / dth
+        Jy[i, 1] -= 0.5 * dhd[i] / dth
+    # M^-1 [B | F] with B = [0; I4]
+    rhs = np.zeros((5, 5))
+    for i in range(4):
+        rhs[i + 1, i] = 1.0
+    for i in range(5):
+        rhs[i, 4] = D[i, 5]
+    X = solve(np.ascontiguousarray(D[:, :5]), rhs)
+    LgLf = Jy @ X[:, :4]
+    r = np.empty((N_OUT, 1))
+    for i in range(N_OUT):
+        lf2 = 0.0
+        for j in range(5):
+            lf2 += Jy[i, j] * X[j, 4]
+        lf2 -= ddhd[i] * theta_dot * theta_dot / (dth * dth)
+        r[i, 0] = p[2] * lf2 + p[0] * y[i] + p[1] * ydot[i]
+    u = solve(LgLf, r)
+    for i in range(4):
+        tau[i] = min(p[3], max(-p[3], -u[i, 0]))
+
+
+def step_start(q, v, p):
+    """Recompute alpha0, alpha1 so that y = 0 and ydot = 0 at the start of the step (in p)."""
+    M = int(p[6])
+    dth = p[5] - p[4]
+    s = (q[0] + 0.5 * q[1] - p[4]) / dth
+    sdot = (v[0] + 0.5 * v[1]) / dth
+    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    bernstein(M, s, b0, b1, b2)
+    Hq = np.array([-0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]])
+    Hv = np.array([-0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]])
+    for i in range(N_OUT):
+        # h(s) = b0[0] a0 + b0[1] a1 + rest = Hq;  h'(s) sdot = (b1[0] a0 + b1[1] a1 + rest') sdot = Hv
+        rest0, rest1 = 0.0, 0.0
+        for k in range(M - 1):
+            beta = p[17 + i * (M - 1) + k]
+            rest0 += b0[2 + k] * beta
+            rest1 += b1[2 + k] * beta
+        c0 = Hq[i] - rest0
+        c1 = Hv[i] / sdot - rest1
+        det = b0[0] * b1[1] - b0[1] * b1[0]
+        p[9 + i] = (c0 * b1[1] - b0[1] * c1) / det
+        p[13 + i] = (b0[0] * c1 - c0 * b1[0]) / det
+
+
+def guards(q, v, points, p, g):
+    foot_x, foot_z = points[0, 0], points[0, 2]
+    g[0] = max(foot_z - p[-1], p[8] - foot_x)  # strike: the swing foot reaches terrain height d ahead
+    g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
+    g[2] = points[1, 2] - p[7]  # hip height above the fall threshold
+
+
+def strike_check(points, p):
+    return 1 if points[0, 2] < p[-1] - 1e-6 else 0  # the foot is under the terrain when it gets there
+
+
+def step_geometry(points):
+    return points[0, 0], 0.0
+
+
+@ROBOTS.add("planar_biped")
+class PlanarBiped(WalkingRobot):
+    """The five-link biped; its once-per-step inputs are the Bezier coefficients beta."""
+
+    Params = PlanarBipedParams
+    name = "planar_biped"
+    state_names = ("stance_shin", "stance_knee", "stance_hip", "swing_hip", "swing_knee",
+                   "stance_shin_rate", "stance_knee_rate", "stance_hip_rate", "swing_hip_rate", "swing_knee_rate")
+    disturbance_names = ("ground_height",)  # m: terrain height d under the landing foot, relative to the stance foot
+    joint_names = ("stance_knee", "stance_hip", "swing_hip", "swing_knee")
+    impact_rows = (0, 2)
+    guards_spec = (
+        Guard("foot_strike", "strike"),
+        Guard("phase_rate", "fall", "fell_backward"),  # stalled: not enough momentum to finish the step
+        Guard("hip_height", "fall", "hip_too_low"),
+    )
+    strike_fall_reasons = ("tripped",)
+    outputs = ("LA_st", "LA_sw", "KA_st", "KA_sw")
+
+    control = staticmethod(control)
+    step_start = staticmethod(step_start)
+    guards = staticmethod(guards)
+    strike_check = staticmethod(strike_check)
+    step_geometry = staticmethod(step_geometry)
+
+    def __init__(self, params: PlanarBipedParams | None = None):
+        super().__init__(params or PlanarBipedParams())
+        M = self.params.bezier_degree
+        self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1))
+        self.max_step_time = self.params.max_step_time
+        foot = Point("swing_foot", "swing_shin", (0.0, 0.0, -self.params.length_shin))
+        self.guard_points = (foot, Point("hip", "torso", (0.0, 0.0, 0.0)))
+        self.impact_points = (foot,)
+
+    # ---- MultibodyPlants ------------------------------------------------------------------
+    def _add_body(self, plant, name, mass, com_z, inertia):
+        from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+        # Planar motion about y: only Iyy matters; Ixx = Iyy, Izz small keep it physically valid.
+        rot = RotationalInertia(inertia, inertia, 0.01 * inertia)
+        return plant.AddRigidBody(name, SpatialInertia.MakeFromCentralInertia(mass, [0.0, 0.0, com_z], rot))
+
+    def _add_biped(self, plant, parent_frame):
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.tree import FixedOffsetFrame, RevoluteJoint
+
+        p = self.params
+        lt, ls = p.length_thigh, p.length_shin
+        # Stance leg built upward from the foot, swing leg downward from the hip.
+        stance_shin = self._add_body(plant, "stance_shin", p.mass_shin, ls - p.com_shin, p.inertia_shin)
+        stance_thigh = self._add_body(plant, "stance_thigh", p.mass_thigh, lt - p.com_thigh, p.inertia_thigh)
+        torso = self._add_body(plant, "torso", p.mass_torso, p.com_torso, p.inertia_torso)
+        swing_thigh = self._add_body(plant, "swing_thigh", p.mass_thigh, -p.com_thigh, p.inertia_thigh)
+        swing_shin = self._add_body(plant, "swing_shin", p.mass_shin, -p.com_shin, p.inertia_shin)
+        y = [0.0, 1.0, 0.0]
+        at = lambda name, body, z: plant.AddFrame(FixedOffsetFrame(name, body.body_frame(), RigidTransform([0.0, 0.0, z])))
+        joints = [
+            RevoluteJoint("stance_ankle", parent_frame, stance_shin.body_frame(), y),
+            RevoluteJoint("stance_knee", at("stance_knee_on_shin", stance_shin, ls), stance_thigh.body_frame(), y),
+            RevoluteJoint("stance_hip", at("stance_hip_on_thigh", stance_thigh, lt), torso.body_frame(), y),
+            RevoluteJoint("swing_hip", torso.body_frame(), swing_thigh.body_frame(), y),
+            RevoluteJoint("swing_knee", at("swing_knee_on_thigh", swing_thigh, -lt), swing_shin.body_frame(), y),
+        ]
+        joints = [plant.AddJoint(j) for j in joints]  # use the plant's own references
+        for j in joints[1:]:
+            act = plant.AddJointActuator(j.name(), j)
+            act.set_default_gear_ratio(p.gear_ratio)
+            act.set_default_rotor_inertia(p.rotor_inertia)
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -p.gravity])
+
+    def build_single_support_plant(self):
+        return pinned_plant(self._add_biped)
+
+    def build_impact_plant(self):
+        return planar_impact_plant(self._add_biped)
+
+    def impact_embedding(self) -> np.ndarray:
+        return np.vstack([np.zeros((2, 5)), np.eye(5)])
+
+    def leg_swap(self) -> np.ndarray:
+        # Absolute angles a = A q: (shin_st, thigh_st, torso, thigh_sw, shin_sw) -> (shin_sw, thigh_sw, torso, thigh_st, shin_st).
+        A = np.tril(np.ones((5, 5)))
+        P = np.eye(5)[::-1]
+        S = np.linalg.solve(A, P @ A)
+        return np.block([[S, np.zeros((5, 5))], [np.zeros((5, 5)), S]])
+
+    def alpha(self, beta: np.ndarray) -> np.ndarray:
+        """The Bezier coefficients (4 x (M + 1)) of the nominal orbit: alpha0, alpha1 from the
+        post-impact conditions at tau = 0 with zero outputs, beta given (4 x (M - 1))."""
+        M = self.params.bezier_degree
+        alpha = np.zeros((N_OUT, M + 1))
+        alpha[:, 2:] = np.asarray(beta, float).reshape(N_OUT, M - 1)
+        return alpha
+
+    def state_on_orbit(self, beta: np.ndarray, alpha01: np.ndarray, theta_dot: float) -> np.ndarray:
+        """The state at tau = 0 where the outputs and their rates vanish, for a phase rate.
+
+        ``alpha01`` (4 x 2) gives h_d(0) = alpha0 and h_d'(0) = M (alpha1 - alpha0).
+        Solves H0 q = alpha0, PHASE q = theta_min and H0 v = h_d'(0) theta_dot / dtheta,
+        PHASE v = theta_dot.
+        """
+        p, M = self.params, self.params.bezier_degree
+        a = np.asarray(alpha01, float).reshape(N_OUT, 2)
+        A = np.vstack([H0, PHASE])
+        q = np.linalg.solve(A, np.concatenate([a[:, 0], [p.theta_min]]))
+        dh = M * (a[:, 1] - a[:, 0])
+        v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (p.theta_max - p.theta_min), [theta_dot]]))
+        return np.concatenate([q, v])
+
+    def constants(self) -> np.ndarray:
+        p = self.params
+        head = [p.kp, p.kd, 1.0 if p.law == "full" else 0.0, p.motor_torque_limit * p.gear_ratio, p.theta_min,
+                p.theta_max, float(p.bezier_degree), p.min_hip_height, p.min_strike_distance]
+        return np.array(head + [0.0] * (2 * N_OUT))  # alpha0, alpha1: filled by step_start

@@ -1,0 +1,69 @@
+"""The planar biped's virtual constraints: the Bezier reset, the orbit, the leg swap."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import robot_from_conf
+from plants.engines import make_step_map
+from plants.engines.drake import PlantModel
+from plants.kernel_lib import bernstein
+from plants.planar_biped import H0, N_OUT, PHASE
+
+ROBOT, BETA = robot_from_conf("planar_biped")
+MODEL = PlantModel(ROBOT)
+
+
+def outputs(x, p):
+    """(y, ydot) of the virtual constraints at state x with parameters p (after step_start)."""
+    q, v = x[:5], x[5:]
+    par = ROBOT.params
+    M = par.bezier_degree
+    dth = par.theta_max - par.theta_min
+    s = (PHASE @ q - par.theta_min) / dth
+    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    bernstein(M, s, b0, b1, b2)
+    alpha = np.column_stack([p[9:13], p[13:17], np.asarray(p[17:17 + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    return H0 @ q - alpha @ b0, H0 @ v - (alpha @ b1) * (PHASE @ v) / dth
+
+
+@pytest.fixture(scope="module")
+def step_map():
+    return make_step_map(ROBOT, "drake", accuracy=1e-10)
+
+
+def test_bezier_reset_zeroes_outputs_and_rates_after_impact(step_map):
+    x1, info = step_map.step(ROBOT.x_guess(), BETA, [0.0])
+    assert info.ok
+    for x in (ROBOT.x_guess(), x1, x1 + 0.01 * np.random.default_rng(0).standard_normal(10)):
+        p = ROBOT.kernel_params(BETA, np.zeros(1))
+        ROBOT.step_start(x[:5], x[5:], p)
+        y, ydot = outputs(x, p)
+        np.testing.assert_allclose(y, 0.0, atol=1e-12)
+        np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
+
+
+def test_the_designed_gait_is_a_stable_periodic_orbit(step_map):
+    from pipeline.limit_cycle import fixed_point, jacobian
+
+    fp = fixed_point(step_map, ROBOT.x_guess(), BETA, np.zeros(1), tolerance=1e-9, max_iterations=10, fd_step=1e-6)
+    assert fp.residual < 1e-9
+    assert 0.7 < fp.info.speed < 1.0 and 0.4 < fp.info.step_length < 0.5
+    A = jacobian(lambda z: step_map.step(z, BETA, np.zeros(1))[0], fp.x, 1e-6)
+    assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
+    # knees bent, torque within the 125 N m joint limit (the law clips at it)
+    assert -fp.x[1] > 0.384 and fp.x[4] > 0.384
+
+
+def test_leg_swap_mirrors_the_robot():
+    """After the swap the new stance foot is where the old swing foot was, the torso is unchanged."""
+    q = ROBOT.x_guess()[:5]
+    S = ROBOT.leg_swap()[:5, :5]
+    q2 = S @ q
+    foot, hip = MODEL.points(q)
+    foot2, hip2 = MODEL.points(q2)
+    # Hip relative to the (new) stance foot: old hip - old swing foot.
+    np.testing.assert_allclose(hip2, hip - foot, atol=1e-12)
+    np.testing.assert_allclose(foot2, -foot, atol=1e-12)  # the old stance foot, seen from the new one
+    assert np.isclose(np.sum(q[:3]), np.sum(q2[:3]))  # torso absolute angle
+    np.testing.assert_allclose(S @ S, np.eye(5), atol=1e-15)
