@@ -93,6 +93,7 @@ class WalkingRobot(ABC):
     impact_rows: tuple[int, ...]  # which translational directions (0 x, 1 y, 2 z) stick
     guards_spec: tuple[Guard, ...]
     strike_fall_reasons: tuple[str, ...] = ()  # falls that ``strike_check`` can report at a strike
+    control_uses_dynamics: bool = False  # control reads D; if False an engine may pass D unfilled
     max_step_time: float  # s; no strike by then is a stall
 
     def __init__(self, params: Any):
@@ -147,7 +148,8 @@ class WalkingRobot(ABC):
     # Kernels are plain, self-contained functions (staticmethod-wrapped module-level functions)
     # that write into their last argument, so that compiled code allocates nothing per call:
     #   control(t, q, v, p, D, tau): tau[:] = actuator efforts (N m) within the step, given
-    #       D = [M(q) | tau_g(q) - C(q, v) v] (nv x (nv + 1)) from the engine (model-based laws)
+    #       D = [M(q) | tau_g(q) - C(q, v) v] (nv x (nv + 1)) from the engine when the robot sets
+    #       control_uses_dynamics (model-based laws); otherwise D may be unfilled (not read)
     #   step_start(q, v, p): at the Poincare section, before the step; may rewrite entries of p
     #       (e.g. virtual-constraint coefficients re-fitted to the post-impact state)
     #   guards(q, v, points, p, g): g[:] = values of guards_spec in order; points[k] is guard point k (m)

@@ -189,6 +189,7 @@ class PlanarBiped(WalkingRobot):
     )
     strike_fall_reasons = ("tripped",)
     outputs = ("LA_st", "LA_sw", "KA_st", "KA_sw")
+    control_uses_dynamics = True  # the decoupling matrix LgLf h = J_y M^-1 B
 
     control = staticmethod(control)
     step_start = staticmethod(step_start)

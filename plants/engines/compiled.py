@@ -162,6 +162,7 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         f"NA = {ss_plant.num_actuators()}\n",
         f"NG = {len(robot.guards_spec)}\n",
         f"NPTS = {len(robot.guard_points)}\n",
+        f"CONTROL_USES_DYNAMICS = {bool(robot.control_uses_dynamics)}\n",
         f"STRIKE = {[g.kind for g in robot.guards_spec].index('strike')}\n",
         _array("IS_FALL_GUARD", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
         _array("B_ACT", ss_plant.MakeActuationMatrix()),

@@ -9,6 +9,7 @@ generated module that defines, for one robot,
     E_IMP (NVI x NV), S_SWAP      impact embedding and leg swap
     IMPACT_ROWS                   rows of the stacked impact-point Jacobians that stick
     NPTS                          number of guard points
+    CONTROL_USES_DYNAMICS         the robot's control kernel reads D (else D is not filled yet)
     ss_dynamics_into(x, D)        single-support plant: D = [M(q) | tau_g(q) - C(q, v) v], x = [q, v, ...]
     ss_points_into(q, P)          its guard points
     im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J)        impact plant (NPTS_IMP points)
@@ -137,8 +138,11 @@ def rhs_into(t, y, p, out, r, D, tau, qb, vb):
         qb[i] = y[i]
     for i in range(NV):
         vb[i] = y[NQ + i]
+    if not CONTROL_USES_DYNAMICS:  # a compile-time constant: one branch is compiled
+        control(t, qb, vb, p, D, tau)  # D is not read: the law runs beside the dynamics
     ss_dynamics_into(y, D)
-    control(t, qb, vb, p, D, tau)  # before D's last column becomes the acceleration
+    if CONTROL_USES_DYNAMICS:
+        control(t, qb, vb, p, D, tau)  # before D's last column becomes the acceleration
     for i in range(NV):
         s = D[i, NV]
         for a in range(NA):
