@@ -40,27 +40,19 @@ def test_dask_local_cluster_matches_the_local_executor(spec_and_gains):
     assert got == expected
 
 
-def test_a_dead_local_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path, monkeypatch):
+@pytest.mark.parametrize("make", [
+    lambda spec, fn: LocalExecutor(spec, workers=2, fn=fn),
+    lambda spec, fn: DaskExecutor(spec, n_workers=2, fn=fn),
+], ids=["local", "dask"])
+def test_a_dead_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path, monkeypatch, make):
     from cluster_helpers import die_once_then_evaluate
 
     spec, gains = spec_and_gains
     monkeypatch.setenv("LEGSIM_TEST_DIE_ONCE", str(tmp_path / "died"))
     with LocalExecutor(spec, workers=1) as local:
         expected = local.map(gains)
-    with LocalExecutor(spec, workers=2, fn=die_once_then_evaluate) as pool:
-        got = pool.map(gains)
-    assert (tmp_path / "died").exists() and got == expected
-
-
-def test_a_dead_dask_worker_costs_a_rerun(spec_and_gains, tmp_path, monkeypatch):
-    from cluster_helpers import die_once_then_evaluate
-
-    spec, gains = spec_and_gains
-    monkeypatch.setenv("LEGSIM_TEST_DIE_ONCE", str(tmp_path / "died"))
-    with LocalExecutor(spec, workers=1) as local:
-        expected = local.map(gains)
-    with DaskExecutor(spec, n_workers=2, fn=die_once_then_evaluate) as dask:
-        got = dask.map(gains)
+    with make(spec, die_once_then_evaluate) as executor:
+        got = executor.map(gains)
     assert (tmp_path / "died").exists() and got == expected
 
 

@@ -667,6 +667,37 @@ def _safe_name(name: str) -> str:
     return s if not s[0].isdigit() else f"p{s}"
 
 
+def write_source(path: Path, source: str) -> None:
+    """Write generated source atomically (temp file in the same folder, then a rename).
+
+    If another process wrote the same file meanwhile, its file is kept (and numba's cache of it).
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        if not path.exists():
+            os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def import_source(path: Path, modname: str):
+    """Import a generated module from its file (once per process, under ``modname``)."""
+    mod = sys.modules.get(modname)
+    if mod is None:
+        spec = importlib.util.spec_from_file_location(modname, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[modname] = mod
+        try:
+            spec.loader.exec_module(mod)
+        except BaseException:
+            del sys.modules[modname]
+            raise
+    return mod
+
+
 def load_plant_functions(plant, points, rows=None, cache_dir: str | os.PathLike | None = None,
                          name: str = "plant", warmup: bool = True, compile_workers: int = 1):
     """The generated module for ``plant``, from the cache when it is there.
@@ -697,26 +728,9 @@ def load_plant_functions(plant, points, rows=None, cache_dir: str | os.PathLike 
         gen = generate(plant, points, rows, name)
         STATS["generated"] += 1
         info.update(generate_seconds=gen.seconds, generate_timings=gen.timings, nodes=gen.nodes, visited=gen.visited)
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}_{key}.", suffix=".tmp", dir=cache)
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(gen.source)
-            if not path.exists():  # another process may have won; keep its file (and numba's cache of it)
-                os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        write_source(path, gen.source)
     modname = f"_legsim_codegen_{name}_{key}"
-    mod = sys.modules.get(modname)
-    if mod is None:
-        spec = importlib.util.spec_from_file_location(modname, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod
-        try:
-            spec.loader.exec_module(mod)
-        except BaseException:
-            del sys.modules[modname]
-            raise
+    mod = import_source(path, modname)
     info["ops"] = dict(mod.OPS)
     if warmup and compile_workers > 1 and not info["cache_hit"]:
         t = time.perf_counter()

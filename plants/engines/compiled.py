@@ -9,11 +9,8 @@ model, keyed by a hash of its inputs and cached on disk with numba's machine cod
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import inspect
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -180,17 +177,8 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
     cache.mkdir(parents=True, exist_ok=True)
     path = cache / f"{robot.name}_robot_{method}_{digest}.py"
     if not path.exists():
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=cache)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        os.replace(tmp, path)
-    modname = f"_legsim_robot_{robot.name}_{method}_{digest}"
-    mod = sys.modules.get(modname)
-    if mod is None:
-        spec = importlib.util.spec_from_file_location(modname, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod
-        spec.loader.exec_module(mod)
+        codegen.write_source(path, source)
+    mod = codegen.import_source(path, f"_legsim_robot_{robot.name}_{method}_{digest}")
     mod.BUILD_INFO = {"path": str(path), "seconds_to_import": time.perf_counter() - t0,
                       "single_support": ss.CODEGEN_INFO, "impact": im.CODEGEN_INFO}
     return mod
