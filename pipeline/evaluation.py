@@ -25,9 +25,6 @@ class Policy:
     limits: tuple[float, float] = (-np.inf, np.inf)
     input_index: np.ndarray | None = None  # which robot inputs the controller drives
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        return np.clip(self.u_star - self.K @ (x - self.x_star), *self.limits)
-
 
 @dataclass
 class BoutResult:
