@@ -195,11 +195,9 @@ class CompiledStepMap(StepMap):
         self.robot = robot
         self.settings = from_mapping(CompiledEngineSettings, settings, "engine")
         s = self.settings
-        if s.method not in METHODS:
-            raise ValueError(f"engine.method must be one of {sorted(METHODS)}, not {s.method!r}")
         self.module = build_module(robot, s.cache_dir, s.method)
         self._settings = np.array([s.tolerance, s.first_step, s.max_step, s.min_step, robot.max_step_time,
-                                   float(s.max_integrator_steps), s.zeno_period, float(METHODS[s.method])])
+                                   float(s.max_integrator_steps), s.zeno_period])
         self._nrec = self.module.N_REC_FIXED + self.module.NA
         t0 = time.perf_counter()
         # the probe step compiles (or loads) the machine code

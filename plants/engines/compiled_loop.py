@@ -41,7 +41,7 @@ from numba import njit
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s), method (0 DP5, 1 DOP853: the module's METHOD)]
+#             integrator step budget, zeno period (s)]  (the method is fixed per generated module)
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
