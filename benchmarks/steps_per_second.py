@@ -4,9 +4,10 @@ Engines: our compiled engine (whole bouts in compiled code), our Drake engine (S
 over Python callbacks) and Drake's own C++ ``pydrake.examples.CompassGait`` under its
 Simulator (given its best: integrator target accuracy set, RK3 and RK5 both tried, max step
 0.05 s and 0.25 s both tried, run as one continuous simulation with no Python in the loop).
-Every engine's bout is compiled / warmed up before it is timed. Our compiled engine
-runs at its defaults (max step 0.25 s) with both of its integrators, DOP853 and DP5; it and
-Drake's C++ get the same grid of tolerances / target accuracies. Achieved accuracy is the largest
+Every engine's bout is compiled / warmed up before it is timed; each engine's figure is its
+fastest timed call (calls of tens of milliseconds or more, repeated for the time per
+setting). Our compiled engine runs at its defaults (max step 0.25 s) with both of its
+integrators, DOP853 and DP5; it and Drake's C++ get the same grid of tolerances / target accuracies. Achieved accuracy is the largest
 error of the state after the strike, over several starts near the limit cycle, against our
 Drake engine at accuracy 1e-13. Prints one table and the ratios.
 
@@ -44,21 +45,28 @@ def achieved_error(step, starts, refs) -> float:
     return max(float(np.max(np.abs(step(x) - r))) for x, r in zip(starts, refs))
 
 
-def timed(fn, min_seconds: float) -> float:
-    """Calls of fn per second over at least min_seconds (fn returns the steps it took)."""
-    steps, t0 = 0, time.perf_counter()
-    while True:
-        steps += fn()
-        dt = time.perf_counter() - t0
-        if dt >= min_seconds:
-            return steps / dt
+def timed(fn, min_seconds: float, min_repeats: int = 3) -> float:
+    """Steps per second of the fastest call of fn (fn returns the steps it took).
+
+    fn is called for at least min_seconds and min_repeats times; the best call counts, as
+    timeit advises (on a shared machine the slower calls measure the neighbours). Every
+    engine's call is sized to take tens of milliseconds or more, so no engine is timed
+    over shorter calls than another.
+    """
+    best, t_start, n = 0.0, time.perf_counter(), 0
+    while n < min_repeats or time.perf_counter() - t_start < min_seconds:
+        t0 = time.perf_counter()
+        steps = fn()
+        best = max(best, steps / (time.perf_counter() - t0))
+        n += 1
+    return best
 
 
 def ours(robot, engine, settings, x_star, starts, refs, seconds):
     sm = make_step_map(robot, engine, **settings)
     u, w = sm.zero_input(), sm.zero_disturbance()
     err = achieved_error(lambda x: sm.step(x, u, w)[0], starts, refs)
-    n = 200 if engine == "compiled" else 3
+    n = 5000 if engine == "compiled" else 3  # ~50 ms resp. ~100 ms per timed call
     W = np.zeros((n, sm.nw))
     K = np.zeros((sm.nu, sm.nx))
     sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W[:1])  # compile (or load) the bout first
@@ -85,13 +93,16 @@ def drake_cpp(x_star, integrator, accuracy, starts, refs, seconds, max_step=0.05
     ctx.get_mutable_continuous_state_vector().SetFromVector(to_drake(x_star))
     sim.Initialize()
     _, _, advance = m.step(to_drake(x_star))
-    t_end, t0 = 0.0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        t_end += 20.0
+    t_end = 0.0
+
+    def chunk():  # 40 s of walking (~55 steps, tens of milliseconds) per timed call
+        nonlocal t_end
+        toe = ctx.get_discrete_state_vector()[0]
+        t_end += 40.0
         sim.AdvanceTo(t_end)
-    dt = time.perf_counter() - t0
-    steps = ctx.get_discrete_state_vector()[0] / advance
-    return err, steps / dt
+        return (ctx.get_discrete_state_vector()[0] - toe) / advance
+
+    return err, timed(chunk, seconds)
 
 
 def best_at(rows, target):

@@ -58,6 +58,28 @@ class StepInfo:
 
 
 @dataclass(frozen=True)
+class StepTrace:
+    """One step sampled along its continuous phase (``CompiledStepMap.trace``).
+
+    Rows: t = 0, every sample interval, then the state just before the strike (or where
+    the step ended). ``p`` is the kernel parameter vector as the step used it (after
+    ``step_start``); ``torque`` the control law's joint efforts there (N m), ``grf`` the
+    ground reaction on the stance foot ((x, z) for a planar robot; N), ``points`` the
+    robot's guard points in world (rows x 3, m).
+    """
+
+    t: np.ndarray  # (n,) s
+    x: np.ndarray  # (n, nx) [q, v]
+    work: np.ndarray  # (n, nu_joints) J of positive work so far, per actuated joint
+    torque: np.ndarray  # (n, na) N m
+    grf: np.ndarray  # (n, nb) N
+    points: np.ndarray  # (n, n_points, 3) m
+    p: np.ndarray
+    x_next: np.ndarray
+    info: StepInfo
+
+
+@dataclass(frozen=True)
 class Point:
     """A point fixed on a body, given in that body's frame (m)."""
 

@@ -79,7 +79,11 @@ _N_HEAD = _I_ALPHA0 + 2 * N_OUT
 
 
 def control(t, q, v, p, D, tau):
-    """The virtual-constraint law; D = [M(q) | tau_g - C v] from the engine."""
+    """The virtual-constraint law; D = [M(q) | tau_g - C v] from the engine.
+
+    Written with explicit loops over small arrays (no matrix products: numba would call
+    BLAS for each, which costs more than the arithmetic at these sizes).
+    """
     M = int(p[6])
     dth = p[5] - p[4]
     theta = q[0] + 0.5 * q[1]
@@ -92,36 +96,44 @@ def control(t, q, v, p, D, tau):
     if s < 0.0 or s > 1.0:
         b1[:] = 0.0
         b2[:] = 0.0
-    alpha = np.empty((N_OUT, M + 1))
-    for i in range(N_OUT):
-        alpha[i, 0] = p[9 + i]
-        alpha[i, 1] = p[13 + i]
-        for k in range(M - 1):
-            alpha[i, 2 + k] = p[17 + i * (M - 1) + k]
-    hd, dhd, ddhd = alpha @ b0, alpha @ b1, alpha @ b2
-    # H0 as rows (see the module docstring)
+    # H0 q and H0 v as rows (see the module docstring)
     Hq = np.array([-0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]])
     Hv = np.array([-0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]])
-    y = Hq - hd
-    ydot = Hv - dhd * theta_dot / dth
+    y, ydot, ddhd = np.empty(N_OUT), np.empty(N_OUT), np.empty(N_OUT)
     Jy = np.zeros((N_OUT, 5))
     Jy[0, 1], Jy[0, 2] = -0.5, -1.0
     Jy[1, 3], Jy[1, 4] = 1.0, 0.5
     Jy[2, 1] = -1.0
     Jy[3, 4] = 1.0
     for i in range(N_OUT):
-        Jy[i, 0] -= dhd[i] / dth
-        Jy[i, 1] -= 0.5 * dhd[i] / dth
-    # M^-1 [B | F] with B = [0; I4]
+        hd = p[9 + i] * b0[0] + p[13 + i] * b0[1]
+        dhd = p[9 + i] * b1[0] + p[13 + i] * b1[1]
+        dd = p[9 + i] * b2[0] + p[13 + i] * b2[1]
+        for k in range(M - 1):
+            a = p[17 + i * (M - 1) + k]
+            hd += a * b0[2 + k]
+            dhd += a * b1[2 + k]
+            dd += a * b2[2 + k]
+        y[i] = Hq[i] - hd
+        ydot[i] = Hv[i] - dhd * theta_dot / dth
+        ddhd[i] = dd
+        Jy[i, 0] -= dhd / dth
+        Jy[i, 1] -= 0.5 * dhd / dth
+    # X = M^-1 [B | F] with B = [0; I4]
     rhs = np.zeros((5, 5))
     for i in range(4):
         rhs[i + 1, i] = 1.0
     for i in range(5):
         rhs[i, 4] = D[i, 5]
-    X = solve(np.ascontiguousarray(D[:, :5]), rhs)
-    LgLf = Jy @ X[:, :4]
+    X = solve(D[:, :5], rhs)
+    LgLf = np.empty((N_OUT, 4))
     r = np.empty((N_OUT, 1))
     for i in range(N_OUT):
+        for c in range(4):
+            acc = 0.0
+            for j in range(5):
+                acc += Jy[i, j] * X[j, c]
+            LgLf[i, c] = acc
         lf2 = 0.0
         for j in range(5):
             lf2 += Jy[i, j] * X[j, 4]

@@ -67,3 +67,33 @@ def test_leg_swap_mirrors_the_robot():
     np.testing.assert_allclose(foot2, -foot, atol=1e-12)  # the old stance foot, seen from the new one
     assert np.isclose(np.sum(q[:3]), np.sum(q2[:3]))  # torso absolute angle
     np.testing.assert_allclose(S @ S, np.eye(5), atol=1e-15)
+
+
+def test_trace_follows_the_step_and_its_ground_reaction_obeys_newton():
+    """The compiled trace ends where the step does, and its ground reaction is m (a_com + g)."""
+
+    sm = make_step_map(ROBOT, "compiled", tolerance=1e-11)
+    x0 = ROBOT.x_guess()
+    x1, info = sm.step(x0, BETA, [0.0])
+    dt = 0.002
+    tr = sm.trace(x0, BETA, [0.0], dt=dt)
+    assert tr.info.ok and np.allclose(tr.x_next, x1, atol=1e-12, rtol=0)
+    assert tr.t[0] == 0.0 and np.isclose(tr.t[-1], info.period, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(tr.t[:-1]), dt, rtol=1e-9)
+    np.testing.assert_allclose(tr.work[-1], list(info.positive_work.values()), rtol=1e-12)
+    # the swing foot ends on the ground, info's step length ahead
+    assert abs(tr.points[-1, 0, 2]) < 1e-9 and np.isclose(tr.points[-1, 0, 0], info.step_length)
+    # Newton on the whole robot: the ground reaction is m (a_com + g), a_com by central differences
+    plant = ROBOT.build_single_support_plant()
+    ctx = plant.CreateDefaultContext()
+    com = []
+    for x in tr.x[:-1]:
+        plant.SetPositions(ctx, x[:5])
+        com.append(plant.CalcCenterOfMassPositionInWorld(ctx)[[0, 2]])
+    com = np.array(com)
+    acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2
+    mass = plant.CalcTotalMass(ctx)
+    expected = mass * (acc + [0.0, ROBOT.params.gravity])
+    np.testing.assert_allclose(tr.grf[1:-2], expected, rtol=0, atol=2e-3 * mass * ROBOT.params.gravity)
+    # the torques are the law's: within the joint limit, and nonzero
+    assert np.all(np.abs(tr.torque) <= ROBOT.params.motor_torque_limit * ROBOT.params.gear_ratio + 1e-9)

@@ -557,7 +557,10 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
     t2 = time.perf_counter()
 
     decorator = "@njit(cache=True, error_model=\"numpy\", nogil=True)"
-    bodies = [_emit_function(g, o, decorator) for o in outs]
+    # The fused dynamics has one caller in the compiled engine (its right-hand side), which
+    # inlines it: no call overhead in the innermost loop, one copy of the code.
+    inline = "@njit(cache=True, error_model=\"numpy\", nogil=True, inline=\"always\")"
+    bodies = [_emit_function(g, o, inline if o.name == "dynamics" else decorator) for o in outs]
     t3 = time.perf_counter()
     ops = {o.name: o.ops for o in outs}
     temps = {o.name: o.temps for o in outs}

@@ -12,10 +12,12 @@ generated module that defines, for one robot,
     CONTROL_USES_DYNAMICS         the robot's control kernel reads D (else D is not filled yet)
     ss_dynamics_into(x, D)        single-support plant: D = [M(q) | tau_g(q) - C(q, v) v], x = [q, v, ...]
     ss_points_into(q, P)          its guard points
-    im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J)        impact plant (NPTS_IMP points)
-    _dop853, _dop853_error, _dop853_dense_coefficients, _dop853_dense
-                                  Dormand-Prince 8(5,3) stages (generated with its coefficients;
-                                  only in a DOP853 module)
+    im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J), im_dynamics_into(xi, D)
+                                  impact plant (NPTS_IMP points; its base coordinates, those
+                                  E_IMP does not reach, first, with their origin at the stance foot)
+    _dop853_error, _dop853_dense_coefficients, _dop853_dense
+                                  Dormand-Prince 8(5,3) error and dense output
+                                  (generated with its coefficients; only in a DOP853 module)
     control(t, q, v, p, D, tau), step_start(q, v, p), guards(q, v, points, p, g), strike_check(points, p),
     step_geometry(points)         the robot's kernels
                                   (strike_check's reason k > 0 is reported as reason NG + k - 1)
@@ -24,8 +26,9 @@ and, after this file, the integrator it was generated for (one module per robot 
 
     METHOD, EXPO, FSAL            DP5 or DOP853, 1 / (order + 1) of the step size controller,
                                   the row of K holding f(t + h, y1)
-    _rk_step, _rk_error, _rk_dense_coefficients, _rk_dense
-                                  aliases of that method's stages, error norm and dense output
+    _stages, RK_C                 that method's stages (see below) and nodes
+    _rk_error, _rk_dense_coefficients, _rk_dense
+                                  aliases of that method's error norm and dense output
 
 and compiles everything with numba (``cache=True``), so a whole bout runs without
 returning to Python. Integration is Dormand-Prince 8(5,3) (the default) or 5(4) with error
@@ -33,6 +36,8 @@ control; only the chosen method is compiled. An event is located on the step's c
 extension (Illinois; order 7 resp. 4), then reached by a step of exactly that length, so
 the event state has the integrator's accuracy rather than an interpolant's. Nothing is
 allocated per walking step: ``step`` allocates one workspace (``bout`` one per bout).
+``step_trace`` also samples the step on the dense output, and ``trace_quantities`` gives
+the torques, ground reaction and guard points along such a trace (gait design, plots).
 """
 import numpy as np
 from numba import njit
@@ -41,17 +46,11 @@ from numba import njit
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s)]  (the method is fixed per generated module)
+#             integrator step budget, zeno period (s), trace sample interval (s; step_trace)]  (the method is fixed per generated module)
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
 
-_A21 = 1.0 / 5.0
-_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
-_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-_A61, _A62, _A63, _A64, _A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
-_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
 _E1, _E3, _E4, _E5, _E6, _E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
                                 22.0 / 525.0, -1.0 / 40.0)
 
@@ -127,9 +126,9 @@ def _ldl_solve_inplace(A, n, c):
     return True
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def rhs_into(t, y, p, out, r, D, tau, qb, vb):
-    """out[r] <- d/dt [q, v, positive work per actuator] at (t, y).
+    """out[r] <- d/dt [q, v, positive work per actuator] at (t, y) (inlined into _stages).
 
     D (NV x NV+1), tau (NA), qb (NQ), vb (NV) are scratch; rows and slices are not taken
     here (a view costs reference counting on every call).
@@ -174,31 +173,18 @@ def rhs_into(t, y, p, out, r, D, tau, qb, vb):
         out[r, NQ + NV + a] = max(0.0, tau[a] * jv)
 
 
-@njit(**_JIT)
-def _dp5(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
-    """One Dormand-Prince 5(4) step of size h from (t, y) with K[0] = f(t, y).
+# _stages(t, y, h, p, K, first, last, ytmp, y1, D, tau, qb, vb), generated per method (it
+# comes before this file): K[s] <- f(t + c_s h, y + h sum_j a_sj K[j]) for the rows s = first
+# .. last - 1 of the method's table. Row FSAL is the solution of the step: its argument is
+# also stored in y1, so that K[FSAL] = f(t + h, y1) (first-same-as-last); rows after it are
+# the extra stages of the continuous extension. Row 0 (c = 0) gives K[0] = f(t, y). It is
+# the only caller of rhs_into, which is inlined there.
 
-    Fills y1 and K[1..6], K[6] = f(t + h, y1) (first-same-as-last).
-    """
-    n = y.shape[0]
-    for i in range(n):
-        ytmp[i] = y[i] + h * (_A21 * K[0, i])
-    rhs_into(t + h / 5.0, ytmp, p, K, 1, D, tau, qb, vb)
-    for i in range(n):
-        ytmp[i] = y[i] + h * (_A31 * K[0, i] + _A32 * K[1, i])
-    rhs_into(t + 3.0 * h / 10.0, ytmp, p, K, 2, D, tau, qb, vb)
-    for i in range(n):
-        ytmp[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
-    rhs_into(t + 4.0 * h / 5.0, ytmp, p, K, 3, D, tau, qb, vb)
-    for i in range(n):
-        ytmp[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i] + _A54 * K[3, i])
-    rhs_into(t + 8.0 * h / 9.0, ytmp, p, K, 4, D, tau, qb, vb)
-    for i in range(n):
-        ytmp[i] = y[i] + h * (_A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i] + _A64 * K[3, i] + _A65 * K[4, i])
-    rhs_into(t + h, ytmp, p, K, 5, D, tau, qb, vb)
-    for i in range(n):
-        y1[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i] + _B5 * K[4, i] + _B6 * K[5, i])
-    rhs_into(t + h, y1, p, K, 6, D, tau, qb, vb)
+
+@njit(**_JIT)
+def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
+    """One step of size h from (t, y) with K[0] = f(t, y): fills y1 and K[1..FSAL]."""
+    _stages(t, y, h, p, K, 1, FSAL + 1, ytmp, y1, D, tau, qb, vb)
 
 
 @njit(**_JIT)
@@ -355,20 +341,83 @@ def impact_reset(q, v, x_next, Mi, Jall, Z, qv):
 
 
 @njit(**_JIT)
-def _workspace():
+def _workspace(n_trace=0):
+    """Scratch for _step; n_trace > 0 rows of trace buffer make _step sample the step."""
     m = NQ + NV + NA
     return (np.empty((16, m)), np.empty((8, m)), np.empty((5, m)), np.empty((NV, NV + 1)), np.empty(NA),
             np.empty((NPTS, 3)), np.empty((3, NG)), np.empty((NVI, NVI)), np.empty((3 * NPTS_IMP, NVI)),
             np.empty((NVI + NRI, NVI + NRI + 1)), np.empty(2 * NVI), np.empty(NQ), np.empty(NV),
-            np.empty(NG, np.bool_), np.empty(2))
+            np.empty(NG, np.bool_), np.empty(3), np.empty((n_trace, 1 + m)))
 
 
 @njit(**_JIT)
 def step(x, p, settings, record):
     """One walking step from the section state x; fills record, returns (x_next, status, reason, n_steps)."""
     x_next = np.empty(NQ + NV)
-    status, reason, steps = _step(x, p, settings, record, x_next, _workspace())
+    status, reason, steps = _step(x, p, settings, record, x_next, _workspace(0))
     return x_next, status, reason, steps
+
+
+@njit(**_JIT)
+def step_trace(x, p, settings, record, max_samples):
+    """step, sampling the continuous phase every settings[7] s on the dense output.
+
+    Returns (x_next, status, reason, trace) with trace rows [t, q, v, positive work per
+    actuator]: t = 0, the sample times, then the state just before the strike (or where
+    the step ended); at most max_samples rows (sampling stops when they are used up).
+    p is left as the step used it (with what step_start re-fitted).
+    """
+    x_next = np.empty(NQ + NV)
+    ws = _workspace(max_samples)
+    status, reason, _ = _step(x, p, settings, record, x_next, ws)
+    return x_next, status, reason, ws[-1][:int(ws[-2][1])].copy()
+
+
+NB = NVI - NV  # the impact plant's base coordinates (before the embedded ones): the stance foot
+
+
+@njit(**_JIT)
+def trace_quantities(trace, p, out):
+    """Per trace row: out = [joint torque (NA), ground reaction on the stance foot (NB), guard points (NPTS x 3)].
+
+    The torque is the control law's at p (so at the torque limit in p); the ground reaction
+    is the generalized force on the impact plant's base coordinates (whose origin is the
+    stance foot) that holds the foot still: rows 0..NB-1 of M_i qdd_i - (tau_g - C v)_i,
+    with qdd from the single-support dynamics under that torque.
+    """
+    m = NQ + NV + NA
+    K = np.empty((1, m))
+    D = np.empty((NV, NV + 1))
+    tau = np.empty(NA)
+    qb, vb = np.empty(NQ), np.empty(NV)
+    xi = np.empty(2 * NVI)
+    Di = np.empty((NVI, NVI + 1))
+    pts = np.empty((NPTS, 3))
+    for k in range(trace.shape[0]):
+        y = trace[k, 1:1 + m]
+        rhs_into(trace[k, 0], y, p, K, 0, D, tau, qb, vb)
+        for a in range(NA):
+            out[k, a] = tau[a]
+        for r in range(NVI):
+            a, b = 0.0, 0.0
+            for j in range(NQ):
+                a += E_IMP[r, j] * y[j]
+            for j in range(NV):
+                b += E_IMP[r, j] * y[NQ + j]
+            xi[r], xi[NVI + r] = a, b
+        im_dynamics_into(xi, Di)
+        for bb in range(NB):
+            f = -Di[bb, NVI]
+            for r in range(NVI):
+                qdd = 0.0
+                for j in range(NV):
+                    qdd += E_IMP[r, j] * K[0, NQ + j]
+                f += Di[bb, r] * qdd
+            out[k, NA + bb] = f
+        ss_points_into(qb, pts)
+        for i in range(NPTS):
+            for c in range(3):
+                out[k, NA + NB + 3 * i + c] = pts[i, c]
 
 
 @njit(**_JIT)
@@ -378,9 +427,29 @@ def step_probe(x, p, settings):
     The second step is the first one the step size controller chose from an error estimate,
     so it is a good first step for walking steps that start near x.
     """
-    ws = _workspace()
+    ws = _workspace(0)
     status, _, _ = _step(x, p, settings, np.empty(N_REC_FIXED + NA), np.empty(NQ + NV), ws)
-    return status, ws[-1][0]
+    return status, ws[-2][0]
+
+
+@njit(**_JIT)
+def _trace_row(t, y, trace, out):
+    k = int(out[1])
+    if k < trace.shape[0]:
+        trace[k, 0] = t
+        for i in range(y.shape[0]):
+            trace[k, 1 + i] = y[i]
+        out[1] = k + 1
+
+
+@njit(**_JIT)
+def _trace_dense(t, h, t_end, inclusive, R, trace, out, dt, ys):
+    """Trace rows at the sample times out[2], out[2] + dt, ... in (t, t_end] (t_end excluded
+    unless inclusive), from the dense output R of the step of size h from t."""
+    while out[2] < t_end or (inclusive and out[2] == t_end):
+        _rk_dense(R, (out[2] - t) / h, ys)
+        _trace_row(out[2], ys, trace, out)
+        out[2] += dt
 
 
 @njit(**_JIT)
@@ -392,7 +461,7 @@ def _step(x, p, settings, record, x_next, ws):
     than the interpolant's. x_next is x itself on a solver failure, the state reached on a
     fall (stall, fall guard, strike check), the post-impact state on a step or a Zeno fall.
     """
-    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb, armed, out = ws
+    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb, armed, out, trace = ws
     y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
     g0, g1, gs = G[0], G[1], G[2]
     tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
@@ -409,12 +478,16 @@ def _step(x, p, settings, record, x_next, ws):
     for i in range(n, m):
         y[i] = 0.0
     t = 0.0
-    rhs_into(t, y, p, K, 0, D, tau, qb, vb)
+    _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, D, tau, qb, vb)  # K[0] = f(0, y)
     _guard_values(y, p, pts, g0, qb, vb)
     for k in range(NG):
         armed[k] = g0[k] > 0.0
     record[:] = np.nan
     out[0] = np.nan  # the size of the second accepted step's attempt (step_probe)
+    tracing = trace.shape[0] > 0
+    if tracing:  # out[1]: trace rows used, out[2]: the next sample time
+        out[1], out[2] = 0.0, settings[7]
+        _trace_row(0.0, y, trace, out)
     steps = 0
     rejected = False  # the last attempt was rejected: do not grow the step right after (Hairer)
     while True:
@@ -451,8 +524,12 @@ def _step(x, p, settings, record, x_next, ws):
                     first, th_first = k, th
         if first >= 0:
             s_first = th_first * h
+            if tracing:
+                _trace_dense(t, h, t + s_first, False, R, trace, out, settings[7], ytmp)
             _rk_step(t, y, s_first, p, K, ytmp, ye, D, tau, qb, vb)
             te = t + s_first
+            if tracing:
+                _trace_row(te, ye, trace, out)
             _guard_values(ye, p, pts, gs, qb, vb)
             for k in range(NG):  # a fall that coincides with the strike is still a fall
                 if IS_FALL_GUARD[k] and armed[k] and gs[k] <= 0.0:
@@ -477,6 +554,9 @@ def _step(x, p, settings, record, x_next, ws):
             if te < settings[6]:
                 return FALL, R_ZENO, steps
             return STEP, 0, steps
+        if tracing:
+            _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb)
+            _trace_dense(t, h, t + h, True, R, trace, out, settings[7], ytmp)
         t += h
         y[:] = y1
         K[0, :] = K[FSAL, :]
@@ -496,7 +576,7 @@ def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settin
     nc, nw = consts.shape[0], W.shape[1]
     p = np.zeros(nc + n_inputs + nw)
     p[:nc] = consts
-    ws = _workspace()
+    ws = _workspace(0)
     x = x0.copy()
     x_next = np.empty_like(x)
     nu, nx = K.shape
