@@ -23,3 +23,15 @@ stages:
     outs:
       - results/compass_gait:
           cache: false
+  planar_biped_gaits:
+    # the planar biped study: Nominal, NS_4cm and S_4cm designed, walked on 100 terrains each,
+    # and the efficiency table; the sweep index holds the tables beside the study's
+    cmd: python -m pipeline -m +experiment=planar_biped_gaits store=results/planar_biped/artifacts hydra.sweep.dir=results/planar_biped/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/planar_biped:
+          cache: false

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import hydra
+import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
@@ -41,6 +42,12 @@ def app(cfg: DictConfig) -> float | None:
     store = ArtifactStore(study.store)
     run = run_study(study, store)
     path = write_report(run, Path(hc.runtime.output_dir) / study.report_name, overrides=list(hc.overrides.task))
+    if run.is_gait_study:
+        stats = run.artifacts["terrain_evaluation"].summary["statistics"]
+        print("steps before falling (mean): " + ", ".join(f"{k} {v['mean']:.0f} ({v['finished']}/{v['trials']} finished)"
+                                                         for k, v in stats.items()) + f"; artifacts in {store.root.resolve()}")
+        print(f"report: {path}")
+        return float(np.mean([v["mean"] for v in stats.values()]))
     evaluate = run.artifacts["evaluate"].summary
     print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
           f"({run.gains_stage} gains); artifacts in {store.root.resolve()}")

@@ -16,7 +16,11 @@ class DesignMethod:
     name: str
     stages: tuple[str, ...]
     needs_cmaes: bool = False
+    gait: bool = False  # a gait optimization (pipeline/gait_design.py) instead of the feedback-gain chain
 
 
 DESIGNS.add("lqr")(DesignMethod("lqr", ("lqr",)))
 DESIGNS.add("cmaes")(DesignMethod("cmaes", ("lqr", "cmaes"), needs_cmaes=True))
+# Virtual-constraint gaits (the planar biped study): the gait is the design, evaluated on terrains.
+for _name in ("hzd_nominal", "hzd_robust_scaled", "hzd_robust_unscaled"):
+    DESIGNS.add(_name)(DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), gait=True))

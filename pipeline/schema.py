@@ -60,10 +60,55 @@ class CmaesConfig:
 
 
 @dataclass
+class GaitDesignConfig:
+    """Gait optimization of a virtual-constraint robot (pipeline/gait_design.py)."""
+
+    robust: str = param("none", "", Options(("none", "scaled", "unscaled")), "none: the nominal gait; scaled (S) / unscaled (NS) robust gaits")
+    robust_heights: list[float] = param([0.02, -0.02, 0.04, -0.04], "m", None, "the non-zero ground heights d_j of the robust cost")
+    robust_weight: float = param(100.0, "", Interval(0, None), "w_j")
+    Q_position: float = param(1.0, "1/rad^2", Interval(0, None), "deviation weight of each position (chosen)")
+    Q_velocity: float = param(0.1, "s^2/rad^2", Interval(0, None), "deviation weight of each velocity (chosen)")
+    R_torque: float = param(1e-4, "1/(N m)^2", Interval(0, None), "deviation weight of each joint torque (chosen)")
+    min_normal_force: float = param(0.0, "N", Interval(0, None), "vertical ground reaction at least this")
+    friction: float = param(0.6, "", Interval(0, None, "neither"), "friction use |F_x| / F_z at most this")
+    min_phase_rate: float = param(0.05, "rad/s", Interval(0, None), "the phase variable must increase (chosen margin)")
+    clearance: float = param(0.05, "m", Interval(None, None), "swing-foot height at mid-stance (tau = 0.5) at least this")
+    min_knee_bend: float = param(22.0, "deg", Interval(0, 180), "both knees bent at least this throughout")
+    min_speed: float = param(0.75, "m/s", Interval(0, None), "average speed at least this")
+    min_retraction: float = param(7.0, "deg", Interval(None, None), "swing-leg retraction at least this")
+    max_retraction_rate: float = param(-0.5, "", Interval(None, None), "dimensionless swing-leg rate at the strike at most this")
+    sample_interval: float = param(0.005, "s", Interval(0, None, "neither"), "trace sampling of a step")
+    constraint_points: int = param(41, "", Interval(2, None), "phase grid of the path constraints: the midpoints of n equal cells of [0, 1]")
+    solver: str = param("snopt", "", Options(("snopt", "ipopt")), "Drake MathematicalProgram solver")
+    fd_step: float = param(1e-5, "", Interval(0, None, "neither"), "central-difference step (relative above 1)")
+    max_iterations: int = param(300, "", Interval(1, None), "IPOPT iterations")
+    tolerance: float = param(1e-4, "", Interval(0, None, "neither"), "IPOPT tol (its scaled optimality)")
+    constraint_tolerance: float = param(1e-6, "", Interval(0, None, "neither"), "accepted constraint violation")
+    fall_penalty: float = param(1000.0, "", Interval(0, None, "neither"), "cost of a simulated step that falls")
+
+
+@dataclass
 class DesignConfig:
     name: str = param("lqr", "", None, "a registered design method")
     lqr: LqrConfig = dataclasses.field(default_factory=LqrConfig)
     cmaes: CmaesConfig | None = None
+    gait: GaitDesignConfig | None = None
+
+
+@dataclass
+class TerrainEvaluationConfig:
+    """Steps to fall over random terrains, and periodic efficiency (the planar biped study)."""
+
+    kinds: list[str] = param(["step", "sloped"], "", None, "terrain types: step (one change per step), sloped (changes at random intervals)")
+    n_terrains: int = param(50, "", Interval(1, None), "terrains per type")
+    max_steps: int = param(10000, "steps", Interval(1, None), "a trial ends here (finished) or at a fall")
+    max_change: float = param(0.04, "m", Interval(0, None), "height changes uniform in [-max_change, max_change]")
+    min_interval: float = param(0.25, "m", Interval(0, None, "neither"), "sloped: shortest interval between changes")
+    max_interval: float = param(0.75, "m", Interval(0, None, "neither"), "sloped: longest interval between changes")
+    seed: int = param(0, "", Interval(0, None), "terrain i of a type is the same for every gait and every n_terrains")
+    efficiency_changes: list[float] = param([0.03, 0.02, 0.0, -0.02, -0.04], "m", None, "constant step change per step of the efficiency table")
+    replay_csv: str | None = param(None, "", None, "a lab course to replay (x, height_change or height_change only; pipeline/terrain.py)")
+    engine_tolerance: float | None = param(None, "", Interval(0, None, "neither"), "the trials' engine tolerance (null: engine.settings')")
 
 
 @dataclass
@@ -76,6 +121,7 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+    terrain: TerrainEvaluationConfig | None = None  # the gait designs' evaluation (conf/evaluation/terrain.yaml)
 
 
 @dataclass
@@ -207,6 +253,29 @@ def validate(cfg: Any) -> StudyConfig:
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
     if DESIGNS[study.design.name].needs_cmaes and study.design.cmaes is None:
         raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
+    if DESIGNS[study.design.name].gait:
+        if study.design.gait is None:
+            raise ConfigError(f"design '{study.design.name}' needs a 'design.gait' section (see conf/design/hzd_nominal.yaml)")
+        if not hasattr(robot_cls, "phase") or study.engine.name != "compiled":
+            raise ConfigError(f"design '{study.design.name}' optimizes virtual-constraint gaits on the compiled engine: "
+                              f"it needs robot=planar_biped (or another with a phase variable) and engine=compiled, "
+                              f"got robot={robot.name}, engine={study.engine.name}")
+        t = study.evaluation.terrain
+        if t is None:
+            raise ConfigError(f"design '{study.design.name}' is evaluated on terrains: use evaluation=terrain "
+                              f"(or give an 'evaluation.terrain' section)")
+        bad = [k for k in t.kinds if k not in ("step", "sloped")]
+        if bad or not t.kinds:
+            raise ConfigError(f"'evaluation.terrain.kinds' must list step and/or sloped, got {t.kinds}")
+        if t.min_interval > t.max_interval:
+            raise ConfigError(f"'evaluation.terrain.min_interval' ({t.min_interval}) is above max_interval ({t.max_interval})")
+        if t.replay_csv is not None:
+            from .terrain import terrain_from_csv
+
+            try:
+                terrain_from_csv(t.replay_csv)
+            except (OSError, ValueError) as err:
+                raise ConfigError(f"'evaluation.terrain.replay_csv': {err}") from err
     return study
 
 

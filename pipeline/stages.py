@@ -41,6 +41,10 @@ class StudyRun:
     def gains_stage(self) -> str:
         return "cmaes" if "cmaes" in self.artifacts else "lqr"
 
+    @property
+    def is_gait_study(self) -> bool:
+        return "gait_design" in self.artifacts
+
 
 class _Context:
     """Builds the robot's step map only if some stage has to be computed."""
@@ -210,8 +214,13 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
     """Run (or read from the store) every stage the design method needs."""
     ctx = _Context(study)
     run = StudyRun(study)
-    configs = stage_configs(study)
     design = DESIGNS[study.design.name]
+    if design.gait:  # a gait study: gait design -> limit cycle -> terrain evaluation -> efficiency
+        from .gait_stages import run_gait_study
+
+        run_gait_study(study, store, run, ctx)
+        return run
+    configs = stage_configs(study)
 
     def stage(name: str, upstream: dict[str, Artifact], compute) -> Artifact:
         up_keys = {k: a.key for k, a in upstream.items()}

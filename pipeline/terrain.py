@@ -22,17 +22,23 @@ import numpy as np
 _CSV_COLUMNS = ("x", "height_change")
 
 
+PROFILES = ("steps", "linear")
+
+
 @dataclass(frozen=True)
 class Terrain:
-    """Piecewise-constant ground height (m) along the walking direction x (m).
+    """Ground height (m) along the walking direction x (m), through breakpoints.
 
-    ``edges[k]`` (m, strictly increasing, ``edges[0] > 0``) is where the height changes and
-    ``heights[k]`` (m) is the ground height just after it; before ``edges[0]`` the height is
-    0.0. No edges is flat ground. Both arrays are stored as read-only float64 copies.
+    ``edges[k]`` (m, strictly increasing, ``edges[0] > 0``) is a breakpoint and ``heights[k]``
+    (m) the ground height there. ``profile = "steps"``: the height changes at each edge (a
+    riser) and holds until the next, 0.0 before ``edges[0]``; ``"linear"``: the ground is
+    the polyline through (0, 0) and the breakpoints (a slope between them), level after the
+    last. No edges is flat ground. Both arrays are stored as read-only float64 copies.
     """
 
     edges: np.ndarray
     heights: np.ndarray
+    profile: str = "steps"
 
     def __post_init__(self) -> None:
         edges = _as_1d_float(self.edges, "edges")
@@ -59,6 +65,8 @@ class Terrain:
                 f"Terrain: edges must be strictly increasing, got edges[{i - 1}] = {float(edges[i - 1])!r} "
                 f"and edges[{i}] = {float(edges[i])!r}."
             )
+        if self.profile not in PROFILES:
+            raise ValueError(f"Terrain: profile must be one of {PROFILES}, got {self.profile!r}.")
         edges.flags.writeable = False
         heights.flags.writeable = False
         object.__setattr__(self, "edges", edges)
@@ -72,6 +80,9 @@ class Terrain:
         xs = np.asarray(x, dtype=float)
         if np.isnan(xs).any():
             raise ValueError("Terrain.height_at: x must not be NaN.")
+        if self.profile == "linear":
+            h = np.interp(xs, np.r_[0.0, self.edges], np.r_[0.0, self.heights])
+            return float(h) if np.ndim(h) == 0 else h
         levels = np.concatenate([[0.0], self.heights])
         h = levels[np.searchsorted(self.edges, xs, side="right")]
         return float(h) if h.ndim == 0 else h
@@ -79,10 +90,11 @@ class Terrain:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Terrain):
             return NotImplemented
-        return bool(np.array_equal(self.edges, other.edges) and np.array_equal(self.heights, other.heights))
+        return bool(np.array_equal(self.edges, other.edges) and np.array_equal(self.heights, other.heights)
+                    and self.profile == other.profile)
 
     def __hash__(self) -> int:
-        return hash((self.edges.tobytes(), self.heights.tobytes()))
+        return hash((self.edges.tobytes(), self.heights.tobytes(), self.profile))
 
 
 def step_terrain(n_steps: int, max_change: float, rng: np.random.Generator) -> np.ndarray:
@@ -103,8 +115,10 @@ def sloped_terrain(
 ) -> Terrain:
     """Sloped terrain at least ``length`` m long: changes uniform in ``[-max_change, max_change]`` (m).
 
-    Edges are spaced by intervals (m) uniform in ``[min_interval, max_interval]``, the first
-    edge one interval after x = 0; the heights accumulate the changes. The last edge is the
+    Breakpoints are spaced by intervals (m) uniform in ``[min_interval, max_interval]``, the
+    first one interval after x = 0; the heights accumulate the changes, and the ground slopes
+    linearly between breakpoints (``profile = "linear"``: "sloped" terrain, where more than one
+    change can fall inside a step; step terrain changes once per step, at a riser). The last edge is the
     first at or beyond ``length``. The study: ``max_change = 0.04``, intervals in
     ``[0.25, 0.75]``. Each edge draws its (interval, change) pair in turn, so a shorter
     terrain from the same generator state is a prefix of a longer one.
@@ -124,7 +138,7 @@ def sloped_terrain(
     draws = rng.uniform([min_interval, -max_change], [max_interval, max_change], size=(n, 2))
     edges = np.cumsum(draws[:, 0])
     n_used = int(np.searchsorted(edges, length, side="left")) + 1
-    return Terrain(edges=edges[:n_used], heights=np.cumsum(draws[:n_used, 1]))
+    return Terrain(edges=edges[:n_used], heights=np.cumsum(draws[:n_used, 1]), profile="linear")
 
 
 def terrain_from_csv(path: str | Path, *, spacing: float = 0.61) -> Terrain:

@@ -158,14 +158,19 @@ class WalkingRobot(ABC):
         """S with x_next = S x applied to the post-impact state: the legs change roles."""
 
     # ---- kernels (plain NumPy over arrays, so a compiled engine can compile them) -----
-    # The kernels' parameter vector is p = [constants(), u, w]: robot constants, then the
-    # once-per-step inputs (input_names order), then the disturbance (disturbance_names order).
+    # The kernels' parameter vector is p = [constants(), u, w, scratch]: robot constants, then the
+    # once-per-step inputs (input_names order), then the disturbance (disturbance_names order),
+    # then kernel_scratch floats of workspace.
     @abstractmethod
     def constants(self) -> np.ndarray:
         """Robot constants the kernels read (the head of p)."""
 
+    kernel_scratch = 0  # floats after [constants, u, w] in p that the kernels may use as workspace
+
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.concatenate([self.constants(), np.asarray(u, float), np.asarray(w, float)])
+        """p = [constants, u, w, scratch]: the kernels' parameter vector (scratch: kernel_scratch zeros,
+        so that a kernel allocates nothing per call)."""
+        return np.concatenate([self.constants(), np.asarray(u, float), np.asarray(w, float), np.zeros(self.kernel_scratch)])
 
     # Kernels are plain, self-contained functions (staticmethod-wrapped module-level functions)
     # that write into their last argument, so that compiled code allocates nothing per call:

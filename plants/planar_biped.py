@@ -23,9 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .hybrid import Guard, Point, WalkingRobot, pinned_plant, planar_impact_plant
-from .kernel_lib import bernstein, solve
+from .kernel_lib import bernstein, solve_inplace
 from .params import Interval, Options, param
 from .registry import ROBOTS
 
@@ -73,34 +74,64 @@ class PlanarBipedParams:
 
 
 # Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, theta_min, theta_max, M,
-#               min hip height, min strike distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), d]
+#               min hip height, min strike distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), d,
+#               workspace (kernel_scratch)]
 _I_ALPHA0 = 9
 _N_HEAD = _I_ALPHA0 + 2 * N_OUT
+
+
+# Helpers of the kernels are compiled too (the kernels are compiled by the compiled engine
+# and call them; inlined there).
+_HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
+
+
+@njit(**_HELPER)
+def _scratch(p, M):
+    """Views of the kernels' workspace at the end of p (robot.kernel_scratch floats): no allocation per call."""
+    o = _N_HEAD + N_OUT * (M - 1) + 1  # after beta and d
+    n = M + 1
+    b0, b1, b2 = p[o:o + n], p[o + n:o + 2 * n], p[o + 2 * n:o + 3 * n]
+    o += 3 * n
+    vec = p[o:o + 5 * N_OUT]
+    o += 5 * N_OUT
+    Jy = p[o:o + N_OUT * 5].reshape((N_OUT, 5))
+    o += N_OUT * 5
+    A = p[o:o + 25].reshape((5, 5))
+    X = p[o + 25:o + 50].reshape((5, 5))
+    o += 50
+    L = p[o:o + 16].reshape((4, 4))
+    r = p[o + 16:o + 20].reshape((4, 1))
+    return b0, b1, b2, vec[0:4], vec[4:8], vec[8:12], vec[12:16], vec[16:20], Jy, A, X, L, r
+
+
+@njit(**_HELPER)
+def _outputs_of(q, v, Hq, Hv):
+    """H0 q and H0 v (see the module docstring) into Hq, Hv."""
+    Hq[0], Hq[1], Hq[2], Hq[3] = -0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]
+    Hv[0], Hv[1], Hv[2], Hv[3] = -0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]
 
 
 def control(t, q, v, p, D, tau):
     """The virtual-constraint law; D = [M(q) | tau_g - C v] from the engine.
 
-    Written with explicit loops over small arrays (no matrix products: numba would call
-    BLAS for each, which costs more than the arithmetic at these sizes).
+    Explicit loops over small arrays in the workspace at the end of p (numba would call
+    BLAS for each matrix product and allocate each temporary: more than the arithmetic
+    costs at these sizes).
     """
     M = int(p[6])
     dth = p[5] - p[4]
     theta = q[0] + 0.5 * q[1]
     theta_dot = v[0] + 0.5 * v[1]
     s = (theta - p[4]) / dth
-    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    b0, b1, b2, Hq, Hv, y, ydot, ddhd, Jy, A, X, L, r = _scratch(p, M)
     # Outside the designed phase range the desired posture holds its end value (a Bezier
     # polynomial extrapolated past [0, 1] runs away, and so would the torques).
     bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
     if s < 0.0 or s > 1.0:
         b1[:] = 0.0
         b2[:] = 0.0
-    # H0 q and H0 v as rows (see the module docstring)
-    Hq = np.array([-0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]])
-    Hv = np.array([-0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]])
-    y, ydot, ddhd = np.empty(N_OUT), np.empty(N_OUT), np.empty(N_OUT)
-    Jy = np.zeros((N_OUT, 5))
+    _outputs_of(q, v, Hq, Hv)
+    Jy[:, :] = 0.0
     Jy[0, 1], Jy[0, 2] = -0.5, -1.0
     Jy[1, 3], Jy[1, 4] = 1.0, 0.5
     Jy[2, 1] = -1.0
@@ -120,28 +151,28 @@ def control(t, q, v, p, D, tau):
         Jy[i, 0] -= dhd / dth
         Jy[i, 1] -= 0.5 * dhd / dth
     # X = M^-1 [B | F] with B = [0; I4]
-    rhs = np.zeros((5, 5))
-    for i in range(4):
-        rhs[i + 1, i] = 1.0
     for i in range(5):
-        rhs[i, 4] = D[i, 5]
-    X = solve(D[:, :5], rhs)
-    LgLf = np.empty((N_OUT, 4))
-    r = np.empty((N_OUT, 1))
+        for j in range(5):
+            A[i, j] = D[i, j]
+            X[i, j] = 0.0
+        X[i, 4] = D[i, 5]
+    for i in range(4):
+        X[i + 1, i] = 1.0
+    solve_inplace(A, X)
     for i in range(N_OUT):
         for c in range(4):
             acc = 0.0
             for j in range(5):
                 acc += Jy[i, j] * X[j, c]
-            LgLf[i, c] = acc
+            L[i, c] = acc
         lf2 = 0.0
         for j in range(5):
             lf2 += Jy[i, j] * X[j, 4]
         lf2 -= ddhd[i] * theta_dot * theta_dot / (dth * dth)
         r[i, 0] = p[2] * lf2 + p[0] * y[i] + p[1] * ydot[i]
-    u = solve(LgLf, r)
+    solve_inplace(L, r)
     for i in range(4):
-        tau[i] = min(p[3], max(-p[3], -u[i, 0]))
+        tau[i] = min(p[3], max(-p[3], -r[i, 0]))
 
 
 def step_start(q, v, p):
@@ -150,10 +181,9 @@ def step_start(q, v, p):
     dth = p[5] - p[4]
     s = (q[0] + 0.5 * q[1] - p[4]) / dth
     sdot = (v[0] + 0.5 * v[1]) / dth
-    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    b0, b1, b2, Hq, Hv, _, _, _, _, _, _, _, _ = _scratch(p, M)
     bernstein(M, s, b0, b1, b2)
-    Hq = np.array([-0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]])
-    Hv = np.array([-0.5 * v[1] - v[2], v[3] + 0.5 * v[4], -v[1], v[4]])
+    _outputs_of(q, v, Hq, Hv)
     for i in range(N_OUT):
         # h(s) = b0[0] a0 + b0[1] a1 + rest = Hq;  h'(s) sdot = (b1[0] a0 + b1[1] a1 + rest') sdot = Hv
         rest0, rest1 = 0.0, 0.0
@@ -168,15 +198,20 @@ def step_start(q, v, p):
         p[13 + i] = (b0[0] * c1 - c0 * b1[0]) / det
 
 
+@njit(**_HELPER)
+def _ground(p):
+    return p[_N_HEAD + N_OUT * (int(p[6]) - 1)]  # d: after beta
+
+
 def guards(q, v, points, p, g):
     foot_x, foot_z = points[0, 0], points[0, 2]
-    g[0] = max(foot_z - p[-1], p[8] - foot_x)  # strike: the swing foot reaches terrain height d ahead
+    g[0] = max(foot_z - _ground(p), p[8] - foot_x)  # strike: the swing foot reaches terrain height d ahead
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
     g[2] = points[1, 2] - p[7]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
-    return 1 if points[0, 2] < p[-1] - 1e-6 else 0  # the foot is under the terrain when it gets there
+    return 1 if points[0, 2] < _ground(p) - 1e-6 else 0  # the foot is under the terrain when it gets there
 
 
 def step_geometry(points):
@@ -214,6 +249,7 @@ class PlanarBiped(WalkingRobot):
         M = self.params.bezier_degree
         self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1))
         self.max_step_time = self.params.max_step_time
+        self.kernel_scratch = 3 * (M + 1) + 5 * N_OUT + 5 * N_OUT + 50 + 20  # see _scratch
         foot = Point("swing_foot", "swing_shin", (0.0, 0.0, -self.params.length_shin))
         self.guard_points = (foot, Point("hip", "torso", (0.0, 0.0, 0.0)))
         self.impact_points = (foot,)
@@ -278,6 +314,24 @@ class PlanarBiped(WalkingRobot):
         alpha[:, 2:] = np.asarray(beta, float).reshape(N_OUT, M - 1)
         return alpha
 
+    def pre_impact_state(self, beta: np.ndarray, theta_dot: float) -> np.ndarray:
+        """The state at tau = 1 on the virtual constraints, for a phase rate (rad/s).
+
+        There h_d = alpha_M and dh_d/dtau = M (alpha_M - alpha_{M-1}), both columns of beta
+        (M >= 3), so the end of every step on the zero dynamics is fixed by beta and the
+        phase rate alone: solves H0 q = alpha_M, PHASE q = theta_max and
+        H0 v = M (alpha_M - alpha_{M-1}) theta_dot / dtheta, PHASE v = theta_dot.
+        """
+        p, M = self.params, self.params.bezier_degree
+        if M < 3:
+            raise ValueError(f"pre_impact_state needs bezier_degree >= 3 (alpha_M-1 must be a design column), got {M}")
+        b = np.asarray(beta, float).reshape(N_OUT, M - 1)
+        A = np.vstack([H0, PHASE])
+        q = np.linalg.solve(A, np.concatenate([b[:, -1], [p.theta_max]]))
+        dh = M * (b[:, -1] - b[:, -2])
+        v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (p.theta_max - p.theta_min), [theta_dot]]))
+        return np.concatenate([q, v])
+
     def state_on_orbit(self, beta: np.ndarray, alpha01: np.ndarray, theta_dot: float) -> np.ndarray:
         """The state at tau = 0 where the outputs and their rates vanish, for a phase rate.
 
@@ -292,6 +346,17 @@ class PlanarBiped(WalkingRobot):
         dh = M * (a[:, 1] - a[:, 0])
         v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (p.theta_max - p.theta_min), [theta_dot]]))
         return np.concatenate([q, v])
+
+    @staticmethod
+    def phase(q: np.ndarray) -> np.ndarray:
+        """The phase variable theta (rad) of positions (or its rate, of velocities); last axis: coordinates."""
+        return np.asarray(q) @ PHASE
+
+    @staticmethod
+    def knee_bend(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Knee flexion (stance, swing) in rad, positive = human-like; last axis: coordinates."""
+        q = np.asarray(q)
+        return -q[..., 1], q[..., 4]
 
     def constants(self) -> np.ndarray:
         p = self.params

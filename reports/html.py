@@ -114,7 +114,24 @@ def _bouts_figure(art, unit: str) -> str:
     return _figure(fig, f"Tolerance search: every bout tried. Source: {_source(art)}")
 
 
+def _provenance(arts) -> str:
+    parts = ["<h2 id='provenance'>Provenance</h2>"]
+    for name, art in arts.items():
+        parts.append(f"<h3 id='prov-{name}'>{name}: <span class='key'>{art.key}</span></h3><div class='prov'>"
+                     f"<p>File <code>{html.escape(str(art.path))}</code>; "
+                     f"{'read from the store (not recomputed by this run)' if art.cached else 'computed by this run'}; "
+                     f"wall time {art.summary.get('wall_time_s', float('nan')):.2f} s; upstream "
+                     f"{_fmt(art.upstream) or '(none)'}.</p>"
+                     f"<pre>{html.escape(json.dumps(art.config, indent=1))}</pre>"
+                     f"<p class='note'>versions: {_fmt(art.versions)}</p></div>")
+    return "\n".join(parts)
+
+
 def build_html(run, overrides: list[str] | None = None) -> str:
+    if run.is_gait_study:
+        from .gait_report import build_gait_html
+
+        return build_gait_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
     s, arts = run.study, run.artifacts
     lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
@@ -171,15 +188,7 @@ def build_html(run, overrides: list[str] | None = None) -> str:
     parts.append(_bouts_figure(ev, e["unit"]))
     parts.append(_table(ev.table.to_dict("records"), _source(ev)))
 
-    parts.append("<h2 id='provenance'>Provenance</h2>")
-    for name, art in arts.items():
-        parts.append(f"<h3 id='prov-{name}'>{name}: <span class='key'>{art.key}</span></h3><div class='prov'>"
-                     f"<p>File <code>{html.escape(str(art.path))}</code>; "
-                     f"{'read from the store (not recomputed by this run)' if art.cached else 'computed by this run'}; "
-                     f"wall time {art.summary.get('wall_time_s', float('nan')):.2f} s; upstream "
-                     f"{_fmt(art.upstream) or '(none)'}.</p>"
-                     f"<pre>{html.escape(json.dumps(art.config, indent=1))}</pre>"
-                     f"<p class='note'>versions: {_fmt(art.versions)}</p></div>")
+    parts.append(_provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)
 

@@ -64,6 +64,20 @@ document.querySelectorAll("table.sortable").forEach(function (t) {
 def run_results(run) -> dict[str, Any]:
     """The key results of a ``StudyRun`` (what a sweep index shows), JSON-ready."""
     arts = run.artifacts
+    if run.is_gait_study:
+        gd, lc, te = arts["gait_design"].summary, arts["limit_cycle"].summary, arts["terrain_evaluation"].summary
+        eff = arts["efficiency"].table
+        return {
+            "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
+            "disturbance": "terrain", "h": None, "unit": None, "gains_from": run.study.design.name,
+            "closed_loop_max_multiplier": lc["max_floquet"], "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
+            "gait": {"robust": gd["robust"], "J0_design_J_per_m": gd["J0_J_per_m"], "max_violation": gd["max_violation"],
+                     "status": gd["status"], "J0_J_per_m": lc["J0_J_per_m"], "statistics": te["statistics"],
+                     "evaluation_wall_s": te["evaluation_wall_s"], "max_steps": run.study.evaluation.terrain.max_steps,
+                     "efficiency": [{"step_change_m": r.step_change_m, "J0_J_per_m": r.J0_J_per_m, "stable": bool(r.stable)}
+                                    for r in eff.itertuples()]},
+            "artifacts": {name: art.key for name, art in arts.items()},
+        }
     ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
     return {
         "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
@@ -198,6 +212,9 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
     if jobs:
         parts.append(f"<div class='wide'><table class='sortable' id='jobs'><thead><tr>{head}</tr></thead>"
                      f"<tbody>{body}</tbody></table></div>")
+        from .gait_report import sweep_tables
+
+        parts.append(sweep_tables([s.get("results") or {} for _, s in jobs if s.get("status") == "completed"]))
     else:
         parts.append("<p class='note'>(no job has written a summary yet)</p>")
     parts.append("<p class='note'>Each row is read from the job's <code>summary.json</code>; every number is from the "

@@ -26,7 +26,24 @@ def _with_its_robot(group: str, option: str) -> list[str]:
     if group == "robot":
         controller = next(o for o in group_options("controller") if _controller_robot(o) in (None, option))
         return [f"robot={option}", f"controller={controller}"]
+    if group == "design" and option.startswith("hzd_"):  # gait designs: the planar biped, evaluated on terrains
+        return ["design=" + option, "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain"]
     return [f"{group}={option}"]
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    (["design=hzd_nominal"], "needs robot=planar_biped"),
+    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier"], "use evaluation=terrain"),
+    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
+      "evaluation.terrain.kinds=[steep]"], "must list step and/or sloped"),
+    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
+      "evaluation.terrain.replay_csv=/nonexistent/course.csv"], "replay_csv.*course.csv"),
+    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
+      "design.gait.robust=maybe"], "must be one of 'none', 'scaled', 'unscaled'"),
+])
+def test_gait_study_configs_fail_before_simulating(overrides, expected):
+    with pytest.raises(ConfigError, match=expected):
+        validate(compose(overrides))
 
 
 @pytest.mark.parametrize("group", ["robot", "controller", "disturbance", "design", "evaluation", "engine", "executor"])

@@ -193,6 +193,8 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         _array("S_SWAP", robot.leg_swap()),
         _array("IMPACT_ROWS", impact_rows, "np.int64"),
         f"NPTS_IMP = {len(robot.impact_points)}\n",
+        f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
+        f"NSCRATCH = {int(robot.kernel_scratch)}\n",
         _dop853_source() if method == "dop853" else _dp5_source(),
         "\n# ---- the loop (plants/engines/compiled_loop.py) ----\n",
     ]
@@ -239,6 +241,8 @@ class CompiledStepMap(StepMap):
         m = self.module
         if status == m.STEP:
             return ""
+        if reason == len(self.robot.guards_spec) + len(self.robot.strike_fall_reasons):
+            return "hit_riser"  # bout_terrain: the landing height kept changing (the foot came down on an edge)
         if reason >= len(self.robot.guards_spec):
             return self.robot.strike_fall_reasons[reason - len(self.robot.guards_spec)]
         if reason >= 0:
@@ -263,6 +267,17 @@ class CompiledStepMap(StepMap):
         p = self.robot.kernel_params(np.asarray(u, float), np.asarray(w, float))
         x_next, status, reason, _ = self.module.step(np.asarray(x, float), p, self._settings, rec)
         return x_next, self._info(status, reason, rec)
+
+    def impact(self, x_pre: np.ndarray) -> tuple[np.ndarray, float]:
+        """The strike (inelastic impact on the open chain, then the leg swap) at a pre-impact
+        state: (post-impact state, kinetic energy lost in J)."""
+        m = self.module
+        nvi, nri = m.NVI, m.NRI
+        x = np.asarray(x_pre, float)
+        out = np.empty(m.NQ + m.NV)
+        ke0, ke1 = m.impact_reset(x[:m.NQ].copy(), x[m.NQ:].copy(), out, np.empty((nvi, nvi)), np.empty((3 * m.NPTS_IMP, nvi)),
+                                  np.empty((nvi + nri, nvi + nri + 1)), np.empty(2 * nvi))
+        return out, float(ke0 - ke1)
 
     def trace(self, x, u, w, dt: float = 0.005, max_samples: int = 4000, p: np.ndarray | None = None) -> StepTrace:
         """One step from x sampled every dt seconds, with torques, ground reaction and points.
@@ -298,6 +313,28 @@ class CompiledStepMap(StepMap):
         work = {j: float(done[:, n + a].mean()) for a, j in enumerate(self.robot.joint_names)} if steps else {}
         speed = float(done[:, 3].mean()) if steps else float("nan")
         return steps, self._outcome(status), self._reason(status, reason), work, speed
+
+
+    def bout_terrain(self, x0, x_star, u_star, K, limits, input_index, terrain, n_steps: int,
+                     length_guess: float | None = None, disturbance: str = "ground_height"):
+        """Closed-loop bout over a ground profile (``pipeline.terrain.Terrain``: edges, heights, profile).
+
+        Returns (steps, Outcome, reason, records (steps x record), stance feet (steps x 2)).
+        """
+        names = list(self.robot.disturbance_names)
+        if disturbance not in names:
+            raise ValueError(f"robot {self.robot.name!r} has no disturbance {disturbance!r} (has {names})")
+        records = np.full((n_steps, self._nrec), np.nan)
+        feet = np.full((n_steps, 2), np.nan)
+        guess = float(length_guess) if length_guess is not None else 0.5
+        steps, status, reason, _ = self.module.bout_terrain(
+            np.asarray(x0, float), self.robot.constants(), np.asarray(x_star, float), np.asarray(u_star, float),
+            np.asarray(K, float), float(limits[0]), float(limits[1]), np.asarray(input_index, np.int64),
+            len(self.robot.input_names), np.zeros(len(names)), names.index(disturbance),
+            np.asarray(terrain.edges, float), np.asarray(terrain.heights, float),
+            getattr(terrain, "profile", "steps") == "linear", guess, int(n_steps),
+            self._settings, records, feet)
+        return steps, self._outcome(status), self._reason(status, reason), records[:steps], feet[:steps]
 
 
 def _register():

@@ -10,6 +10,7 @@ generated module that defines, for one robot,
     IMPACT_ROWS                   rows of the stacked impact-point Jacobians that stick
     NPTS                          number of guard points
     CONTROL_USES_DYNAMICS         the robot's control kernel reads D (else D is not filled yet)
+    NSCRATCH                      floats of kernel workspace at the end of p (robot.kernel_scratch)
     ss_dynamics_into(x, D)        single-support plant: D = [M(q) | tau_g(q) - C(q, v) v], x = [q, v, ...]
     ss_points_into(q, P)          its guard points
     im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J), im_dynamics_into(xi, D)
@@ -574,7 +575,7 @@ def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settin
     holds step k's record.
     """
     nc, nw = consts.shape[0], W.shape[1]
-    p = np.zeros(nc + n_inputs + nw)
+    p = np.zeros(nc + n_inputs + nw + NSCRATCH)
     p[:nc] = consts
     ws = _workspace(0)
     x = x0.copy()
@@ -586,9 +587,84 @@ def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settin
             for i in range(nx):
                 u -= K[j, i] * (x[i] - x_star[i])
             p[nc + input_index[j]] = min(hi, max(lo, u))
-        p[nc + n_inputs:] = W[k]
+        p[nc + n_inputs:nc + n_inputs + nw] = W[k]
         status, reason, _ = _step(x, p, settings, records[k], x_next, ws)
         x, x_next = x_next, x
         if status != STEP:
             return k, status, reason, x
     return W.shape[0], STEP, 0, x
+
+
+@njit(**_JIT)
+def _terrain_height(edges, heights, linear, x):
+    """Ground height at x through the breakpoints (edges, heights); 0 before edges[0].
+
+    linear: the polyline through (0, 0) and the breakpoints, level after the last; else
+    steps: heights[k] from edges[k] on (a riser at each edge).
+    """
+    k = np.searchsorted(edges, x, side="right")
+    if not linear:
+        return 0.0 if k == 0 else heights[k - 1]
+    if k == edges.shape[0]:
+        return heights[k - 1] if k > 0 else 0.0
+    x0, h0 = (0.0, 0.0) if k == 0 else (edges[k - 1], heights[k - 1])
+    return h0 + (heights[k] - h0) * (x - x0) / (edges[k] - x0)
+
+
+@njit(**_JIT)
+def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w_base, gh, edges, heights, linear,
+                 length_guess, n_max, settings, records, feet):
+    """Like bout, over a ground profile instead of per-step disturbance rows.
+
+    The landing height (disturbance entry gh, relative to the stance foot) of each step is
+    the profile's height where the swing foot lands. It is guessed from the last step
+    length; when the foot lands where the profile's height differs, the step is taken again
+    with the height found there (a secant update from the second retry on) until the two
+    agree to 1e-9 m (eight tries). On a stepped profile a landing that keeps changing its
+    height is a landing onto an edge, i.e. into a riser: a fall (reason NG + number of
+    strike checks). The ground under the swing foot before it lands is not checked against
+    the profile. feet[k] = (x, z) of the stance foot at the start of step k. Returns
+    (steps, status, reason, final state).
+    """
+    nc, nw = consts.shape[0], w_base.shape[0]
+    p = np.zeros(nc + n_inputs + nw + NSCRATCH)
+    ws = _workspace(0)
+    x = x0.copy()
+    x_try = np.empty_like(x)
+    nu, nx = K.shape
+    xs, zs, length = 0.0, 0.0, length_guess
+    for k in range(n_max):
+        feet[k, 0], feet[k, 1] = xs, zs
+        d = _terrain_height(edges, heights, linear, xs + length) - zs
+        status, reason = STEP, 0
+        d_prev, r_prev = np.nan, np.nan
+        for attempt in range(8):
+            p[:nc] = consts
+            for j in range(nu):
+                u = u_star[j]
+                for i in range(nx):
+                    u -= K[j, i] * (x[i] - x_star[i])
+                p[nc + input_index[j]] = min(hi, max(lo, u))
+            p[nc + n_inputs:nc + n_inputs + nw] = w_base
+            p[nc + n_inputs + gh] = d
+            status, reason, _ = _step(x, p, settings, records[k], x_try, ws)
+            if status != STEP:
+                break
+            r = _terrain_height(edges, heights, linear, xs + records[k, 1]) - zs - d  # landed minus assumed
+            if abs(r) <= 1e-9:
+                break
+            if attempt == 7:
+                status, reason = FALL, NG + N_STRIKE_CHECKS
+                break
+            d_next = d + r
+            if linear and attempt > 0 and r != r_prev:
+                d_next = d - r * (d - d_prev) / (r - r_prev)  # secant on the landing mismatch
+            d_prev, r_prev = d, r
+            d = d_next
+        if status != STEP:
+            return k, status, reason, x_try
+        x[:] = x_try
+        length = records[k, 1]
+        xs += length
+        zs += d
+    return n_max, STEP, 0, x

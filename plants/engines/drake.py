@@ -131,7 +131,7 @@ def _make_system(model: PlantModel):
 
         def DoCalcTimeDerivatives(self, ctx, derivatives):
             q, v, _ = self._unpack(ctx)
-            p = ctx.get_numeric_parameter(0).get_value()
+            p = np.array(ctx.get_numeric_parameter(0).get_value())  # writable: the kernels' workspace is in p
             D = model.dynamics(q, v)
             tau = robot.efforts(ctx.get_time(), q, v, p, D)
             vdot = model.acceleration(q, v, tau, D)

@@ -1,0 +1,29 @@
+# The nominal virtual-constraint gait (the study's "Nominal"): minimum positive joint work per
+# distance J0 subject to periodicity and the gait constraints of spec section 3, by IPOPT
+# (Drake's MathematicalProgram) over the Bezier coefficients beta and the post-impact state,
+# starting from controller.nominal and the robot's x_guess. Needs robot=planar_biped,
+# controller=hzd_bezier, evaluation=terrain. See pipeline/gait_design.py.
+name: hzd_nominal
+gait:
+  robust: none
+  robust_heights: [0.02, -0.02, 0.04, -0.04]   # m, the study's D without 0
+  robust_weight: 100.0       # the study's w_j
+  Q_position: 1.0            # chosen: deviation weight per position (rad^-2)
+  Q_velocity: 0.1            # chosen: per velocity ((rad/s)^-2)
+  R_torque: 1.0e-4           # chosen: per joint torque ((N m)^-2); 100 N m counts like 1 rad
+  min_normal_force: 0.0      # N: vertical ground reaction positive
+  friction: 0.6              # friction use at most
+  min_phase_rate: 0.05       # rad/s: tau increases (chosen margin)
+  clearance: 0.05            # m at mid-stance
+  min_knee_bend: 22.0        # deg
+  min_speed: 0.75            # m/s
+  min_retraction: 7.0        # deg
+  max_retraction_rate: -0.5  # dimensionless
+  sample_interval: 0.005     # s between trace samples of a step
+  constraint_points: 41      # midpoints of 41 phase cells: where torque, ground reaction, phase rate and knees are constrained
+  solver: snopt              # snopt or ipopt (both ship with the drake wheel)
+  fd_step: 1.0e-5            # central differences of the simulated quantities
+  max_iterations: 300        # major iterations (SNOPT) or iterations (IPOPT)
+  tolerance: 1.0e-4          # optimality tolerance
+  constraint_tolerance: 1.0e-6
+  fall_penalty: 1000.0

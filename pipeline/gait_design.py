@@ -1,0 +1,384 @@
+"""Gait optimization for virtual-constraint (HZD) robots: the nominal and the robust gaits.
+
+The decision variables are z = [beta, theta_dot-]: the Bezier coefficients the gait keeps
+from step to step and the phase rate just before the strike. On the design law
+(input-output linearization, ``law = full``: the outputs stay zero along the step, so the
+gait is the robot's zero dynamics) the end of a step at tau = 1 is fixed by beta and that
+rate (``robot.pre_impact_state``), so the post-impact state x0 is its impact map and the
+gait is periodic when the step from x0 strikes again at tau = 1 with the same phase rate
+(and the step starts at tau = 0, where the re-fitted outputs are zero): three equations
+instead of the ten of P(x0) = x0 (which they imply; the full residual is reported). Every quantity comes from simulating the step on the compiled engine
+(``CompiledStepMap.trace``) with no torque clipping (the torque limit is a constraint).
+
+Constraints (``design.gait`` in the config), all from the trace of the nominal step:
+
+- periodic: the step from x0 starts at tau = 0 and strikes at tau = 1 with the phase rate it
+  started from;
+- peak motor torque (joint torque / gear ratio) at most the motor limit, per joint;
+- vertical ground reaction at least ``min_normal_force``; friction use |F_x| / F_z at most
+  ``friction``; the phase variable increases (theta rate at least ``min_phase_rate``);
+- swing-foot clearance at mid-stance (tau = 0.5) at least ``clearance``; both knees bent
+  at least ``min_knee_bend`` throughout; average speed at least ``min_speed``;
+- swing-leg retraction (largest forward angle of the swing leg minus its angle at the
+  strike) at least ``min_retraction``; dimensionless retraction rate at the strike
+  (angular rate of the swing leg times sqrt(leg length / g)) at most ``max_retraction_rate``.
+
+Cost: J0 = positive joint work per step / step length (J/m). The study writes J0 as the
+integral of <motor torque, motor speed> over a step per distance; taken literally that is
+the net work, which on a periodic gait only restates the impact loss, so the positive
+work (no regeneration in the drives) is used: a choice, written down here and in the
+report. Motor torque times motor speed is joint torque times joint speed (gearing cancels).
+
+Robust gaits add sum_j w J_j over the ground heights d_j != 0 of ``robust_heights``: from
+x0, a step ending at height d_j, then one step on ground at that new height; J_j is the
+phase-synchronized deviation (dx' Q dx + du' R du, compared at equal tau with the nominal
+step, the nominal's end values outside its range) averaged over each step's phase range,
+weighted by (tau - tau+) / (tau- - tau+) in the scaled variant. A perturbed step that
+falls (typically: stalls after a step up) costs ``fall_penalty`` (1.1 - the phase it
+reached) on top of its deviation so far: graded, so the optimizer can follow it out of a
+falling gait.
+
+Solved by SNOPT (default) or IPOPT through Drake's MathematicalProgram with central-difference gradients of
+the simulated quantities (cached per z: the cost and the constraints share one
+evaluation).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plants.hybrid import StepTrace
+
+EQ_NAMES = ("start_at_tau_0", "strike_at_tau_1", "periodic_phase_rate")
+GRID_NAMES = ("motor_torque_stance_knee", "motor_torque_stance_hip", "motor_torque_swing_hip", "motor_torque_swing_knee",
+              "normal_force", "friction_use", "phase_rate", "knee_bend_stance", "knee_bend_swing")
+SCALAR_NAMES = ("clearance_mid_stance", "speed", "retraction", "retraction_rate")
+
+
+@dataclass
+class GaitMetrics:
+    """What the constraints and the cost read from one nominal step.
+
+    Path quantities are read on a fixed grid of the phase tau (linear interpolation between
+    trace samples), so that each constraint moves smoothly with the decision variables (a
+    maximum over samples would switch between samples and kink the gradients).
+    """
+
+    ok: bool
+    reason: str = ""
+    x_next: np.ndarray | None = None
+    J0: float = np.nan  # J/m
+    period: float = np.nan
+    step_length: float = np.nan
+    speed: float = np.nan
+    tau_start: float = np.nan
+    tau_end: float = np.nan
+    grid: np.ndarray | None = None  # (len(GRID_NAMES), n_grid): signed motor torques (N m), F_z (N), |F_x| / F_z,
+    #                                 theta rate (rad/s), knee bends (rad)
+    clearance: float = np.nan  # m, swing foot height at tau = 0.5
+    retraction: float = np.nan  # rad
+    retraction_rate: float = np.nan  # dimensionless
+    impact_loss: float = np.nan  # J
+    motor_torque: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))  # N m, peak per joint over the samples
+
+    def inequalities(self) -> np.ndarray:
+        return np.r_[self.grid.ravel(), self.clearance, self.speed, self.retraction, self.retraction_rate]
+
+
+class GaitProblem:
+    """The gait optimization of one virtual-constraint robot on the compiled engine.
+
+    ``robot`` must expose ``phase(q)`` (the phase variable theta), ``knee_bend(q)`` (stance,
+    swing; rad), ``params.theta_min/theta_max``, ``params.gear_ratio``,
+    ``params.motor_torque_limit`` and the kernel layout of ``plants.planar_biped``
+    (p[2]: law, p[3]: joint torque limit).
+    """
+
+    def __init__(self, step_map, cfg, robust: str = "none"):
+        if robust not in ("none", "scaled", "unscaled"):
+            raise ValueError(f"robust must be none|scaled|unscaled, not {robust!r}")
+        self.sm, self.robot, self.cfg, self.robust = step_map, step_map.robot, cfg, robust
+        self.nb, self.nx = len(self.robot.input_names), self.robot.nx
+        self.n = self.nb + 1
+        self.evaluations = 0
+        self._cache: dict[bytes, np.ndarray] = {}
+        self._jac_cache: dict[bytes, np.ndarray] = {}
+        nq = self.nx // 2
+        self.Q = np.diag(np.r_[[cfg.Q_position] * nq, [cfg.Q_velocity] * nq])
+        self.R = cfg.R_torque
+
+    # ---- simulation -----------------------------------------------------------------------
+    def kernel_params(self, beta: np.ndarray, d: float) -> np.ndarray:
+        p = self.robot.kernel_params(np.asarray(beta, float), np.array([d]))
+        p[2] = 1.0  # the design law: input-output linearization (the zero dynamics)
+        p[3] = 1e9  # no clipping: the torque limit is a constraint
+        return p
+
+    def trace(self, x0, beta, d: float = 0.0) -> StepTrace:
+        self.evaluations += 1
+        return self.sm.trace(x0, beta, [d], dt=self.cfg.sample_interval, p=self.kernel_params(beta, d))
+
+    def swing_angle(self, q: np.ndarray) -> float:
+        """Swing leg (hip to swing foot) from the vertical, forward positive (rad)."""
+        pts = np.empty((len(self.robot.guard_points), 3))
+        self.sm.module.ss_points_into(np.ascontiguousarray(q, float), pts)
+        return float(np.arctan2(pts[0, 0] - pts[1, 0], pts[1, 2] - pts[0, 2]))
+
+    def swing_rate(self, x: np.ndarray, eps: float = 1e-6) -> float:
+        """d/dt of swing_angle at state x: central difference of the geometry along v (exact to ~1e-10)."""
+        q, v = x[: self.nx // 2], x[self.nx // 2:]
+        return (self.swing_angle(q + eps * v) - self.swing_angle(q - eps * v)) / (2 * eps)
+
+    def grid(self) -> np.ndarray:
+        """The phases of the path constraints: the midpoints of constraint_points equal cells of [0, 1]
+        (not the ends: at the strike a trace's last interval can be arbitrarily short, where the
+        interpolation kinks; at tau = 0 the torque jumps with the impact)."""
+        n = self.cfg.constraint_points
+        return (np.arange(n) + 0.5) / n
+
+    def tau(self, q: np.ndarray) -> np.ndarray:
+        par = self.robot.params
+        return (self.robot.phase(q) - par.theta_min) / (par.theta_max - par.theta_min)
+
+    def metrics(self, tr: StepTrace) -> GaitMetrics:
+        r, par = self.robot, self.robot.params
+        if not tr.info.ok:
+            return GaitMetrics(ok=False, reason=tr.info.reason or tr.info.outcome.value)
+        q, v = tr.x[:, : self.nx // 2], tr.x[:, self.nx // 2:]
+        tau = self.tau(q)
+        foot, hip = tr.points[:, 0, :], tr.points[:, 1, :]
+        swing = np.arctan2(foot[:, 0] - hip[:, 0], hip[:, 2] - foot[:, 2])  # swing leg from the vertical, forward +
+        rate = self.swing_rate(tr.x[-1])  # at the strike
+        leg = par.length_thigh + par.length_shin
+        fz = tr.grf[:, -1]
+        knees = r.knee_bend(q)
+        path = np.vstack([tr.torque.T / par.gear_ratio, fz, np.abs(tr.grf[:, 0]) / np.maximum(fz, 1e-9), r.phase(v), *knees])
+        g = self.grid()
+        grid = np.array([np.interp(g, tau, row) for row in path]) if np.all(np.diff(tau) > 0) else \
+            np.full((len(path), len(g)), -1e3)  # a phase that does not increase fails the phase-rate rows
+        return GaitMetrics(
+            ok=True, x_next=tr.x_next, J0=float(tr.work[-1].sum() / tr.info.step_length), period=tr.info.period,
+            step_length=tr.info.step_length, speed=tr.info.speed, tau_start=float(tau[0]), tau_end=float(tau[-1]),
+            grid=grid, clearance=float(np.interp(0.5, tau, foot[:, 2])), retraction=float(swing.max() - swing[-1]),
+            retraction_rate=float(rate * np.sqrt(leg / par.gravity)), impact_loss=tr.info.impact_loss,
+            motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio)
+
+    def deviation(self, tr: StepTrace, nominal: StepTrace) -> float:
+        """Phase-synchronized deviation of one step from the nominal step, averaged over its phase range."""
+        nq = self.nx // 2
+        tau_n = self.tau(nominal.x[:, :nq])
+        tau = self.tau(tr.x[:, :nq])
+        dx = tr.x - np.column_stack([np.interp(tau, tau_n, nominal.x[:, i]) for i in range(self.nx)])
+        du = tr.torque - np.column_stack([np.interp(tau, tau_n, nominal.torque[:, i]) for i in range(tr.torque.shape[1])])
+        dev = np.einsum("ki,ij,kj->k", dx, self.Q, dx) + self.R * np.sum(du * du, axis=1)
+        span = tau[-1] - tau[0]
+        if self.robust == "scaled":
+            dev = dev * (tau - tau[0]) / span
+        return float(np.trapezoid(dev, tau) / span)
+
+    # ---- the problem's vector: [cost, equalities, inequalities] --------------------------------
+    def split(self, z: np.ndarray) -> tuple[np.ndarray, float]:
+        return np.asarray(z[: self.nb], float), float(z[self.nb])
+
+    def start_state(self, beta: np.ndarray, theta_dot: float) -> np.ndarray:
+        """x0: the impact map of the end of a step on the zero dynamics (tau = 1, phase rate theta_dot)."""
+        return self.sm.impact(self.robot.pre_impact_state(beta, theta_dot))[0]
+
+    def initial_guess(self, beta: np.ndarray, x_guess: np.ndarray) -> np.ndarray:
+        """z0 from a gait's beta and a post-impact state near its orbit: the phase rate at its strike."""
+        tr = self.trace(np.asarray(x_guess, float), beta)
+        if not tr.info.ok:
+            raise ValueError(f"the initial gait does not take a step from the robot's x_guess: {tr.info.reason}")
+        return np.r_[beta, self.robot.phase(tr.x[-1, self.nx // 2:])]
+
+    def vector(self, z: np.ndarray) -> np.ndarray:
+        key = np.asarray(z, float).tobytes()
+        if key in self._cache:
+            return self._cache[key]
+        beta, thd = self.split(np.asarray(z, float))
+        x0 = self.start_state(beta, thd)
+        tr = self.trace(x0, beta)
+        m = self.metrics(tr)
+        if not m.ok or not np.all(np.isfinite(x0)):  # no step: infeasible everywhere, and costly
+            n_ineq = len(GRID_NAMES) * self.cfg.constraint_points + len(SCALAR_NAMES)
+            out = np.r_[self.cfg.fall_penalty, np.full(len(EQ_NAMES), self.cfg.fall_penalty), np.full(n_ineq, -self.cfg.fall_penalty)]
+        else:
+            cost = m.J0 + self.robust_cost(x0, beta, tr)
+            thd_end = float(self.robot.phase(tr.x[-1, self.nx // 2:]))
+            out = np.r_[cost, m.tau_start, m.tau_end - 1.0, thd_end - thd, m.inequalities()]
+        self._cache[key] = out
+        return out
+
+    def robust_cost(self, x0, beta, nominal: StepTrace) -> float:
+        if self.robust == "none":
+            return 0.0
+        total = 0.0
+        for d in self.cfg.robust_heights:
+            total += self.robust_weight_of(self.perturbed_steps(x0, beta, d), nominal)
+        return total
+
+    def perturbed_steps(self, x0, beta, d: float) -> list[StepTrace]:
+        """From x0 a step ending at height d, then (if it made it) one step on ground at that height."""
+        tr1 = self.trace(x0, beta, d)
+        return [tr1, self.trace(tr1.x_next, beta, 0.0)] if tr1.info.ok else [tr1]
+
+    def robust_weight_of(self, steps: list[StepTrace], nominal: StepTrace) -> float:
+        """w (deviation of each step taken); a step that falls adds fall_penalty (1 - tau reached),
+        and a step never taken the full fall_penalty, so that the cost falls as a falling gait
+        gets further (a flat penalty would give the optimizer nothing to follow)."""
+        cost = 0.0
+        for tr in steps:
+            if tr.info.ok:
+                cost += self.deviation(tr, nominal)
+            else:
+                tau = self.tau(tr.x[:, : self.nx // 2])
+                cost += (self.deviation(tr, nominal) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
+                cost += self.cfg.fall_penalty * float(np.clip(1.0 - tau.max(), 0.0, 1.0) + 0.1)
+        cost += self.cfg.fall_penalty * 1.1 * (2 - len(steps))
+        return self.cfg.robust_weight * cost
+
+    def jacobian(self, z: np.ndarray) -> np.ndarray:
+        key = np.asarray(z, float).tobytes()
+        if key in self._jac_cache:
+            return self._jac_cache[key]
+        z = np.asarray(z, float)
+        f0 = self.vector(z)
+        J = np.empty((len(f0), self.n))
+        for i in range(self.n):  # central differences: the simulated quantities are strongly curved
+            h = self.cfg.fd_step * max(1.0, abs(z[i]))
+            e = z.copy()
+            e[i] += h
+            fp = self.vector(e)
+            e[i] -= 2 * h
+            J[:, i] = (fp - self.vector(e)) / (2 * h)
+        self._jac_cache[key] = J
+        return J
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of [equalities, inequalities]."""
+        c, par, inf = self.cfg, self.robot.params, np.inf
+        n, lim, knee = c.constraint_points, par.motor_torque_limit, np.deg2rad(c.min_knee_bend)
+        rows = [(-lim, lim)] * 4 + [(c.min_normal_force, inf), (-inf, c.friction), (c.min_phase_rate, inf), (knee, inf), (knee, inf)]
+        ne = len(EQ_NAMES)
+        lo = np.r_[np.zeros(ne), np.repeat([a for a, _ in rows], n), c.clearance, c.min_speed, np.deg2rad(c.min_retraction), -inf]
+        hi = np.r_[np.zeros(ne), np.repeat([b for _, b in rows], n), inf, inf, inf, c.max_retraction_rate]
+        return lo, hi
+
+    def constraint_names(self) -> list[str]:
+        grid = [f"{nm}@tau={t:.3f}" for nm in GRID_NAMES for t in self.grid()]
+        return list(EQ_NAMES) + grid + list(SCALAR_NAMES)
+
+
+@dataclass
+class GaitSolution:
+    beta: np.ndarray
+    x0: np.ndarray  # post-impact state of the gait
+    theta_dot: float  # phase rate just before the strike (rad/s)
+    periodicity: float  # max |P(x0) - x0| on the design law (implied by the two periodicity equations)
+    cost: float
+    J0: float
+    metrics: GaitMetrics
+    constraints: list[dict]  # name, value, lower, upper, violation
+    max_violation: float
+    solver: str
+    status: str
+    success: bool
+    iterations: int
+    evaluations: int
+    seconds: float
+    history: list[dict]
+
+
+def solve_gait(problem: GaitProblem, beta0: np.ndarray, x0: np.ndarray, log=print) -> GaitSolution:
+    """Minimise the gait cost subject to its constraints with SNOPT or IPOPT (Drake's MathematicalProgram)."""
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+    from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+    cfg = problem.cfg
+    z0 = problem.initial_guess(np.asarray(beta0, float), x0)
+    f_init = problem.vector(z0)
+    scale = 1.0 / max(abs(f_init[0]), 1e-6) if np.isfinite(f_init[0]) else 1.0  # cost of order one at the start
+    lo, hi = problem.bounds()
+    n_con = len(lo)
+    history: list[dict] = []
+    t0 = time.perf_counter()
+
+    def part(zz, sl, factor=1.0):
+        if zz.dtype == object:  # AutoDiffXd: the solver wants gradients
+            v = ExtractValue(zz).ravel()
+            dv = ExtractGradient(zz)
+            f, J = problem.vector(v)[sl], problem.jacobian(v)[sl]
+            return InitializeAutoDiff(factor * f, factor * (J @ dv)).ravel()
+        return factor * problem.vector(zz)[sl]
+
+    def cost(zz):
+        out = part(zz, slice(0, 1), scale)[0]
+        v = ExtractValue(zz).ravel() if zz.dtype == object else zz
+        f = problem.vector(v)
+        viol = _violation(f[1:], lo, hi)
+        if not history or abs(history[-1]["cost"] - f[0]) > 0 or history[-1]["max_violation"] != viol:
+            history.append({"evaluation": problem.evaluations, "seconds": time.perf_counter() - t0,
+                            "cost": float(f[0]), "max_violation": viol})
+        return out
+
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(problem.n, "z")
+    prog.AddCost(cost, vars=z)
+    prog.AddConstraint(lambda zz: part(zz, slice(1, 1 + n_con)), lo, hi, vars=z)
+    options = SolverOptions()
+    if cfg.solver == "snopt":
+        solver = SnoptSolver()
+        settings = (("Major iterations limit", int(cfg.max_iterations)), ("Major optimality tolerance", float(cfg.tolerance)),
+                    ("Major feasibility tolerance", float(cfg.constraint_tolerance)), ("Iterations limit", 100000))
+    else:
+        solver = IpoptSolver()
+        settings = (("max_iter", int(cfg.max_iterations)), ("tol", float(cfg.tolerance)),
+                    ("constr_viol_tol", float(cfg.constraint_tolerance)), ("acceptable_tol", 10 * float(cfg.tolerance)),
+                    ("acceptable_constr_viol_tol", float(cfg.constraint_tolerance)), ("print_level", 0),
+                    ("hessian_approximation", "limited-memory"), ("nlp_scaling_method", "gradient-based"))
+    if not solver.available() or not solver.enabled():
+        raise RuntimeError(f"design.gait.solver={cfg.solver}: the solver is not available in this Drake build")
+    for k, v in settings:
+        options.SetOption(solver.solver_id(), k, v)
+    result = solver.Solve(prog, z0, options)
+    zs = result.GetSolution(z)
+    f = problem.vector(zs)
+    viol = _violation(f[1:], lo, hi)
+    beta, thd = problem.split(zs)
+    xs = problem.start_state(beta, thd)
+    tr = problem.trace(xs, beta)
+    m = problem.metrics(tr)
+    periodicity = float(np.max(np.abs(tr.x_next - xs))) if tr.info.ok else float("inf")
+    names = problem.constraint_names()
+    cons = [{"name": nm, "value": float(val), "lower": float(a), "upper": float(b),
+             "violation": float(max(a - val, val - b, 0.0))} for nm, val, a, b in zip(names, f[1:], lo, hi)]
+    status = str(result.get_solution_result()).split(".")[-1]
+    details = result.get_solver_details()
+    if cfg.solver == "snopt":  # SNOPT's own exit code says more than Drake's summary of it
+        info = int(details.info)
+        status += f" (SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')})"
+    else:
+        status += f" (IPOPT status {int(details.status)})"
+    iters = -1
+    sol = GaitSolution(beta=beta, x0=xs, theta_dot=thd, periodicity=periodicity, cost=float(f[0]), J0=m.J0, metrics=m,
+                       constraints=cons, max_violation=viol,
+                       solver=f"{cfg.solver.upper()} (Drake MathematicalProgram)", status=status,
+                       success=bool(result.is_success()) or viol <= cfg.constraint_tolerance, iterations=iters,
+                       evaluations=problem.evaluations, seconds=time.perf_counter() - t0, history=history)
+    log(f"gait design ({problem.robust}): {status}, cost {sol.cost:.4g}, J0 {sol.J0:.4g} J/m, max constraint "
+        f"violation {viol:.2e}, |P(x0) - x0| {periodicity:.1e}, {problem.evaluations} simulated steps in {sol.seconds:.1f} s")
+    return sol
+
+
+_SNOPT_INFO = {1: "optimality conditions satisfied", 3: "requested accuracy could not be achieved",
+               13: "nonlinear infeasibilities minimized", 31: "iteration limit reached", 32: "major iteration limit reached",
+               41: "current point cannot be improved", 42: "singular basis", 43: "cannot satisfy the general constraints",
+               44: "ill-conditioned null-space basis"}
+
+
+def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    if not np.all(np.isfinite(g)):
+        return float("inf")
+    return float(max(0.0, np.max(lo - g), np.max(g - hi)))

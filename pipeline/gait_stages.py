@@ -1,0 +1,235 @@
+"""The stages of a gait study (gait design -> limit cycle -> terrain evaluation -> efficiency).
+
+Used by the virtual-constraint designs (``design=hzd_nominal|hzd_robust_scaled|
+hzd_robust_unscaled``, registered with ``gait=True``) instead of the feedback-gain chain:
+the design is the gait itself (the Bezier coefficients beta, held from step to step), so
+there is no step-to-step feedback to linearize or tune; the low-level law (robot.params.law,
+the study's PD law by default) keeps the outputs on the virtual constraints within a step.
+
+- ``gait_design``: IPOPT over [beta, x0] (pipeline/gait_design.py) on the design law.
+- ``limit_cycle``: the designed gait's fixed point under the evaluation law (Newton from
+  the design's x0), its Floquet multipliers, speed and work.
+- ``terrain_evaluation``: each terrain type's seeded terrains (pipeline/terrain.py) walked
+  from the fixed point until ``max_steps`` or a fall, the fall's reason, the statistics of
+  the spec's table; trials run in parallel worker processes (``executor.workers``).
+- ``efficiency``: J0 (positive joint work per distance) on the periodic orbit under a
+  constant step change every step, or "unstable".
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from plants import Outcome
+
+from .design import LocalExecutor, _step_map_for
+from .gait_design import GaitProblem, solve_gait
+from .limit_cycle import LimitCycleError, fixed_point, jacobian
+from .schema import StudyConfig
+from .store import Artifact, ArtifactStore, stage_key
+from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
+
+log = logging.getLogger("pipeline")
+
+STAGE_VERSIONS = {"gait_design": 1, "limit_cycle": 1, "terrain_evaluation": 1, "efficiency": 1}
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """What a worker needs to walk a gait over terrains: picklable; the step map is built once per process."""
+
+    robot: str
+    robot_params: dict
+    engine: str
+    engine_settings: dict
+    x_star: tuple[float, ...]
+    beta: tuple[float, ...]
+    step_length: float
+    terrain: dict
+
+
+def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
+    """Walk terrain ``task = (kind, index)`` from the fixed point: steps, outcome, reason, mean impact loss."""
+    kind, index = task
+    sm = _step_map_for(spec)
+    t = spec.terrain
+    x = np.array(spec.x_star)
+    beta = np.array(spec.beta)
+    K = np.zeros((len(beta), len(x)))
+    idx = np.arange(len(beta))
+    lim = (-1e9, 1e9)
+    t0 = time.perf_counter()
+    if kind == "step":
+        changes = seeded_terrains("step", index + 1, t["seed"], n_steps=t["max_steps"], max_change=t["max_change"])[index]
+        steps, outcome, reason, work, speed = sm.bout(x, x, beta, K, lim, idx, changes[:, None])
+        extra = {"mean_speed_mps": speed}
+    else:
+        if kind == "sloped":
+            length = 1.5 * t["max_steps"] * spec.step_length + 10.0
+            terrain = seeded_terrains("sloped", index + 1, t["seed"], length=length, max_change=t["max_change"],
+                                      min_interval=t["min_interval"], max_interval=t["max_interval"])[index]
+        else:  # replay
+            terrain = terrain_from_csv(t["replay_csv"])
+        steps, outcome, reason, records, feet = sm.bout_terrain(x, x, beta, K, lim, idx, terrain, t["max_steps"],
+                                                                length_guess=spec.step_length)
+        extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan,
+                 "distance_m": float(feet[-1, 0] + records[-1, 1]) if steps else 0.0}
+        if kind == "replay":  # per step, for the report's plot of the course
+            extra["per_step"] = {"file": t["replay_csv"], "speed": records[:, 3].tolist(), "foot_x": feet[:, 0].tolist(),
+                                 "foot_z": feet[:, 1].tolist(), "terrain_x": [0.0, *terrain.edges.tolist()],
+                                 "terrain_z": [0.0, *terrain.heights.tolist()]}
+    return {"kind": kind, "terrain": index, "steps": int(steps), "finished": bool(steps >= t["max_steps"]),
+            "outcome": outcome.value, "reason": reason, "seconds": time.perf_counter() - t0, **extra}
+
+
+def _file_digest(path: str | None) -> str | None:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else None
+
+
+def stage_configs(s: StudyConfig) -> dict:
+    model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
+             "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
+             "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
+    t = asdict(s.evaluation.terrain)
+    eff = t.pop("efficiency_changes")
+    t["replay_digest"] = _file_digest(t["replay_csv"])
+    return {"gait_design": {**model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
+            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle)},
+            "terrain_evaluation": {"terrain": t},
+            "efficiency": {"efficiency_changes": eff, "limit_cycle": asdict(s.limit_cycle)}}
+
+
+def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
+    g = s.design.gait
+    problem = GaitProblem(step_map, g, robust=g.robust)
+    sol = solve_gait(problem, np.array(s.controller.nominal), step_map.robot.x_guess(), log.info)
+    m = sol.metrics
+    table = pd.DataFrame(sol.constraints)
+    summary = {"robust": g.robust, "beta": sol.beta.tolist(), "x0": sol.x0.tolist(), "inputs": list(s.controller.inputs),
+               "theta_dot_pre_impact": sol.theta_dot, "periodicity_residual": sol.periodicity,
+               "cost": sol.cost, "J0_J_per_m": sol.J0, "max_violation": sol.max_violation, "status": sol.status,
+               "success": sol.success, "solver": sol.solver, "iterations": sol.iterations,
+               "simulated_steps": sol.evaluations, "optimizer_seconds": sol.seconds, "history": sol.history,
+               "design_law": "full (input-output linearization)", "period_s": m.period, "speed_mps": m.speed,
+               "step_length_m": m.step_length, "peak_motor_torque_Nm": m.motor_torque.tolist(),
+               "impact_loss_J": m.impact_loss, "x_guess": list(step_map.robot.x_guess()),
+               "beta_initial": list(s.controller.nominal)}
+    return table, summary
+
+
+def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFrame, dict]:
+    beta, w = np.array(gd.summary["beta"]), step_map.zero_disturbance()
+    lc = s.limit_cycle
+    fp = fixed_point(step_map, np.array(gd.summary["x0"]), beta, w, lc.tolerance, lc.max_iterations, lc.fd_step)
+    A = jacobian(lambda z: step_map.step(z, beta, w)[0], fp.x, lc.fd_step)
+    eig = np.sort(np.abs(np.linalg.eigvals(A)))[::-1]
+    i = fp.info
+    table = pd.DataFrame({"state": list(step_map.robot.state_names), "x_star": fp.x, "x_design": gd.summary["x0"]})
+    tr = step_map.trace(fp.x, beta, w, dt=0.01)
+    robot = step_map.robot
+    nq = robot.nx // 2
+    trace = {"t": tr.t.tolist(), "swing_foot_x": (tr.points[:, 0, 0] - 0.0).tolist(), "swing_foot_z": tr.points[:, 0, 2].tolist(),
+             "joints": {n: tr.x[:, k].tolist() for k, n in enumerate(robot.state_names[:nq])},
+             "torques": {n: tr.torque[:, k].tolist() for k, n in enumerate(robot.joint_names)}}
+    summary = {"law": s.robot_params.law, "residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
+               "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length,
+               "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
+               "J0_J_per_m": sum(i.positive_work.values()) / i.step_length,
+               "floquet_abs": eig.tolist(), "max_floquet": float(eig[0]), "beta": beta.tolist(), "trace": trace}
+    log.info("limit cycle (%s law): |P(x) - x| = %.2e; period %.4f s, speed %.4f m/s, max |Floquet| %.3f",
+             s.robot_params.law, fp.residual, i.period, i.speed, eig[0])
+    return table, summary
+
+
+def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame, dict]:
+    t = asdict(s.evaluation.terrain)
+    settings = dict(s.engine.settings)
+    if t["engine_tolerance"] is not None:
+        settings["tolerance"] = t["engine_tolerance"]
+    spec = TrialSpec(s.robot.name, dict(s.robot.params), s.engine.name, settings,
+                     tuple(lc.table["x_star"]), tuple(lc.summary["beta"]), float(lc.summary["step_length_m"]), t)
+    tasks = [(k, i) for k in t["kinds"] for i in range(t["n_terrains"])]
+    if t["replay_csv"]:
+        tasks.append(("replay", 0))
+    t0 = time.perf_counter()
+    ex = LocalExecutor(spec, s.executor.workers, s.executor.retries, fn=run_trial)
+    try:
+        rows = ex.map(tasks)
+    finally:
+        ex.close()
+    wall = time.perf_counter() - t0
+    replay = next((r.pop("per_step") for r in rows if "per_step" in r), None)
+    table = pd.DataFrame(rows)
+    stats = {}
+    for kind, g in table.groupby("kind", sort=False):
+        stats[kind] = steps_to_fall_statistics(g["steps"].to_numpy(), t["max_steps"])
+        stats[kind]["reasons"] = {str(r): int(n) for r, n in g.loc[~g["finished"], "reason"].value_counts().items()}
+        log.info("terrain %s: mean %.0f steps, median %.0f, min %d, max %d, %d of %d finished", kind,
+                 stats[kind]["mean"], stats[kind]["median"], stats[kind]["min"], stats[kind]["max"],
+                 stats[kind]["finished"], stats[kind]["trials"])
+    summary = {"statistics": stats, "trials": len(rows), "steps_total": int(table["steps"].sum()),
+               "evaluation_wall_s": wall, "workers": s.executor.workers,
+               "steps_per_second": float(table["steps"].sum() / wall) if wall > 0 else np.nan, "replay": replay}
+    return table, summary
+
+
+def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame, dict]:
+    beta = np.array(lc.summary["beta"])
+    x_star = lc.table["x_star"].to_numpy(float)
+    c = s.limit_cycle
+    rows = []
+    for change in s.evaluation.terrain.efficiency_changes:
+        w = np.array([change])
+        row = {"step_change_m": change, "J0_J_per_m": np.nan, "stable": False, "max_floquet": np.nan, "speed_mps": np.nan,
+               "note": ""}
+        try:
+            # walk onto the constant-change orbit first (Newton then starts inside its basin)
+            x = x_star.copy()
+            for _ in range(30):
+                x, info = step_map.step(x, beta, w)
+                if info.outcome is not Outcome.STEP:
+                    raise LimitCycleError(f"fell walking onto it: {info.reason}")
+            fp = fixed_point(step_map, x, beta, w, c.tolerance, c.max_iterations, c.fd_step)
+            A = jacobian(lambda z: step_map.step(z, beta, w)[0], fp.x, c.fd_step)
+            rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+            i = fp.info
+            row.update(J0_J_per_m=sum(i.positive_work.values()) / i.step_length, stable=rho < 1.0, max_floquet=rho,
+                       speed_mps=i.speed, note="" if rho < 1.0 else "periodic but unstable")
+        except LimitCycleError as err:
+            row["note"] = f"unstable: {err}"[:200]
+        rows.append(row)
+        log.info("efficiency at %+.3f m per step: %s", change,
+                 f"J0 {row['J0_J_per_m']:.2f} J/m" if row["stable"] else row["note"] or "unstable")
+    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes)}
+
+
+def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
+    """Run (or read from the store) the gait-study stages into ``run.artifacts``."""
+    configs = stage_configs(study)
+
+    def stage(name: str, upstream: dict[str, Artifact], compute) -> Artifact:
+        up_keys = {k: a.key for k, a in upstream.items()}
+        key = stage_key(name, configs[name], up_keys, STAGE_VERSIONS[name])
+        t0 = time.perf_counter()
+
+        def timed():
+            build_before = ctx.build_seconds
+            table, summary = compute()
+            summary["wall_time_s"] = time.perf_counter() - t0 - (ctx.build_seconds - build_before)
+            return table, summary
+
+        art = store.get_or_compute(name, key, configs[name], up_keys, timed)
+        log.info("%s: %s %s", name, "cached artifact" if art.cached else f"computed in {art.summary['wall_time_s']:.1f} s:", key)
+        run.artifacts[name] = art
+        return art
+
+    gd = stage("gait_design", {}, lambda: stage_gait_design(ctx.step_map, study))
+    lc = stage("limit_cycle", {"gait_design": gd}, lambda: stage_limit_cycle(ctx.step_map, study, gd))
+    stage("terrain_evaluation", {"limit_cycle": lc}, lambda: stage_terrain_evaluation(study, lc))
+    stage("efficiency", {"limit_cycle": lc}, lambda: stage_efficiency(ctx.step_map, study, lc))

@@ -1,0 +1,250 @@
+"""The report of a gait study (planar biped, virtual constraints): our numbers beside the study's.
+
+Sections: the designed gait and the satisfaction of every constraint, the optimizer's
+convergence, the evaluation law's limit cycle, steps before falling on step and sloped
+terrain (with the study's row for the same gait), the periodic efficiency table, and the
+provenance of every artifact.
+"""
+from __future__ import annotations
+
+import html
+import time
+from pathlib import Path
+
+import numpy as np
+
+# Griffin & Grizzle's published figures (../shared/spec/planar_biped.md, section 5).
+GAIT_NAMES = {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}
+STUDY_STEPS = {  # (terrain, gait) -> mean, median, min, max, coefficient of variation, finished (of 50)
+    ("step", "Nominal"): (192, 112, 6, 1157, 1.22, 0), ("step", "NS_4cm"): (85, 67, 5, 404, 0.96, 0),
+    ("step", "S_4cm"): (4616, 4499, 165, 10000, 0.73, 4), ("sloped", "Nominal"): (481, 331, 17, 2224, 0.93, 0),
+    ("sloped", "NS_4cm"): (218, 178, 15, 740, 0.79, 0), ("sloped", "S_4cm"): (4543, 3335, 40, 10000, 0.71, 8),
+}
+STUDY_EFFICIENCY = {  # step change (m) -> J0 (J/m) per gait; None = unstable
+    0.03: {"Nominal": None, "NS_4cm": None, "S_4cm": 58.5}, 0.02: {"Nominal": 41.2, "NS_4cm": 42.4, "S_4cm": 55.7},
+    0.0: {"Nominal": 35.6, "NS_4cm": 39.6, "S_4cm": 52.5}, -0.02: {"Nominal": 35.2, "NS_4cm": 37.8, "S_4cm": 48.4},
+    -0.04: {"Nominal": 42.3, "NS_4cm": 36.0, "S_4cm": 39.7},
+}
+STAT_KEYS = ("mean", "median", "min", "max", "coefficient_of_variation", "finished")
+
+
+def _ratio(ours, theirs) -> str:
+    if ours is None or theirs is None or not np.isfinite(ours) or theirs == 0:
+        return "-"
+    return f"{ours / theirs:.2f}"
+
+
+def _history_figure(art, figure, source) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h = art.summary.get("history") or []
+    if not h:
+        return "<p class='note'>(no optimizer history)</p>"
+    ev = [r["evaluation"] for r in h]
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3))
+    ax[0].plot(ev, [r["cost"] for r in h], ".-")
+    ax[0].set_xlabel("simulated steps")
+    ax[0].set_ylabel("cost")
+    ax[1].semilogy(ev, [max(r["max_violation"], 1e-16) for r in h], ".-")
+    ax[1].set_xlabel("simulated steps")
+    ax[1].set_ylabel("max. constraint violation")
+    for a in ax:
+        a.grid(alpha=0.3)
+    return figure(fig, f"Gait optimization: cost and largest constraint violation at each cost evaluation. Source: {source(art)}")
+
+
+def _trace_figure(art, figure, source) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = art.summary.get("trace")
+    if not tr:
+        return ""
+    t = np.asarray(tr["t"])
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3))
+    ax[0].plot(tr["swing_foot_x"], tr["swing_foot_z"])
+    ax[0].set_xlabel("swing foot x (m, from the stance foot)")
+    ax[0].set_ylabel("swing foot z (m)")
+    for name, q in tr["joints"].items():
+        ax[1].plot(t, q, label=name)
+    ax[1].set_xlabel("t (s)")
+    ax[1].set_ylabel("joint angle (rad)")
+    ax[1].legend(fontsize=7)
+    for name, u in tr["torques"].items():
+        ax[2].plot(t, np.asarray(u), label=name)
+    ax[2].set_xlabel("t (s)")
+    ax[2].set_ylabel("joint torque (N m)")
+    ax[2].legend(fontsize=7)
+    for a in ax:
+        a.grid(alpha=0.3)
+    return figure(fig, f"One step of the limit cycle (evaluation law): swing-foot path, joint angles and torques. Source: {source(art)}")
+
+
+def _steps_figure(art, figure, source) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = art.table
+    fig, ax = plt.subplots(figsize=(6, 3))
+    for kind, g in t.groupby("kind", sort=False):
+        ax.plot(np.arange(len(g)), np.sort(g["steps"].to_numpy()), "o-", ms=3, label=kind)
+    ax.set_yscale("log")
+    ax.set_xlabel("terrain (sorted by steps)")
+    ax.set_ylabel("steps before falling")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return figure(fig, f"Steps before falling on each terrain. Source: {source(art)}")
+
+
+def _replay_figure(art, figure, source) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    r = art.summary.get("replay")
+    if not r:
+        return ""
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3))
+    ax[0].plot(r["foot_x"], r["foot_z"], ".-")
+    ax[0].step(r["terrain_x"], r["terrain_z"], where="post", color="0.5", lw=0.8)
+    ax[0].set_xlabel("x (m)")
+    ax[0].set_ylabel("stance foot height (m)")
+    ax[1].plot(np.arange(1, len(r["speed"]) + 1), r["speed"], ".-")
+    ax[1].set_xlabel("step")
+    ax[1].set_ylabel("speed (m/s)")
+    for a in ax:
+        a.grid(alpha=0.3)
+    return figure(fig, f"Replayed course ({html.escape(str(r['file']))}): footholds on the course, walking speed per step. Source: {source(art)}")
+
+
+def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance) -> str:
+    s, arts = run.study, run.artifacts
+    gd, lc, te, ef = arts["gait_design"], arts["limit_cycle"], arts["terrain_evaluation"], arts["efficiency"]
+    gait = GAIT_NAMES[gd.summary["robust"]]
+    tcfg = s.evaluation.terrain
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} gait study</title>"
+             f"<style>{css}</style></head><body>",
+             f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} (the study's {gait})</h1>",
+             table([{"robot": s.robot.name, "controller": s.controller.name, "design": s.design.name,
+                     "evaluation law": s.robot_params.law, "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
+                     "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
+             f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
+             f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]
+
+    # ---- steps before falling
+    st = te.summary["statistics"]
+    parts.append("<h2 id='steps'>Steps before falling</h2>")
+    rows = []
+    for kind, ours in st.items():
+        theirs = STUDY_STEPS.get((kind, gait))
+        row = {"terrain": kind, "gait": gait}
+        for i, k in enumerate(STAT_KEYS):
+            row[f"{k} (ours)"] = ours[k]
+            row[f"{k} (study)"] = theirs[i] if theirs else "-"
+        row["mean ours / study"] = _ratio(ours["mean"], theirs[0] if theirs else None)
+        row["trials"] = ours["trials"]
+        row["falls by reason"] = ours.get("reasons") or "-"
+        rows.append(row)
+    parts.append(table(rows, source(te)))
+    parts.append(f"<p class='note'>Evaluation wall time {te.summary['evaluation_wall_s']:.1f} s on {te.summary['workers']} "
+                 f"worker process(es), {te.summary['steps_total']} simulated steps ({te.summary['steps_per_second']:.0f} steps/s). "
+                 f"The study's trials were capped at 10,000 steps over 50 terrains each; ours at {tcfg.max_steps} over "
+                 f"{tcfg.n_terrains}. Sloped terrain: the landing height is the course's height where the foot lands "
+                 f"(a step is retaken when the foot lands past an edge); the swing foot is not checked against risers "
+                 f"before it lands.</p>")
+    parts.append(_steps_figure(te, figure, source))
+    parts.append(_replay_figure(te, figure, source))
+
+    # ---- efficiency
+    parts.append("<h2 id='efficiency'>Periodic efficiency J0 (J/m) under a constant step change</h2>")
+    erows = []
+    for r in ef.table.itertuples():
+        theirs = STUDY_EFFICIENCY.get(round(float(r.step_change_m), 3), {}).get(gait, "-")
+        ours = r.J0_J_per_m if r.stable else None
+        erows.append({"step change (m)": r.step_change_m, f"{gait} (ours)": ours if ours is not None else "unstable",
+                      f"{gait} (study)": "unstable" if theirs is None else theirs,
+                      "ours / study": _ratio(ours, theirs if isinstance(theirs, float) else None),
+                      "max |Floquet|": r.max_floquet, "speed (m/s)": r.speed_mps, "note": r.note or ""})
+    parts.append(table(erows, source(ef)))
+    parts.append("<p class='note'>J0 here is the positive joint work per step over the step length (motor torque times "
+                 "motor speed equals joint torque times joint speed; negative work is not recovered). The study's J0 "
+                 "integrates &lt;motor torque, motor speed&gt;; its model is MARLO's, ours a MARLO-like five-link biped "
+                 "with chosen segment masses and inertias (conf/robot/planar_biped.yaml), so absolute values differ; "
+                 "the comparison that carries over is between gaits.</p>")
+
+    # ---- design
+    g = gd.summary
+    parts.append("<h2 id='design'>Gait design</h2>")
+    parts.append(table([{"gait": gait, "status": g["status"], "cost": g["cost"], "J0 (J/m, design law)": g["J0_J_per_m"],
+                         "max. constraint violation": g["max_violation"], "|P(x0) - x0| (design law)": g["periodicity_residual"],
+                         "peak motor torque over the trace (N m)": g["peak_motor_torque_Nm"],
+                         "simulated steps": g["simulated_steps"],
+                         "optimizer time (s)": g["optimizer_seconds"], "period (s)": g["period_s"],
+                         "speed (m/s)": g["speed_mps"], "step length (m)": g["step_length_m"],
+                         "solver": g["solver"]}], source(gd)))
+    parts.append("<h3>Constraints at the solution</h3>")
+    parts.append("<p class='note'>Path constraints are imposed at tau = 0 and at the midpoints of equal phase cells "
+                 "(design.gait.constraint_points); the peak motor torque above is over every trace sample, so it can "
+                 "exceed the limit between grid points.</p>")
+    parts.append(table(gd.table.to_dict("records"), source(gd)))
+    M = len(g["beta"]) // 4
+    parts.append("<h3>Bezier coefficients beta (columns 2..M; alpha0, alpha1 are re-fitted after every impact)</h3>")
+    parts.append(table([{"output": o, **{f"k={k + 2}": g["beta"][i * M + k] for k in range(M)}}
+                        for i, o in enumerate(("LA_st", "LA_sw", "KA_st", "KA_sw"))], source(gd)))
+    parts.append(_history_figure(gd, figure, source))
+
+    # ---- limit cycle
+    L = lc.summary
+    parts.append(f"<h2 id='limit-cycle'>Limit cycle under the evaluation law ({html.escape(L['law'])})</h2>")
+    parts.append(table([{"period (s)": L["period_s"], "speed (m/s)": L["speed_mps"], "step length (m)": L["step_length_m"],
+                         "J0 (J/m)": L["J0_J_per_m"], "impact loss (J)": L["impact_loss_J"],
+                         "max |Floquet|": L["max_floquet"], "|P(x) - x|": L["residual"]}], source(lc)))
+    parts.append(_trace_figure(lc, figure, source))
+    parts.append(provenance(arts))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def sweep_tables(jobs: list[dict]) -> str:
+    """Steps-to-fall and efficiency tables over the gait jobs of a sweep, ours beside the study's."""
+    from .html import _table
+
+    rows, eff, gaits = [], {}, []
+    for res in jobs:
+        g = res.get("gait")
+        if not g:
+            continue
+        name = GAIT_NAMES.get(g["robust"], g["robust"])
+        gaits.append(name)
+        for kind, st in g["statistics"].items():
+            theirs = STUDY_STEPS.get((kind, name))
+            row = {"terrain": kind, "gait": name, "design": res["design"]}
+            for i, k in enumerate(STAT_KEYS):
+                row[f"{k} (ours)"] = st[k]
+                row[f"{k} (study)"] = theirs[i] if theirs else "-"
+            row["trials"] = st["trials"]
+            rows.append(row)
+        for e in g["efficiency"]:
+            eff.setdefault(round(e["step_change_m"], 3), {})[name] = e["J0_J_per_m"] if e["stable"] else None
+    if not rows:
+        return ""
+    erows = []
+    for change, ours in eff.items():
+        row = {"step change (m)": change}
+        for name in gaits:
+            o, t = ours.get(name, "-"), STUDY_EFFICIENCY.get(change, {}).get(name, "-")
+            row[f"{name} (ours)"] = "unstable" if o is None else o
+            row[f"{name} (study)"] = "unstable" if t is None else t
+        erows.append(row)
+    return ("<h2>Gait study: steps before falling</h2>" + _table(rows)
+            + "<h2>Gait study: periodic efficiency J0 (J/m)</h2>" + _table(erows)
+            + "<p class='note'>Study values: Griffin and Grizzle (spec section 5). Our J0 is positive joint work per "
+              "distance on a MARLO-like model, see each job's report.</p>")

@@ -1,0 +1,144 @@
+"""The planar biped gait study: zero dynamics, the gait design's constraints, terrain bouts, the stages."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import compose, robot_from_conf
+from pipeline.terrain import Terrain, seeded_terrains
+from plants import Outcome
+from plants.engines import make_step_map
+from plants.kernel_lib import bernstein
+from plants.planar_biped import H0, N_OUT, PHASE
+
+ROBOT, BETA = robot_from_conf("planar_biped")
+
+
+@pytest.fixture(scope="module")
+def sm():
+    return make_step_map(ROBOT, "compiled", tolerance=1e-11)
+
+
+def _outputs(x, p):
+    par = ROBOT.params
+    M = par.bezier_degree
+    dth = par.theta_max - par.theta_min
+    s = (PHASE @ x[:5] - par.theta_min) / dth
+    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+    bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
+    alpha = np.column_stack([p[9:13], p[13:17], np.asarray(p[17:17 + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    return H0 @ x[:5] - alpha @ b0
+
+
+def test_the_full_law_keeps_the_outputs_on_the_virtual_constraints(sm):
+    """Design law (input-output linearization): after the reset y = 0, and it stays 0 along the step (the zero dynamics)."""
+    from types import SimpleNamespace
+
+    from pipeline.gait_design import GaitProblem
+
+    cfg = SimpleNamespace(sample_interval=0.01, Q_position=1.0, Q_velocity=0.1, R_torque=1e-4)
+    problem = GaitProblem(sm, cfg)
+    tr = problem.trace(ROBOT.x_guess(), BETA)
+    assert tr.info.ok
+    tau = problem.tau(tr.x[:, :5])
+    inside = (tau >= 0.0) & (tau <= 1.0)
+    assert inside.sum() > 20
+    y = np.array([_outputs(x, tr.p) for x in tr.x[inside]])
+    assert np.max(np.abs(y)) < 1e-7, np.max(np.abs(y))
+    # the study's PD law does not: its outputs leave zero along the step
+    tr_pd = sm.trace(ROBOT.x_guess(), BETA, [0.0], dt=0.01)
+    y_pd = np.array([_outputs(x, tr_pd.p) for x in tr_pd.x[1:-1]])
+    assert np.max(np.abs(y_pd)) > 1e-4
+
+
+def test_terrain_bout_on_flat_ground_is_the_plain_bout(sm):
+    K = np.zeros((len(BETA), ROBOT.nx))
+    idx = np.arange(len(BETA))
+    x = ROBOT.x_guess()
+    steps, outcome, reason, work, speed = sm.bout(x, x, BETA, K, (-1e9, 1e9), idx, np.zeros((25, 1)))
+    steps_t, outcome_t, _, records, feet = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), idx, Terrain([], []), 25)
+    assert steps == steps_t == 25 and outcome is outcome_t is Outcome.STEP
+    np.testing.assert_allclose(records[:, 3].mean(), speed, rtol=1e-12)
+    np.testing.assert_allclose(np.diff(feet[:, 0]), records[:-1, 1], rtol=1e-12)
+    assert np.all(feet[:, 1] == 0.0)
+
+
+def test_terrain_bout_lands_every_foot_on_the_profile(sm):
+    """On sloped terrain each stance foot is where the profile is (the landing height is iterated to agree)."""
+    terrain = seeded_terrains("sloped", 1, 3, length=40.0, max_change=0.02, min_interval=0.25, max_interval=0.75)[0]
+    K = np.zeros((len(BETA), ROBOT.nx))
+    x = ROBOT.x_guess()
+    steps, outcome, reason, records, feet = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), terrain, 30)
+    assert steps >= 5, (steps, outcome, reason)
+    np.testing.assert_allclose(feet[:, 1], terrain.height_at(feet[:, 0]), atol=2e-9)
+    assert np.ptp(feet[:, 1]) > 0.005  # it did walk up and down
+
+
+def test_terrain_bout_hits_a_riser_where_the_foot_comes_down_on_an_edge(sm):
+    """A stepped profile with a riser just where the foot lands: the landing height cannot agree."""
+    K = np.zeros((len(BETA), ROBOT.nx))
+    x = ROBOT.x_guess()
+    _, _, _, records, _ = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), Terrain([], []), 1)
+    length = records[0, 1]
+    terrain = Terrain([length - 0.005], [0.03])  # 3 cm up, 5 mm before the flat-ground landing point
+    steps, outcome, reason, _, _ = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), terrain, 3)
+    assert steps == 0 and outcome is Outcome.FALL and reason == "hit_riser"
+
+
+def test_gait_design_reports_the_constraints_it_reached(sm):
+    """A short design run: the constraint table is the problem's own evaluation at the solution, and
+    the periodicity residual it reports is the step map's, re-simulated on the Drake reference engine."""
+    from pipeline.gait_design import GaitProblem, solve_gait
+    from pipeline.schema import validate
+
+    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
+                              "design.gait.max_iterations=5"]))
+    problem = GaitProblem(sm, study.design.gait)
+    sol = solve_gait(problem, BETA, ROBOT.x_guess(), log=lambda *_: None)
+    lo, hi = problem.bounds()
+    values = np.array([c["value"] for c in sol.constraints])
+    np.testing.assert_allclose(values, problem.vector(np.r_[sol.beta, sol.theta_dot])[1:])
+    viol = np.maximum(lo - values, values - hi).clip(min=0.0)
+    assert sol.max_violation == pytest.approx(viol.max())
+    assert len(sol.constraints) == len(problem.constraint_names()) == len(lo)
+    # x0 is the impact map of the end of a step on the zero dynamics: tau(x0) = 0 up to the reported violation
+    assert abs(problem.tau(sol.x0[:5])) <= sol.max_violation + 1e-9
+    # the design law on the Drake engine (no torque clipping) gives the reported periodicity residual
+    par = ROBOT.params
+    robot_full = type(ROBOT)(type(par)(**{**vars(par), "law": "full", "motor_torque_limit": 1e9 / par.gear_ratio}))
+    x1, info = make_step_map(robot_full, "drake", accuracy=1e-11).step(sol.x0, sol.beta, [0.0])
+    assert info.ok
+    assert np.max(np.abs(x1 - sol.x0)) == pytest.approx(sol.periodicity, rel=1e-3, abs=1e-8)
+
+
+def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
+    """Every stage of a gait study on tiny budgets; the report has both of the study's tables; a rerun
+    reads every stage from the store."""
+    import pandas as pd
+
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+    from reports import write_report
+
+    csv = tmp_path / "course.csv"
+    pd.DataFrame({"height_change": [0.01, -0.01, 0.0]}).to_csv(csv, index=False)
+    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain",
+                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]",
+                              "evaluation.terrain.n_terrains=2", "evaluation.terrain.max_steps=15", "executor.workers=1",
+                              "evaluation.terrain.efficiency_changes=[0.0]", f"evaluation.terrain.replay_csv={csv}",
+                              f"store={tmp_path / 'artifacts'}"]))
+    run = run_study(study, ArtifactStore(study.store))
+    assert list(run.artifacts) == ["gait_design", "limit_cycle", "terrain_evaluation", "efficiency"]
+    te = run.artifacts["terrain_evaluation"]
+    assert sorted(te.table["kind"].unique()) == ["replay", "sloped", "step"]
+    assert set(te.summary["statistics"]) == {"step", "sloped", "replay"}
+    assert all((te.table["steps"] <= 15) & (te.table["finished"] == (te.table["steps"] == 15)))
+    gd = run.artifacts["gait_design"]
+    assert len(gd.table) == gd.table["name"].nunique() > 100  # one row per constraint
+    assert gd.summary["robust"] == "scaled"
+    html = write_report(run, tmp_path / "report.html").read_text()
+    for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution"):
+        assert text in html
+    again = run_study(study, ArtifactStore(study.store))
+    assert all(a.cached for a in again.artifacts.values())
