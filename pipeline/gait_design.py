@@ -132,9 +132,13 @@ class GaitProblem:
         return (self.swing_angle(q + eps * v) - self.swing_angle(q - eps * v)) / (2 * eps)
 
     def grid(self) -> np.ndarray:
-        """The phases of the path constraints: the midpoints of constraint_points equal cells of [0, 1]
-        (not the ends: at the strike a trace's last interval can be arbitrarily short, where the
-        interpolation kinks; at tau = 0 the torque jumps with the impact)."""
+        """The phases of the path constraints: the midpoints of constraint_points equal cells of [0, 1].
+
+        Not the ends: at the strike a trace's last interval can be arbitrarily short (the
+        interpolation kinks), and with tau = 0 (the torque just after the impact) in the grid
+        SNOPT did not find a feasible gait from our initial guess; the peak torque over every
+        sample is reported beside the constraints.
+        """
         n = self.cfg.constraint_points
         return (np.arange(n) + 0.5) / n
 

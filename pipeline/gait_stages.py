@@ -99,8 +99,12 @@ def stage_configs(s: StudyConfig) -> dict:
     t = asdict(s.evaluation.terrain)
     eff = t.pop("efficiency_changes")
     t["replay_digest"] = _file_digest(t["replay_csv"])
-    return {"gait_design": {**model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
-            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle)},
+    # The design runs on its own law (input-output linearization) whatever robot.params.law says:
+    # the evaluation law enters from the limit cycle on, so gaits are shared between laws.
+    design_model = {**model, "robot": {"name": s.robot.name,
+                                       "params": {k: v for k, v in asdict(s.robot_params).items() if k != "law"}}}
+    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
+            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), "law": s.robot_params.law},
             "terrain_evaluation": {"terrain": t},
             "efficiency": {"efficiency_changes": eff, "limit_cycle": asdict(s.limit_cycle)}}
 

@@ -65,7 +65,7 @@ class PlanarBipedParams:
     theta_min: float = param(-0.28, "rad", Interval(-1.5, 1.5), "phase variable where the designed step starts (tau = 0)")
     theta_max: float = param(0.28, "rad", Interval(-1.5, 1.5), "phase variable where it ends (tau = 1)")
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
-    min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: the swing foot can land only this far ahead")
+    min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
     x_guess: list[float] = param(
         [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
@@ -205,13 +205,15 @@ def _ground(p):
 
 def guards(q, v, points, p, g):
     foot_x, foot_z = points[0, 0], points[0, 2]
-    g[0] = max(foot_z - _ground(p), p[8] - foot_x)  # strike: the swing foot reaches terrain height d ahead
+    # strike: the swing foot coming down through the terrain height d (the spec's guard); a guard
+    # that starts non-positive (d above the foot) is armed once the foot has risen above d
+    g[0] = foot_z - _ground(p)
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
     g[2] = points[1, 2] - p[7]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
-    return 1 if points[0, 2] < _ground(p) - 1e-6 else 0  # the foot is under the terrain when it gets there
+    return 1 if points[0, 0] < p[8] else 0  # the foot came down behind min_strike_distance: it scuffed
 
 
 def step_geometry(points):
@@ -234,7 +236,7 @@ class PlanarBiped(WalkingRobot):
         Guard("phase_rate", "fall", "fell_backward"),  # stalled: not enough momentum to finish the step
         Guard("hip_height", "fall", "hip_too_low"),
     )
-    strike_fall_reasons = ("tripped",)
+    strike_fall_reasons = ("scuffed",)  # the swing foot came down short of min_strike_distance
     outputs = ("LA_st", "LA_sw", "KA_st", "KA_sw")
     control_uses_dynamics = True  # the decoupling matrix LgLf h = J_y M^-1 B
 

@@ -26,7 +26,7 @@ params:
   theta_min: -0.28          # rad; phase variable at the start of the designed step (hand-designed gait)
   theta_max: 0.28           # rad; at its end
   min_hip_height: 0.6       # m; chosen: a lower hip is a fall
-  min_strike_distance: 0.1  # m; chosen: the swing foot can land only this far ahead
+  min_strike_distance: 0.1  # m; chosen: a strike nearer the stance foot than this is a scuff (a fall)
   max_step_time: 2.0        # s; chosen: no strike by then is a stall
   # The hand-designed gait's fixed point (pd law), found by Newton on the step map:
   x_guess: [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,

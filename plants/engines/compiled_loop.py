@@ -47,7 +47,8 @@ from numba import njit
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s), trace sample interval (s; step_trace)]  (the method is fixed per generated module)
+#             integrator step budget, zeno period (s), trace sample interval (s; step_trace)]
+#            (the method is fixed per generated module)
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
@@ -561,10 +562,23 @@ def _step(x, p, settings, record, x_next, ws):
         t += h
         y[:] = y1
         K[0, :] = K[FSAL, :]
+        for k in range(NG):  # a guard that started non-positive is armed once it is positive
+            armed[k] = armed[k] or g1[k] > 0.0  # (as Drake's positive-then-non-positive witnesses)
         g0[:] = g1
         grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
         h *= min(1.0, grow) if rejected else grow
         rejected = False
+
+
+@njit(**_JIT)
+def _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index):
+    """The once-per-step inputs u = clip(u* - K (x - x*), lo, hi) into their places in p."""
+    nu, nx = K.shape
+    for j in range(nu):
+        u = u_star[j]
+        for i in range(nx):
+            u -= K[j, i] * (x[i] - x_star[i])
+        p[nc + input_index[j]] = min(hi, max(lo, u))
 
 
 @njit(**_JIT)
@@ -580,13 +594,8 @@ def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settin
     ws = _workspace(0)
     x = x0.copy()
     x_next = np.empty_like(x)
-    nu, nx = K.shape
     for k in range(W.shape[0]):
-        for j in range(nu):
-            u = u_star[j]
-            for i in range(nx):
-                u -= K[j, i] * (x[i] - x_star[i])
-            p[nc + input_index[j]] = min(hi, max(lo, u))
+        _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index)
         p[nc + n_inputs:nc + n_inputs + nw] = W[k]
         status, reason, _ = _step(x, p, settings, records[k], x_next, ws)
         x, x_next = x_next, x
@@ -631,7 +640,6 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w
     ws = _workspace(0)
     x = x0.copy()
     x_try = np.empty_like(x)
-    nu, nx = K.shape
     xs, zs, length = 0.0, 0.0, length_guess
     for k in range(n_max):
         feet[k, 0], feet[k, 1] = xs, zs
@@ -640,11 +648,7 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w
         d_prev, r_prev = np.nan, np.nan
         for attempt in range(8):
             p[:nc] = consts
-            for j in range(nu):
-                u = u_star[j]
-                for i in range(nx):
-                    u -= K[j, i] * (x[i] - x_star[i])
-                p[nc + input_index[j]] = min(hi, max(lo, u))
+            _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index)
             p[nc + n_inputs:nc + n_inputs + nw] = w_base
             p[nc + n_inputs + gh] = d
             status, reason, _ = _step(x, p, settings, records[k], x_try, ws)

@@ -187,6 +187,7 @@ class DrakeStepMap(StepMap):
             if fired:
                 self._fired = fired
                 return EventStatus.ReachedTermination(self.system, "guard")
+            self._armed |= g > 0.0  # a guard that started non-positive is armed once it is positive
             return EventStatus.Succeeded()
 
         self.simulator.set_monitor(monitor)
