@@ -166,6 +166,9 @@ class WalkingRobot(ABC):
         """Robot constants the kernels read (the head of p)."""
 
     kernel_scratch = 0  # floats after [constants, u, w] in p that the kernels may use as workspace
+    # > 0: the compiled engine checks the stance foot's ground reaction after every accepted
+    # integrator step (a fall 'lifted_off' if it pulls, 'slipped' if it leaves this friction cone)
+    contact_friction = 0.0
 
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """p = [constants, u, w, scratch]: the kernels' parameter vector (scratch: kernel_scratch zeros,

@@ -67,6 +67,7 @@ class PlanarBipedParams:
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
     min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
+    ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips (a fall) beyond it, lifts off if it would pull; 0: not checked (the default, see the README)")
     x_guess: list[float] = param(
         [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
          2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984],
@@ -252,6 +253,7 @@ class PlanarBiped(WalkingRobot):
         self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1))
         self.max_step_time = self.params.max_step_time
         self.kernel_scratch = 3 * (M + 1) + 5 * N_OUT + 5 * N_OUT + 50 + 20  # see _scratch
+        self.contact_friction = self.params.ground_friction
         foot = Point("swing_foot", "swing_shin", (0.0, 0.0, -self.params.length_shin))
         self.guard_points = (foot, Point("hip", "torso", (0.0, 0.0, 0.0)))
         self.impact_points = (foot,)

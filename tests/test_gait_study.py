@@ -142,3 +142,16 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
         assert text in html
     again = run_study(study, ArtifactStore(study.store))
     assert all(a.cached for a in again.artifacts.values())
+
+
+def test_the_stance_foot_slips_beyond_the_ground_friction():
+    """The compiled engine's contact check: a friction coefficient below the gait's friction use is a slip."""
+    par = ROBOT.params
+    sm = make_step_map(ROBOT, "compiled", tolerance=1e-10)
+    tr = sm.trace(ROBOT.x_guess(), BETA, [0.0], dt=0.002)
+    use = np.max(np.abs(tr.grf[:, 0]) / tr.grf[:, 1])
+    assert tr.info.ok and 0.05 < use < 1.0 and np.all(tr.grf[:, 1] > 0)
+    for mu, slips in ((1.2 * use, False), (0.8 * use, True)):  # one compiled module for every mu > 0
+        robot = type(ROBOT)(type(par)(**{**vars(par), "ground_friction": mu}))
+        _, info = make_step_map(robot, "compiled", tolerance=1e-10).step(ROBOT.x_guess(), BETA, [0.0])
+        assert (info.outcome is Outcome.FALL and info.reason == "slipped") == slips, (mu, info)

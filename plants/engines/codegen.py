@@ -57,7 +57,8 @@ from typing import Any
 
 import numpy as np
 
-CODEGEN_VERSION = "3"
+CODEGEN_VERSION = "4"
+HEAD_ROWS = 3  # rows of dynamics_head
 FUNCTIONS = ("mass_matrix", "bias", "gravity", "points", "point_jacobians", "point_bias", "dynamics")
 QV_FUNCTIONS = ("bias", "point_bias")  # the functions of (q, v)
 X_FUNCTIONS = ("dynamics",)  # the functions of the state x = [q, v, ...] (one array, read in place)
@@ -553,6 +554,11 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
     gmc = [g._sub_nodes(nm(G[i]), nm(C[i])) for i in range(nv)]
     outs.append(_Output("dynamics", ("x",), (nv, nv + 1), m_entries + [((i, nv), gmc[i]) for i in range(nv)],
                         "M(q) in columns 0..nv-1 and tau_g(q) - C(q, v) v in column nv, fused; x = [q, v, ...].",
+                        inputs_from={"q": ("x", 0), "v": ("x", nq)}))
+    nh = min(HEAD_ROWS, nv)  # the first rows only: a floating base's forces (the ground reaction)
+    outs.append(_Output("dynamics_head", ("x",), (nh, nv + 1),
+                        [(ij, k) for ij, k in m_entries if ij[0] < nh] + [((i, nv), gmc[i]) for i in range(nh)],
+                        f"Rows 0..{nh - 1} of dynamics (for the forces on a base whose coordinates come first).",
                         inputs_from={"q": ("x", 0), "v": ("x", nq)}))
     t2 = time.perf_counter()
 

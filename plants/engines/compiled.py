@@ -179,7 +179,7 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         f"from {ss.__name__} import dynamics_into as ss_dynamics_into, points_into as ss_points_into\n",
         f"from {im.__name__} import mass_matrix_into as im_mass_matrix_into\n",
         f"from {im.__name__} import point_jacobians_into as im_point_jacobians_into\n",
-        f"from {im.__name__} import dynamics_into as im_dynamics_into\n",
+        f"from {im.__name__} import dynamics_head_into as im_dynamics_head_into\n",
         *(_kernel_import(robot, k) for k in ("control", "step_start", "guards", "strike_check", "step_geometry")),
         f"NQ, NV = {ss_plant.num_positions()}, {ss_plant.num_velocities()}\n",
         f"NA = {ss_plant.num_actuators()}\n",
@@ -195,6 +195,7 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         f"NPTS_IMP = {len(robot.impact_points)}\n",
         f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
         f"NSCRATCH = {int(robot.kernel_scratch)}\n",
+        f"CONTACT_CHECK = {bool(robot.contact_friction > 0.0)}\n",
         _dop853_source() if method == "dop853" else _dp5_source(),
         "\n# ---- the loop (plants/engines/compiled_loop.py) ----\n",
     ]
@@ -225,7 +226,7 @@ class CompiledStepMap(StepMap):
         s = self.settings
         self.module = build_module(robot, s.cache_dir, s.method)
         self._settings = np.array([s.tolerance, s.first_step, s.max_step, s.min_step, robot.max_step_time,
-                                   float(s.max_integrator_steps), s.zeno_period, 0.0])
+                                   float(s.max_integrator_steps), s.zeno_period, 0.0, float(robot.contact_friction)])
         self._nrec = self.module.N_REC_FIXED + self.module.NA
         t0 = time.perf_counter()
         # the probe step compiles (or loads) the machine code
@@ -248,6 +249,7 @@ class CompiledStepMap(StepMap):
         if reason >= 0:
             return self.robot.guards_spec[reason].reason
         return {m.R_STALL: "stall", m.R_ZENO: "zeno", m.R_BUDGET: "integrator step budget",
+                m.R_SLIP: "slipped", m.R_LIFTOFF: "lifted_off",
                 m.R_MIN_STEP: "integrator minimum step size", m.R_NONFINITE: "non-finite state"}[reason]
 
     def _outcome(self, status: int) -> Outcome:
@@ -279,11 +281,14 @@ class CompiledStepMap(StepMap):
                                   np.empty((nvi + nri, nvi + nri + 1)), np.empty(2 * nvi))
         return out, float(ke0 - ke1)
 
-    def trace(self, x, u, w, dt: float = 0.005, max_samples: int = 4000, p: np.ndarray | None = None) -> StepTrace:
+    def trace(self, x, u, w, dt: float = 0.005, max_samples: int = 4000, p: np.ndarray | None = None,
+              contact_check: bool = True) -> StepTrace:
         """One step from x sampled every dt seconds, with torques, ground reaction and points.
 
         ``p``: the kernel parameter vector to use instead of ``robot.kernel_params(u, w)``
         (gait design changes entries such as the torque limit); it is not modified.
+        ``contact_check=False``: no slip / lift-off falls (a design constrains the ground
+        reaction smoothly instead).
         """
         if not dt > 0.0:
             raise ValueError(f"trace: dt must be > 0 s, not {dt!r}")
@@ -291,6 +296,8 @@ class CompiledStepMap(StepMap):
         p = np.array(self.robot.kernel_params(np.asarray(u, float), np.asarray(w, float)) if p is None else p, float)
         settings = self._settings.copy()
         settings[7] = dt
+        if not contact_check:
+            settings[8] = 0.0
         rec = np.empty(self._nrec)
         x_next, status, reason, tr = m.step_trace(np.asarray(x, float), p, settings, rec, int(max_samples))
         extra = np.empty((len(tr), m.NA + m.NB + 3 * m.NPTS))

@@ -11,9 +11,12 @@ generated module that defines, for one robot,
     NPTS                          number of guard points
     CONTROL_USES_DYNAMICS         the robot's control kernel reads D (else D is not filled yet)
     NSCRATCH                      floats of kernel workspace at the end of p (robot.kernel_scratch)
+    CONTACT_CHECK                 robot.contact_friction > 0: after every accepted integrator step the
+                                  stance foot's ground reaction must push (lift-off) and stay in the
+                                  friction cone of settings[8] (slip); False: the check is not compiled
     ss_dynamics_into(x, D)        single-support plant: D = [M(q) | tau_g(q) - C(q, v) v], x = [q, v, ...]
     ss_points_into(q, P)          its guard points
-    im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J), im_dynamics_into(xi, D)
+    im_mass_matrix_into(qi, M), im_point_jacobians_into(qi, J), im_dynamics_head_into(xi, D)
                                   impact plant (NPTS_IMP points; its base coordinates, those
                                   E_IMP does not reach, first, with their origin at the stance foot)
     _dop853_error, _dop853_dense_coefficients, _dop853_dense
@@ -45,9 +48,10 @@ from numba import njit
 
 # Status of a step; reasons >= 0 are the index of the fall guard that fired.
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
-R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE = -1, -2, -3, -4, -5
+R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE, R_SLIP, R_LIFTOFF = -1, -2, -3, -4, -5, -6, -7
 # settings = [tolerance, first step (s), max step (s), min step (s), max step time (s),
-#             integrator step budget, zeno period (s), trace sample interval (s; step_trace)]
+#             integrator step budget, zeno period (s), trace sample interval (s; step_trace),
+#             ground friction coefficient of the contact check (0: off; only with CONTACT_CHECK)]
 #            (the method is fixed per generated module)
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
@@ -349,7 +353,8 @@ def _workspace(n_trace=0):
     return (np.empty((16, m)), np.empty((8, m)), np.empty((5, m)), np.empty((NV, NV + 1)), np.empty(NA),
             np.empty((NPTS, 3)), np.empty((3, NG)), np.empty((NVI, NVI)), np.empty((3 * NPTS_IMP, NVI)),
             np.empty((NVI + NRI, NVI + NRI + 1)), np.empty(2 * NVI), np.empty(NQ), np.empty(NV),
-            np.empty(NG, np.bool_), np.empty(3), np.empty((n_trace, 1 + m)))
+            np.empty(NG, np.bool_), np.empty(2 * NVI), np.empty((NH, NVI + 1)), np.empty(NB),
+            np.empty(3), np.empty((n_trace, 1 + m)))
 
 
 @njit(**_JIT)
@@ -376,6 +381,46 @@ def step_trace(x, p, settings, record, max_samples):
 
 
 NB = NVI - NV  # the impact plant's base coordinates (before the embedded ones): the stance foot
+NH = min(3, NVI)  # rows of im_dynamics_head_into (codegen.HEAD_ROWS)
+
+
+@njit(**_JIT)
+def _ground_reaction(y, K, row, xi, Di, f):
+    """f[:NB] <- the ground reaction on the stance foot at state y with accelerations K[row, NQ:NQ + NV].
+
+    The generalized force on the impact plant's base coordinates (whose origin is the stance
+    foot) that holds the foot still: rows 0..NB-1 of M_i qdd_i - (tau_g - C v)_i. xi (2 NVI)
+    and Di (NH x NVI + 1) are scratch.
+    """
+    for r in range(NVI):
+        a, b = 0.0, 0.0
+        for j in range(NQ):
+            a += E_IMP[r, j] * y[j]
+        for j in range(NV):
+            b += E_IMP[r, j] * y[NQ + j]
+        xi[r], xi[NVI + r] = a, b
+    im_dynamics_head_into(xi, Di)  # rows 0..NB-1 (and up to HEAD_ROWS) are all it needs
+    for bb in range(NB):
+        g = -Di[bb, NVI]
+        for r in range(NVI):
+            qdd = 0.0
+            for j in range(NV):
+                qdd += E_IMP[r, j] * K[row, NQ + j]
+            g += Di[bb, r] * qdd
+        f[bb] = g
+
+
+@njit(**_JIT)
+def _contact_lost(f, mu):
+    """R_LIFTOFF if the stance foot's normal force (last base row) is not positive, R_SLIP if the
+    tangential force exceeds mu times it, else 0."""
+    fn = f[NB - 1]
+    if not fn > 0.0:
+        return R_LIFTOFF
+    ft = 0.0
+    for bb in range(NB - 1):
+        ft += f[bb] * f[bb]
+    return R_SLIP if np.sqrt(ft) > mu * fn else 0
 
 
 @njit(**_JIT)
@@ -393,29 +438,17 @@ def trace_quantities(trace, p, out):
     tau = np.empty(NA)
     qb, vb = np.empty(NQ), np.empty(NV)
     xi = np.empty(2 * NVI)
-    Di = np.empty((NVI, NVI + 1))
+    Di = np.empty((NH, NVI + 1))
+    f = np.empty(NB)
     pts = np.empty((NPTS, 3))
     for k in range(trace.shape[0]):
         y = trace[k, 1:1 + m]
         rhs_into(trace[k, 0], y, p, K, 0, D, tau, qb, vb)
         for a in range(NA):
             out[k, a] = tau[a]
-        for r in range(NVI):
-            a, b = 0.0, 0.0
-            for j in range(NQ):
-                a += E_IMP[r, j] * y[j]
-            for j in range(NV):
-                b += E_IMP[r, j] * y[NQ + j]
-            xi[r], xi[NVI + r] = a, b
-        im_dynamics_into(xi, Di)
+        _ground_reaction(y, K, 0, xi, Di, f)
         for bb in range(NB):
-            f = -Di[bb, NVI]
-            for r in range(NVI):
-                qdd = 0.0
-                for j in range(NV):
-                    qdd += E_IMP[r, j] * K[0, NQ + j]
-                f += Di[bb, r] * qdd
-            out[k, NA + bb] = f
+            out[k, NA + bb] = f[bb]
         ss_points_into(qb, pts)
         for i in range(NPTS):
             for c in range(3):
@@ -463,7 +496,7 @@ def _step(x, p, settings, record, x_next, ws):
     than the interpolant's. x_next is x itself on a solver failure, the state reached on a
     fall (stall, fall guard, strike check), the post-impact state on a step or a Zeno fall.
     """
-    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb, armed, out, trace = ws
+    K, R, V, D, tau, pts, G, Mi, Jall, Z, qv, qb, vb, armed, Xi, Di, Fg, out, trace = ws
     y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
     g0, g1, gs = G[0], G[1], G[2]
     tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
@@ -559,6 +592,12 @@ def _step(x, p, settings, record, x_next, ws):
         if tracing:
             _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb)
             _trace_dense(t, h, t + h, True, R, trace, out, settings[7], ytmp)
+        if CONTACT_CHECK and settings[8] > 0.0:  # CONTACT_CHECK: compile time (robots without it
+            _ground_reaction(y1, K, FSAL, Xi, Di, Fg)  # compile none of this); settings[8]: the friction
+            lost = _contact_lost(Fg, settings[8])  # coefficient of this call (0: off); K[FSAL] = f(t + h, y1)
+            if lost != 0:
+                x_next[:] = y1[:n]
+                return FALL, lost, steps
         t += h
         y[:] = y1
         K[0, :] = K[FSAL, :]
