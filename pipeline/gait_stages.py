@@ -32,7 +32,7 @@ from .design import LocalExecutor, _step_map_for
 from .gait_design import GaitProblem, solve_gait
 from .limit_cycle import LimitCycleError, fixed_point, jacobian
 from .schema import StudyConfig
-from .store import Artifact, ArtifactStore, stage_key
+from .store import Artifact, ArtifactStore
 from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
@@ -215,25 +215,10 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
 
 def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
     """Run (or read from the store) the gait-study stages into ``run.artifacts``."""
-    configs = stage_configs(study)
+    from .stages import stage_runner
 
-    def stage(name: str, upstream: dict[str, Artifact], compute) -> Artifact:
-        up_keys = {k: a.key for k, a in upstream.items()}
-        key = stage_key(name, configs[name], up_keys, STAGE_VERSIONS[name])
-        t0 = time.perf_counter()
-
-        def timed():
-            build_before = ctx.build_seconds
-            table, summary = compute()
-            summary["wall_time_s"] = time.perf_counter() - t0 - (ctx.build_seconds - build_before)
-            return table, summary
-
-        art = store.get_or_compute(name, key, configs[name], up_keys, timed)
-        log.info("%s: %s %s", name, "cached artifact" if art.cached else f"computed in {art.summary['wall_time_s']:.1f} s:", key)
-        run.artifacts[name] = art
-        return art
-
-    gd = stage("gait_design", {}, lambda: stage_gait_design(ctx.step_map, study))
-    lc = stage("limit_cycle", {"gait_design": gd}, lambda: stage_limit_cycle(ctx.step_map, study, gd))
-    stage("terrain_evaluation", {"limit_cycle": lc}, lambda: stage_terrain_evaluation(study, lc))
-    stage("efficiency", {"limit_cycle": lc}, lambda: stage_efficiency(ctx.step_map, study, lc))
+    stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
+    gd = stage("gait_design", {}, lambda k: stage_gait_design(ctx.step_map, study))
+    lc = stage("limit_cycle", {"gait_design": gd}, lambda k: stage_limit_cycle(ctx.step_map, study, gd))
+    stage("terrain_evaluation", {"limit_cycle": lc}, lambda k: stage_terrain_evaluation(study, lc))
+    stage("efficiency", {"limit_cycle": lc}, lambda k: stage_efficiency(ctx.step_map, study, lc))

@@ -210,21 +210,16 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     }
 
 
-def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
-    """Run (or read from the store) every stage the design method needs."""
-    ctx = _Context(study)
-    run = StudyRun(study)
-    design = DESIGNS[study.design.name]
-    if design.gait:  # a gait study: gait design -> limit cycle -> terrain evaluation -> efficiency
-        from .gait_stages import run_gait_study
+def stage_runner(store: ArtifactStore, ctx: _Context, run: StudyRun, configs: dict, versions: dict):
+    """``stage(name, upstream, compute)``: the artifact of one stage, read from the store or computed.
 
-        run_gait_study(study, store, run, ctx)
-        return run
-    configs = stage_configs(study)
+    ``compute(key) -> (table, summary)``; its wall time (without building the engine) goes
+    into the summary; the artifact lands in ``run.artifacts``. Shared by every stage chain.
+    """
 
     def stage(name: str, upstream: dict[str, Artifact], compute) -> Artifact:
         up_keys = {k: a.key for k, a in upstream.items()}
-        key = stage_key(name, configs[name], up_keys, STAGE_VERSIONS[name])
+        key = stage_key(name, configs[name], up_keys, versions[name])
         t0 = time.perf_counter()
 
         def timed():
@@ -240,6 +235,21 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
             log.info("%s: computed artifact %s in %.1f s", name, key, art.summary["wall_time_s"])
         run.artifacts[name] = art
         return art
+
+    return stage
+
+
+def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
+    """Run (or read from the store) every stage the design method needs."""
+    ctx = _Context(study)
+    run = StudyRun(study)
+    design = DESIGNS[study.design.name]
+    if design.gait:  # a gait study: gait design -> limit cycle -> terrain evaluation -> efficiency
+        from .gait_stages import run_gait_study
+
+        run_gait_study(study, store, run, ctx)
+        return run
+    stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
 
     lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
     lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))

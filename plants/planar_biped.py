@@ -205,7 +205,7 @@ def _ground(p):
 
 
 def guards(q, v, points, p, g):
-    foot_x, foot_z = points[0, 0], points[0, 2]
+    foot_z = points[0, 2]
     # strike: the swing foot coming down through the terrain height d (the spec's guard); a guard
     # that starts non-positive (d above the foot) is armed once the foot has risen above d
     g[0] = foot_z - _ground(p)
