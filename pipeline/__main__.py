@@ -42,6 +42,13 @@ def app(cfg: DictConfig) -> float | None:
     store = ArtifactStore(study.store)
     run = run_study(study, store)
     path = write_report(run, Path(hc.runtime.output_dir) / study.report_name, overrides=list(hc.overrides.task))
+    if run.is_walker_study:
+        L = run.artifacts["limit_cycle"].summary
+        print(f"walker3d {L['gait']} gait: {L['speed_mps']:.4f} m/s, step length {L['step_length_m']:.4f} m, width "
+              f"{L['step_width_m']:.4f} m (targets {L['targets']}); largest Floquet multiplier {L['max_floquet']:.3f}; "
+              f"artifacts in {store.root.resolve()}")
+        print(f"report: {path}")
+        return float(L["speed_mps"])
     if run.is_gait_study:
         stats = run.artifacts["terrain_evaluation"].summary["statistics"]
         print("steps before falling (mean): " + ", ".join(f"{k} {v['mean']:.0f} ({v['finished']}/{v['trials']} finished)"

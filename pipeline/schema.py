@@ -172,6 +172,7 @@ class StudyConfig:
     robot_params: Any = None
     engine_settings: Any = None
     robot_inputs: tuple[str, ...] = ()  # the robot's input_names (they may depend on its params)
+    limit_cycle_only: bool = False  # the robot has no controller family yet: its gait is found, then the run stops
 
 
 def _controller_robot(option: str) -> str | None:
@@ -224,6 +225,15 @@ def validate(cfg: Any) -> StudyConfig:
     c = study.controller
     robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
     study.robot_inputs = tuple(robot.input_names)
+    fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot.name)]
+    if not fits and getattr(robot_cls, "modal", False):
+        # No once-per-step controller family for this robot yet (conf/controller): the run finds
+        # its gait (limit cycle stage) and stops; the other groups are not used.
+        if study.engine.name != "compiled":
+            raise ConfigError(f"robot '{robot.name}' runs on engine=compiled only (the Drake reference engine does not "
+                              f"simulate its contact phases yet), got engine={study.engine.name}")
+        study.limit_cycle_only = True
+        return study
     if c.robot is not None and c.robot != robot.name:
         fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot.name)]
         raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot.name}'. "

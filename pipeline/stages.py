@@ -45,6 +45,10 @@ class StudyRun:
     def is_gait_study(self) -> bool:
         return "gait_design" in self.artifacts
 
+    @property
+    def is_walker_study(self) -> bool:
+        return "gait_trace" in self.artifacts
+
 
 class _Context:
     """Builds the robot's step map only if some stage has to be computed."""
@@ -248,6 +252,11 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         from .gait_stages import run_gait_study
 
         run_gait_study(study, store, run, ctx)
+        return run
+    if study.limit_cycle_only:  # a robot without a controller family yet (walker3d): its gait, then stop
+        from .walker_stages import WALKER_STAGE_VERSIONS, run_walker_study, walker_stage_configs
+
+        run_walker_study(study, store, run, ctx, stage_runner(store, ctx, run, walker_stage_configs(study), WALKER_STAGE_VERSIONS))
         return run
     stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
 

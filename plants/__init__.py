@@ -1,6 +1,7 @@
 """Walking robots as Drake MultibodyPlants with their hybrid structure, and the engines that step them."""
 from .compass_gait import CompassGait, CompassGaitParams
 from .planar_biped import PlanarBiped, PlanarBipedParams
+from .walker3d import Walker3d, Walker3dParams
 from .registry import ROBOTS
 from .hybrid import Guard, Outcome, Point, StepInfo, StepMap, WalkingRobot, check_step_map
 from .params import ConfigError

@@ -128,6 +128,10 @@ def _provenance(arts) -> str:
 
 
 def build_html(run, overrides: list[str] | None = None) -> str:
+    if run.is_walker_study:
+        from .walker_report import build_walker_html
+
+        return build_walker_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
     if run.is_gait_study:
         from .gait_report import build_gait_html
 

@@ -78,6 +78,16 @@ def run_results(run) -> dict[str, Any]:
                                     for r in eff.itertuples()]},
             "artifacts": {name: art.key for name, art in arts.items()},
         }
+    if run.is_walker_study:  # a gait only (no controller family yet)
+        lc = arts["limit_cycle"].summary
+        return {
+            "robot": run.study.robot.name, "design": "-", "engine": run.study.engine.name, "disturbance": "-",
+            "h": None, "unit": None, "gains_from": "-", "closed_loop_max_multiplier": lc["max_floquet"],
+            "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
+            "walker_gait": {k: lc[k] for k in ("gait", "targets", "step_length_m", "step_width_m", "phase_durations_s",
+                                               "positive_work_by_joint_J", "u_star")},
+            "artifacts": {name: art.key for name, art in arts.items()},
+        }
     ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
     return {
         "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,

@@ -16,6 +16,15 @@ def test_default_config_validates():
     assert study.design.lqr.Q == [1.0] * 4  # a scalar weight becomes the diagonal
 
 
+def test_a_robot_without_a_controller_family_stops_after_its_gait():
+    study = validate(compose(["robot=walker3d"]))
+    assert study.limit_cycle_only and study.robot_params.gait == "normal"
+    with pytest.raises(ConfigError, match="engine=compiled only"):
+        validate(compose(["robot=walker3d", "engine=drake"]))
+    with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
+        validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
+
+
 def _with_its_robot(group: str, option: str) -> list[str]:
     """Overrides selecting ``option`` together with a robot and controller it fits."""
     from pipeline.schema import _controller_robot
@@ -24,8 +33,8 @@ def _with_its_robot(group: str, option: str) -> list[str]:
         robot = _controller_robot(option)
         return [f"controller={option}"] + ([f"robot={robot}"] if robot else [])
     if group == "robot":
-        controller = next(o for o in group_options("controller") if _controller_robot(o) in (None, option))
-        return [f"robot={option}", f"controller={controller}"]
+        controller = next((o for o in group_options("controller") if _controller_robot(o) in (None, option)), None)
+        return [f"robot={option}"] + ([f"controller={controller}"] if controller else [])
     if group == "design" and option.startswith("hzd_"):  # gait designs: the planar biped, evaluated on terrains
         return ["design=" + option, "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain"]
     return [f"{group}={option}"]

@@ -16,6 +16,8 @@ TIGHT = {"drake": {"accuracy": 1e-12}, "compiled": {"tolerance": 1e-12}}
 
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def engines(request):
+    if getattr(ROBOTS[request.param], "modal", False):
+        pytest.skip(f"{request.param}: the Drake reference engine does not simulate its contact phases yet (issue 4)")
     robot, u = robot_from_conf(request.param)
     return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}, u
 

@@ -1,0 +1,43 @@
+# Kim & Collins' 3-D walker (plants/walker3d.py, plants/walker3d_model.py): the study's model
+# (../shared/spec/walker3d.md section 1) where it gives values; "chosen" marks ours, with the reason.
+#   python -m pipeline robot=walker3d                       # the normal gait (1.25 m/s, 0.70 m steps)
+#   python -m pipeline robot=walker3d robot.params.gait=slow   # 1.00 m/s, 0.63 m steps
+#   python -m pipeline robot=walker3d_wide | robot=walker3d_spring_hip   # the variants
+name: walker3d
+params:
+  pelvis_mass: 54.0          # kg, head, arms and trunk
+  pelvis_inertia: 10.0       # kg m^2 about roll and yaw; chosen: none about the hip axis (there is one hip flexion
+                             # joint, so the pelvis' pitch is not a degree of freedom: its mass on the hip axis
+                             # makes the strike and the leg swap independent of which leg carries it)
+  hip_width: 0.30            # m
+  leg_mass: 10.0             # kg
+  leg_length: 1.0            # m, hip to ankle
+  leg_com_from_hip: 0.30     # m
+  leg_inertia: 0.8333333333333334   # kg m^2; chosen: a uniform slender rod of 10 kg and 1 m about its centre (m L^2 / 12),
+                                    # transverse; none about the leg's own axis
+  heel_to_toe: 0.25          # m
+  ankle_to_toe: 0.19         # m, horizontal
+  sole_to_ankle: 0.09        # m
+  foot_width: 0.10           # m, for the centre-of-pressure check only
+  gravity: 9.81              # m/s^2
+  hip_kp: 150.0              # N m/rad; chosen: hip flexion PD toward phi_hf (the "high-gain" law; with 300 N m/rad and
+  hip_kd: 20.0               # N m s/rad   above, the gait needs a negative push-off offset: the hip puts in the energy)
+  ankle_stiffness: 400.0     # N m/rad; chosen: k_ank of the push-off law (about 5.4 N m/rad/kg, the order of the
+                             # human ankle's quasi-stiffness in stance; the heel then rises in late stance)
+  ankle_rest_angle: 0.15     # rad of plantarflexion; chosen: theta0 of the push-off law
+  pushoff_rate_width: 0.1    # rad/s; chosen: max(0, sign(rate)) of the push-off law smoothed as (1 + tanh(rate/0.1))/2
+  roll_rest_angle: 0.0       # rad; theta0 of the ankle roll law (nominal Kp = Kd = 0: it does not act on the gait)
+  roll_rest_rate: 0.0        # rad/s; thetadot0
+  min_pelvis_height: 0.6     # m; chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)
+  min_strike_distance: 0.05  # m; chosen: the swing foot can strike once its ankle is this far ahead of the stance
+                             # ankle and its sole has been above the ground (straight legs scuff at mid-swing: ignored)
+  max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
+  constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
+  gait: normal               # slow | normal: which targets the limit cycle meets
+  target_speed: {slow: 1.00, normal: 1.25}        # m/s, the study's
+  target_step_length: {slow: 0.63, normal: 0.70}  # m, the study's
+  target_step_width: 0.15    # m, the study's nominal (0.20 in walker3d_wide)
+  # Guess of the section state [ankle roll, hip flexion, stance hip abduction, ankle pitch rate, ankle roll rate,
+  # hip flexion rate] and inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]: the normal gait found with these values
+  x_guess: [0.10323, 0.00292, -0.07924, 1.21919, -0.07293, 6.42191]
+  u_guess: [0.72088, -0.07924, 0.0, 0.0, 1.08675]

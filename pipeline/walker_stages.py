@@ -1,0 +1,160 @@
+"""The 3-D walker's stages: its gait (limit cycle at the target speed, step length and width) and a
+traced step of it. ``python -m pipeline robot=walker3d`` runs these and stops there until the
+walker has a once-per-step controller family.
+
+The spec's nested search (a Newton search for the fixed point inside an outer search over the
+hip flexion target phi_hf and the push-off offset tau_p that meets speed and step length) is
+solved here as one system: unknowns = the section state (its stance abduction is the previous
+step's phi_ha, so it equals phi_ha on the cycle) and (phi_hf, tau_p, phi_ha); equations =
+periodicity of the section state, speed, step length and step width on target. Its solution is
+the nested search's; the joint form needs one trust-region least-squares solve
+(``scipy.optimize.least_squares``, finite-difference Jacobian) instead of a Newton solve per outer
+iterate.
+"""
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from .limit_cycle import LimitCycleError, jacobian
+
+log = logging.getLogger("pipeline")
+
+# unknowns z = [x without the stance abduction (5), phi_hf, tau_p, phi_ha]
+_X_FREE = (0, 1, 3, 4, 5)  # ankle roll, hip flexion, ankle pitch rate, ankle roll rate, hip flexion rate
+_LOWER = np.array([-0.6, -1.5, 0.1, -3.0, -15.0, 0.1, -300.0, -0.4])
+_UPPER = np.array([0.6, 1.5, 4.0, 3.0, 15.0, 1.5, 300.0, 0.4])
+_SCALE = np.array([0.1, 0.3, 0.5, 0.5, 1.0, 0.3, 20.0, 0.05])
+_FAILED = 10.0  # residual entries of a step that falls (the solver backs off)
+
+
+def _split(z: np.ndarray, u_rest: np.ndarray):
+    x = np.empty(6)
+    x[list(_X_FREE)] = z[:5]
+    x[2] = z[7]
+    u = u_rest.copy()
+    u[0], u[4], u[1] = z[5], z[6], z[7]
+    return x, u
+
+
+def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluations: int = 2000):
+    """The gait at targets (speed m/s, step length m, step width m) from a guess (x0, u0).
+
+    Returns (x*, u*, info of the step from x*, max residual, step-map evaluations, seconds).
+    Raises LimitCycleError if the residual stays above ``tolerance``.
+    """
+    v_t, L_t, W_t = targets
+    w = step_map.zero_disturbance()
+    u_rest = np.asarray(u0, float).copy()
+    n = [0]
+
+    def residual(z):
+        x, u = _split(z, u_rest)
+        xn, info = step_map.step(x, u, w)
+        n[0] += 1
+        if not info.ok:
+            return np.full(8, _FAILED)
+        d = xn - x
+        return np.array([*d[list(_X_FREE)], info.speed - v_t, info.step_length - L_t, info.step_width - W_t])
+
+    x0 = np.asarray(x0, float)
+    z0 = np.clip(np.array([*x0[list(_X_FREE)], u0[0], u0[4], u0[1]]), _LOWER + 1e-9, _UPPER - 1e-9)
+    t0 = time.perf_counter()
+    sol = least_squares(residual, z0, method="trf", bounds=(_LOWER, _UPPER), x_scale=_SCALE, diff_step=1e-7,
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_evaluations)
+    seconds = time.perf_counter() - t0
+    x, u = _split(sol.x, u_rest)
+    xn, info = step_map.step(x, u, w)
+    r = float(np.max(np.abs(residual(sol.x))))
+    if not info.ok or r > tolerance:
+        raise LimitCycleError(f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
+                              f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); "
+                              f"give a guess nearer the gait (robot.params.x_guess, u_guess)")
+    return x, u, info, r, n[0], seconds
+
+
+def floquet(step_map, x, u, fd_step: float) -> np.ndarray:
+    """|eigenvalues| of the uncontrolled step map's Jacobian at (x, u), largest first."""
+    w = step_map.zero_disturbance()
+
+    def P(z):
+        xn, info = step_map.step(z, u, w)
+        if not info.ok:
+            raise LimitCycleError(f"a finite-difference step fell ({info.reason}); reduce limit_cycle.fd_step")
+        return xn
+
+    return np.sort(np.abs(np.linalg.eigvals(jacobian(P, np.asarray(x, float), fd_step))))[::-1]
+
+
+def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
+    s = ctx.study
+    sm = ctx.step_map
+    robot = sm.robot
+    targets = robot.targets
+    x, u, info, r, n, seconds = find_gait(sm, robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
+    mult = floquet(sm, x, u, s.limit_cycle.fd_step)
+    work = info.positive_work
+    table = pd.DataFrame({"state": list(robot.state_names), "x_star": x})
+    summary = {
+        "gait": robot.params.gait, "targets": {"speed_mps": targets[0], "step_length_m": targets[1], "step_width_m": targets[2]},
+        "residual": r, "evaluations": n, "search_s": seconds,
+        "x_star": x.tolist(), "u_star": u.tolist(), "inputs": list(robot.input_names),
+        "period_s": info.period, "speed_mps": info.speed, "step_length_m": info.step_length, "step_width_m": info.step_width,
+        "phase_durations_s": {"double_support": info.extras["time_double_support"], "foot_flat": info.extras["time_foot_flat"],
+                              "on_toe": info.extras["time_on_toe"]},
+        "heel_rose": bool(info.extras["heel_rose"]), "impact_loss_J": info.impact_loss,
+        "positive_work_J": work,
+        "positive_work_by_joint_J": {"hip": work["hip"], "ankle": work["ankle_pitch"] + work["trailing_ankle_pitch"],
+                                     "ankle_roll": work["ankle_roll"] + work["trailing_ankle_roll"]},
+        "floquet_abs": mult.tolist(), "max_floquet": float(mult[0]),
+    }
+    log.info("walker3d %s gait: %.4f m/s, step %.4f m, width %.4f m, period %.4f s (residual %.1e, %d steps, %.1f s); "
+             "largest Floquet multiplier %.3f", robot.params.gait, info.speed, info.step_length, info.step_width,
+             info.period, r, n, seconds, mult[0])
+    return table, summary
+
+
+def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
+    """One step of the gait, sampled at every integrator step and event, with torques and contact forces."""
+    sm = ctx.step_map
+    robot = sm.robot
+    x, u = np.asarray(lc.summary["x_star"]), np.asarray(lc.summary["u_star"])
+    tr, x_next, info, p = sm.trace(x, u, sm.zero_disturbance())
+    q_names = [f"q_{n}" for n in robot.coordinate_names]
+    v_names = [f"v_{n}" for n in robot.coordinate_names]
+    na = len(robot.joint_names)
+    cols = ["t", "phase", *q_names, *v_names, *(f"work_{j}" for j in robot.joint_names), *(f"net_work_{j}" for j in robot.joint_names)]
+    table = pd.DataFrame(tr, columns=cols)
+    quantities = sm.quantities(tr, p)
+    for j, name in enumerate(robot.joint_names):
+        table[f"torque_{name}"] = quantities["torque"][:, j]
+    for c, axis in enumerate("xyz"):
+        table[f"grf_{axis}"] = quantities["ground_reaction"][:, c]
+    table["trailing_toe_fz"] = quantities["trailing_toe_fz"]
+    table["heel_fz"] = quantities["heel_fz"]
+    summary = {"rows": len(table), "period_s": info.period, "x_next": x_next.tolist(),
+               "residual_after_one_step": float(np.max(np.abs(x_next - x))), "n_actuators": na}
+    return table, summary
+
+
+WALKER_STAGE_VERSIONS = {"limit_cycle": 1, "gait_trace": 1}
+
+
+def walker_stage_configs(s) -> dict[str, dict]:
+    """Exactly the config each walker stage's key hashes."""
+    from dataclasses import asdict
+
+    return {"limit_cycle": {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
+                            "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
+                            "limit_cycle": asdict(s.limit_cycle)},
+            "gait_trace": {}}
+
+
+def run_walker_study(study, store, run, ctx, stage) -> None:
+    lc = stage("limit_cycle", {}, lambda k: stage_walker_limit_cycle(ctx))
+    stage("gait_trace", {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))
+    log.info("walker3d has no once-per-step controller family yet: the run stops after the limit cycle")

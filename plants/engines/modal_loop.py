@@ -1,0 +1,644 @@
+"""The compiled loop of a walker whose step has several contact phases (robot ``walker3d``).
+
+Not imported on its own: ``plants.engines.modal`` appends this source to a generated module
+that defines, for one robot,
+
+    NQ, NVD                       coordinates of the tree (NQ), of its massive part (the first NVD)
+    NA, ACT                       actuators and the coordinate each acts on
+    NPD, MASS_ROWS, MASSES        tracked points of the dynamics plant, which of them are mass
+                                  points (an equimomental set: sum m J^T J = M), their masses
+    NMODES, FREE, NFREE           per phase: the coordinates that move (the rest are locked)
+    NCONS, CONS_A, CONS_B         per phase: constraint rows of the constraint points' stacked
+                                  Jacobian (row CONS_A minus row CONS_B, -1 for none)
+    NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
+    dyn_dynamics_into, dyn_points_into, dyn_point_jacobians_into, dyn_point_bias_into
+                                  the massive tree (codegen, coordinates 0..NVD-1)
+    kin_points_into, kin_point_jacobians_into, kin_point_bias_into
+                                  the constraint points on the whole tree (codegen)
+    control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
+                                  the robot's kernels (plants/walker3d.py documents them)
+    I_MODE, I_STRUCK, I_CLEARED, I_TOE, I_D, I_IMPULSE    slots of the kernels' parameter vector p
+    HEEL_GUARD, CLEAR_GUARD, STRIKE_GUARD                 indices of those guards
+
+and the integrator (``_stages``, ``_rk_error``, ``_rk_dense_coefficients``, ``_rk_dense``:
+the same generated Dormand-Prince code as ``compiled``). A phase's dynamics are the
+constrained equations [M_FF  -J_F^T; J_F  0] [qdd_F; lambda] = [f_F; -Jdot v] over its free
+coordinates F, so the contact forces (lambda, and the generalized force that holds a locked
+coordinate) come from the dynamics and the force guards are exact. Massless coordinates (the
+feet) have zero rows in M: only a phase that constrains them may free them.
+
+The state is y = [q (NQ), v (NQ), positive work per actuator (NA), net work per actuator (NA)].
+"""
+import numpy as np
+from numba import njit
+
+STEP, FALL, SOLVER_FAILURE = 0, 1, 2
+R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE, R_SINGULAR = -1, -2, -3, -4, -5, -8
+A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_CLEAR = 0, 1, 2, 3, 4, 5, 6
+DS, SS1, SS2 = 0, 1, 2
+SAFETY = 0.9
+# record = [period, step length, step width, speed, impact loss, time in DS, SS1, SS2,
+#           heel rose (0/1), double support entered (0/1), positive work per actuator (NA)]
+N_REC_FIXED = 10
+NY = 2 * NQ + 2 * NA
+NMASS = MASS_ROWS.shape[0]
+KKT_MAX = 12
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+
+@njit(**_JIT)
+def _gauss_solve(A, n):
+    """A[:n, n] <- A[:n, :n]^-1 A[:n, n] by Gaussian elimination with partial pivoting; False if singular."""
+    for c in range(n):
+        piv, best = c, abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > best:
+                piv, best = r, abs(A[r, c])
+        if not best > 1e-300:
+            return False
+        if piv != c:
+            for j in range(c, n + 1):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, n + 1):
+                    A[r, j] -= f * A[c, j]
+    for c in range(n - 1, -1, -1):
+        s = A[c, n]
+        for j in range(c + 1, n):
+            s -= A[c, j] * A[j, n]
+        A[c, n] = s / A[c, c]
+    return True
+
+
+@njit(**_JIT)
+def _workspace_dyn():
+    """Scratch of the right-hand side: (M|f of the massive tree, x of it, constraint Jacobian, its
+    Jdot v, KKT system, accelerations, multipliers + locked forces, f over all coordinates, constraint points)."""
+    return (np.empty((NVD, NVD + 1)), np.empty(2 * NVD), np.empty((3 * NPK, NQ)), np.empty(3 * NPK),
+            np.empty((KKT_MAX, KKT_MAX + 1)), np.empty(NQ), np.empty(NQ + 4), np.empty(NQ), np.empty((NPK, 3)))
+
+
+@njit(**_JIT)
+def _kkt(mode, q, v, Mf, Jk, bk, A, f, stab, target, Pk):
+    """Fill A with the phase's constrained system (free coordinates, then constraint rows); its size."""
+    nf, nc = NFREE[mode], NCONS[mode]
+    for a in range(nf):
+        i = FREE[mode, a]
+        for b in range(nf):
+            j = FREE[mode, b]
+            A[a, b] = Mf[i, j] if (i < NVD and j < NVD) else 0.0
+        A[a, nf + nc] = f[i]
+    if nc > 0:
+        kin_point_jacobians_into(q, Jk)
+        kin_point_bias_into(q, v, bk)
+        if stab > 0.0:
+            kin_points_into(q, Pk)
+        for c in range(nc):
+            ra, rb = CONS_A[mode, c], CONS_B[mode, c]
+            for a in range(nf):
+                i = FREE[mode, a]
+                jc = Jk[ra, i] - (Jk[rb, i] if rb >= 0 else 0.0)
+                A[a, nf + c] = -jc
+                A[nf + c, a] = jc
+            for c2 in range(nc):
+                A[nf + c, nf + c2] = 0.0
+            rhs = -(bk[ra] - (bk[rb] if rb >= 0 else 0.0))
+            if stab > 0.0:  # Baumgarte: phi'' + 2 a phi' + a^2 phi = 0 on the constraint
+                jv = 0.0
+                for i in range(NQ):
+                    jv += (Jk[ra, i] - (Jk[rb, i] if rb >= 0 else 0.0)) * v[i]
+                pa = Pk[ra // 3, ra % 3] - (Pk[rb // 3, rb % 3] if rb >= 0 else 0.0)
+                phi = pa - target[c]
+                rhs -= 2.0 * stab * jv + stab * stab * phi
+            A[nf + c, nf + nc] = rhs
+    return nf + nc
+
+
+@njit(**_JIT)
+def _accel(t, y, p, mode, W, tau, qb, vb):
+    """Accelerations (W[5]), multipliers then the generalized force holding each locked
+    coordinate (W[6]: [lambda (NCONS), Q over coordinates 0..NQ-1 from index 4]), efforts tau.
+    False if the constrained system is singular."""
+    Mf, x6, Jk, bk, A, acc, lam, f, Pk = W
+    for i in range(NQ):
+        qb[i] = y[i]
+        vb[i] = y[NQ + i]
+    for i in range(NVD):
+        x6[i] = y[i]
+        x6[NVD + i] = y[NQ + i]
+    dyn_dynamics_into(x6, Mf)
+    control(t, qb, vb, p, mode, tau)
+    for i in range(NQ):
+        f[i] = Mf[i, NVD] if i < NVD else 0.0
+    for a in range(NA):
+        f[ACT[a]] += tau[a]
+    n = _kkt(mode, qb, vb, Mf, Jk, bk, A, f, STABILIZATION, p[I_TOE:I_TOE + 4], Pk)
+    if not _gauss_solve(A, n):
+        return False
+    nf, nc = NFREE[mode], NCONS[mode]
+    for i in range(NQ):
+        acc[i] = 0.0
+    for a in range(nf):
+        acc[FREE[mode, a]] = A[a, n]
+    for c in range(4):
+        lam[c] = A[nf + c, n] if c < nc else 0.0
+    for i in range(NQ):  # generalized force on coordinate i that the rest of the equations leave: M qdd - f
+        s = -f[i]
+        if i < NVD:
+            for j in range(NVD):
+                s += Mf[i, j] * acc[j]
+        for c in range(nc):
+            ra, rb = CONS_A[mode, c], CONS_B[mode, c]
+            s -= (Jk[ra, i] - (Jk[rb, i] if rb >= 0 else 0.0)) * lam[c]
+        lam[4 + i] = s
+    return True
+
+
+@njit(inline="always", **_JIT)
+def rhs_into(t, y, p, out, r, W, tau, qb, vb):
+    """out[r] <- dy/dt in the phase p[I_MODE] (inlined into _stages)."""
+    mode = int(p[I_MODE])
+    if not _accel(t, y, p, mode, W, tau, qb, vb):
+        for i in range(out.shape[1]):
+            out[r, i] = np.nan
+        return
+    acc = W[5]
+    for i in range(NQ):
+        out[r, i] = y[NQ + i]
+        out[r, NQ + i] = acc[i]
+    for a in range(NA):
+        pw = tau[a] * y[NQ + ACT[a]]
+        out[r, 2 * NQ + a] = max(0.0, pw)
+        out[r, 2 * NQ + NA + a] = pw
+
+
+@njit(**_JIT)
+def _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
+    """Everything the guards read at state y: accelerations and multipliers (in W), points Pd,
+    and F = [ground reaction on the robot, total (3)]; False if singular."""
+    if not _accel(t, y, p, mode, W, tau, qb, vb):
+        return False
+    acc = W[5]
+    dyn_points_into(qb[:NVD], Pd)
+    dyn_point_jacobians_into(qb[:NVD], Jd)
+    dyn_point_bias_into(qb[:NVD], vb[:NVD], bd)
+    for c in range(3):
+        F[c] = 0.0
+    for k in range(NMASS):
+        pt = MASS_ROWS[k]
+        for c in range(3):
+            a = bd[3 * pt + c]
+            for j in range(NVD):
+                a += Jd[3 * pt + c, j] * acc[j]
+            F[c] += MASSES[k] * a
+    F[2] += TOTAL_MASS * GRAVITY
+    return True
+
+
+@njit(**_JIT)
+def _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g):
+    if not _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
+        for k in range(NG):
+            g[k] = np.nan
+        return False
+    guards(mode, qb, vb, Pd, W[6], F, tau, p, g)
+    return True
+
+
+@njit(**_JIT)
+def _is_active(mode, k, struck, cleared):
+    if not ACTIVE[mode, k]:
+        return False
+    if ACTION[k] == A_END:
+        return struck
+    if ACTION[k] == A_STRIKE:
+        return cleared and not struck
+    if ACTION[k] == A_CLEAR:
+        return not (cleared or struck)
+    return True
+
+
+@njit(**_JIT)
+def _locate(t, R, h, ga, gb, p, mode, k, tol_th, ys, ws):
+    """theta in (0, 1] where guard k reaches zero on the step's dense output (Illinois)."""
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    a, b, fa, fb = 0.0, 1.0, ga, gb
+    side = 0
+    for _ in range(100):
+        if b - a <= tol_th:
+            break
+        th = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        if not (a < th < b):
+            th = 0.5 * (a + b)
+        _rk_dense(R, th, ys)
+        _guard_values(t + th * h, ys, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
+        fs = gs[k]
+        if fs > 0.0:
+            a, fa = th, fs
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = th, fs
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if fs == 0.0:
+            break
+    return b
+
+
+@njit(**_JIT)
+def _impulse(mode, qn, pimp, W, vout):
+    """Post-impact velocities vout (NQ) in phase ``mode`` on the tree at qn for the generalized
+    momentum pimp (NVD; none on the massless coordinates): [M_FF -J_F^T; J_F 0] [v; Lambda] =
+    [p_F; 0], the impulses Lambda into W[6][:NCONS]. False if singular."""
+    Mf, x6, Jk, bk, A, acc, lam, f, Pk = W
+    for i in range(NVD):
+        x6[i] = qn[i]
+        x6[NVD + i] = 0.0
+    dyn_dynamics_into(x6, Mf)
+    for i in range(NQ):
+        f[i] = pimp[i] if i < NVD else 0.0
+    nf, nc = NFREE[mode], NCONS[mode]
+    for a in range(nf):
+        i = FREE[mode, a]
+        for b in range(nf):
+            j = FREE[mode, b]
+            A[a, b] = Mf[i, j] if (i < NVD and j < NVD) else 0.0
+        A[a, nf + nc] = f[i]
+    if nc > 0:
+        kin_point_jacobians_into(qn, Jk)
+        for c in range(nc):
+            ra, rb = CONS_A[mode, c], CONS_B[mode, c]
+            for a in range(nf):
+                i = FREE[mode, a]
+                jc = Jk[ra, i] - (Jk[rb, i] if rb >= 0 else 0.0)
+                A[a, nf + c] = -jc
+                A[nf + c, a] = jc
+            for c2 in range(nc):
+                A[nf + c, nf + c2] = 0.0
+            A[nf + c, nf + nc] = 0.0
+    n = nf + nc
+    if not _gauss_solve(A, n):
+        return False
+    for i in range(NQ):
+        vout[i] = 0.0
+    for a in range(nf):
+        vout[FREE[mode, a]] = A[a, n]
+    for c in range(4):
+        lam[c] = A[nf + c, n] if c < nc else 0.0
+    return True
+
+
+@njit(**_JIT)
+def _kinetic(q6, v, W):
+    Mf, x6 = W[0], W[1]
+    for i in range(NVD):
+        x6[i] = q6[i]
+        x6[NVD + i] = v[i]
+    dyn_dynamics_into(x6, Mf)
+    e = 0.0
+    for i in range(NVD):
+        s = 0.0
+        for j in range(NVD):
+            s += Mf[i, j] * v[j]
+        e += 0.5 * v[i] * s
+    return e
+
+
+@njit(**_JIT)
+def _strike(y, p, ws, ys, Jd_old, T):
+    """The strike at the pre-impact state y: the new tree's coordinates and the impact on the
+    open chain (the leading foot sticks, and the trailing toe stays), into ys.
+    Returns (phase after it, kinetic energy lost, ok)."""
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    for i in range(NQ):
+        qb[i] = y[i]
+        vb[i] = y[NQ + i]
+    dyn_points_into(qb[:NVD], Pd)
+    dyn_point_jacobians_into(qb[:NVD], Jd_old)
+    ke0 = _kinetic(qb[:NVD], vb[:NVD], W)
+    qn = ys[:NQ]
+    strike_coordinates(qb, Pd, p, qn, T)  # also sets p[I_TOE:I_TOE + 4], the trailing toe's place
+    dyn_point_jacobians_into(qn[:NVD], Jd)
+    dyn_points_into(qn[:NVD], Pd)
+    pm = np.zeros(NVD)  # generalized momentum of the pre-impact motion on the new tree
+    for k in range(NMASS):
+        po, pn = MASS_ROWS[k], MASS_ROWS[MIRROR[k]]
+        vo = np.zeros(3)
+        for c in range(3):
+            s = 0.0
+            for j in range(NVD):
+                s += Jd_old[3 * po + c, j] * vb[j]
+            vo[c] = s
+        for c in range(3):
+            u = T[c, 0] * vo[0] + T[c, 1] * vo[1] + T[c, 2] * vo[2]
+            for j in range(NVD):
+                pm[j] += MASSES[k] * Jd[3 * pn + c, j] * u
+    imp = p[I_IMPULSE]
+    if imp != 0.0:  # a lateral impulse on the pelvis at the strike, along its axis (toward its left)
+        pr, pl = PELVIS_ROWS[0], PELVIS_ROWS[1]
+        e = np.zeros(3)
+        nrm = 0.0
+        for c in range(3):
+            e[c] = Pd[pl, c] - Pd[pr, c]
+            nrm += e[c] * e[c]
+        nrm = np.sqrt(nrm)
+        for c in range(3):
+            for j in range(NVD):
+                pm[j] += imp * e[c] / nrm * 0.5 * (Jd[3 * pr + c, j] + Jd[3 * pl + c, j])
+    vn = ys[NQ:2 * NQ]
+    # Every strike enters double support: the trailing toe is held through the impact too (its
+    # massless foot, pressed by the ankle's push-off torque, follows the ground). Its vertical
+    # impulse is W[6][2] (it may come out pulling; double support then ends by the toe-off
+    # guard as soon as the toe's force is not positive).
+    if not _impulse(DS, qn, pm, W, vn):
+        return DS, np.nan, False
+    ke1 = _kinetic(qn[:NVD], vn[:NVD], W)
+    return DS, ke0 - ke1, True
+
+
+@njit(**_JIT)
+def _heel_down(y, ws):
+    """The stance heel lands again (SS2 -> SS1): inelastic, the foot's pitch rate to zero."""
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    for i in range(NQ):
+        qb[i] = y[i]
+        vb[i] = y[NQ + i]
+    Mf, x6 = W[0], W[1]
+    for i in range(NVD):
+        x6[i] = qb[i]
+        x6[NVD + i] = vb[i]
+    dyn_dynamics_into(x6, Mf)
+    pm = np.zeros(NVD)
+    for i in range(NVD):
+        s = 0.0
+        for j in range(NVD):
+            s += Mf[i, j] * vb[j]
+        pm[i] = s
+    y[0] = 0.0
+    qn = y[:NQ].copy()
+    vn = np.empty(NQ)
+    ok = _impulse(SS1, qn, pm, W, vn)
+    for i in range(NQ):
+        y[NQ + i] = vn[i]
+    return ok
+
+
+@njit(**_JIT)
+def _workspace(n_trace):
+    return ((_workspace_dyn(), np.empty(NA), np.empty(NQ), np.empty(NQ), np.empty((NPD, 3)),
+             np.empty((3 * NPD, NVD)), np.empty(3 * NPD), np.empty(3), np.empty(NG)),
+            np.empty((16, NY)), np.empty((8, NY)), np.empty((6, NY)), np.empty((2, NG)), np.empty(NG, np.bool_),
+            np.empty((3 * NPD, NVD)), np.empty((3, 3)), np.empty((max(n_trace, 1), 2 + NY)), np.zeros(4))
+
+
+@njit(**_JIT)
+def _trace_row(t, mode, y, trace, info):
+    k = int(info[1])
+    if k < trace.shape[0]:
+        trace[k, 0] = t
+        trace[k, 1] = mode
+        for i in range(NY):
+            trace[k, 2 + i] = y[i]
+        info[1] = k + 1
+
+
+@njit(**_JIT)
+def _step(x, p, settings, record, x_next, wsall, tracing):
+    """One step from the section state x (mid-stance) to the next; returns (status, reason, steps)."""
+    ws, K, R, V, G, armed, Jd_old, T, trace, info = wsall
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
+    g0, g1 = G[0], G[1]
+    tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
+    record[:] = np.nan
+    for i in range(x.shape[0]):
+        x_next[i] = x[i]
+    start_state(x, p, y)
+    for i in range(2 * NQ, NY):
+        y[i] = 0.0
+    mode = SS1
+    p[I_MODE] = mode
+    p[I_STRUCK] = 0.0
+    struck = False
+    cleared = False
+    p[I_CLEARED] = 0.0
+    t = 0.0
+    t_mode = np.zeros(3)
+    t_enter = 0.0
+    heel_rose, ds_entered = 0.0, 0.0
+    length, width, loss = np.nan, np.nan, np.nan
+    if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
+        return SOLVER_FAILURE, R_SINGULAR, 0
+    if g0[HEEL_GUARD] <= 0.0:  # the heel is unloaded already: start on the toe
+        mode = SS2
+        p[I_MODE] = mode
+        heel_rose = 1.0
+        _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
+    if g0[CLEAR_GUARD] <= 0.0 and g0[STRIKE_GUARD] > 0.0:  # the swing foot starts ahead and clear
+        cleared = True
+        p[I_CLEARED] = 1.0
+    for k in range(NG):
+        armed[k] = g0[k] > 0.0
+    _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, W, tau, qb, vb)
+    if tracing:
+        info[1] = 0.0
+        _trace_row(t, mode, y, trace, info)
+    steps = 0
+    rejected = False
+    while True:
+        if steps >= budget:
+            return SOLVER_FAILURE, R_BUDGET, steps
+        if t >= t_max:
+            return FALL, R_STALL, steps
+        h = min(h, h_max, t_max - t)
+        _rk_step(t, y, h, p, K, ytmp, y1, W, tau, qb, vb)
+        e = _rk_error(y, y1, h, K, tol)
+        if not np.isfinite(e):
+            h *= 0.25
+            if h < h_min:
+                return SOLVER_FAILURE, R_NONFINITE, steps
+            continue
+        if e > 1.0:
+            h *= max(0.2, SAFETY * e ** -EXPO)
+            rejected = True
+            if h < h_min:
+                return SOLVER_FAILURE, R_MIN_STEP, steps
+            continue
+        steps += 1
+        if steps == 2:
+            info[0] = h
+        _guard_values(t + h, y1, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g1)
+        first, th_first = -1, 1.0
+        have_dense = False
+        for k in range(NG):
+            if armed[k] and _is_active(mode, k, struck, cleared) and g1[k] <= 0.0:
+                if not have_dense:
+                    _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, W, tau, qb, vb)
+                    have_dense = True
+                th = _locate(t, R, h, g0[k], g1[k], p, mode, k, 1e-13, ye, ws)
+                if first < 0 or th < th_first:
+                    first, th_first = k, th
+        if first < 0:
+            t += h
+            y[:] = y1
+            K[0, :] = K[FSAL, :]
+            if tracing:
+                _trace_row(t, mode, y, trace, info)
+            for k in range(NG):
+                armed[k] = armed[k] or g1[k] > 0.0
+            g0[:] = g1
+            grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
+            h *= min(1.0, grow) if rejected else grow
+            rejected = False
+            continue
+        # the event: reach it by a step of exactly that length
+        s_first = th_first * h
+        _rk_step(t, y, s_first, p, K, ytmp, ye, W, tau, qb, vb)
+        t += s_first
+        y[:] = ye
+        if tracing:
+            _trace_row(t, mode, y, trace, info)
+        _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g1)
+        for k in range(NG):  # a fall that coincides with the event is still a fall
+            if IS_FALL[k] and armed[k] and _is_active(mode, k, struck, cleared) and g1[k] <= 0.0:
+                return FALL, k, steps
+        act = ACTION[first]
+        t_mode[mode] += t - t_enter
+        t_enter = t
+        if act == A_FALL:
+            return FALL, first, steps
+        if act == A_END:
+            if mode != SS1:
+                return FALL, NG + N_STRIKE_CHECKS, steps  # mid-stance on the toe: no section state
+            section_state(y, x_next)
+            record[0], record[1], record[2], record[3], record[4] = t, length, width, length / t, loss
+            record[5], record[6], record[7] = t_mode[0], t_mode[1], t_mode[2]
+            record[8], record[9] = heel_rose, ds_entered
+            for a in range(NA):
+                record[N_REC_FIXED + a] = y[2 * NQ + a]
+            return STEP, 0, steps
+        if act == A_CLEAR:
+            for i in range(NQ):
+                qb[i] = y[i]
+            dyn_points_into(qb[:NVD], Pd)
+            check = strike_check(qb, Pd, p)
+            if check > 0:
+                return FALL, NG + check - 1, steps
+            cleared = True
+            p[I_CLEARED] = 1.0
+        elif act == A_STRIKE:
+            for i in range(NQ):
+                qb[i] = y[i]
+            dyn_points_into(qb[:NVD], Pd)
+            length, width = step_geometry(Pd)
+            for i in range(NY):
+                ytmp[i] = y[i]
+            mode, loss, ok = _strike(ytmp, p, ws, y1, Jd_old, T)
+            if not ok:
+                return SOLVER_FAILURE, R_SINGULAR, steps
+            for i in range(2 * NQ):
+                y[i] = y1[i]
+            struck = True
+            p[I_STRUCK] = 1.0
+            if mode == DS:
+                ds_entered = 1.0
+        elif act == A_TO_SS2:
+            mode = SS2
+            heel_rose = 1.0
+        elif act == A_TO_SS1:  # toe-off: the trailing foot becomes the swing foot, held to its leg
+            mode = SS1
+            y[NQ + C1_INDEX] = 0.0
+            y[NQ + C2_INDEX] = 0.0
+        elif act == A_HEEL_DOWN:
+            mode = SS1
+            if not _heel_down(y, ws):
+                return SOLVER_FAILURE, R_SINGULAR, steps
+        p[I_MODE] = mode
+        if tracing:
+            _trace_row(t, mode, y, trace, info)
+        if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
+            return SOLVER_FAILURE, R_SINGULAR, steps
+        if mode == SS1 and g0[HEEL_GUARD] <= 0.0:  # lands (or leaves double support) with the heel unloaded
+            mode = SS2
+            heel_rose = 1.0
+            p[I_MODE] = mode
+            _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
+        for k in range(NG):
+            armed[k] = g0[k] > 0.0
+        _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, W, tau, qb, vb)
+        rejected = False
+
+
+@njit(**_JIT)
+def _rk_step(t, y, h, p, K, ytmp, y1, W, tau, qb, vb):
+    _stages(t, y, h, p, K, 1, FSAL + 1, ytmp, y1, W, tau, qb, vb)
+
+
+@njit(**_JIT)
+def step(x, p, settings, record):
+    x_next = np.empty(x.shape[0])
+    wsall = _workspace(0)
+    status, reason, steps = _step(x, p, settings, record, x_next, wsall, False)
+    return x_next, status, reason, steps
+
+
+@njit(**_JIT)
+def step_trace(x, p, settings, record, max_rows):
+    """step, with a row [t, phase, y] at the start, after every accepted integrator step and at every event."""
+    x_next = np.empty(x.shape[0])
+    wsall = _workspace(max_rows)
+    status, reason, steps = _step(x, p, settings, record, x_next, wsall, True)
+    info = wsall[-1]
+    return x_next, status, reason, wsall[-2][:int(info[1])].copy()
+
+
+@njit(**_JIT)
+def step_probe(x, p, settings):
+    wsall = _workspace(0)
+    status, _, _ = _step(x, p, settings, np.empty(N_REC_FIXED + NA), np.empty(x.shape[0]), wsall, False)
+    return status, wsall[-1][0]
+
+
+@njit(**_JIT)
+def phase_quantities(t, y, p, mode, out):
+    """At one state: out = [accelerations (NQ), multipliers + locked forces (NQ + 4), ground reaction (3),
+    efforts (NA), guard values (NG)] (for tests and plots)."""
+    wsall = _workspace(0)
+    ws = wsall[0]
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    p[I_MODE] = mode
+    ok = _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
+    o = 0
+    for i in range(NQ):
+        out[o + i] = W[5][i]
+    o += NQ
+    for i in range(NQ + 4):
+        out[o + i] = W[6][i]
+    o += NQ + 4
+    for c in range(3):
+        out[o + c] = F[c]
+    o += 3
+    for a in range(NA):
+        out[o + a] = tau[a]
+    o += NA
+    for k in range(NG):
+        out[o + k] = gs[k]
+    return ok
+
+
+@njit(**_JIT)
+def strike_map(y, p, out):
+    """The strike alone at a pre-impact state y (2 NQ): out <- [q, v] after it; returns (phase, loss, ok)."""
+    wsall = _workspace(0)
+    ws = wsall[0]
+    yy = np.zeros(NY)
+    yy[:2 * NQ] = y[:2 * NQ]
+    mode, loss, ok = _strike(yy, p, ws, out, wsall[6], wsall[7])
+    return mode, loss, ok

@@ -1,0 +1,273 @@
+"""The 3-D walker of Kim & Collins' once-per-step balance study (robot ``walker3d``).
+
+The model (its tree, coordinates and sign convention) is in ``plants.walker3d_model``; this
+module holds its parameters, the phases of a step, the low-level control and the kernels the
+modal engine (``plants.engines.modal``) compiles.
+
+A step runs from mid-stance (the Poincare section: the hip over the stance ankle, the stance
+foot flat) to the next mid-stance of the other leg:
+
+    SS1 (foot flat, 3 DOF) --heel force 0--> SS2 (on the toe, 4 DOF) --swing sole at the
+    ground--> strike: inelastic impact, legs swap (mirror) --> DS (leading foot flat,
+    trailing toe pivoting in pitch and yaw: 1 DOF as the joints are described, not the
+    study's 2) --trailing toe force 0--> SS1 --hip over the ankle--> section
+
+A strike can come from SS1 too; the heel can land again (SS2 -> SS1, inelastic); when the
+trailing toe's impulse at the strike would pull, double support is skipped.
+
+Section state ``x = [ankle roll ai, hip flexion hf, stance hip abduction j1, ankle pitch
+rate, ankle roll rate, hip flexion rate]`` (ankle pitch is 0 there by definition; the foot is
+flat). Once-per-step inputs ``u = [phi_hf (hip flexion target), phi_ha (swing hip abduction,
+set at mid-stance), ankle roll Kp, ankle roll Kd, tau_p (push-off torque offset)]``.
+Disturbances ``w = [height of the ground patch under the next footfall (m), lateral impulse
+on the pelvis at the strike (N s)]``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import walker3d_model as model
+from .hybrid import Guard, WalkingRobot
+from .params import Interval, Options, param
+from .registry import ROBOTS
+
+TP, AP, AI, J1, HF, J2, C1, C2 = range(8)
+ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
+DS, SS1, SS2 = 0, 1, 2
+
+# p = [constants (N_CONST), u (5), w (2), scratch]
+N_CONST = 14
+I_U = N_CONST
+I_D = I_U + 5
+I_IMPULSE = I_D + 1
+I_MODE = I_D + 2
+I_STRUCK = I_D + 3
+I_CLEARED = I_D + 4
+I_TOE = I_D + 5  # 4 floats: the trailing toe's place in double support, then the toe line's level (0)
+N_SCRATCH = 3 + 4
+
+# dynamics-plant points (model.points()[3:]): indices used by the kernels
+P_HEEL, P_ANKLE, P_HIP, P_SW_ANKLE, P_SW_X, P_SW_Y, P_PELVIS_R, P_PELVIS_L = 0, 1, 2, 3, 4, 5, 6, 7
+
+
+@dataclass
+class Walker3dParams:
+    """The study's model (section 1 of the spec); values it does not state are marked chosen."""
+
+    pelvis_mass: float = param(54.0, "kg", Interval(0, None, "neither"), "head, arms and trunk")
+    pelvis_inertia: float = param(10.0, "kg m^2", Interval(0, None, "neither"),
+                                  "about the roll and yaw axes; none about the hip axis (chosen: see plants/walker3d_model.py)")
+    hip_width: float = param(0.30, "m", Interval(0, None, "neither"), "between the hip joints")
+    leg_mass: float = param(10.0, "kg", Interval(0, None, "neither"), "")
+    leg_length: float = param(1.0, "m", Interval(0, None, "neither"), "hip to ankle")
+    leg_com_from_hip: float = param(0.30, "m", Interval(0, None), "")
+    leg_inertia: float = param(10.0 / 12.0, "kg m^2", Interval(0, None, "neither"),
+                               "chosen: transverse, about the leg's centre of mass, that of a uniform slender rod of the leg's mass "
+                               "and length (m L^2 / 12); none about the leg's own axis")
+    heel_to_toe: float = param(0.25, "m", Interval(0, None, "neither"), "")
+    ankle_to_toe: float = param(0.19, "m", Interval(0, None, "neither"), "horizontal")
+    sole_to_ankle: float = param(0.09, "m", Interval(0, None, "neither"), "")
+    foot_width: float = param(0.10, "m", Interval(0, None, "neither"), "for the centre-of-pressure check only")
+    gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "")
+    hip_kp: float = param(150.0, "N m/rad", Interval(0, None), "chosen: hip flexion PD toward phi_hf, the high-gain law")
+    hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen")
+    ankle_stiffness: float = param(400.0, "N m/rad", Interval(0, None), "chosen: k_ank of the push-off law")
+    ankle_rest_angle: float = param(0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)")
+    pushoff_rate_width: float = param(0.1, "rad/s", Interval(0, None, "neither"),
+                                      "chosen: max(0, sign(rate)) of the push-off law is smoothed as (1 + tanh(rate / this)) / 2")
+    roll_rest_angle: float = param(0.0, "rad", Interval(-1, 1), "theta0 of the ankle roll law (the limit cycle's, after heel strike)")
+    roll_rest_rate: float = param(0.0, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law")
+    min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)")
+    min_strike_distance: float = param(0.05, "m", Interval(0, None),
+                                       "chosen: the swing foot can strike only once its ankle is this far ahead of the stance ankle and its "
+                                       "sole has been above the ground (scuffing before that is ignored: straight legs pass the swing sole "
+                                       "through the ground's height)")
+    max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
+    constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
+    gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
+    target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
+    target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
+    target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
+    x_guess: list[float] = param([0.10323, 0.00292, -0.07924, 1.21919, -0.07293, 6.42191], "rad, rad/s", None, "section state guess")
+    u_guess: list[float] = param([0.72088, -0.07924, 0.0, 0.0, 1.08675], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
+
+
+_HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
+
+
+def control(t, q, v, p, mode, tau):
+    """Efforts on [ankle pitch, ankle roll, hip flexion, trailing roll, trailing pitch] (N m)."""
+    kp, kd, k_ank, th0, width = p[0], p[1], p[2], p[3], p[4]
+    tau[2] = -kp * (q[4] - p[I_U]) - kd * v[4]
+    # stance ankle: plantarflexion angle -ap; the plantarflexor torque acts on the leg along -ap
+    rate = -v[1]
+    tpf = -k_ank * (-q[1] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_U + 4]
+    tau[0] = -tpf
+    tau[1] = -p[I_U + 2] * (q[2] - p[5]) - p[I_U + 3] * (v[2] - p[6])
+    if mode == 0:  # double support: the trailing ankle (plantarflexion angle c2) pushes too
+        rate = v[7]
+        tau[4] = -k_ank * (q[7] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_U + 4]
+        tau[3] = 0.0
+    else:
+        tau[3] = 0.0
+        tau[4] = 0.0
+
+
+def guards(mode, q, v, P, lam, F, tau, p, g):
+    """Guard values (fire going from > 0 to <= 0), in the order of Walker3d.guards_spec."""
+    g[0] = P[1, 0] - P[2, 0]  # mid-stance: the hip passes over the stance ankle
+    g[1] = P[3, 2] - p[9] - p[I_D]  # swing sole (held level) above the ground patch
+    heel = lam[4 + 0] / p[7]  # the force holding the toe pitch at 0, as the heel's vertical force
+    g[2] = heel
+    g[3] = lam[2]  # double support: the trailing toe's vertical force
+    g[4] = q[0]  # on the toe: the heel's pitch back to 0 (the heel lands)
+    g[5] = P[1, 0] + p[12] - P[3, 0]  # the swing ankle gets min_strike_distance ahead of the stance ankle
+    g[6] = F[2] - heel  # foot flat: the toe's share of the vertical force
+    g[7] = F[2]  # any load at all on the stance foot
+    # lateral centre of pressure under the stance foot from the ankle roll torque (the foot is massless)
+    pitch = q[0] + q[1]
+    ex, ez = math.cos(pitch), -math.sin(pitch)
+    den = ex * F[2] - ez * F[0]
+    cop = (tau[1] - ex * P[1, 2] * F[1]) / den if den > 0.0 else 1e9
+    g[8] = p[10] - abs(cop)
+    g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[11]
+
+
+def start_state(x, p, y):
+    for i in range(16):
+        y[i] = 0.0
+    y[2], y[4], y[3] = x[0], x[1], x[2]
+    y[5] = p[I_U + 1]  # the swing hip abduction is set at mid-stance
+    y[8 + 1], y[8 + 2], y[8 + 4] = x[3], x[4], x[5]
+
+
+def section_state(y, x):
+    x[0], x[1], x[2] = y[2], y[4], y[3]
+    x[3], x[4], x[5] = y[8 + 1], y[8 + 2], y[8 + 4]
+
+
+def strike_coordinates(q, P, p, qn, T):
+    """The new tree's coordinates at the strike (the swing foot lands flat, yawed with its leg),
+    the map T of old-world vectors into the new (mirrored) world, and the trailing toe's place."""
+    ex0, ex1, ex2 = P[4, 0] - P[3, 0], P[4, 1] - P[3, 1], P[4, 2] - P[3, 2]
+    ey0, ey1, ey2 = P[5, 0] - P[3, 0], P[5, 1] - P[3, 1], P[5, 2] - P[3, 2]
+    ez1, ez2 = ex2 * ey0 - ex0 * ey2, ex0 * ey1 - ex1 * ey0
+    # R = [ex ey ez] = Rz(psi) Ry(theta) Rx(phi)
+    psi = math.atan2(ex1, ex0)
+    theta = math.asin(min(1.0, max(-1.0, -ex2)))
+    phi = math.atan2(ey2, ez2)
+    c, s = math.cos(psi), math.sin(psi)
+    T[0, 0], T[0, 1], T[0, 2] = c, s, 0.0
+    T[1, 0], T[1, 1], T[1, 2] = s, -c, 0.0
+    T[2, 0], T[2, 1], T[2, 2] = 0.0, 0.0, 1.0
+    tx, tz = p[8], -p[9]
+    toe0, toe1, toe2 = P[3, 0] + c * tx, P[3, 1] + s * tx, P[3, 2] + tz
+    for r in range(3):  # the old stance toe (the old origin) in the new frame
+        p[I_TOE + r] = -(T[r, 0] * toe0 + T[r, 1] * toe1 + T[r, 2] * toe2)
+    p[I_TOE + 3] = 0.0
+    qn[0], qn[1], qn[2] = 0.0, theta, -phi
+    qn[3], qn[4], qn[5] = q[5], -q[4], q[3]
+    qn[6], qn[7] = q[2], -q[1]
+
+
+def strike_check(q, P, p):
+    """At the swing_passed event (the swing ankle min_strike_distance ahead of the stance ankle): 0.
+
+    Straight legs of equal length pass the swing sole through the ground's height under the
+    hip, so scuffing is ignored: the strike guard only becomes active here and arms once the
+    sole is above the ground; a foot that never clears it ends the bout by another fall
+    (the pelvis comes down, or a stall), with the minimum clearance in the step's record.
+    """
+    return 0
+
+
+def step_geometry(P):
+    return P[3, 0] - P[1, 0], abs(P[3, 1] - P[1, 1])
+
+
+@ROBOTS.add("walker3d")
+class Walker3d(WalkingRobot):
+    """Kim & Collins' 3-D walker; simulated by the modal engine (``engine=compiled``)."""
+
+    Params = Walker3dParams
+    name = "walker3d"
+    modal = True
+    act = ACT
+    state_names = ("ankle_roll", "hip_flexion", "stance_abduction",
+                   "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+    coordinate_names = ("toe_pitch", "ankle_pitch", "ankle_roll", "stance_abduction", "hip_flexion", "swing_abduction",
+                        "trailing_roll", "trailing_pitch")
+    input_names = ("hip_flexion_target", "hip_abduction", "ankle_roll_kp", "ankle_roll_kd", "pushoff_torque")
+    disturbance_names = ("ground_height", "lateral_impulse")
+    joint_names = ("ankle_pitch", "ankle_roll", "hip", "trailing_ankle_roll", "trailing_ankle_pitch")
+    guards_spec = (
+        Guard("midstance", "section"), Guard("strike", "strike"), Guard("heel_rise", "phase"),
+        Guard("toe_off", "phase"), Guard("heel_down", "phase"), Guard("swing_passed", "phase"),
+        Guard("foot_tipped_back", "fall", "stance foot tipped onto its heel"),
+        Guard("lifted_off", "fall", "stance foot lifted off"),
+        Guard("cop_outside_foot", "fall", "centre of pressure left the foot"),
+        Guard("pelvis_low", "fall", "pelvis or a leg reached the ground"),
+    )
+    strike_fall_reasons = ("swing foot did not clear the ground",)
+    extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
+    # per phase (DS, SS1, SS2): which guards are active
+    active = (
+        (False, False, False, True, False, False, False, False, False, True),
+        (True, True, True, False, False, True, True, True, True, True),
+        (True, True, False, False, True, True, False, True, True, True),
+    )
+    free = ((AP, AI, HF, C1, C2), (AP, AI, HF), (TP, AP, AI, HF))
+    # double support: the trailing toe's x, y, z (point 0) and the toe line level (z of point 1 minus z of point 2)
+    constraints = (((0, -1), (1, -1), (2, -1), (5, 8)), (), ())
+    heel_guard = 2
+
+    def __init__(self, params: Walker3dParams | None = None):
+        super().__init__(params or Walker3dParams())
+        self.max_step_time = self.params.max_step_time
+
+    @property
+    def points(self):
+        return model.points(self.params)
+
+    def build_plant(self, trailing_foot: bool = False):
+        return model.build_plant(self.params, trailing_foot)
+
+    def build_single_support_plant(self):
+        return self.build_plant(False)
+
+    def build_impact_plant(self):
+        return self.build_plant(False)
+
+    def impact_embedding(self):
+        raise NotImplementedError("walker3d: the strike re-roots the tree (strike_coordinates), no linear embedding")
+
+    def leg_swap(self):
+        raise NotImplementedError("walker3d: the leg swap is part of strike_coordinates")
+
+    def constants(self) -> np.ndarray:
+        p = self.params
+        return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
+                         p.roll_rest_angle, p.roll_rest_rate, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
+                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity])
+
+    kernel_scratch = N_SCRATCH
+
+    def u_guess(self) -> np.ndarray:
+        return np.asarray(self.params.u_guess, float)
+
+    @property
+    def targets(self) -> tuple[float, float, float]:
+        p = self.params
+        return p.target_speed[p.gait], p.target_step_length[p.gait], p.target_step_width
+
+    control = staticmethod(control)
+    guards = staticmethod(guards)
+    start_state = staticmethod(start_state)
+    section_state = staticmethod(section_state)
+    strike_coordinates = staticmethod(strike_coordinates)
+    strike_check = staticmethod(strike_check)
+    step_geometry = staticmethod(step_geometry)
+    step_start = None
