@@ -91,8 +91,8 @@ class Walker3dParams:
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
-    x_guess: list[float] = param([0.10323, 0.00292, -0.07924, 1.21919, -0.07293, 6.42191], "rad, rad/s", None, "section state guess")
-    u_guess: list[float] = param([0.72088, -0.07924, 0.0, 0.0, 1.08675], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
+    x_guess: list[float] = param([0.1032, 0.00324, -0.07924, 1.21895, -0.07297, 6.41977], "rad, rad/s", None, "section state guess")
+    u_guess: list[float] = param([0.72064, -0.07924, 0.0, 0.0, 0.8199], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
 
 
 _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}

@@ -90,7 +90,7 @@ N_CONSTRAINT_POINTS = 3  # points 0..2 (their own generated module: the double-s
 MASS_POINTS = (9, 10, 11, 12, 13, 14)
 # After the strike the legs change roles and the world is mirrored: mass point k of the old
 # tree is mass point MIRROR_MASS[k] of the new one (the pelvis' right point becomes the left).
-MIRROR_MASS = {9: 9, 10: 10, 11: 13, 12: 14, 13: 11, 14: 12}
+MIRROR_MASS = {9: 10, 10: 9, 11: 13, 12: 14, 13: 11, 14: 12}
 
 
 def mass_of_points(p) -> np.ndarray:

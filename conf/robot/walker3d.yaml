@@ -39,5 +39,5 @@ params:
   target_step_width: 0.15    # m, the study's nominal (0.20 in walker3d_wide)
   # Guess of the section state [ankle roll, hip flexion, stance hip abduction, ankle pitch rate, ankle roll rate,
   # hip flexion rate] and inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]: the normal gait found with these values
-  x_guess: [0.10323, 0.00292, -0.07924, 1.21919, -0.07293, 6.42191]
-  u_guess: [0.72088, -0.07924, 0.0, 0.0, 1.08675]
+  x_guess: [0.1032, 0.00324, -0.07924, 1.21895, -0.07297, 6.41977]
+  u_guess: [0.72064, -0.07924, 0.0, 0.0, 0.8199]

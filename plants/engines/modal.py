@@ -189,6 +189,16 @@ class ModalStepMap(StepMap):
                 "heel_fz": np.where(mode != 2, lam[:, 4] / heel_lever, 0.0),
                 "guards": out[:, 2 * nq + 7 + na:], "multipliers": lam}
 
+    def strike(self, y_pre, u, w, hold_trailing: bool = True):
+        """The strike alone at a pre-impact [q, v]: (post-impact [q, v], T (old-world vectors into the
+        new mirrored world), phase after it, kinetic energy lost (J), p with the trailing toe's place)."""
+        p = self.kernel_params(u, w)
+        out, T = np.empty(2 * self.module.NQ), np.empty((3, 3))
+        mode, loss, ok = self.module.strike_map(np.asarray(y_pre, float), p, out, T, bool(hold_trailing))
+        if not ok:
+            raise RuntimeError("the strike's constrained impact is singular")
+        return out, T, int(mode), float(loss), p
+
     def trace(self, x, u, w, max_rows: int = 20000):
         """(rows [t, phase, q (8), v (8), positive work (5), net work (5)], x_next, StepInfo, p)."""
         rec = np.empty(self._nrec)

@@ -312,7 +312,7 @@ def _kinetic(q6, v, W):
 
 
 @njit(**_JIT)
-def _strike(y, p, ws, ys, Jd_old, T):
+def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
     """The strike at the pre-impact state y: the new tree's coordinates and the impact on the
     open chain (the leading foot sticks, and the trailing toe stays), into ys.
     Returns (phase after it, kinetic energy lost, ok)."""
@@ -357,10 +357,11 @@ def _strike(y, p, ws, ys, Jd_old, T):
     # massless foot, pressed by the ankle's push-off torque, follows the ground). Its vertical
     # impulse is W[6][2] (it may come out pulling; double support then ends by the toe-off
     # guard as soon as the toe's force is not positive).
-    if not _impulse(DS, qn, pm, W, vn):
-        return DS, np.nan, False
+    mode = DS if hold_trailing else SS1
+    if not _impulse(mode, qn, pm, W, vn):
+        return mode, np.nan, False
     ke1 = _kinetic(qn[:NVD], vn[:NVD], W)
-    return DS, ke0 - ke1, True
+    return mode, ke0 - ke1, True
 
 
 @njit(**_JIT)
@@ -540,7 +541,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             length, width = step_geometry(Pd)
             for i in range(NY):
                 ytmp[i] = y[i]
-            mode, loss, ok = _strike(ytmp, p, ws, y1, Jd_old, T)
+            mode, loss, ok = _strike(ytmp, p, ws, y1, Jd_old, T, True)
             if not ok:
                 return SOLVER_FAILURE, R_SINGULAR, steps
             for i in range(2 * NQ):
@@ -634,11 +635,12 @@ def phase_quantities(t, y, p, mode, out):
 
 
 @njit(**_JIT)
-def strike_map(y, p, out):
-    """The strike alone at a pre-impact state y (2 NQ): out <- [q, v] after it; returns (phase, loss, ok)."""
+def strike_map(y, p, out, T, hold_trailing):
+    """The strike alone at a pre-impact state y (2 NQ): out <- [q, v] after it, T <- the map of old-world
+    vectors into the new world; hold_trailing=False: the leading foot alone sticks (single contact).
+    Returns (phase, kinetic energy lost, ok)."""
     wsall = _workspace(0)
     ws = wsall[0]
     yy = np.zeros(NY)
     yy[:2 * NQ] = y[:2 * NQ]
-    mode, loss, ok = _strike(yy, p, ws, out, wsall[6], wsall[7])
-    return mode, loss, ok
+    return _strike(yy, p, ws, out, wsall[6], T, hold_trailing)

@@ -1,0 +1,253 @@
+"""The 3-D walker (plants/walker3d.py): its generated model against Drake, the phases' constraints
+and contact forces, the strike (re-rooting, mirror, momentum), energy balance, gaits and falls."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plants import Outcome, Walker3d
+from plants import walker3d_model as wm
+from plants.engines import make_step_map
+
+TOL = 1e-10  # integrator tolerance of these tests
+
+
+@pytest.fixture(scope="module")
+def walker():
+    robot = Walker3d()
+    return robot, make_step_map(robot, "compiled", tolerance=TOL)
+
+
+@pytest.fixture(scope="module")
+def gait(walker):
+    from pipeline.walker_stages import find_gait
+
+    robot, sm = walker
+    x, u, info, r, n, _ = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
+    tr, x_next, info_t, p = sm.trace(x, u, sm.zero_disturbance())
+    return x, u, info, tr, p
+
+
+def _drake(robot, trailing_foot=False):
+    plant = robot.build_plant(trailing_foot)
+    return plant, plant.CreateDefaultContext()
+
+
+def _positions(plant, ctx, q, points):
+    import numpy as np
+
+    plant.SetPositions(ctx, q)
+    return np.array([plant.CalcPointsPositions(ctx, plant.GetBodyByName(pt.body).body_frame(), np.array(pt.offset),
+                                               plant.world_frame())[:, 0] for pt in points])
+
+
+def test_generated_dynamics_and_mass_points_match_drake(walker):
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    robot, sm = walker
+    plant, ctx = _drake(robot)
+    m = sm.module
+    rng = np.random.default_rng(0)
+    pts = robot.points
+    for _ in range(5):
+        q, v = rng.normal(size=6) * 0.4, rng.normal(size=6)
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        D = np.empty((6, 7))
+        m.dyn_dynamics_into(np.concatenate([q, v]), D)
+        M = plant.CalcMassMatrix(ctx)
+        rhs = plant.CalcGravityGeneralizedForces(ctx) - plant.CalcBiasTerm(ctx)
+        assert np.max(np.abs(D[:, :6] - M)) < 1e-12 * np.max(np.abs(M))
+        assert np.max(np.abs(D[:, 6] - rhs)) < 1e-10 * max(1.0, np.max(np.abs(rhs)))
+        Ms = sum(mass * (J.T @ J) for mass, J in (
+            (mk, plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, plant.GetBodyByName(pts[k].body).body_frame(),
+                                                          np.array(pts[k].offset), plant.world_frame(), plant.world_frame()))
+            for mk, k in zip(wm.mass_of_points(robot.params), wm.MASS_POINTS)))
+        assert np.max(np.abs(Ms - M)) < 1e-12 * np.max(np.abs(M))  # the mass points are equimomental
+
+
+def test_phase_sequence_and_gait_targets(gait, walker):
+    robot, _ = walker
+    x, u, info, tr, p = gait
+    assert info.ok and info.speed == pytest.approx(1.25, rel=1e-6) and info.step_length == pytest.approx(0.70, rel=1e-6)
+    assert info.step_width == pytest.approx(0.15, rel=1e-6)
+    phases = [int(tr[0, 1])] + [int(b) for a, b in zip(tr[:-1, 1], tr[1:, 1]) if a != b]
+    assert phases == [1, 2, 0, 1]  # foot flat -> heel rise -> strike, double support -> toe-off -> mid-stance
+    assert info.extras["heel_rose"] == 1.0 and info.extras["time_double_support"] > 0.0
+
+
+def test_constraints_hold_in_every_phase(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    kin, kctx = _drake(robot, True)
+    pts = robot.points[:3]
+    q, v = tr[:, 2:10], tr[:, 10:18]
+    ss1, ss2, ds = tr[:, 1] == 1, tr[:, 1] == 2, tr[:, 1] == 0
+    assert np.all(v[:, [wm.J1, wm.J2]] == 0.0)  # the abductions are rigid within a step
+    assert np.all(q[ss1 | ds, wm.TP] == 0.0) and np.all(v[ss1 | ds, wm.TP] == 0.0)  # foot flat
+    assert np.all(q[ss2, wm.TP] >= 0.0)  # on the toe: the heel above the ground
+    target = p[robot_slot("I_TOE"):robot_slot("I_TOE") + 3]
+    worst = 0.0
+    for row in np.flatnonzero(ds):
+        P = _positions(kin, kctx, q[row], pts)
+        worst = max(worst, np.max(np.abs(P[0] - target)), abs(P[1, 2] - P[2, 2]))
+    assert ds.sum() > 5 and worst < 1e-8, f"double-support constraint residual {worst:.2e}"
+
+
+def robot_slot(name):
+    from plants import walker3d
+
+    return getattr(walker3d, name)
+
+
+def test_contact_forces_vanish_where_their_guards_fire(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    Q = sm.quantities(tr, p)
+    weight = 74.0 * 9.81
+    ph = tr[:, 1].astype(int)
+    heel_rise = np.flatnonzero((ph[:-1] == 1) & (ph[1:] == 2))[0]  # last foot-flat row: the heel's force there
+    toe_off = np.flatnonzero((ph[:-1] == 0) & (ph[1:] == 1))[0]
+    assert abs(Q["heel_fz"][heel_rise]) < 1e-7 * weight
+    assert abs(Q["trailing_toe_fz"][toe_off]) < 1e-7 * weight
+    assert np.all(Q["heel_fz"][ph == 1][:-1] > 0.0) or np.all(Q["heel_fz"][ph == 1] >= -1e-7 * weight)
+    assert np.all(Q["trailing_toe_fz"][ph == 0][:-1] > 0.0)  # pushing throughout double support
+    assert np.all(Q["ground_reaction"][:, 2] > 0.0)
+
+
+def _mass_state(robot, q, v):
+    """Positions and velocities (world) of the mass points at [q, v] of the dynamics tree."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    plant, ctx = _drake(robot)
+    plant.SetPositions(ctx, q[:6])
+    out = []
+    for k in wm.MASS_POINTS:
+        pt = robot.points[k]
+        f = plant.GetBodyByName(pt.body).body_frame()
+        r = plant.CalcPointsPositions(ctx, f, np.array(pt.offset), plant.world_frame())[:, 0]
+        J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, np.array(pt.offset), plant.world_frame(), plant.world_frame())
+        out.append((r, J @ v[:6]))
+    return out
+
+
+def _pre_impact(tr):
+    i = np.flatnonzero((tr[:-1, 1] == 2) & (tr[1:, 1] == 0))[0]
+    return tr[i, 2:18]
+
+
+def test_strike_re_roots_and_mirrors_the_tree(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    y = _pre_impact(tr)
+    post, T, phase, loss, p2 = sm.strike(y, u, sm.zero_disturbance())
+    assert phase == 0 and loss > 0.0
+    assert np.allclose(T @ T.T, np.eye(3), atol=1e-14) and np.linalg.det(T) == pytest.approx(-1.0)  # a mirror
+    assert np.allclose(T[2], [0, 0, 1], atol=1e-15)  # vertical kept
+    old = _mass_state(robot, y[:8], y[8:])
+    new = _mass_state(robot, post[:8], post[8:])
+    mirror = wm.MIRROR_MASS  # the legs change roles; the pelvis' sides swap
+    idx = {k: i for i, k in enumerate(wm.MASS_POINTS)}
+    origin = None
+    for k in wm.MASS_POINTS:
+        r_old, r_new = old[idx[k]][0], new[idx[mirror[k]]][0]
+        o = r_old - T.T @ r_new  # the new origin in the old world: the same for every body
+        origin = o if origin is None else origin
+        assert np.max(np.abs(o - origin)) < 1e-12
+    # the new origin is the leading toe, on the ground; the trailing toe is where the old stance toe was
+    assert abs(origin[2]) < 1e-9
+    kin, kctx = _drake(robot, True)
+    P = _positions(kin, kctx, post[:8], robot.points[:3])
+    assert np.max(np.abs(P[0] - T @ (np.zeros(3) - origin))) < 1e-12
+    assert abs(P[1, 2] - P[2, 2]) < 1e-12
+
+
+def test_single_contact_impact_conserves_angular_momentum_about_the_landing_ankle(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    y = _pre_impact(tr)
+    post, T, phase, loss, _ = sm.strike(y, u, sm.zero_disturbance(), hold_trailing=False)
+    assert phase == 1 and loss > 0.0
+    masses = wm.mass_of_points(robot.params)
+    idx = {k: i for i, k in enumerate(wm.MASS_POINTS)}
+    mirror = [idx[wm.MIRROR_MASS[k]] for k in wm.MASS_POINTS]
+    old = _mass_state(robot, y[:8], y[8:])
+    new = _mass_state(robot, post[:8], post[8:])
+    plant, ctx = _drake(robot)
+    ankle = _positions(plant, ctx, post[:6], [robot.points[4]])[0]
+    ap = post[wm.AP]
+    axes = [np.array([0.0, 1.0, 0.0]), np.array([np.cos(ap), 0.0, -np.sin(ap)])]  # the ankle's pitch and roll axes
+    H_pre = sum(masses[i] * np.cross(new[mirror[i]][0] - ankle, T @ old[i][1]) for i in range(6))
+    H_post = sum(masses[j] * np.cross(new[j][0] - ankle, new[j][1]) for j in range(6))
+    for a in axes:
+        assert H_post @ a == pytest.approx(H_pre @ a, abs=1e-10 * np.linalg.norm(H_pre))
+    # the foot takes an impulse: linear momentum is not conserved, kinetic energy is lost
+    assert loss > 0.0
+
+
+def test_energy_balance_over_a_step(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    plant, ctx = _drake(robot)
+
+    def energy(row):
+        plant.SetPositions(ctx, row[2:8])
+        plant.SetVelocities(ctx, row[10:16])
+        return plant.CalcKineticEnergy(ctx) + plant.CalcPotentialEnergy(ctx)
+
+    na = len(robot.joint_names)
+    net = tr[-1, 18 + na:18 + 2 * na].sum()
+    change = energy(tr[-1]) - energy(tr[0])
+    assert change == pytest.approx(net - info.impact_loss, abs=1e-6 * (abs(net) + info.impact_loss))
+    # and phase by phase, away from the strike: dE = work
+    ph = tr[:, 1]
+    cuts = [0] + [i + 1 for i in range(len(tr) - 1) if ph[i] != ph[i + 1]] + [len(tr)]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b - a < 3:
+            continue
+        w = tr[b - 1, 18 + na:18 + 2 * na].sum() - tr[a, 18 + na:18 + 2 * na].sum()
+        assert energy(tr[b - 1]) - energy(tr[a]) == pytest.approx(w, abs=1e-6 * (abs(w) + 1.0))
+
+
+def test_the_gait_is_a_fixed_point_of_the_mirrored_map(gait, walker):
+    """Every step is simulated in its stance leg's frame with the world mirrored at each strike,
+    so left and right steps are mirror images exactly when the section state repeats."""
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    x1, i1 = sm.step(x, u, sm.zero_disturbance())
+    x2, i2 = sm.step(x1, u, sm.zero_disturbance())
+    assert np.max(np.abs(x1 - x)) < 1e-8 and np.max(np.abs(x2 - x)) < 1e-8
+    assert i1.period == pytest.approx(i2.period, abs=1e-9)
+
+
+@pytest.mark.parametrize("w", [[0.08, 0.0], [0.05, 0.0], [-0.08, 0.0]])  # steps up and down at every footfall
+def test_large_disturbances_fall_with_a_reason(gait, walker, w):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    z, steps = x, 0
+    for _ in range(20):
+        z, i = sm.step(z, u, np.array(w, float))
+        if not i.ok:
+            break
+        steps += 1
+    assert i.outcome is Outcome.FALL and i.reason, (steps, i)
+    valid = {g.reason for g in robot.guards_spec if g.kind == "fall"} | set(robot.strike_fall_reasons) | set(robot.extra_fall_reasons) | {"stall"}
+    assert i.reason in valid
+
+
+def test_slow_gait_and_wide_steps(walker):
+    from pipeline.walker_stages import find_gait
+    from plants import Walker3dParams
+
+    for params, width in ((dict(gait="slow"), 0.15), (dict(target_step_width=0.20), 0.20)):
+        robot = Walker3d(Walker3dParams(**params))
+        sm = walker[1]
+        sm_robot = sm.robot
+        sm.robot = robot  # same model (the targets differ only)
+        try:
+            x, u, info, r, n, _ = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
+        finally:
+            sm.robot = sm_robot
+        v, L, W = robot.targets
+        assert info.speed == pytest.approx(v, rel=1e-6) and info.step_length == pytest.approx(L, rel=1e-6)
+        assert info.step_width == pytest.approx(width, rel=1e-6)
