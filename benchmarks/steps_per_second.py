@@ -12,6 +12,12 @@ error of the state after the strike, over several starts near the limit cycle, a
 Drake engine at accuracy 1e-13. Prints one table and the ratios.
 
     python benchmarks/steps_per_second.py [--robot compass_gait] [--quick]
+    python benchmarks/steps_per_second.py --robot walker3d [--quick]
+
+walker3d (a step with several contact phases, on the modal form of the compiled engine) has
+no Drake engine yet, so its achieved accuracy is measured against the same engine at
+tolerance 1e-13, and it is timed step by step from Python (its engine has no compiled bout
+loop yet; the call costs tens of microseconds against a step of about a millisecond).
 """
 from __future__ import annotations
 
@@ -110,6 +116,43 @@ def best_at(rows, target):
     return max(ok, key=lambda r: r["steps_per_s"]) if ok else None
 
 
+def walker3d(seconds: float) -> None:
+    from pipeline.walker_stages import find_gait
+
+    robot = make_robot("walker3d")
+    t0 = time.perf_counter()
+    ref = make_step_map(robot, "compiled", tolerance=1e-13)
+    info = ref.module.BUILD_INFO
+    print(f"modal compiled engine for walker3d: build (generation + compile, or cache load) {time.perf_counter() - t0:.1f} s; "
+          f"generation {info['dynamics']['generate_seconds'] + info['constraints']['generate_seconds']:.2f} s (0 = from the cache)")
+    sm = make_step_map(robot, "compiled")  # the engine's default tolerance, as the pipeline's limit-cycle stage
+    x, u, gi, r, n, sec = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
+    print(f"gait search from the config's guess: {sec:.2f} s, {n} steps simulated, residual {r:.1e}")
+    rng = np.random.default_rng(0)
+    w = ref.zero_disturbance()
+    starts = [x + 1e-3 * rng.standard_normal(len(x)) * np.array([1, 1, 0, 5, 5, 5]) for _ in range(6)]
+    refs = [ref.step(z, u, w)[0] for z in starts]
+    rows = []
+    for method, tol in [(mt, m * 10.0 ** -k) for mt in ("dop853", "dp5") for k in range(4, 11) for m in (3.0, 1.0)]:
+        e = make_step_map(robot, "compiled", tolerance=tol, method=method)
+        err = achieved_error(lambda z: e.step(z, u, w)[0], starts, refs)
+
+        def bout(n=30):
+            z = x
+            for _ in range(n):
+                z, i = e.step(z, u, w)
+            return n
+
+        rows.append({"setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": timed(bout, seconds)})
+    print(f"\n{'setting':28s} {'achieved error':>15s} {'steps/s':>12s}")
+    for r_ in rows:
+        print(f"{r_['setting']:28s} {r_['error']:15.2e} {r_['steps_per_s']:12.1f}")
+    for target in (1e-6, 1e-8):
+        b = best_at(rows, target)
+        print(f"at achieved accuracy <= {target:g}: " + (f"{b['steps_per_s']:.0f} steps/s ({b['setting']}, error {b['error']:.1e})" if b else "not reached"))
+    print("Drake engine: not available for walker3d (its contact phases are simulated by the compiled engine only)")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--robot", default="compass_gait")
@@ -120,6 +163,9 @@ def main():
     except (AttributeError, OSError):
         pass
     seconds = 0.3 if args.quick else 1.5
+    if args.robot == "walker3d":
+        walker3d(seconds)
+        return
     robot = make_robot(args.robot)
     t0 = time.perf_counter()
     compiled = make_step_map(robot, "compiled", tolerance=1e-12)

@@ -76,7 +76,7 @@ class Walker3dParams:
     hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen")
     ankle_stiffness: float = param(400.0, "N m/rad", Interval(0, None), "chosen: k_ank of the push-off law")
     ankle_rest_angle: float = param(0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)")
-    pushoff_rate_width: float = param(0.1, "rad/s", Interval(0, None, "neither"),
+    pushoff_rate_width: float = param(1.0, "rad/s", Interval(0, None, "neither"),
                                       "chosen: max(0, sign(rate)) of the push-off law is smoothed as (1 + tanh(rate / this)) / 2")
     roll_rest_angle: float = param(0.0, "rad", Interval(-1, 1), "theta0 of the ankle roll law (the limit cycle's, after heel strike)")
     roll_rest_rate: float = param(0.0, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law")
@@ -91,8 +91,8 @@ class Walker3dParams:
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
-    x_guess: list[float] = param([0.1032, 0.00324, -0.07924, 1.21895, -0.07297, 6.41977], "rad, rad/s", None, "section state guess")
-    u_guess: list[float] = param([0.72064, -0.07924, 0.0, 0.0, 0.8199], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
+    x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
+    u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
 
 
 _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
@@ -211,6 +211,7 @@ class Walker3d(WalkingRobot):
         Guard("cop_outside_foot", "fall", "centre of pressure left the foot"),
         Guard("pelvis_low", "fall", "pelvis or a leg reached the ground"),
     )
+    force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     strike_fall_reasons = ("swing foot did not clear the ground",)
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active

@@ -25,7 +25,9 @@ params:
   ankle_stiffness: 400.0     # N m/rad; chosen: k_ank of the push-off law (about 5.4 N m/rad/kg, the order of the
                              # human ankle's quasi-stiffness in stance; the heel then rises in late stance)
   ankle_rest_angle: 0.15     # rad of plantarflexion; chosen: theta0 of the push-off law
-  pushoff_rate_width: 0.1    # rad/s; chosen: max(0, sign(rate)) of the push-off law smoothed as (1 + tanh(rate/0.1))/2
+  pushoff_rate_width: 1.0    # rad/s; chosen: max(0, sign(rate)) of the push-off law smoothed as (1 + tanh(rate/1.0))/2.
+                             # Chosen for integration speed: 0.1 gave 1,900 steps/s at 1e-6 in the benchmark, 1.0 gives
+                             # about 2,200; the gait barely changes (tau_p 0.82 -> 1.15 N m), push-off rates are several rad/s
   roll_rest_angle: 0.0       # rad; theta0 of the ankle roll law (nominal Kp = Kd = 0: it does not act on the gait)
   roll_rest_rate: 0.0        # rad/s; thetadot0
   min_pelvis_height: 0.6     # m; chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)
@@ -39,5 +41,5 @@ params:
   target_step_width: 0.15    # m, the study's nominal (0.20 in walker3d_wide)
   # Guess of the section state [ankle roll, hip flexion, stance hip abduction, ankle pitch rate, ankle roll rate,
   # hip flexion rate] and inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]: the normal gait found with these values
-  x_guess: [0.1032, 0.00324, -0.07924, 1.21895, -0.07297, 6.41977]
-  u_guess: [0.72064, -0.07924, 0.0, 0.0, 0.8199]
+  x_guess: [0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408]
+  u_guess: [0.720897, -0.079243, 0.0, 0.0, 1.148873]

@@ -57,10 +57,6 @@ DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
 N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
 
-_E1, _E3, _E4, _E5, _E6, _E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
-                                22.0 / 525.0, -1.0 / 40.0)
-
-
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
@@ -194,18 +190,6 @@ def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
 
 
 @njit(**_JIT)
-def _dp5_error(y, y1, h, K, tol):
-    """RMS of the embedded 4th-order error estimate, scaled by tol (1 + |y|)."""
-    m = y.shape[0]
-    e = 0.0
-    for i in range(m):
-        err = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i] + _E6 * K[5, i] + _E7 * K[6, i])
-        sc = tol + tol * max(abs(y[i]), abs(y1[i]))
-        e += (err / sc) ** 2
-    return np.sqrt(e / m)
-
-
-@njit(**_JIT)
 def _guard_values(y, p, pts, g, qb, vb):
     """g <- the guards at state y (pts, qb, vb are scratch: the guard points, q and v)."""
     for i in range(NQ):
@@ -214,30 +198,6 @@ def _guard_values(y, p, pts, g, qb, vb):
         vb[i] = y[NQ + i]
     ss_points_into(qb, pts)
     guards(qb, vb, pts, p, g)
-
-
-# Dormand-Prince continuous extension (Hairer, Norsett & Wanner), order 4.
-_D1, _D3, _D4 = -12715105075.0 / 11282082432.0, 87487479700.0 / 32700410799.0, -10690763975.0 / 1880347072.0
-_D5, _D6, _D7 = 701980252875.0 / 199316789632.0, -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
-
-
-@njit(**_JIT)
-def _dp5_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb):
-    """R[0..4] such that y(t + theta h) = R0 + th (R1 + (1 - th) (R2 + th (R3 + (1 - th) R4)))."""
-    for i in range(y.shape[0]):
-        d = y1[i] - y[i]
-        b = h * K[0, i] - d
-        R[0, i] = y[i]
-        R[1, i] = d
-        R[2, i] = b
-        R[3, i] = d - h * K[6, i] - b
-        R[4, i] = h * (_D1 * K[0, i] + _D3 * K[2, i] + _D4 * K[3, i] + _D5 * K[4, i] + _D6 * K[5, i] + _D7 * K[6, i])
-
-
-@njit(**_JIT)
-def _dp5_dense(R, th, out):
-    for i in range(out.shape[0]):
-        out[i] = R[0, i] + th * (R[1, i] + (1.0 - th) * (R[2, i] + th * (R[3, i] + (1.0 - th) * R[4, i])))
 
 
 @njit(**_JIT)

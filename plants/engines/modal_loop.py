@@ -11,8 +11,12 @@ that defines, for one robot,
     NCONS, CONS_A, CONS_B         per phase: constraint rows of the constraint points' stacked
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
-    dyn_dynamics_into, dyn_points_into, dyn_point_jacobians_into, dyn_point_bias_into
-                                  the massive tree (codegen, coordinates 0..NVD-1)
+    FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
+    dyn_dynamics_into, dyn_points_into
+                                  the massive tree (codegen, coordinates 0..NVD-1): dynamics, tracked points
+    mass_point_jacobians_into, mass_point_bias_into
+                                  the mass points alone on it (their own generated module: the ground
+                                  reaction and the strike's momentum need nothing else)
     kin_points_into, kin_point_jacobians_into, kin_point_bias_into
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
@@ -182,21 +186,26 @@ def _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
     and F = [ground reaction on the robot, total (3)]; False if singular."""
     if not _accel(t, y, p, mode, W, tau, qb, vb):
         return False
+    _reaction(W, qb, vb, Pd, Jd, bd, F)
+    return True
+
+
+@njit(**_JIT)
+def _reaction(W, qb, vb, Pd, Jd, bd, F):
+    """Points Pd and the ground reaction F at [qb, vb] with the accelerations already in W[5]."""
     acc = W[5]
     dyn_points_into(qb[:NVD], Pd)
-    dyn_point_jacobians_into(qb[:NVD], Jd)
-    dyn_point_bias_into(qb[:NVD], vb[:NVD], bd)
+    mass_point_jacobians_into(qb[:NVD], Jd)
+    mass_point_bias_into(qb[:NVD], vb[:NVD], bd)
     for c in range(3):
         F[c] = 0.0
     for k in range(NMASS):
-        pt = MASS_ROWS[k]
         for c in range(3):
-            a = bd[3 * pt + c]
+            a = bd[3 * k + c]
             for j in range(NVD):
-                a += Jd[3 * pt + c, j] * acc[j]
+                a += Jd[3 * k + c, j] * acc[j]
             F[c] += MASSES[k] * a
     F[2] += TOTAL_MASS * GRAVITY
-    return True
 
 
 @njit(**_JIT)
@@ -207,6 +216,17 @@ def _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g):
         return False
     guards(mode, qb, vb, Pd, W[6], F, tau, p, g)
     return True
+
+
+@njit(**_JIT)
+def _kinematic_guard_values(y, p, mode, W, tau, qb, vb, Pd, F, g):
+    """The guards at state y from positions and velocities alone: right for the guards that do not
+    read forces (FORCE_GUARD false); the others' values are stale."""
+    for i in range(NQ):
+        qb[i] = y[i]
+        vb[i] = y[NQ + i]
+    dyn_points_into(qb[:NVD], Pd)
+    guards(mode, qb, vb, Pd, W[6], F, tau, p, g)
 
 
 @njit(**_JIT)
@@ -235,7 +255,10 @@ def _locate(t, R, h, ga, gb, p, mode, k, tol_th, ys, ws):
         if not (a < th < b):
             th = 0.5 * (a + b)
         _rk_dense(R, th, ys)
-        _guard_values(t + th * h, ys, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
+        if FORCE_GUARD[k]:
+            _guard_values(t + th * h, ys, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
+        else:
+            _kinematic_guard_values(ys, p, mode, W, tau, qb, vb, Pd, F, gs)
         fs = gs[k]
         if fs > 0.0:
             a, fa = th, fs
@@ -321,15 +344,15 @@ def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
         qb[i] = y[i]
         vb[i] = y[NQ + i]
     dyn_points_into(qb[:NVD], Pd)
-    dyn_point_jacobians_into(qb[:NVD], Jd_old)
+    mass_point_jacobians_into(qb[:NVD], Jd_old)
     ke0 = _kinetic(qb[:NVD], vb[:NVD], W)
     qn = ys[:NQ]
     strike_coordinates(qb, Pd, p, qn, T)  # also sets p[I_TOE:I_TOE + 4], the trailing toe's place
-    dyn_point_jacobians_into(qn[:NVD], Jd)
+    mass_point_jacobians_into(qn[:NVD], Jd)
     dyn_points_into(qn[:NVD], Pd)
     pm = np.zeros(NVD)  # generalized momentum of the pre-impact motion on the new tree
     for k in range(NMASS):
-        po, pn = MASS_ROWS[k], MASS_ROWS[MIRROR[k]]
+        po, pn = k, MIRROR[k]
         vo = np.zeros(3)
         for c in range(3):
             s = 0.0
@@ -351,7 +374,7 @@ def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
         nrm = np.sqrt(nrm)
         for c in range(3):
             for j in range(NVD):
-                pm[j] += imp * e[c] / nrm * 0.5 * (Jd[3 * pr + c, j] + Jd[3 * pl + c, j])
+                pm[j] += imp * e[c] / nrm * 0.5 * (Jd[c, j] + Jd[3 + c, j])  # mass points 0, 1: the pelvis
     vn = ys[NQ:2 * NQ]
     # Every strike enters double support: the trailing toe is held through the impact too (its
     # massless foot, pressed by the ankle's push-off torque, follows the ground). Its vertical
@@ -394,9 +417,9 @@ def _heel_down(y, ws):
 @njit(**_JIT)
 def _workspace(n_trace):
     return ((_workspace_dyn(), np.empty(NA), np.empty(NQ), np.empty(NQ), np.empty((NPD, 3)),
-             np.empty((3 * NPD, NVD)), np.empty(3 * NPD), np.empty(3), np.empty(NG)),
+             np.empty((3 * NMASS, NVD)), np.empty(3 * NMASS), np.empty(3), np.empty(NG)),
             np.empty((16, NY)), np.empty((8, NY)), np.empty((6, NY)), np.empty((2, NG)), np.empty(NG, np.bool_),
-            np.empty((3 * NPD, NVD)), np.empty((3, 3)), np.empty((max(n_trace, 1), 2 + NY)), np.zeros(4))
+            np.empty((3 * NMASS, NVD)), np.empty((3, 3)), np.empty((max(n_trace, 1), 2 + NY)), np.zeros(4))
 
 
 @njit(**_JIT)
@@ -475,7 +498,15 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         steps += 1
         if steps == 2:
             info[0] = h
-        _guard_values(t + h, y1, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g1)
+        # the step's last stage (FSAL) was f(t + h, y1): W holds its accelerations, multipliers
+        # and efforts, so the guards at y1 need only the points and the ground reaction
+        if not np.isfinite(K[FSAL, NQ]):
+            return SOLVER_FAILURE, R_SINGULAR, steps
+        for i in range(NQ):
+            qb[i] = y1[i]
+            vb[i] = y1[NQ + i]
+        _reaction(W, qb, vb, Pd, Jd, bd, F)
+        guards(mode, qb, vb, Pd, W[6], F, tau, p, g1)
         first, th_first = -1, 1.0
         have_dense = False
         for k in range(NG):
@@ -608,30 +639,33 @@ def step_probe(x, p, settings):
 
 
 @njit(**_JIT)
-def phase_quantities(t, y, p, mode, out):
-    """At one state: out = [accelerations (NQ), multipliers + locked forces (NQ + 4), ground reaction (3),
-    efforts (NA), guard values (NG)] (for tests and plots)."""
+def trace_quantities(trace, p, out):
+    """Per trace row [t, phase, y]: out = [accelerations (NQ), multipliers + locked forces (NQ + 4),
+    ground reaction (3), efforts (NA), guard values (NG)] (for tests and plots). p[I_MODE] is changed."""
     wsall = _workspace(0)
-    ws = wsall[0]
-    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
-    p[I_MODE] = mode
-    ok = _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
-    o = 0
-    for i in range(NQ):
-        out[o + i] = W[5][i]
-    o += NQ
-    for i in range(NQ + 4):
-        out[o + i] = W[6][i]
-    o += NQ + 4
-    for c in range(3):
-        out[o + c] = F[c]
-    o += 3
-    for a in range(NA):
-        out[o + a] = tau[a]
-    o += NA
-    for k in range(NG):
-        out[o + k] = gs[k]
-    return ok
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = wsall[0]
+    y = np.empty(NY)
+    for k in range(trace.shape[0]):
+        mode = int(trace[k, 1])
+        for i in range(NY):
+            y[i] = trace[k, 2 + i]
+        p[I_MODE] = mode
+        _guard_values(trace[k, 0], y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, gs)
+        o = 0
+        for i in range(NQ):
+            out[k, o + i] = W[5][i]
+        o += NQ
+        for i in range(NQ + 4):
+            out[k, o + i] = W[6][i]
+        o += NQ + 4
+        for c in range(3):
+            out[k, o + c] = F[c]
+        o += 3
+        for a in range(NA):
+            out[k, o + a] = tau[a]
+        o += NA
+        for j in range(NG):
+            out[k, o + j] = gs[j]
 
 
 @njit(**_JIT)
