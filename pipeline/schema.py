@@ -229,9 +229,6 @@ def validate(cfg: Any) -> StudyConfig:
     if not fits and getattr(robot_cls, "modal", False):
         # No once-per-step controller family for this robot yet (conf/controller): the run finds
         # its gait (limit cycle stage) and stops; the other groups are not used.
-        if study.engine.name != "compiled":
-            raise ConfigError(f"robot '{robot.name}' runs on engine=compiled only (the Drake reference engine does not "
-                              f"simulate its contact phases yet), got engine={study.engine.name}")
         study.limit_cycle_only = True
         return study
     if c.robot is not None and c.robot != robot.name:

@@ -123,6 +123,10 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     sm = ctx.step_map
     robot = sm.robot
     x, u = np.asarray(lc.summary["x_star"]), np.asarray(lc.summary["u_star"])
+    if not hasattr(sm, "trace"):  # the Drake reference engine has no trace: trace on the compiled engine
+        from plants.engines import make_step_map
+
+        sm = make_step_map(robot, "compiled")
     tr, x_next, info, p = sm.trace(x, u, sm.zero_disturbance())
     q_names = [f"q_{n}" for n in robot.coordinate_names]
     v_names = [f"v_{n}" for n in robot.coordinate_names]

@@ -93,7 +93,8 @@ class Guard:
     """A witness function of the step: it fires when its value goes from positive to <= 0."""
 
     name: str
-    kind: str  # "strike": ends the step and triggers the impact; "fall": ends the bout
+    kind: str  # "strike": ends the step and triggers the impact; "fall": ends the bout; for robots with
+    #            several contact phases also "section" (the step ends there) and "phase" (a contact change)
     reason: str = ""  # for a fall: the reason recorded
 
 
@@ -288,7 +289,7 @@ def check_step_map(step_map: StepMap, x0: np.ndarray | None = None, u: np.ndarra
     assert len(robot.state_names) % 2 == 0, "state_names must list q then v"
     assert len({g.name for g in robot.guards_spec}) == len(robot.guards_spec), "guard names repeat"
     assert sum(g.kind == "strike" for g in robot.guards_spec) == 1, "exactly one strike guard"
-    assert all(g.kind in ("strike", "fall") for g in robot.guards_spec), "guard kind: strike|fall"
+    assert all(g.kind in ("strike", "fall", "section", "phase") for g in robot.guards_spec), "guard kind: strike|fall|section|phase"
     x0 = robot.x_guess() if x0 is None else np.asarray(x0, float)
     assert x0.shape == (robot.nx,), f"x has shape {x0.shape}, expected ({robot.nx},)"
     u = step_map.zero_input() if u is None else np.asarray(u, float)

@@ -19,8 +19,7 @@ def test_default_config_validates():
 def test_a_robot_without_a_controller_family_stops_after_its_gait():
     study = validate(compose(["robot=walker3d"]))
     assert study.limit_cycle_only and study.robot_params.gait == "normal"
-    with pytest.raises(ConfigError, match="engine=compiled only"):
-        validate(compose(["robot=walker3d", "engine=drake"]))
+    assert validate(compose(["robot=walker3d", "engine=drake"])).limit_cycle_only  # the reference engine too
     with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
         validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
 

@@ -14,10 +14,25 @@ from conftest import robot_from_conf
 TIGHT = {"drake": {"accuracy": 1e-12}, "compiled": {"tolerance": 1e-12}}
 
 
+# A robot with several contact phases (walker3d) runs the Drake reference at accuracy 1e-10:
+# its Python phases cost about 2 s a step there (1e-12: several times that).
+TIGHT_MODAL = {"drake": {"accuracy": 1e-10}, "compiled": {"tolerance": 1e-12}}
+
+
+def _modal(robot) -> bool:
+    return getattr(robot, "modal", False)
+
+
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def engines(request):
     if getattr(ROBOTS[request.param], "modal", False):
-        pytest.skip(f"{request.param}: the Drake reference engine does not simulate its contact phases yet (issue 4)")
+        import yaml
+
+        from conftest import CONF
+
+        robot = make_robot(request.param, yaml.safe_load((CONF / "robot" / f"{request.param}.yaml").read_text())["params"])
+        u = robot.u_guess()
+        return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT_MODAL.items()}, u
     robot, u = robot_from_conf(request.param)
     return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}, u
 
@@ -26,8 +41,12 @@ def engines(request):
 def fixed_points(engines):
     robot, maps, u = engines
     out = {}
-    for name, sm in maps.items():
-        out[name] = fixed_point(sm, robot.x_guess(), u, sm.zero_disturbance(), tolerance=1e-11, max_iterations=20, fd_step=1e-6)
+    x0 = robot.x_guess()
+    for name in ("compiled", "drake"):  # the reference starts from the compiled engine's fixed point
+        sm = maps[name]
+        tol = 1e-10 if _modal(robot) and name == "drake" else 1e-11
+        out[name] = fixed_point(sm, x0, u, sm.zero_disturbance(), tolerance=tol, max_iterations=20, fd_step=1e-6)
+        x0 = out[name].x
     return out
 
 
@@ -59,16 +78,17 @@ def test_same_step_map_jacobian(engines, fixed_points):
 def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
     robot, maps, u = engines
     x_star = fixed_points["drake"].x
-    unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=30)
+    n, big = (6, 0.06) if _modal(robot) else (30, 0.1)
+    unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=n)
     results = {}
-    for magnitude in (0.0005, 0.1):
+    for magnitude in (0.0005, big):
         W = disturbance_matrix(GroundHeight(), robot.disturbance_names, unit, magnitude)
         for name, sm in maps.items():
             K = np.zeros((sm.nu, sm.nx))
             results[name, magnitude] = sm.bout(x_star, x_star, u, K, (-1e9, 1e9), np.arange(sm.nu), W)[:3]
-    for magnitude in (0.0005, 0.1):
+    for magnitude in (0.0005, big):
         assert results["drake", magnitude] == results["compiled", magnitude]
-    assert results["compiled", 0.1][1] is Outcome.FALL  # the large one falls, the small one walks
+    assert results["compiled", big][1] is Outcome.FALL  # the large one falls, the small one walks
     assert results["compiled", 0.0005][1] is Outcome.STEP
 
 

@@ -16,16 +16,18 @@ ENGINES: Registry = Registry("engine")
 def make_step_map(robot: WalkingRobot, engine: str = "compiled", **settings) -> StepMap:
     """The step map of ``robot`` on the named engine; ``settings`` are the engine's options.
 
-    A robot with several contact phases per step (``robot.modal``) runs on the modal form of
-    the compiled engine; the Drake reference engine does not simulate such robots yet.
+    A robot with several contact phases per step (``robot.modal``) runs on the modal forms of
+    the engines (``modal``: compiled, ``drake_modal``: the reference).
     """
     if getattr(robot, "modal", False):
-        if engine != "compiled":
-            raise ValueError(f"robot {robot.name!r} runs on engine=compiled only: the Drake reference engine "
-                             f"does not simulate its contact phases yet (got engine={engine!r})")
-        from .modal import ModalStepMap
+        if engine == "compiled":
+            from .modal import ModalStepMap
 
-        return ModalStepMap(robot, **settings)
+            return ModalStepMap(robot, **settings)
+        if engine == "drake":
+            from .drake_modal import DrakeModalStepMap
+
+            return DrakeModalStepMap(robot, **settings)
     return ENGINES[engine](robot, **settings)
 
 
