@@ -778,6 +778,19 @@ for fn in fns:
 """
 
 
+def compile_in_background(mod, functions: Sequence[str]):
+    """Start a Python process that compiles ``functions`` of the generated module ``mod`` into numba's
+    on-disk cache and return it (``Popen``; the caller waits for it). A process that needs them later
+    loads them from the cache instead of compiling them, if the worker got there first (numba writes
+    its cache files whole); otherwise it compiles them itself. Nothing is started on a cache hit."""
+    import subprocess
+
+    if mod.CODEGEN_INFO.get("cache_hit"):
+        return None
+    return subprocess.Popen([sys.executable, "-c", _WORKER, mod.CODEGEN_INFO["path"], mod.__name__, *functions],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
 def _compile_in_workers(path: Path, modname: str, ops: dict[str, int], workers: int) -> None:
     """Fill numba's cache for the module at ``path`` from ``workers`` processes (largest first)."""
     import subprocess

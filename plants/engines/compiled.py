@@ -47,10 +47,10 @@ def _array(name: str, a: np.ndarray, dtype: str = "np.float64") -> str:
     return f"{name} = np.array({np.asarray(a).tolist()!r}, dtype={dtype})\n"
 
 
-def _kernel_import(robot: WalkingRobot, kernel: str) -> str:
+def _kernel_import(robot: WalkingRobot, kernel: str, inline: str = "always") -> str:
     fn = getattr(type(robot), kernel)
     return (f"from {fn.__module__} import {fn.__name__} as _py_{kernel}\n"
-            f"{kernel} = njit(cache=True, error_model='numpy', inline='always')(_py_{kernel})\n")
+            f"{kernel} = njit(cache=True, error_model='numpy', inline={inline!r})(_py_{kernel})\n")
 
 
 METHODS = {"dp5": 0, "dop853": 1}
@@ -69,7 +69,10 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
     then the one call of the right-hand side, which is inlined there. The robot's dynamics
     thus appears once in the module (compile time), with no call per stage (run time).
     """
-    L = ["", _array("RK_C", C), "",
+    L = ["", _array("RK_C", C),
+         "# Stage bounds are passed as elements of this array, not as literals: numba compiles a",
+         "# function once per distinct literal argument, and _stages inlines the whole dynamics.",
+         "_ROWS = np.arange(32, dtype=np.int64)", "",
          "@njit(cache=True, error_model='numpy', nogil=True)",
          "def _stages(t, y, h, p, K, first, last, ytmp, y1, D, tau, qb, vb):",
          "    m = y.shape[0]",
@@ -175,7 +178,7 @@ def _dop853_source() -> str:
          jit,
          "def _dop853_dense_coefficients(t, y, y1, h, p, K, R, ytmp, D, tau, qb, vb):",
          '    """R[0..7] of the 7th-order continuous extension (three more stages into K[13..15])."""',
-         f"    _stages(t, y, h, p, K, {ns + 1}, {nx}, ytmp, ytmp, D, tau, qb, vb)",
+         f"    _stages(t, y, h, p, K, _ROWS[{ns + 1}], _ROWS[{nx}], ytmp, ytmp, D, tau, qb, vb)",
          "    m = y.shape[0]",
          "    for i in range(m):",
          "        dy = y1[i] - y[i]",

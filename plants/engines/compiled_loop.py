@@ -186,7 +186,7 @@ def rhs_into(t, y, p, out, r, D, tau, qb, vb):
 @njit(**_JIT)
 def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
     """One step of size h from (t, y) with K[0] = f(t, y): fills y1 and K[1..FSAL]."""
-    _stages(t, y, h, p, K, 1, FSAL + 1, ytmp, y1, D, tau, qb, vb)
+    _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, D, tau, qb, vb)
 
 
 @njit(**_JIT)
@@ -473,7 +473,7 @@ def _step(x, p, settings, record, x_next, ws):
     for i in range(n, m):
         y[i] = 0.0
     t = 0.0
-    _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, D, tau, qb, vb)  # K[0] = f(0, y)
+    _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, D, tau, qb, vb)  # K[0] = f(0, y)
     _guard_values(y, p, pts, g0, qb, vb)
     for k in range(NG):
         armed[k] = g0[k] > 0.0

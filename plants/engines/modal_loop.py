@@ -12,8 +12,8 @@ that defines, for one robot,
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
-    dyn_dynamics_into, dyn_points_into
-                                  the massive tree (codegen, coordinates 0..NVD-1): dynamics, tracked points
+    dyn_dynamics_into, dyn_mass_matrix_into, dyn_points_into
+                                  the massive tree (codegen, coordinates 0..NVD-1): dynamics, mass matrix, tracked points
     mass_point_jacobians_into, mass_point_bias_into
                                   the mass points alone on it (their own generated module: the ground
                                   reaction and the strike's momentum need nothing else)
@@ -40,6 +40,9 @@ STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE, R_SINGULAR = -1, -2, -3, -4, -5, -8
 A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_CLEAR = 0, 1, 2, 3, 4, 5, 6
 DS, SS1, SS2 = 0, 1, 2
+# Phases are passed to functions as elements of this array (see _ROWS in the integrator's source):
+# a literal argument would compile every phase's copy of the dynamics separately.
+_PHASE = np.array([DS, SS1, SS2], dtype=np.int64)
 SAFETY = 0.9
 # record = [period, step length, step width, speed, impact loss, time in DS, SS1, SS2,
 #           heel rose (0/1), double support entered (0/1), positive work per actuator (NA)]
@@ -280,11 +283,9 @@ def _impulse(mode, qn, pimp, W, vout):
     """Post-impact velocities vout (NQ) in phase ``mode`` on the tree at qn for the generalized
     momentum pimp (NVD; none on the massless coordinates): [M_FF -J_F^T; J_F 0] [v; Lambda] =
     [p_F; 0], the impulses Lambda into W[6][:NCONS]. False if singular."""
-    Mf, x6, Jk, bk, A, acc, lam, f, Pk = W
-    for i in range(NVD):
-        x6[i] = qn[i]
-        x6[NVD + i] = 0.0
-    dyn_dynamics_into(x6, Mf)
+    _, x6, Jk, bk, A, acc, lam, f, Pk = W
+    Mf = np.empty((NVD, NVD))
+    dyn_mass_matrix_into(qn[:NVD], Mf)  # not the fused dynamics: that is inlined where it runs every stage
     for i in range(NQ):
         f[i] = pimp[i] if i < NVD else 0.0
     nf, nc = NFREE[mode], NCONS[mode]
@@ -320,11 +321,8 @@ def _impulse(mode, qn, pimp, W, vout):
 
 @njit(**_JIT)
 def _kinetic(q6, v, W):
-    Mf, x6 = W[0], W[1]
-    for i in range(NVD):
-        x6[i] = q6[i]
-        x6[NVD + i] = v[i]
-    dyn_dynamics_into(x6, Mf)
+    Mf = np.empty((NVD, NVD))
+    dyn_mass_matrix_into(q6, Mf)
     e = 0.0
     for i in range(NVD):
         s = 0.0
@@ -380,7 +378,7 @@ def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
     # massless foot, pressed by the ankle's push-off torque, follows the ground). Its vertical
     # impulse is W[6][2] (it may come out pulling; double support then ends by the toe-off
     # guard as soon as the toe's force is not positive).
-    mode = DS if hold_trailing else SS1
+    mode = _PHASE[DS] if hold_trailing else _PHASE[SS1]
     if not _impulse(mode, qn, pm, W, vn):
         return mode, np.nan, False
     ke1 = _kinetic(qn[:NVD], vn[:NVD], W)
@@ -394,11 +392,8 @@ def _heel_down(y, ws):
     for i in range(NQ):
         qb[i] = y[i]
         vb[i] = y[NQ + i]
-    Mf, x6 = W[0], W[1]
-    for i in range(NVD):
-        x6[i] = qb[i]
-        x6[NVD + i] = vb[i]
-    dyn_dynamics_into(x6, Mf)
+    Mf = np.empty((NVD, NVD))
+    dyn_mass_matrix_into(qb[:NVD], Mf)
     pm = np.zeros(NVD)
     for i in range(NVD):
         s = 0.0
@@ -408,7 +403,7 @@ def _heel_down(y, ws):
     y[0] = 0.0
     qn = y[:NQ].copy()
     vn = np.empty(NQ)
-    ok = _impulse(SS1, qn, pm, W, vn)
+    ok = _impulse(_PHASE[SS1], qn, pm, W, vn)
     for i in range(NQ):
         y[NQ + i] = vn[i]
     return ok
@@ -447,7 +442,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     start_state(x, p, y)
     for i in range(2 * NQ, NY):
         y[i] = 0.0
-    mode = SS1
+    mode = _PHASE[SS1]
     p[I_MODE] = mode
     p[I_STRUCK] = 0.0
     struck = False
@@ -461,7 +456,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
         return SOLVER_FAILURE, R_SINGULAR, 0
     if g0[HEEL_GUARD] <= 0.0:  # the heel is unloaded already: start on the toe
-        mode = SS2
+        mode = _PHASE[SS2]
         p[I_MODE] = mode
         heel_rose = 1.0
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
@@ -470,7 +465,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         p[I_CLEARED] = 1.0
     for k in range(NG):
         armed[k] = g0[k] > 0.0
-    _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, W, tau, qb, vb)
+    _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
     if tracing:
         info[1] = 0.0
         _trace_row(t, mode, y, trace, info)
@@ -582,14 +577,14 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             if mode == DS:
                 ds_entered = 1.0
         elif act == A_TO_SS2:
-            mode = SS2
+            mode = _PHASE[SS2]
             heel_rose = 1.0
         elif act == A_TO_SS1:  # toe-off: the trailing foot becomes the swing foot, held to its leg
-            mode = SS1
+            mode = _PHASE[SS1]
             y[NQ + C1_INDEX] = 0.0
             y[NQ + C2_INDEX] = 0.0
         elif act == A_HEEL_DOWN:
-            mode = SS1
+            mode = _PHASE[SS1]
             if not _heel_down(y, ws):
                 return SOLVER_FAILURE, R_SINGULAR, steps
         p[I_MODE] = mode
@@ -598,19 +593,19 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
             return SOLVER_FAILURE, R_SINGULAR, steps
         if mode == SS1 and g0[HEEL_GUARD] <= 0.0:  # lands (or leaves double support) with the heel unloaded
-            mode = SS2
+            mode = _PHASE[SS2]
             heel_rose = 1.0
             p[I_MODE] = mode
             _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
         for k in range(NG):
             armed[k] = g0[k] > 0.0
-        _stages(t, y, 0.0, p, K, 0, 1, ytmp, y1, W, tau, qb, vb)
+        _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
         rejected = False
 
 
 @njit(**_JIT)
 def _rk_step(t, y, h, p, K, ytmp, y1, W, tau, qb, vb):
-    _stages(t, y, h, p, K, 1, FSAL + 1, ytmp, y1, W, tau, qb, vb)
+    _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, W, tau, qb, vb)
 
 
 @njit(**_JIT)
