@@ -146,6 +146,31 @@ def test_report_renders_offline_with_its_figures_and_tables(browser, site):
         v.close()
 
 
+def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
+    store = tmp_path / "store"
+    run = run_study(validate(compose(["robot=walker3d", f"store={store}"])), ArtifactStore(store))
+    report = write_report(run, tmp_path / "walker3d" / "report.html", overrides=["robot=walker3d"])
+    v = Visit(browser, report.as_uri())
+    try:
+        page = v.page
+        assert page.locator("h1").inner_text().startswith("3-D walker")
+        svgs = page.locator("svg")
+        assert svgs.count() == 2  # the phase timeline and one step's angles, torques and forces
+        for i in range(svgs.count()):
+            svg = svgs.nth(i)
+            svg.scroll_into_view_if_needed()
+            box = svg.bounding_box()
+            assert box and box["width"] > 100 and box["height"] > 50, (i, box)
+            assert _paints(svg.screenshot()), f"figure {i} renders blank"
+        assert "ours / target" in page.locator("table").nth(1).inner_text()
+        assert page.locator("#provenance").count() == 1
+        page.evaluate("window.scrollTo(0, 0)")
+        page.screenshot(path=str(artifacts_dir() / "browser_walker3d_report.png"))
+        v.check_clean()
+    finally:
+        v.close()
+
+
 def _order(page, col: int, attr: str | None = None) -> list[str]:
     """Column ``col`` of the index table, top to bottom: cell texts, or an attribute of the cells."""
     get = f"r.cells[{col}].getAttribute('{attr}')" if attr else f"r.cells[{col}].textContent.trim()"
