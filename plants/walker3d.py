@@ -134,6 +134,7 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     cop = (tau[1] - ex * P[1, 2] * F[1]) / den if den > 0.0 else 1e9
     g[8] = p[10] - abs(cop)
     g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[11]
+    g[10] = v[4]  # the swing leg stops advancing (active only while its foot has not cleared the ground)
 
 
 def start_state(x, p, y):
@@ -178,8 +179,8 @@ def strike_check(q, P, p):
 
     Straight legs of equal length pass the swing sole through the ground's height under the
     hip, so scuffing is ignored: the strike guard only becomes active here and arms once the
-    sole is above the ground; a foot that never clears it ends the bout by another fall
-    (the pelvis comes down, or a stall), with the minimum clearance in the step's record.
+    sole is above the ground patch. A foot that has not got above it when the swing leg
+    stops advancing (guard swing_not_clear) is a fall: the swing foot did not clear the ground.
     """
     return 0
 
@@ -210,15 +211,19 @@ class Walker3d(WalkingRobot):
         Guard("lifted_off", "fall", "stance foot lifted off"),
         Guard("cop_outside_foot", "fall", "centre of pressure left the foot"),
         Guard("pelvis_low", "fall", "pelvis or a leg reached the ground"),
+        Guard("swing_not_clear", "fall", "swing foot did not clear the ground"),
     )
+    # guards active only after swing_passed and while the strike guard is not armed (its sole
+    # has not been above the ground since): the swing foot cannot clear the ground
+    until_strike_armed = ("swing_not_clear",)
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
-    strike_fall_reasons = ("swing foot did not clear the ground",)
+    strike_fall_reasons = ()
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active
     active = (
-        (False, False, False, True, False, False, False, False, False, True),
-        (True, True, True, False, False, True, True, True, True, True),
-        (True, True, False, False, True, True, False, True, True, True),
+        (False, False, False, True, False, False, False, False, False, True, False),
+        (True, True, True, False, False, True, True, True, True, True, True),
+        (True, True, False, False, True, True, False, True, True, True, True),
     )
     free = ((AP, AI, HF, C1, C2), (AP, AI, HF), (TP, AP, AI, HF))
     # double support: the trailing toe's x, y, z (point 0) and the toe line level (z of point 1 minus z of point 2)

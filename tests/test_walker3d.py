@@ -220,6 +220,13 @@ def test_the_gait_is_a_fixed_point_of_the_mirrored_map(gait, walker):
     assert i1.period == pytest.approx(i2.period, abs=1e-9)
 
 
+def test_a_step_too_high_for_the_swing_foot_is_a_clearance_fall(gait, walker):
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    _, i = sm.step(x, u, np.array([0.15, 0.0]))  # 15 cm up under the next footfall: the sole never gets above it
+    assert i.outcome is Outcome.FALL and i.reason == "swing foot did not clear the ground"
+
+
 @pytest.mark.parametrize("w", [[0.08, 0.0], [0.05, 0.0], [-0.08, 0.0]])  # steps up and down at every footfall
 def test_large_disturbances_fall_with_a_reason(gait, walker, w):
     robot, sm = walker

@@ -136,10 +136,12 @@ class ModalPlantModel:
         self.robot.guards(mode, q, v, P, lam, F, tau, p, g)
         return g
 
-    def is_active(self, mode, k, struck, cleared):
+    def is_active(self, mode, k, struck, cleared, strike_armed):
         act = self.actions[k]
         if not self.active[mode, k]:
             return False
+        if self.robot.guards_spec[k].name in self.robot.until_strike_armed:
+            return cleared and not struck and not strike_armed
         if act == A_END:
             return struck
         if act == A_STRIKE:
@@ -217,7 +219,7 @@ def _make_system(model: ModalPlantModel, n_params: int):
             super().__init__()
             self.DeclareContinuousState(ny)
             self.DeclareNumericParameter(BasicVector(np.zeros(n_params)))
-            self.flags = {"struck": False, "cleared": False}
+            self.flags = {"struck": False, "cleared": False, "strike_armed": False}
             self._memo = None
             self._witnesses = [self.MakeWitnessFunction(g.name, WitnessFunctionDirection.kPositiveThenNonPositive,
                                                         lambda ctx, i=i: self.guard_values(ctx)[i])
@@ -232,13 +234,14 @@ def _make_system(model: ModalPlantModel, n_params: int):
 
             p = self._p(ctx)
             y = ctx.get_continuous_state_vector().CopyToVector()
-            key = (ctx.get_time(), y.tobytes(), p.tobytes(), self.flags["struck"], self.flags["cleared"])
+            f = self.flags
+            key = (ctx.get_time(), y.tobytes(), p.tobytes(), f["struck"], f["cleared"], f["strike_armed"])
             if self._memo is not None and self._memo[0] == key:
                 return self._memo[1]
             mode = int(p[I_MODE])
             g = model.guard_values(ctx.get_time(), y, p, mode)
             for k in range(len(g)):  # an inactive guard never fires
-                if not model.is_active(mode, k, self.flags["struck"], self.flags["cleared"]):
+                if not model.is_active(mode, k, f["struck"], f["cleared"], f["strike_armed"]):
                     g[k] = 1.0
             self._memo = (key, g)
             return g
@@ -281,6 +284,7 @@ class DrakeModalStepMap(StepMap):
         self.context = self.simulator.get_mutable_context()
         self.context.SetAccuracy(s.accuracy)
         self._armed = None
+        self._strike = [g.kind for g in robot.guards_spec].index("strike")
         self._fired: list[int] = []
         self._steps = 0
 
@@ -294,6 +298,7 @@ class DrakeModalStepMap(StepMap):
                 self._fired = fired
                 return EventStatus.ReachedTermination(self.system, "guard")
             self._armed |= g > 0.0
+            self.system.flags["strike_armed"] = bool(self._armed[self._strike])
             return EventStatus.Succeeded()
 
         self.simulator.set_monitor(monitor)
@@ -307,6 +312,9 @@ class DrakeModalStepMap(StepMap):
         ctx.SetTime(t)
         ctx.get_mutable_continuous_state_vector().SetFromVector(y)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
+        flags = self.system.flags
+        flags["strike_armed"] = False
+        flags["strike_armed"] = bool(self.system.guard_values(ctx)[self._strike] > 0.0)  # armed as the loop's
         self._armed = self.system.guard_values(ctx) > 0.0
         self._fired, self._steps = [], 0
         integ = self.simulator.get_mutable_integrator()

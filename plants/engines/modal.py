@@ -98,6 +98,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         _array("ACTION", actions, "np.int64"),
         _array("IS_FALL", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
         _array("FORCE_GUARD", [g.name in robot.force_guards for g in robot.guards_spec], "np.bool_"),
+        _array("UNTIL_STRIKE_ARMED", [g.name in robot.until_strike_armed for g in robot.guards_spec], "np.bool_"),
         f"HEEL_GUARD = {robot.heel_guard}\n",
         f"CLEAR_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
         f"STRIKE_GUARD = {[g.kind for g in robot.guards_spec].index('strike')}\n",

@@ -12,6 +12,7 @@ that defines, for one robot,
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
+    UNTIL_STRIKE_ARMED            guards active between swing_passed and the strike guard's arming
     dyn_dynamics_into, dyn_mass_matrix_into, dyn_points_into
                                   the massive tree (codegen, coordinates 0..NVD-1): dynamics, mass matrix, tracked points
     mass_point_jacobians_into, mass_point_bias_into
@@ -233,9 +234,11 @@ def _kinematic_guard_values(y, p, mode, W, tau, qb, vb, Pd, F, g):
 
 
 @njit(**_JIT)
-def _is_active(mode, k, struck, cleared):
+def _is_active(mode, k, struck, cleared, strike_armed):
     if not ACTIVE[mode, k]:
         return False
+    if UNTIL_STRIKE_ARMED[k]:
+        return cleared and not struck and not strike_armed
     if ACTION[k] == A_END:
         return struck
     if ACTION[k] == A_STRIKE:
@@ -505,7 +508,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         first, th_first = -1, 1.0
         have_dense = False
         for k in range(NG):
-            if armed[k] and _is_active(mode, k, struck, cleared) and g1[k] <= 0.0:
+            if armed[k] and _is_active(mode, k, struck, cleared, armed[STRIKE_GUARD]) and g1[k] <= 0.0:
                 if not have_dense:
                     _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, W, tau, qb, vb)
                     have_dense = True
@@ -534,7 +537,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             _trace_row(t, mode, y, trace, info)
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g1)
         for k in range(NG):  # a fall that coincides with the event is still a fall
-            if IS_FALL[k] and armed[k] and _is_active(mode, k, struck, cleared) and g1[k] <= 0.0:
+            if IS_FALL[k] and armed[k] and _is_active(mode, k, struck, cleared, armed[STRIKE_GUARD]) and g1[k] <= 0.0:
                 return FALL, k, steps
         act = ACTION[first]
         t_mode[mode] += t - t_enter
