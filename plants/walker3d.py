@@ -12,8 +12,13 @@ foot flat) to the next mid-stance of the other leg:
     trailing toe pivoting in pitch and yaw: 1 DOF as the joints are described, not the
     study's 2) --trailing toe force 0--> SS1 --hip over the ankle--> section
 
-A strike can come from SS1 too; the heel can land again (SS2 -> SS1, inelastic); when the
-trailing toe's impulse at the strike would pull, double support is skipped.
+A strike can come from SS1 too; the heel can land again (SS2 -> SS1, inelastic). Every
+strike enters double support: the trailing toe is held through the impact (its massless
+foot, pressed by the ankle's push-off torque, follows the ground), and double support ends
+by the toe-off guard (at once if the toe's force is not positive). Scuffing of the swing foot
+is ignored until its ankle is min_strike_distance ahead of the stance ankle (straight legs);
+the strike guard then arms once the sole is above the ground patch, and a swing leg that
+stops advancing before that is the fall "swing foot did not clear the ground".
 
 Section state ``x = [ankle roll ai, hip flexion hf, stance hip abduction j1, ankle pitch
 rate, ankle roll rate, hip flexion rate]`` (ankle pitch is 0 there by definition; the foot is
