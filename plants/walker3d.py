@@ -17,8 +17,9 @@ strike enters double support: the trailing toe is held through the impact (its m
 foot, pressed by the ankle's push-off torque, follows the ground), and double support ends
 by the toe-off guard (at once if the toe's force is not positive). Scuffing of the swing foot
 is ignored until its ankle is min_strike_distance ahead of the stance ankle (straight legs);
-the strike guard then arms once the sole is above the ground patch, and a swing leg that
-stops advancing before that is the fall "swing foot did not clear the ground".
+the sole must then rise swing_clearance above the ground patch before the strike guard is
+active, and a swing leg that stops advancing before that is the fall "swing foot did not
+clear the ground".
 
 Section state ``x = [ankle roll ai, hip flexion hf, stance hip abduction j1, ankle pitch
 rate, ankle roll rate, hip flexion rate]`` (ankle pitch is 0 there by definition; the foot is
@@ -44,15 +45,16 @@ ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
 DS, SS1, SS2 = 0, 1, 2
 
 # p = [constants (N_CONST), u (5), w (2), scratch]
-N_CONST = 14
+N_CONST = 15
 I_U = N_CONST
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
 I_MODE = I_D + 2
 I_STRUCK = I_D + 3
-I_CLEARED = I_D + 4
-I_TOE = I_D + 5  # 4 floats: the trailing toe's place in double support, then the toe line's level (0)
-N_SCRATCH = 3 + 4
+I_CLEARED = I_D + 4  # the swing sole has risen above the patch: it can strike
+I_PASSED = I_D + 5  # the swing ankle is min_strike_distance ahead of the stance ankle
+I_TOE = I_D + 6  # 4 floats: the trailing toe's place in double support, then the toe line's level (0)
+N_SCRATCH = 4 + 4
 
 # dynamics-plant points (model.points()[3:]): indices used by the kernels
 P_HEEL, P_ANKLE, P_HIP, P_SW_ANKLE, P_SW_X, P_SW_Y, P_PELVIS_R, P_PELVIS_L = 0, 1, 2, 3, 4, 5, 6, 7
@@ -87,9 +89,11 @@ class Walker3dParams:
     roll_rest_rate: float = param(0.0, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law")
     min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)")
     min_strike_distance: float = param(0.05, "m", Interval(0, None),
-                                       "chosen: the swing foot can strike only once its ankle is this far ahead of the stance ankle and its "
-                                       "sole has been above the ground (scuffing before that is ignored: straight legs pass the swing sole "
-                                       "through the ground's height)")
+                                       "chosen: scuffing is ignored until the swing ankle is this far ahead of the stance ankle "
+                                       "(straight legs pass the swing sole through the ground's height under the hip)")
+    swing_clearance: float = param(0.005, "m", Interval(0, None),
+                                   "chosen: past that point the swing sole must rise this far above the ground patch before it "
+                                   "can strike (without it, a sole grazing the ground there strikes or not by 1e-6 rad)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
@@ -140,6 +144,7 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     g[8] = p[10] - abs(cop)
     g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[11]
     g[10] = v[4]  # the swing leg stops advancing (active only while its foot has not cleared the ground)
+    g[11] = p[I_D] + p[14] - (P[3, 2] - p[9])  # the swing sole rises swing_clearance above the ground patch
 
 
 def start_state(x, p, y):
@@ -183,9 +188,9 @@ def strike_check(q, P, p):
     """At the swing_passed event (the swing ankle min_strike_distance ahead of the stance ankle): 0.
 
     Straight legs of equal length pass the swing sole through the ground's height under the
-    hip, so scuffing is ignored: the strike guard only becomes active here and arms once the
-    sole is above the ground patch. A foot that has not got above it when the swing leg
-    stops advancing (guard swing_not_clear) is a fall: the swing foot did not clear the ground.
+    hip, so scuffing is ignored up to here; then the sole must rise swing_clearance above the
+    ground patch (guard swing_clears) before it can strike. A foot that has not when the swing
+    leg stops advancing (guard swing_not_clear) is a fall: the swing foot did not clear the ground.
     """
     return 0
 
@@ -217,18 +222,20 @@ class Walker3d(WalkingRobot):
         Guard("cop_outside_foot", "fall", "centre of pressure left the foot"),
         Guard("pelvis_low", "fall", "pelvis or a leg reached the ground"),
         Guard("swing_not_clear", "fall", "swing foot did not clear the ground"),
+        Guard("swing_clears", "phase"),
     )
-    # guards active only after swing_passed and while the strike guard is not armed (its sole
-    # has not been above the ground since): the swing foot cannot clear the ground
-    until_strike_armed = ("swing_not_clear",)
+    # when a guard is active besides its phases: after the strike, once the swing foot has cleared
+    # the ground (before the strike), before / after the swing ankle passed (and before it cleared)
+    activation = {"midstance": "after_strike", "strike": "cleared", "swing_passed": "before_passed",
+                  "swing_clears": "passed", "swing_not_clear": "passed"}
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     strike_fall_reasons = ()
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active
     active = (
-        (False, False, False, True, False, False, False, False, False, True, False),
-        (True, True, True, False, False, True, True, True, True, True, True),
-        (True, True, False, False, True, True, False, True, True, True, True),
+        (False, False, False, True, False, False, False, False, False, True, False, False),
+        (True, True, True, False, False, True, True, True, True, True, True, True),
+        (True, True, False, False, True, True, False, True, True, True, True, True),
     )
     free = ((AP, AI, HF, C1, C2), (AP, AI, HF), (TP, AP, AI, HF))
     # double support: the trailing toe's x, y, z (point 0) and the toe line level (z of point 1 minus z of point 2)
@@ -262,7 +269,7 @@ class Walker3d(WalkingRobot):
         p = self.params
         return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
                          p.roll_rest_angle, p.roll_rest_rate, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
-                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity])
+                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance])
 
     kernel_scratch = N_SCRATCH
 

@@ -83,7 +83,10 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} gait</title>"
              f"<style>{css}</style></head><body>",
              f"<h1>3-D walker (Kim &amp; Collins): the {html.escape(L['gait'])} gait</h1>",
-             table([{"robot": s.robot.name, "gait": L["gait"], "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}"}]),
+             table([{"robot": s.robot.name, "gait": L["gait"],
+                     "hip PD (N m/rad, N m s/rad)": f"{s.robot_params.hip_kp:g}, {s.robot_params.hip_kd:g}",
+                     "ankle spring k_ank, theta0": f"{s.robot_params.ankle_stiffness:g} N m/rad, {s.robot_params.ankle_rest_angle:g} rad",
+                     "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>. "
              "walker3d has no once-per-step controller family yet, so the run stops after its limit cycle.</p>"]

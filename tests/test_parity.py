@@ -78,7 +78,7 @@ def test_same_step_map_jacobian(engines, fixed_points):
 def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
     robot, maps, u = engines
     x_star = fixed_points["drake"].x
-    n, big = (6, 0.06) if _modal(robot) else (30, 0.1)
+    n, big = (6, 0.12) if _modal(robot) else (30, 0.1)
     unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=n)
     results = {}
     for magnitude in (0.0005, big):

@@ -31,8 +31,10 @@ params:
   roll_rest_angle: 0.0       # rad; theta0 of the ankle roll law (nominal Kp = Kd = 0: it does not act on the gait)
   roll_rest_rate: 0.0        # rad/s; thetadot0
   min_pelvis_height: 0.6     # m; chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)
-  min_strike_distance: 0.05  # m; chosen: the swing foot can strike once its ankle is this far ahead of the stance
-                             # ankle and its sole has been above the ground (straight legs scuff at mid-swing: ignored)
+  min_strike_distance: 0.05  # m; chosen: scuffing is ignored until the swing ankle is this far ahead of the stance
+                             # ankle (straight legs bring the swing sole to the ground's height under the hip)
+  swing_clearance: 0.005     # m; chosen: from there the sole must rise this far above the ground patch before it can
+                             # strike (a sole grazing the ground there would strike or not by a 1e-6 rad change)
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets

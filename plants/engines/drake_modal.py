@@ -16,7 +16,7 @@ from ..hybrid import Outcome, StepInfo, StepMap
 from .drake import DrakeEngineSettings
 
 DS, SS1, SS2 = 0, 1, 2
-A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_CLEAR = 0, 1, 2, 3, 4, 5, 6
+A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_PASSED, A_CLEARS = 0, 1, 2, 3, 4, 5, 6, 7
 
 
 class ModalPlantModel:
@@ -39,6 +39,9 @@ class ModalPlantModel:
         self.nq, self.nvd, self.na = self.kin.num_positions(), self.dyn.num_velocities(), len(robot.act)
         self.act = list(robot.act)
         self.actions = _actions(robot)
+        from .modal import ACTIVATIONS
+
+        self.activation = [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec]
         self.active = np.array(robot.active, bool)
         self.is_fall = [g.kind == "fall" for g in robot.guards_spec]
         self.gravity = robot.params.gravity
@@ -136,19 +139,13 @@ class ModalPlantModel:
         self.robot.guards(mode, q, v, P, lam, F, tau, p, g)
         return g
 
-    def is_active(self, mode, k, struck, cleared, strike_armed):
-        act = self.actions[k]
+    def is_active(self, mode, k, struck, passed, cleared):
+        """As modal_loop._is_active."""
         if not self.active[mode, k]:
             return False
-        if self.robot.guards_spec[k].name in self.robot.until_strike_armed:
-            return cleared and not struck and not strike_armed
-        if act == A_END:
-            return struck
-        if act == A_STRIKE:
-            return cleared and not struck
-        if act == A_CLEAR:
-            return not (cleared or struck)
-        return True
+        a = self.activation[k]
+        return {0: True, 1: struck, 2: cleared and not struck, 3: not (passed or struck),
+                4: passed and not (cleared or struck)}[a]
 
     def impulse(self, mode, qn, pm):
         """Post-impact velocities (NQ) in ``mode`` at qn for generalized momentum pm (NVD), and the impulses."""
@@ -219,7 +216,7 @@ def _make_system(model: ModalPlantModel, n_params: int):
             super().__init__()
             self.DeclareContinuousState(ny)
             self.DeclareNumericParameter(BasicVector(np.zeros(n_params)))
-            self.flags = {"struck": False, "cleared": False, "strike_armed": False}
+            self.flags = {"struck": False, "passed": False, "cleared": False}
             self._memo = None
             self._witnesses = [self.MakeWitnessFunction(g.name, WitnessFunctionDirection.kPositiveThenNonPositive,
                                                         lambda ctx, i=i: self.guard_values(ctx)[i])
@@ -235,13 +232,13 @@ def _make_system(model: ModalPlantModel, n_params: int):
             p = self._p(ctx)
             y = ctx.get_continuous_state_vector().CopyToVector()
             f = self.flags
-            key = (ctx.get_time(), y.tobytes(), p.tobytes(), f["struck"], f["cleared"], f["strike_armed"])
+            key = (ctx.get_time(), y.tobytes(), p.tobytes(), f["struck"], f["passed"], f["cleared"])
             if self._memo is not None and self._memo[0] == key:
                 return self._memo[1]
             mode = int(p[I_MODE])
             g = model.guard_values(ctx.get_time(), y, p, mode)
             for k in range(len(g)):  # an inactive guard never fires
-                if not model.is_active(mode, k, f["struck"], f["cleared"], f["strike_armed"]):
+                if not model.is_active(mode, k, f["struck"], f["passed"], f["cleared"]):
                     g[k] = 1.0
             self._memo = (key, g)
             return g
@@ -298,7 +295,6 @@ class DrakeModalStepMap(StepMap):
                 self._fired = fired
                 return EventStatus.ReachedTermination(self.system, "guard")
             self._armed |= g > 0.0
-            self.system.flags["strike_armed"] = bool(self._armed[self._strike])
             return EventStatus.Succeeded()
 
         self.simulator.set_monitor(monitor)
@@ -312,9 +308,6 @@ class DrakeModalStepMap(StepMap):
         ctx.SetTime(t)
         ctx.get_mutable_continuous_state_vector().SetFromVector(y)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
-        flags = self.system.flags
-        flags["strike_armed"] = False
-        flags["strike_armed"] = bool(self.system.guard_values(ctx)[self._strike] > 0.0)  # armed as the loop's
         self._armed = self.system.guard_values(ctx) > 0.0
         self._fired, self._steps = [], 0
         integ = self.simulator.get_mutable_integrator()
@@ -331,7 +324,7 @@ class DrakeModalStepMap(StepMap):
         return self._fired, ctx.get_time(), yy
 
     def step(self, x, u, w):
-        from ..walker3d import I_CLEARED, I_MODE, I_STRUCK
+        from ..walker3d import I_CLEARED, I_MODE, I_PASSED, I_STRUCK
 
         robot, model = self.robot, self.model
         nq, na = model.nq, model.na
@@ -339,17 +332,18 @@ class DrakeModalStepMap(StepMap):
         y = np.zeros(2 * nq + 2 * na)
         robot.start_state(np.asarray(x, float), p, y)
         flags = self.system.flags
-        flags["struck"], flags["cleared"] = False, False
+        flags["struck"], flags["passed"], flags["cleared"] = False, False, False
         mode, t = SS1, 0.0
-        p[I_MODE], p[I_STRUCK], p[I_CLEARED] = mode, 0.0, 0.0
+        p[I_MODE], p[I_STRUCK], p[I_CLEARED], p[I_PASSED] = mode, 0.0, 0.0, 0.0
         g = model.guard_values(t, y, p, mode)
         if g[robot.heel_guard] <= 0.0:
             mode = SS2
             p[I_MODE] = mode
         names = [gd.name for gd in robot.guards_spec]
-        if g[names.index("swing_passed")] <= 0.0 and g[[gd.kind for gd in robot.guards_spec].index("strike")] > 0.0:
-            flags["cleared"] = True
-            p[I_CLEARED] = 1.0
+        if g[names.index("swing_passed")] <= 0.0:  # as the compiled loop
+            flags["passed"], p[I_PASSED] = True, 1.0
+            if g[names.index("swing_clears")] <= 0.0:
+                flags["cleared"], p[I_CLEARED] = True, 1.0
         t_mode, t_enter = np.zeros(3), 0.0
         heel_rose, ds = float(mode == SS2), 0.0
         length = width = loss = float("nan")
@@ -377,13 +371,14 @@ class DrakeModalStepMap(StepMap):
                         time=t, positive_work=dict(zip(robot.joint_names, map(float, work))),
                         extras={"time_double_support": t_mode[0], "time_foot_flat": t_mode[1], "time_on_toe": t_mode[2],
                                 "heel_rose": heel_rose, "double_support": ds})
-                if act == A_CLEAR:
+                if act == A_PASSED:
                     P = model.dyn_points(y[:nq])
                     check = int(robot.strike_check(y[:nq], P, p))
                     if check:
                         return x, StepInfo(Outcome.FALL, robot.strike_fall_reasons[check - 1], time=t)
-                    flags["cleared"] = True
-                    p[I_CLEARED] = 1.0
+                    flags["passed"], p[I_PASSED] = True, 1.0
+                elif act == A_CLEARS:
+                    flags["cleared"], p[I_CLEARED] = True, 1.0
                 elif act == A_STRIKE:
                     length, width = map(float, robot.step_geometry(model.dyn_points(y[:nq])))
                     post, mode, loss = model.strike(y, p)
@@ -401,6 +396,8 @@ class DrakeModalStepMap(StepMap):
                     mode = SS1
                     y = np.concatenate([model.heel_down(y), y[2 * nq:]])
                 p[I_MODE] = mode
+                if flags["passed"] and not flags["cleared"] and model.guard_values(t, y, p, mode)[names.index("swing_clears")] <= 0.0:
+                    flags["cleared"], p[I_CLEARED] = True, 1.0  # passed with the sole already clear
                 if mode == SS1 and model.guard_values(t, y, p, mode)[robot.heel_guard] <= 0.0:
                     mode, heel_rose = SS2, 1.0
                     p[I_MODE] = mode

@@ -25,11 +25,13 @@ _LOOP_SOURCE = Path(__file__).with_name("modal_loop.py")
 KERNELS = ("control", "guards", "start_state", "section_state", "strike_coordinates", "strike_check", "step_geometry")
 ACTIONS = {"section": 0, "strike": 1, "fall": 5}
 N_REC_FIXED = 10
+# when a guard is active besides its phases (robot.activation): see modal_loop._is_active
+ACTIVATIONS = {"always": 0, "after_strike": 1, "cleared": 2, "before_passed": 3, "passed": 4}
 
 
 def _actions(robot) -> list[int]:
     """What each guard does when it fires: A_* of modal_loop."""
-    named = {"heel_rise": 2, "toe_off": 3, "heel_down": 4, "swing_passed": 6}
+    named = {"heel_rise": 2, "toe_off": 3, "heel_down": 4, "swing_passed": 6, "swing_clears": 7}
     return [named.get(g.name, ACTIONS.get(g.kind, -1)) for g in robot.guards_spec]
 
 
@@ -73,7 +75,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"from {mas.__name__} import point_jacobians_into as mass_point_jacobians_into, point_bias_into as mass_point_bias_into\n",
         f"from {kin.__name__} import points_into as kin_points_into, point_jacobians_into as kin_point_jacobians_into\n",
         f"from {kin.__name__} import point_bias_into as kin_point_bias_into\n",
-        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_TOE, I_D, I_IMPULSE\n",
+        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE\n",
         # the control law is inlined into the right-hand side (its one call site, in the innermost
         # loop); the other kernels are called (compiled once each instead of at every call site)
         *(_kernel_import(robot, k, "always" if k == "control" else "never") for k in KERNELS),
@@ -98,9 +100,10 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         _array("ACTION", actions, "np.int64"),
         _array("IS_FALL", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
         _array("FORCE_GUARD", [g.name in robot.force_guards for g in robot.guards_spec], "np.bool_"),
-        _array("UNTIL_STRIKE_ARMED", [g.name in robot.until_strike_armed for g in robot.guards_spec], "np.bool_"),
+        _array("ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"),
         f"HEEL_GUARD = {robot.heel_guard}\n",
-        f"CLEAR_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
+        f"PASSED_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
+        f"CLEARS_GUARD = {[g.name for g in robot.guards_spec].index('swing_clears')}\n",
         f"STRIKE_GUARD = {[g.kind for g in robot.guards_spec].index('strike')}\n",
         f"C1_INDEX, C2_INDEX = {wm.C1}, {wm.C2}\n",
         f"STABILIZATION = {float(robot.params.constraint_stabilization)!r}\n",

@@ -12,7 +12,7 @@ that defines, for one robot,
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
-    UNTIL_STRIKE_ARMED            guards active between swing_passed and the strike guard's arming
+    ACTIVATION                    when a guard is active besides its phases (see _is_active)
     dyn_dynamics_into, dyn_mass_matrix_into, dyn_points_into
                                   the massive tree (codegen, coordinates 0..NVD-1): dynamics, mass matrix, tracked points
     mass_point_jacobians_into, mass_point_bias_into
@@ -22,8 +22,8 @@ that defines, for one robot,
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
                                   the robot's kernels (plants/walker3d.py documents them)
-    I_MODE, I_STRUCK, I_CLEARED, I_TOE, I_D, I_IMPULSE    slots of the kernels' parameter vector p
-    HEEL_GUARD, CLEAR_GUARD, STRIKE_GUARD                 indices of those guards
+    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE    slots of the kernels' parameter vector p
+    HEEL_GUARD, PASSED_GUARD, CLEARS_GUARD, STRIKE_GUARD          indices of those guards
 
 and the integrator (``_stages``, ``_rk_error``, ``_rk_dense_coefficients``, ``_rk_dense``:
 the same generated Dormand-Prince code as ``compiled``). A phase's dynamics are the
@@ -39,7 +39,7 @@ from numba import njit
 
 STEP, FALL, SOLVER_FAILURE = 0, 1, 2
 R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE, R_SINGULAR = -1, -2, -3, -4, -5, -8
-A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_CLEAR = 0, 1, 2, 3, 4, 5, 6
+A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_PASSED, A_CLEARS = 0, 1, 2, 3, 4, 5, 6, 7
 DS, SS1, SS2 = 0, 1, 2
 # Phases are passed to functions as elements of this array (see _ROWS in the integrator's source):
 # a literal argument would compile every phase's copy of the dynamics separately.
@@ -234,17 +234,21 @@ def _kinematic_guard_values(y, p, mode, W, tau, qb, vb, Pd, F, g):
 
 
 @njit(**_JIT)
-def _is_active(mode, k, struck, cleared, strike_armed):
+def _is_active(mode, k, struck, passed, cleared):
+    """Guard k in its phase, and by ACTIVATION: 0 always, 1 after the strike, 2 once the swing foot
+    cleared the ground (before the strike), 3 before the swing ankle passed, 4 after it passed
+    and before the foot cleared the ground."""
     if not ACTIVE[mode, k]:
         return False
-    if UNTIL_STRIKE_ARMED[k]:
-        return cleared and not struck and not strike_armed
-    if ACTION[k] == A_END:
+    a = ACTIVATION[k]
+    if a == 1:
         return struck
-    if ACTION[k] == A_STRIKE:
+    if a == 2:
         return cleared and not struck
-    if ACTION[k] == A_CLEAR:
-        return not (cleared or struck)
+    if a == 3:
+        return not (passed or struck)
+    if a == 4:
+        return passed and not (cleared or struck)
     return True
 
 
@@ -449,8 +453,8 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     p[I_MODE] = mode
     p[I_STRUCK] = 0.0
     struck = False
-    cleared = False
-    p[I_CLEARED] = 0.0
+    passed, cleared = False, False
+    p[I_CLEARED], p[I_PASSED] = 0.0, 0.0
     t = 0.0
     t_mode = np.zeros(3)
     t_enter = 0.0
@@ -463,9 +467,12 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         p[I_MODE] = mode
         heel_rose = 1.0
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
-    if g0[CLEAR_GUARD] <= 0.0 and g0[STRIKE_GUARD] > 0.0:  # the swing foot starts ahead and clear
-        cleared = True
-        p[I_CLEARED] = 1.0
+    if g0[PASSED_GUARD] <= 0.0:  # the swing ankle starts ahead (and maybe clear of the ground)
+        passed = True
+        p[I_PASSED] = 1.0
+        if g0[CLEARS_GUARD] <= 0.0:
+            cleared = True
+            p[I_CLEARED] = 1.0
     for k in range(NG):
         armed[k] = g0[k] > 0.0
     _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
@@ -508,7 +515,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         first, th_first = -1, 1.0
         have_dense = False
         for k in range(NG):
-            if armed[k] and _is_active(mode, k, struck, cleared, armed[STRIKE_GUARD]) and g1[k] <= 0.0:
+            if armed[k] and _is_active(mode, k, struck, passed, cleared) and g1[k] <= 0.0:
                 if not have_dense:
                     _rk_dense_coefficients(t, y, y1, h, p, K, R, ytmp, W, tau, qb, vb)
                     have_dense = True
@@ -537,7 +544,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             _trace_row(t, mode, y, trace, info)
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g1)
         for k in range(NG):  # a fall that coincides with the event is still a fall
-            if IS_FALL[k] and armed[k] and _is_active(mode, k, struck, cleared, armed[STRIKE_GUARD]) and g1[k] <= 0.0:
+            if IS_FALL[k] and armed[k] and _is_active(mode, k, struck, passed, cleared) and g1[k] <= 0.0:
                 return FALL, k, steps
         act = ACTION[first]
         t_mode[mode] += t - t_enter
@@ -554,13 +561,16 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             for a in range(NA):
                 record[N_REC_FIXED + a] = y[2 * NQ + a]
             return STEP, 0, steps
-        if act == A_CLEAR:
+        if act == A_PASSED:
             for i in range(NQ):
                 qb[i] = y[i]
             dyn_points_into(qb[:NVD], Pd)
             check = strike_check(qb, Pd, p)
             if check > 0:
                 return FALL, NG + check - 1, steps
+            passed = True
+            p[I_PASSED] = 1.0
+        elif act == A_CLEARS:
             cleared = True
             p[I_CLEARED] = 1.0
         elif act == A_STRIKE:
@@ -595,6 +605,9 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             _trace_row(t, mode, y, trace, info)
         if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
             return SOLVER_FAILURE, R_SINGULAR, steps
+        if passed and not cleared and g0[CLEARS_GUARD] <= 0.0:  # passed with the sole already clear
+            cleared = True
+            p[I_CLEARED] = 1.0
         if mode == SS1 and g0[HEEL_GUARD] <= 0.0:  # lands (or leaves double support) with the heel unloaded
             mode = _PHASE[SS2]
             heel_rose = 1.0
