@@ -14,10 +14,12 @@ Drake engine at accuracy 1e-13. Prints one table and the ratios.
     python benchmarks/steps_per_second.py [--robot compass_gait] [--quick]
     python benchmarks/steps_per_second.py --robot walker3d [--quick]
 
-walker3d (a step with several contact phases, on the modal form of the compiled engine) has
-no Drake engine yet, so its achieved accuracy is measured against the same engine at
-tolerance 1e-13, and it is timed step by step from Python (its engine has no compiled bout
-loop yet; the call costs tens of microseconds against a step of about a millisecond).
+walker3d (a step with several contact phases, on the modal forms of the engines) has no
+Drake C++ model; its achieved accuracy is measured against the compiled engine at tolerance
+1e-13 (which agrees with our Drake reference engine: tests/test_parity.py), and it is timed
+step by step from Python (its engine has no compiled bout loop yet; the call costs tens of
+microseconds against a step of about half a millisecond). Our Drake engine is timed over two
+steps per setting (it takes seconds a step).
 """
 from __future__ import annotations
 
@@ -150,7 +152,19 @@ def walker3d(seconds: float) -> None:
     for target in (1e-6, 1e-8):
         b = best_at(rows, target)
         print(f"at achieved accuracy <= {target:g}: " + (f"{b['steps_per_s']:.0f} steps/s ({b['setting']}, error {b['error']:.1e})" if b else "not reached"))
-    print("Drake engine: not available for walker3d (its contact phases are simulated by the compiled engine only)")
+    drake_rows = []
+    for acc in (1e-6, 1e-8):  # our Drake reference engine (Python phases): a few steps per setting
+        d = make_step_map(robot, "drake", accuracy=acc)
+        err = achieved_error(lambda z: d.step(z, u, w)[0], starts[:2], refs[:2])
+        drake_rows.append({"setting": f"runge_kutta5 acc {acc:g}", "error": err,
+                           "steps_per_s": timed(lambda: (d.step(x, u, w), 1)[1], 0.0, 2)})
+    for r_ in drake_rows:
+        print(f"drake (ours, MultibodyPlant)  {r_['setting']:28s} {r_['error']:15.2e} {r_['steps_per_s']:12.2f}")
+    for target in (1e-6, 1e-8):
+        b, d = best_at(rows, target), best_at(drake_rows, target)
+        if b and d:
+            print(f"at <= {target:g}: compiled {b['steps_per_s']:.0f} steps/s, Drake engine {d['steps_per_s']:.2f} steps/s: "
+                  f"{b['steps_per_s'] / d['steps_per_s']:.0f}x")
 
 
 def main():
