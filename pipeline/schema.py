@@ -232,7 +232,6 @@ def validate(cfg: Any) -> StudyConfig:
         study.limit_cycle_only = True
         return study
     if c.robot is not None and c.robot != robot.name:
-        fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot.name)]
         raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot.name}'. "
                           f"Controllers for {robot.name}: {', '.join(fits) or '(none)'}")
     if c.inputs == "all":
