@@ -288,4 +288,3 @@ class Walker3d(WalkingRobot):
     strike_coordinates = staticmethod(strike_coordinates)
     strike_check = staticmethod(strike_check)
     step_geometry = staticmethod(step_geometry)
-    step_start = None

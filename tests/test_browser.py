@@ -122,6 +122,18 @@ def _paints(png: bytes) -> bool:
     return hi - lo > 64
 
 
+def _check_figures(page, n: int) -> None:
+    """The page has n inline SVG figures, each of a real size and not blank."""
+    svgs = page.locator("svg")
+    assert svgs.count() == n
+    for i in range(n):
+        svg = svgs.nth(i)
+        svg.scroll_into_view_if_needed()
+        box = svg.bounding_box()
+        assert box and box["width"] > 100 and box["height"] > 50, (i, box)
+        assert _paints(svg.screenshot()), f"figure {i} renders blank"
+
+
 def test_report_renders_offline_with_its_figures_and_tables(browser, site):
     _, sweep = site
     report = sweep / "1" / "report.html"  # the CMA-ES job: both figures
@@ -129,14 +141,7 @@ def test_report_renders_offline_with_its_figures_and_tables(browser, site):
     try:
         page = v.page
         assert page.locator("h1").inner_text().startswith("Walking-controller study")
-        svgs = page.locator("svg")
-        assert svgs.count() == 2  # CMA-ES convergence and the tolerance search
-        for i in range(svgs.count()):
-            svg = svgs.nth(i)
-            svg.scroll_into_view_if_needed()
-            box = svg.bounding_box()
-            assert box and box["width"] > 100 and box["height"] > 50, (i, box)
-            assert _paints(svg.screenshot()), f"figure {i} renders blank"
+        _check_figures(page, 2)  # CMA-ES convergence and the tolerance search
         assert page.locator("table").count() >= 10
         assert page.locator("#provenance").count() == 1
         page.evaluate("window.scrollTo(0, 0)")
@@ -154,14 +159,7 @@ def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
     try:
         page = v.page
         assert page.locator("h1").inner_text().startswith("3-D walker")
-        svgs = page.locator("svg")
-        assert svgs.count() == 2  # the phase timeline and one step's angles, torques and forces
-        for i in range(svgs.count()):
-            svg = svgs.nth(i)
-            svg.scroll_into_view_if_needed()
-            box = svg.bounding_box()
-            assert box and box["width"] > 100 and box["height"] > 50, (i, box)
-            assert _paints(svg.screenshot()), f"figure {i} renders blank"
+        _check_figures(page, 2)  # the phase timeline and one step's angles, torques and forces
         assert "ours / target" in page.locator("table").nth(1).inner_text()
         assert page.locator("#provenance").count() == 1
         page.evaluate("window.scrollTo(0, 0)")

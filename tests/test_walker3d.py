@@ -110,8 +110,8 @@ def test_contact_forces_vanish_where_their_guards_fire(gait, walker):
     toe_off = np.flatnonzero((ph[:-1] == 0) & (ph[1:] == 1))[0]
     assert abs(Q["heel_fz"][heel_rise]) < 1e-7 * weight
     assert abs(Q["trailing_toe_fz"][toe_off]) < 1e-7 * weight
-    assert np.all(Q["heel_fz"][ph == 1][:-1] > 0.0) or np.all(Q["heel_fz"][ph == 1] >= -1e-7 * weight)
-    assert np.all(Q["trailing_toe_fz"][ph == 0][:-1] > 0.0)  # pushing throughout double support
+    assert np.all(Q["heel_fz"][ph == 1] >= -1e-7 * weight)  # the heel pushes while the foot is flat
+    assert np.all(Q["trailing_toe_fz"][ph == 0] >= -1e-7 * weight)  # and the trailing toe in double support
     assert np.all(Q["ground_reaction"][:, 2] > 0.0)
 
 

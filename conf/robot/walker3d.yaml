@@ -20,8 +20,8 @@ params:
   sole_to_ankle: 0.09        # m
   foot_width: 0.10           # m, for the centre-of-pressure check only
   gravity: 9.81              # m/s^2
-  hip_kp: 150.0              # N m/rad; chosen: hip flexion PD toward phi_hf (the "high-gain" law; with 300 N m/rad and
-  hip_kd: 20.0               # N m s/rad   above, the gait needs a negative push-off offset: the hip puts in the energy)
+  hip_kp: 150.0              # N m/rad; chosen: hip flexion PD toward phi_hf (the "high-gain" law; with 300 N m/rad
+  hip_kd: 20.0               # N m s/rad   the normal gait needed a negative push-off offset: the hip put in the energy)
   ankle_stiffness: 400.0     # N m/rad; chosen: k_ank of the push-off law (about 5.4 N m/rad/kg, the order of the
                              # human ankle's quasi-stiffness in stance; the heel then rises in late stance)
   ankle_rest_angle: 0.15     # rad of plantarflexion; chosen: theta0 of the push-off law

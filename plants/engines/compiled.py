@@ -88,7 +88,40 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
           "            for i in range(m):",
           "                y1[i] = ytmp[i]",
           "        rhs_into(t + RK_C[s] * h, ytmp, p, K, s, D, tau, qb, vb)", "", ""]
-    return "\n".join(L)
+    return "\n".join(L) + _STEP_CONTROL
+
+
+# The step and its size control, shared by every loop (compiled_loop.py, modal_loop.py); the
+# loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's aliases EXPO and FSAL.
+_STEP_CONTROL = '''
+@njit(cache=True, error_model='numpy', nogil=True)
+def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
+    """One step of size h from (t, y) with K[0] = f(t, y): fills y1 and K[1..FSAL]."""
+    _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, D, tau, qb, vb)
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb):
+    """Try a step of size h: (code, error norm, h). Code 0: accepted (h unchanged); 1: rejected,
+    retry with the smaller h returned; R_NONFINITE or R_MIN_STEP (< 0): the step size fell below h_min."""
+    _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+    e = _rk_error(y, y1, h, K, tol)
+    if not np.isfinite(e):
+        h *= 0.25
+        return (R_NONFINITE if h < h_min else 1), e, h
+    if e > 1.0:
+        h *= max(0.2, SAFETY * e ** -EXPO)
+        return (R_MIN_STEP if h < h_min else 1), e, h
+    return 0, e, h
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _rk_next_h(h, e, rejected):
+    """The step after an accepted one of error e (not grown right after a rejection: Hairer)."""
+    grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
+    return h * (min(1.0, grow) if rejected else grow)
+
+'''
 
 
 _DP5_ERROR_AND_DENSE = '''
@@ -251,16 +284,23 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
     ]
     loop = _LOOP_SOURCE.read_text()
     source = "".join(header) + loop + (_DOP853_ALIASES if method == "dop853" else _DP5_ALIASES)
+    mod = import_module_source(source, kernels_module, cache_dir, f"{robot.name}_robot_{method}")
+    mod.BUILD_INFO = {"path": mod.__file__, "seconds_to_import": time.perf_counter() - t0,
+                      "single_support": ss.CODEGEN_INFO, "impact": im.CODEGEN_INFO}
+    return mod
+
+
+def import_module_source(source: str, kernels_module, cache_dir: str | None, stem: str):
+    """Write a generated module (atomically, once) as ``<cache>/<stem>_<digest>.py`` and import it;
+    the digest covers its source and the robot kernels' module, so numba's cache next to it is
+    never stale."""
     digest = hashlib.sha256((source + inspect.getsource(kernels_module)).encode()).hexdigest()[:16]
     cache = Path(cache_dir) if cache_dir else codegen.default_cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
-    path = cache / f"{robot.name}_robot_{method}_{digest}.py"
+    path = cache / f"{stem}_{digest}.py"
     if not path.exists():
         codegen.write_source(path, source)
-    mod = codegen.import_source(path, f"_legsim_robot_{robot.name}_{method}_{digest}")
-    mod.BUILD_INFO = {"path": str(path), "seconds_to_import": time.perf_counter() - t0,
-                      "single_support": ss.CODEGEN_INFO, "impact": im.CODEGEN_INFO}
-    return mod
+    return codegen.import_source(path, f"_legsim_{stem}_{digest}")
 
 
 class CompiledStepMap(StepMap):

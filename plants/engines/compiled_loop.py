@@ -184,12 +184,6 @@ def rhs_into(t, y, p, out, r, D, tau, qb, vb):
 
 
 @njit(**_JIT)
-def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
-    """One step of size h from (t, y) with K[0] = f(t, y): fills y1 and K[1..FSAL]."""
-    _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, D, tau, qb, vb)
-
-
-@njit(**_JIT)
 def _guard_values(y, p, pts, g, qb, vb):
     """g <- the guards at state y (pts, qb, vb are scratch: the guard points, q and v)."""
     for i in range(NQ):
@@ -492,18 +486,11 @@ def _step(x, p, settings, record, x_next, ws):
             x_next[:] = y[:n]
             return FALL, R_STALL, steps
         h = min(h, h_max, t_max - t)
-        _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
-        e = _rk_error(y, y1, h, K, tol)
-        if not np.isfinite(e):
-            h *= 0.25
-            if h < h_min:
-                return SOLVER_FAILURE, R_NONFINITE, steps
-            continue
-        if e > 1.0:
-            h *= max(0.2, SAFETY * e ** -EXPO)
-            rejected = True
-            if h < h_min:
-                return SOLVER_FAILURE, R_MIN_STEP, steps
+        code, e, h = _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb)
+        if code < 0:
+            return SOLVER_FAILURE, code, steps
+        if code == 1:
+            rejected = rejected or e > 1.0
             continue
         steps += 1
         if steps == 2:
@@ -564,8 +551,7 @@ def _step(x, p, settings, record, x_next, ws):
         for k in range(NG):  # a guard that started non-positive is armed once it is positive
             armed[k] = armed[k] or g1[k] > 0.0  # (as Drake's positive-then-non-positive witnesses)
         g0[:] = g1
-        grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
-        h *= min(1.0, grow) if rejected else grow
+        h = _rk_next_h(h, e, rejected)
         rejected = False
 
 

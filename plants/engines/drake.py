@@ -150,47 +150,70 @@ def _make_system(model: PlantModel):
 
     return HybridWalker()
 
-class DrakeStepMap(StepMap):
-    """One walking step on Drake's Simulator: integrate until a guard fires, apply the strike reset."""
+class GuardedSimulation:
+    """A Simulator over ``system`` (which has ``guard_values(ctx)``) whose monitor stops at the first
+    armed guard that is non-positive after an integrator step (a guard that starts non-positive is
+    armed once it is positive, as Drake's positive-then-non-positive witnesses), or at the step budget.
+    Shared by the single-phase and the modal Drake engines."""
 
-    Settings = DrakeEngineSettings
-
-    def __init__(self, robot: WalkingRobot, **settings):
+    def _simulate(self, system, s: DrakeEngineSettings, n_guards: int):
         from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
         from pydrake.systems.framework import EventStatus
 
-        from ..params import from_mapping
-
-        self.robot = robot
-        self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
-        s = self.settings
-        self.model = PlantModel(robot)
-        self.system = _make_system(self.model)
-        self.simulator = Simulator(self.system)
+        self.system = system
+        self.simulator = Simulator(system)
         ResetIntegratorFromFlags(self.simulator, s.integrator, s.max_step)
-        integ = self.simulator.get_mutable_integrator()
-        integ.set_target_accuracy(s.accuracy)  # the context's accuracy alone is not enough
-        integ.set_requested_minimum_step_size(s.min_step)
-        integ.set_throw_on_minimum_step_size_violation(True)
         self.context = self.simulator.get_mutable_context()
         self.context.SetAccuracy(s.accuracy)
-        self._armed = np.ones(len(robot.guards_spec), bool)
+        self.reset_integrator()
+        self._armed = np.ones(n_guards, bool)
         self._fired: list[int] = []
         self._steps = 0
 
         def monitor(ctx):
             self._steps += 1
             if self._steps > s.max_integrator_steps:
-                return EventStatus.ReachedTermination(self.system, "integrator step budget")
-            g = self.system.guard_values(ctx)
+                return EventStatus.ReachedTermination(system, "integrator step budget")
+            g = system.guard_values(ctx)
             fired = [i for i in range(len(g)) if self._armed[i] and g[i] <= 0.0]
             if fired:
                 self._fired = fired
-                return EventStatus.ReachedTermination(self.system, "guard")
-            self._armed |= g > 0.0  # a guard that started non-positive is armed once it is positive
+                return EventStatus.ReachedTermination(system, "guard")
+            self._armed |= g > 0.0
             return EventStatus.Succeeded()
 
         self.simulator.set_monitor(monitor)
+
+    def reset_integrator(self):
+        """Forget the previous call's step sizes (a step is a pure function of its inputs) and set
+        the integrator's accuracy (the context's alone is not enough), step limits and floor."""
+        s = self.settings
+        integ = self.simulator.get_mutable_integrator()
+        integ.Reset()
+        integ.set_maximum_step_size(s.max_step)
+        integ.set_target_accuracy(s.accuracy)
+        integ.set_requested_minimum_step_size(s.min_step)
+        integ.set_throw_on_minimum_step_size_violation(True)
+
+    def start(self, ctx):
+        """Arm the guards at the context and forget the previous run's firing and step count."""
+        self._armed = self.system.guard_values(ctx) > 0.0
+        self._fired, self._steps = [], 0
+        self.reset_integrator()
+
+
+class DrakeStepMap(GuardedSimulation, StepMap):
+    """One walking step on Drake's Simulator: integrate until a guard fires, apply the strike reset."""
+
+    Settings = DrakeEngineSettings
+
+    def __init__(self, robot: WalkingRobot, **settings):
+        from ..params import from_mapping
+
+        self.robot = robot
+        self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
+        self.model = PlantModel(robot)
+        self._simulate(_make_system(self.model), self.settings, len(robot.guards_spec))
 
     def step(self, x, u, w):
         robot, model, ctx = self.robot, self.model, self.context
@@ -201,15 +224,8 @@ class DrakeStepMap(StepMap):
         p = robot.kernel_params(np.asarray(u, float), np.asarray(w, float))
         robot.step_start(x[:nq], x[nq:robot.nx], p)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
-        self._armed = self.system.guard_values(ctx) > 0.0
-        self._fired, self._steps, self.system.strike = [], 0, None
-        s = self.settings
-        integ = self.simulator.get_mutable_integrator()
-        integ.Reset()  # forget the previous call's step sizes: step() is a pure function of (x, u, w)
-        integ.set_maximum_step_size(s.max_step)
-        integ.set_target_accuracy(s.accuracy)
-        integ.set_requested_minimum_step_size(s.min_step)
-        integ.set_throw_on_minimum_step_size_violation(True)
+        self.start(ctx)
+        self.system.strike = None
         try:
             self.simulator.Initialize()
             status = self.simulator.AdvanceTo(robot.max_step_time)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..hybrid import Outcome, StepInfo, StepMap
-from .drake import DrakeEngineSettings
+from .drake import DrakeEngineSettings, GuardedSimulation
 
 DS, SS1, SS2 = 0, 1, 2
 A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_PASSED, A_CLEARS = 0, 1, 2, 3, 4, 5, 6, 7
@@ -259,63 +259,30 @@ def _make_system(model: ModalPlantModel, n_params: int):
     return ModalWalker()
 
 
-class DrakeModalStepMap(StepMap):
+class DrakeModalStepMap(GuardedSimulation, StepMap):
     """One step (section to section) of a modal robot on Drake's Simulator: the reference engine."""
 
     Settings = DrakeEngineSettings
 
     def __init__(self, robot, **settings):
-        from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-        from pydrake.systems.framework import EventStatus
-
         from ..params import from_mapping
 
         self.robot = robot
         self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
-        s = self.settings
         self.model = ModalPlantModel(robot)
-        self._n_params = len(robot.kernel_params(robot.u_guess(), np.zeros(len(robot.disturbance_names))))
-        self.system = _make_system(self.model, self._n_params)
-        self.simulator = Simulator(self.system)
-        ResetIntegratorFromFlags(self.simulator, s.integrator, s.max_step)
-        self.context = self.simulator.get_mutable_context()
-        self.context.SetAccuracy(s.accuracy)
-        self._armed = None
-        self._strike = [g.kind for g in robot.guards_spec].index("strike")
-        self._fired: list[int] = []
-        self._steps = 0
-
-        def monitor(ctx):
-            self._steps += 1
-            if self._steps > s.max_integrator_steps:
-                return EventStatus.ReachedTermination(self.system, "integrator step budget")
-            g = self.system.guard_values(ctx)
-            fired = [i for i in range(len(g)) if self._armed[i] and g[i] <= 0.0]
-            if fired:
-                self._fired = fired
-                return EventStatus.ReachedTermination(self.system, "guard")
-            self._armed |= g > 0.0
-            return EventStatus.Succeeded()
-
-        self.simulator.set_monitor(monitor)
+        n_params = len(robot.kernel_params(robot.u_guess(), np.zeros(len(robot.disturbance_names))))
+        self._simulate(_make_system(self.model, n_params), self.settings, len(robot.guards_spec))
 
     def zero_input(self) -> np.ndarray:
         return self.robot.u_guess()
 
     def _advance(self, t, y, p, t_max):
         """Simulate from (t, y) with p until a guard fires: (fired guards, t, y) or a failure string."""
-        s, ctx = self.settings, self.context
+        ctx = self.context
         ctx.SetTime(t)
         ctx.get_mutable_continuous_state_vector().SetFromVector(y)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
-        self._armed = self.system.guard_values(ctx) > 0.0
-        self._fired, self._steps = [], 0
-        integ = self.simulator.get_mutable_integrator()
-        integ.Reset()
-        integ.set_maximum_step_size(s.max_step)
-        integ.set_target_accuracy(s.accuracy)
-        integ.set_requested_minimum_step_size(s.min_step)
-        integ.set_throw_on_minimum_step_size_violation(True)
+        self.start(ctx)
         self.simulator.Initialize()
         status = self.simulator.AdvanceTo(t_max)
         yy = ctx.get_continuous_state_vector().CopyToVector()

@@ -9,8 +9,6 @@ keyed by a hash of its inputs and cached on disk with numba's machine code.
 """
 from __future__ import annotations
 
-import hashlib
-import inspect
 import sys
 import time
 from pathlib import Path
@@ -19,7 +17,8 @@ import numpy as np
 
 from ..hybrid import Outcome, StepInfo, StepMap
 from . import codegen
-from .compiled import METHODS, CompiledEngineSettings, _DOP853_ALIASES, _DP5_ALIASES, _array, _dop853_source, _dp5_source, _kernel_import
+from .compiled import (METHODS, CompiledEngineSettings, _DOP853_ALIASES, _DP5_ALIASES, _array, _dop853_source,
+                       _dp5_source, _kernel_import, import_module_source)
 
 _LOOP_SOURCE = Path(__file__).with_name("modal_loop.py")
 KERNELS = ("control", "guards", "start_state", "section_state", "strike_coordinates", "strike_check", "step_geometry")
@@ -54,7 +53,6 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
     workers = [codegen.compile_in_background(kin, ["point_jacobians", "point_bias", "points"]),
                codegen.compile_in_background(mas, ["point_jacobians", "point_bias"])]
     masses = wm.mass_of_points(robot.params)
-    mass_rows = [k - npk for k in wm.MASS_POINTS]
     nmodes = len(robot.free)
     free = -np.ones((nmodes, 5), np.int64)
     cons_a = -np.ones((nmodes, 4), np.int64)
@@ -83,7 +81,6 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"NA = {kin_plant.num_actuators()}\n",
         _array("ACT", list(type(robot).act), "np.int64"),
         f"NPD, NPK = {len(pts) - npk}, {npk}\n",
-        _array("MASS_ROWS", mass_rows, "np.int64"),
         _array("MASSES", masses),
         f"TOTAL_MASS = {float(masses.sum())!r}\n",
         f"GRAVITY = {float(robot.params.gravity)!r}\n",
@@ -113,15 +110,9 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         "\n# ---- the loop (plants/engines/modal_loop.py) ----\n",
     ]
     source = "".join(header) + _LOOP_SOURCE.read_text() + (_DOP853_ALIASES if method == "dop853" else _DP5_ALIASES)
-    digest = hashlib.sha256((source + inspect.getsource(kernels_module)).encode()).hexdigest()[:16]
-    cache = Path(cache_dir) if cache_dir else codegen.default_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
-    path = cache / f"{robot.name}_modal_{method}_{digest}.py"
-    if not path.exists():
-        codegen.write_source(path, source)
-    mod = codegen.import_source(path, f"_legsim_modal_{robot.name}_{method}_{digest}")
+    mod = import_module_source(source, kernels_module, cache_dir, f"{robot.name}_modal_{method}")
     mod.BACKGROUND_COMPILES = [w for w in workers if w is not None]
-    mod.BUILD_INFO = {"path": str(path), "seconds_to_import": time.perf_counter() - t0,
+    mod.BUILD_INFO = {"path": mod.__file__, "seconds_to_import": time.perf_counter() - t0,
                       "dynamics": dyn.CODEGEN_INFO, "constraints": kin.CODEGEN_INFO, "mass_points": mas.CODEGEN_INFO}
     return mod
 

@@ -5,8 +5,8 @@ that defines, for one robot,
 
     NQ, NVD                       coordinates of the tree (NQ), of its massive part (the first NVD)
     NA, ACT                       actuators and the coordinate each acts on
-    NPD, MASS_ROWS, MASSES        tracked points of the dynamics plant, which of them are mass
-                                  points (an equimomental set: sum m J^T J = M), their masses
+    NPD, MASSES                   tracked points of the dynamics plant, the masses of the mass points
+                                  (an equimomental set: sum m J^T J = M; their own generated module)
     NMODES, FREE, NFREE           per phase: the coordinates that move (the rest are locked)
     NCONS, CONS_A, CONS_B         per phase: constraint rows of the constraint points' stacked
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
@@ -49,7 +49,7 @@ SAFETY = 0.9
 #           heel rose (0/1), double support entered (0/1), positive work per actuator (NA)]
 N_REC_FIXED = 10
 NY = 2 * NQ + 2 * NA
-NMASS = MASS_ROWS.shape[0]
+NMASS = MASSES.shape[0]
 KKT_MAX = 12
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -487,26 +487,17 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         if t >= t_max:
             return FALL, R_STALL, steps
         h = min(h, h_max, t_max - t)
-        _rk_step(t, y, h, p, K, ytmp, y1, W, tau, qb, vb)
-        e = _rk_error(y, y1, h, K, tol)
-        if not np.isfinite(e):
-            h *= 0.25
-            if h < h_min:
-                return SOLVER_FAILURE, R_NONFINITE, steps
-            continue
-        if e > 1.0:
-            h *= max(0.2, SAFETY * e ** -EXPO)
-            rejected = True
-            if h < h_min:
-                return SOLVER_FAILURE, R_MIN_STEP, steps
+        code, e, h = _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, W, tau, qb, vb)
+        if code < 0:
+            return SOLVER_FAILURE, code, steps
+        if code == 1:
+            rejected = rejected or e > 1.0
             continue
         steps += 1
         if steps == 2:
             info[0] = h
         # the step's last stage (FSAL) was f(t + h, y1): W holds its accelerations, multipliers
         # and efforts, so the guards at y1 need only the points and the ground reaction
-        if not np.isfinite(K[FSAL, NQ]):
-            return SOLVER_FAILURE, R_SINGULAR, steps
         for i in range(NQ):
             qb[i] = y1[i]
             vb[i] = y1[NQ + i]
@@ -531,8 +522,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             for k in range(NG):
                 armed[k] = armed[k] or g1[k] > 0.0
             g0[:] = g1
-            grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
-            h *= min(1.0, grow) if rejected else grow
+            h = _rk_next_h(h, e, rejected)
             rejected = False
             continue
         # the event: reach it by a step of exactly that length
@@ -617,11 +607,6 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             armed[k] = g0[k] > 0.0
         _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
         rejected = False
-
-
-@njit(**_JIT)
-def _rk_step(t, y, h, p, K, ytmp, y1, W, tau, qb, vb):
-    _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, W, tau, qb, vb)
 
 
 @njit(**_JIT)
