@@ -91,8 +91,9 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
     return "\n".join(L) + _STEP_CONTROL
 
 
-# The step and its size control, shared by every loop (compiled_loop.py, modal_loop.py); the
-# loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's aliases EXPO and FSAL.
+# The step and its size control (the loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's
+# aliases EXPO and FSAL). modal_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
+# which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
 _STEP_CONTROL = '''
 @njit(cache=True, error_model='numpy', nogil=True)
 def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
@@ -100,7 +101,7 @@ def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
     _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, D, tau, qb, vb)
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb):
     """Try a step of size h: (code, error norm, h). Code 0: accepted (h unchanged); 1: rejected,
     retry with the smaller h returned; R_NONFINITE or R_MIN_STEP (< 0): the step size fell below h_min."""
@@ -115,7 +116,7 @@ def _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb):
     return 0, e, h
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _rk_next_h(h, e, rejected):
     """The step after an accepted one of error e (not grown right after a rejection: Hairer)."""
     grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0

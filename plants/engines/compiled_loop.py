@@ -479,18 +479,25 @@ def _step(x, p, settings, record, x_next, ws):
         _trace_row(0.0, y, trace, out)
     steps = 0
     rejected = False  # the last attempt was rejected: do not grow the step right after (Hairer)
-    while True:
+    while True:  # the step-size control is written out here, not _rk_attempt: 5-10 % of the compass gait's speed
         if steps >= budget:
             return SOLVER_FAILURE, R_BUDGET, steps
         if t >= t_max:
             x_next[:] = y[:n]
             return FALL, R_STALL, steps
         h = min(h, h_max, t_max - t)
-        code, e, h = _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb)
-        if code < 0:
-            return SOLVER_FAILURE, code, steps
-        if code == 1:
-            rejected = rejected or e > 1.0
+        _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb)
+        e = _rk_error(y, y1, h, K, tol)
+        if not np.isfinite(e):
+            h *= 0.25
+            if h < h_min:
+                return SOLVER_FAILURE, R_NONFINITE, steps
+            continue
+        if e > 1.0:
+            h *= max(0.2, SAFETY * e ** -EXPO)
+            rejected = True
+            if h < h_min:
+                return SOLVER_FAILURE, R_MIN_STEP, steps
             continue
         steps += 1
         if steps == 2:
@@ -551,7 +558,8 @@ def _step(x, p, settings, record, x_next, ws):
         for k in range(NG):  # a guard that started non-positive is armed once it is positive
             armed[k] = armed[k] or g1[k] > 0.0  # (as Drake's positive-then-non-positive witnesses)
         g0[:] = g1
-        h = _rk_next_h(h, e, rejected)
+        grow = min(5.0, SAFETY * e ** -EXPO) if e > 0.0 else 5.0
+        h *= min(1.0, grow) if rejected else grow
         rejected = False
 
 
