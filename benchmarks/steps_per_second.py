@@ -17,9 +17,8 @@ Drake engine at accuracy 1e-13. Prints one table and the ratios.
 walker3d (a step with several contact phases, on the modal forms of the engines) has no
 Drake C++ model; its achieved accuracy is measured against the compiled engine at tolerance
 1e-13 (which agrees with our Drake reference engine: tests/test_parity.py), and it is timed
-step by step from Python (its engine has no compiled bout loop yet; the call costs tens of
-microseconds against a step of about half a millisecond). Our Drake engine is timed over two
-steps per setting (it takes seconds a step).
+over 30-step bouts of its compiled closed loop (``bout``, as the pipeline's evaluations run it;
+zero gain). Our Drake engine is timed over two steps per setting (it takes seconds a step).
 """
 from __future__ import annotations
 
@@ -139,10 +138,9 @@ def walker3d(seconds: float) -> None:
         e = make_step_map(robot, "compiled", tolerance=tol, method=method)
         err = achieved_error(lambda z: e.step(z, u, w)[0], starts, refs)
 
-        def bout(n=30):
-            z = x
-            for _ in range(n):
-                z, i = e.step(z, u, w)
+        def bout(n=30, e=e):  # the closed-loop bout in compiled code (the pipeline's), zero gain
+            steps = e.bout(x, x, u, np.zeros((len(u), len(x))), (-1e9, 1e9), np.arange(len(u)), np.zeros((n, len(w))), u_base=u)[0]
+            assert steps == n
             return n
 
         rows.append({"setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": timed(bout, seconds)})

@@ -221,19 +221,24 @@ class StepMap(ABC):
     def zero_input(self) -> np.ndarray:
         return np.zeros(self.nu)
 
-    def bout(self, x0, x_star, u_star, K, limits, input_index, W):
+    def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
         """Iterate the closed loop u = clip(u* - K (x - x*)) (on the inputs ``input_index``)
         over the disturbance rows ``W``, one per step, until the rows run out or a step fails.
 
-        Returns (steps completed, Outcome of the last step, its reason, mean positive
-        work per step by joint, mean speed). Engines may override this with a faster loop.
+        ``limits``: one (low, high) for every input, or one pair per controlled input.
+        ``u_base``: the robot's whole input vector, whose controlled entries the law replaces
+        (default ``zero_input()``). Returns (steps completed, Outcome of the last step, its
+        reason, mean positive work per step by joint, mean speed). Engines may override this
+        with a faster loop.
         """
         x = np.asarray(x0, float)
+        lo, hi = input_limits(limits, len(input_index))
+        base = self.zero_input() if u_base is None else np.asarray(u_base, float)
         work = dict.fromkeys(self.robot.joint_names, 0.0)
         speed = 0.0
         for n in range(len(W)):
-            u = self.zero_input()
-            u[list(input_index)] = np.clip(u_star - K @ (x - x_star), *limits)
+            u = base.copy()
+            u[list(input_index)] = np.clip(u_star - K @ (x - x_star), lo, hi)
             x, info = self.step(x, u, W[n])
             if not info.ok:
                 return n, info.outcome, info.reason, _per_step(work, n), speed / n if n else float("nan")
@@ -245,6 +250,16 @@ class StepMap(ABC):
 
     def zero_disturbance(self) -> np.ndarray:
         return np.zeros(self.nw)
+
+
+def input_limits(limits, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) arrays for n inputs from one (low, high) pair or n pairs."""
+    a = np.asarray(limits, float)
+    if a.shape == (2,):
+        a = np.tile(a, (n, 1))
+    if a.shape != (n, 2):
+        raise ValueError(f"input limits must be one (low, high) pair or {n} pairs (one per controlled input), got {limits!r}")
+    return np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1])
 
 
 def pinned_plant(add_robot):

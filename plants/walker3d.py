@@ -45,7 +45,8 @@ ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
 DS, SS1, SS2 = 0, 1, 2
 
 # p = [constants (N_CONST), u (5), w (2), scratch]
-N_CONST = 15
+N_CONST = 16
+I_PUSH_AT_TOE_OFF = 15  # constant: 1.0 = the lateral impulse acts at toe-off, 0.0 = at the strike
 I_U = N_CONST
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
@@ -85,8 +86,9 @@ class Walker3dParams:
     ankle_rest_angle: float = param(0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)")
     pushoff_rate_width: float = param(1.0, "rad/s", Interval(0, None, "neither"),
                                       "chosen: max(0, sign(rate)) of the push-off law is smoothed as (1 + tanh(rate / this)) / 2")
-    roll_rest_angle: float = param(0.0, "rad", Interval(-1, 1), "theta0 of the ankle roll law (the limit cycle's, after heel strike)")
-    roll_rest_rate: float = param(0.0, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law")
+    roll_rest_angle: float | None = param(None, "rad", Interval(-1, 1), "theta0 of the ankle roll law; null: the limit cycle's "
+                                          "stance ankle roll just after heel strike (the spec's; set by the pipeline after the gait search, 0 before)")
+    roll_rest_rate: float | None = param(None, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law; null: the cycle's, as above")
     min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)")
     min_strike_distance: float = param(0.05, "m", Interval(0, None),
                                        "chosen: scuffing is ignored until the swing ankle is this far ahead of the stance ankle "
@@ -94,6 +96,10 @@ class Walker3dParams:
     swing_clearance: float = param(0.005, "m", Interval(0, None),
                                    "chosen: past that point the swing sole must rise this far above the ground patch before it "
                                    "can strike (without it, a sole grazing the ground there strikes or not by 1e-6 rad)")
+    lateral_impulse_at: str = param("toe_off", "", Options(("strike", "toe_off")),
+                                    "chosen: when the lateral_impulse disturbance acts. The study: at heel strike; in our double "
+                                    "support (1 DOF) the two feet take nearly all of it (100 N s a strike does not topple the "
+                                    "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
@@ -229,6 +235,9 @@ class Walker3d(WalkingRobot):
     activation = {"midstance": "after_strike", "strike": "cleared", "swing_passed": "before_passed",
                   "swing_clears": "passed", "swing_not_clear": "passed"}
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
+    reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
+    disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
+    sections = ("midstance",)  # where once-per-step inputs are decided (the step map's Poincare section)
     strike_fall_reasons = ()
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active
@@ -268,8 +277,9 @@ class Walker3d(WalkingRobot):
     def constants(self) -> np.ndarray:
         p = self.params
         return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
-                         p.roll_rest_angle, p.roll_rest_rate, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
-                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance])
+                         p.roll_rest_angle or 0.0, p.roll_rest_rate or 0.0, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
+                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance,
+                         1.0 if p.lateral_impulse_at == "toe_off" else 0.0])
 
     kernel_scratch = N_SCRATCH
 

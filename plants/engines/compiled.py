@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hybrid import Outcome, StepInfo, StepMap, StepTrace, WalkingRobot
+from ..hybrid import Outcome, StepInfo, StepMap, StepTrace, WalkingRobot, input_limits
 from ..params import Interval, Options, param
 from . import codegen
 
@@ -398,14 +398,18 @@ class CompiledStepMap(StepMap):
                          grf=extra[:, m.NA:m.NA + m.NB], points=extra[:, m.NA + m.NB:].reshape(len(tr), m.NPTS, 3),
                          p=p, x_next=x_next, info=self._info(status, reason, rec))
 
-    def bout(self, x0, x_star, u_star, K, limits, input_index, W):
+    def _u_base(self, u_base) -> np.ndarray:
+        return np.zeros(len(self.robot.input_names)) if u_base is None else np.asarray(u_base, float)
+
+    def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
         """Closed-loop bout in compiled code: (steps, Outcome, reason, mean work per step, mean speed)."""
         W = np.ascontiguousarray(W, float)
         records = np.full((len(W), self._nrec), np.nan)
+        lo, hi = input_limits(limits, len(input_index))
         steps, status, reason, _ = self.module.bout(
             np.asarray(x0, float), self.robot.constants(), np.asarray(x_star, float), np.asarray(u_star, float),
-            np.asarray(K, float), float(limits[0]), float(limits[1]), np.asarray(input_index, np.int64),
-            len(self.robot.input_names), W, self._settings, records)
+            np.asarray(K, float), lo, hi, np.asarray(input_index, np.int64),
+            self._u_base(u_base), W, self._settings, records)
         done = records[:steps]
         n = self.module.N_REC_FIXED
         work = {j: float(done[:, n + a].mean()) for a, j in enumerate(self.robot.joint_names)} if steps else {}
@@ -414,7 +418,7 @@ class CompiledStepMap(StepMap):
 
 
     def bout_terrain(self, x0, x_star, u_star, K, limits, input_index, terrain, n_steps: int,
-                     length_guess: float | None = None, disturbance: str = "ground_height"):
+                     length_guess: float | None = None, disturbance: str = "ground_height", u_base=None):
         """Closed-loop bout over a ground profile (``pipeline.terrain.Terrain``: edges, heights, profile).
 
         Returns (steps, Outcome, reason, records (steps x record), stance feet (steps x 2)).
@@ -427,8 +431,8 @@ class CompiledStepMap(StepMap):
         guess = float(length_guess) if length_guess is not None else 0.5
         steps, status, reason, _ = self.module.bout_terrain(
             np.asarray(x0, float), self.robot.constants(), np.asarray(x_star, float), np.asarray(u_star, float),
-            np.asarray(K, float), float(limits[0]), float(limits[1]), np.asarray(input_index, np.int64),
-            len(self.robot.input_names), np.zeros(len(names)), names.index(disturbance),
+            np.asarray(K, float), *input_limits(limits, len(input_index)), np.asarray(input_index, np.int64),
+            self._u_base(u_base), np.zeros(len(names)), names.index(disturbance),
             np.asarray(terrain.edges, float), np.asarray(terrain.heights, float),
             getattr(terrain, "profile", "steps") == "linear", guess, int(n_steps),
             self._settings, records, feet)

@@ -564,31 +564,35 @@ def _step(x, p, settings, record, x_next, ws):
 
 
 @njit(**_JIT)
-def _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index):
-    """The once-per-step inputs u = clip(u* - K (x - x*), lo, hi) into their places in p."""
+def _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base):
+    """The once-per-step inputs into their places in p: u_base, with u[input_index[j]] =
+    clip(u*_j - K_j (x - x*), lo_j, hi_j)."""
+    for i in range(u_base.shape[0]):
+        p[nc + i] = u_base[i]
     nu, nx = K.shape
     for j in range(nu):
         u = u_star[j]
         for i in range(nx):
             u -= K[j, i] * (x[i] - x_star[i])
-        p[nc + input_index[j]] = min(hi, max(lo, u))
+        p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
 
 
 @njit(**_JIT)
-def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, W, settings, records):
-    """Iterate the closed loop u = clip(u* - K (x - x*)) over the disturbance rows W.
+def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, W, settings, records):
+    """Iterate the closed loop u = clip(u* - K (x - x*)) over the disturbance rows W (the inputs
+    not controlled stay at u_base).
 
     Returns (steps completed, status of the last step, its reason, final state); records[k]
     holds step k's record.
     """
-    nc, nw = consts.shape[0], W.shape[1]
+    nc, nw, n_inputs = consts.shape[0], W.shape[1], u_base.shape[0]
     p = np.zeros(nc + n_inputs + nw + NSCRATCH)
     p[:nc] = consts
     ws = _workspace(0)
     x = x0.copy()
     x_next = np.empty_like(x)
     for k in range(W.shape[0]):
-        _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index)
+        _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base)
         p[nc + n_inputs:nc + n_inputs + nw] = W[k]
         status, reason, _ = _step(x, p, settings, records[k], x_next, ws)
         x, x_next = x_next, x
@@ -614,7 +618,7 @@ def _terrain_height(edges, heights, linear, x):
 
 
 @njit(**_JIT)
-def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w_base, gh, edges, heights, linear,
+def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, w_base, gh, edges, heights, linear,
                  length_guess, n_max, settings, records, feet):
     """Like bout, over a ground profile instead of per-step disturbance rows.
 
@@ -628,7 +632,7 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w
     the profile. feet[k] = (x, z) of the stance foot at the start of step k. Returns
     (steps, status, reason, final state).
     """
-    nc, nw = consts.shape[0], w_base.shape[0]
+    nc, nw, n_inputs = consts.shape[0], w_base.shape[0], u_base.shape[0]
     p = np.zeros(nc + n_inputs + nw + NSCRATCH)
     ws = _workspace(0)
     x = x0.copy()
@@ -641,7 +645,7 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, n_inputs, w
         d_prev, r_prev = np.nan, np.nan
         for attempt in range(8):
             p[:nc] = consts
-            _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index)
+            _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base)
             p[nc + n_inputs:nc + n_inputs + nw] = w_base
             p[nc + n_inputs + gh] = d
             status, reason, _ = _step(x, p, settings, records[k], x_try, ws)

@@ -170,7 +170,7 @@ class ModalPlantModel:
 
     def strike(self, y, p, hold_trailing=True):
         """The strike: the new tree's [q, v], the phase after it, the kinetic energy lost."""
-        from ..walker3d import I_IMPULSE
+        from ..walker3d import I_IMPULSE, I_PUSH_AT_TOE_OFF
 
         nq, nvd = self.nq, self.nvd
         q, v = y[:nq].copy(), y[nq:2 * nq].copy()
@@ -185,14 +185,28 @@ class ModalPlantModel:
         pm = np.zeros(nvd)
         for k in range(len(self.masses)):
             pm += self.masses[k] * J_new[3 * self.mirror[k]:3 * self.mirror[k] + 3].T @ (T @ vel[k])
-        imp = p[I_IMPULSE]
-        if imp != 0.0:
-            pr, pl = self.wm.MASS_POINTS[0] - 3, self.wm.MASS_POINTS[1] - 3
-            e = Pn[pl] - Pn[pr]
-            pm += imp * 0.5 * (J_new[0:3] + J_new[3:6]).T @ (e / np.linalg.norm(e))
+        if p[I_PUSH_AT_TOE_OFF] == 0.0:
+            pm += self.lateral_impulse(p[I_IMPULSE], Pn, J_new)
         mode = DS if hold_trailing else SS1
         vn, _ = self.impulse(mode, qn, pm)
         return np.concatenate([qn, vn]), mode, ke0 - self.kinetic(qn, vn)
+
+    def lateral_impulse(self, imp, P, J):
+        """The generalized impulse of imp (N s) on the pelvis along its axis (toward its left)."""
+        if imp == 0.0:
+            return np.zeros(self.nvd)
+        pr, pl = self.wm.MASS_POINTS[0] - 3, self.wm.MASS_POINTS[1] - 3
+        e = P[pl] - P[pr]
+        return imp * 0.5 * (J[0:3] + J[3:6]).T @ (e / np.linalg.norm(e))
+
+    def lateral_push(self, y, imp):
+        """The lateral impulse in single support (foot flat) at y: the new [q, v]."""
+        nq = self.nq
+        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        M6, _ = self.mass_and_forces(q, v)
+        pm = M6 @ v[:self.nvd] + self.lateral_impulse(imp, self.dyn_points(q), self.mass_jacobians(q))
+        vn, _ = self.impulse(SS1, q, pm)
+        return np.concatenate([q, vn])
 
     def heel_down(self, y):
         nq = self.nq
@@ -291,7 +305,7 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
         return self._fired, ctx.get_time(), yy
 
     def step(self, x, u, w):
-        from ..walker3d import I_CLEARED, I_MODE, I_PASSED, I_STRUCK
+        from ..walker3d import I_CLEARED, I_IMPULSE, I_MODE, I_PASSED, I_PUSH_AT_TOE_OFF, I_STRUCK
 
         robot, model = self.robot, self.model
         nq, na = model.nq, model.na
@@ -359,6 +373,8 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
                     mode = SS1
                     y[nq + self.model.wm.C1] = 0.0
                     y[nq + self.model.wm.C2] = 0.0
+                    if p[I_PUSH_AT_TOE_OFF] != 0.0 and p[I_IMPULSE] != 0.0:
+                        y = np.concatenate([model.lateral_push(y, p[I_IMPULSE]), y[2 * nq:]])
                 elif act == A_HEEL_DOWN:
                     mode = SS1
                     y = np.concatenate([model.heel_down(y), y[2 * nq:]])

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hybrid import Outcome, StepInfo, StepMap
+from ..hybrid import Outcome, StepInfo, StepMap, input_limits
 from . import codegen
 from .compiled import (METHODS, CompiledEngineSettings, _DOP853_ALIASES, _DP5_ALIASES, _array, _dop853_source,
                        _dp5_source, _kernel_import, import_module_source)
@@ -73,7 +73,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"from {mas.__name__} import point_jacobians_into as mass_point_jacobians_into, point_bias_into as mass_point_bias_into\n",
         f"from {kin.__name__} import points_into as kin_points_into, point_jacobians_into as kin_point_jacobians_into\n",
         f"from {kin.__name__} import point_bias_into as kin_point_bias_into\n",
-        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE\n",
+        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF\n",
         # the control law is inlined into the right-hand side (its one call site, in the innermost
         # loop); the other kernels are called (compiled once each instead of at every call site)
         *(_kernel_import(robot, k, "always" if k == "control" else "never") for k in KERNELS),
@@ -81,6 +81,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"NA = {kin_plant.num_actuators()}\n",
         _array("ACT", list(type(robot).act), "np.int64"),
         f"NPD, NPK = {len(pts) - npk}, {npk}\n",
+        f"N_SCRATCH_P = {int(robot.kernel_scratch)}\n",
         _array("MASSES", masses),
         f"TOTAL_MASS = {float(masses.sum())!r}\n",
         f"GRAVITY = {float(robot.params.gravity)!r}\n",
@@ -97,6 +98,8 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         _array("ACTION", actions, "np.int64"),
         _array("IS_FALL", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
         _array("FORCE_GUARD", [g.name in robot.force_guards for g in robot.guards_spec], "np.bool_"),
+        _array("REACTION_IN_MODE", [any(a and g.name in robot.reaction_guards for a, g in zip(act, robot.guards_spec))
+                                    for act in robot.active], "np.bool_"),
         _array("ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"),
         f"HEEL_GUARD = {robot.heel_guard}\n",
         f"PASSED_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
@@ -162,9 +165,13 @@ class ModalStepMap(StepMap):
         return {m.R_STALL: "stall", m.R_ZENO: "zeno", m.R_BUDGET: "integrator step budget", m.R_SINGULAR: "singular constrained dynamics",
                 m.R_MIN_STEP: "integrator minimum step size", m.R_NONFINITE: "non-finite state"}[reason]
 
+    def outcome(self, status: int) -> Outcome:
+        m = self.module
+        return {m.STEP: Outcome.STEP, m.FALL: Outcome.FALL, m.SOLVER_FAILURE: Outcome.SOLVER_FAILURE}[status]
+
     def info(self, status: int, reason: int, rec: np.ndarray) -> StepInfo:
         m = self.module
-        outcome = {m.STEP: Outcome.STEP, m.FALL: Outcome.FALL, m.SOLVER_FAILURE: Outcome.SOLVER_FAILURE}[status]
+        outcome = self.outcome(status)
         if status != m.STEP:
             return StepInfo(outcome, self.reason(status, reason))
         extras = {"time_double_support": float(rec[5]), "time_foot_flat": float(rec[6]), "time_on_toe": float(rec[7]),
@@ -178,6 +185,28 @@ class ModalStepMap(StepMap):
         p = self.kernel_params(u, w)
         x_next, status, reason, _ = self.module.step(np.asarray(x, float), p, self._settings, rec)
         return x_next, self.info(status, reason, rec)
+
+    def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
+        """Closed-loop bout in compiled code (``StepMap.bout``): (steps, Outcome, reason, mean positive
+        work per step by joint, mean speed)."""
+        steps, status, reason, records = self.bout_records(x0, x_star, u_star, K, limits, input_index, W, u_base)
+        work = {j: float(records[:, N_REC_FIXED + a].mean()) for a, j in enumerate(self.robot.joint_names)} if steps else {}
+        speed = float(records[:, 3].mean()) if steps else float("nan")
+        return steps, self.outcome(status), self.reason(status, reason), work, speed
+
+    def bout_records(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
+        """As ``bout``, with every completed step's record: (steps, status, reason, records (steps x
+        [period, step length, step width, speed, impact loss, time in DS, SS1, SS2, heel rose,
+        double support, positive work per actuator]))."""
+        W = np.ascontiguousarray(W, float)
+        records = np.full((len(W), self._nrec), np.nan)
+        lo, hi = input_limits(limits, len(input_index))
+        base = self.zero_input() if u_base is None else np.asarray(u_base, float)
+        steps, status, reason, _ = self.module.bout(
+            np.asarray(x0, float), self.robot.constants(), base, np.asarray(x_star, float), np.asarray(u_star, float),
+            np.ascontiguousarray(np.reshape(K, (len(input_index), -1)), float), lo, hi, np.asarray(input_index, np.int64),
+            W, self._settings, records)
+        return int(steps), int(status), int(reason), records[:steps]
 
     def quantities(self, trace: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
         """Per trace row: efforts (N m), ground reaction on the robot (N, the stance frame), the trailing

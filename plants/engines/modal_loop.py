@@ -5,6 +5,7 @@ that defines, for one robot,
 
     NQ, NVD                       coordinates of the tree (NQ), of its massive part (the first NVD)
     NA, ACT                       actuators and the coordinate each acts on
+    N_SCRATCH_P                   scratch floats at the end of the kernels' parameter vector p
     NPD, MASSES                   tracked points of the dynamics plant, the masses of the mass points
                                   (an equimomental set: sum m J^T J = M; their own generated module)
     NMODES, FREE, NFREE           per phase: the coordinates that move (the rest are locked)
@@ -12,6 +13,8 @@ that defines, for one robot,
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
+    REACTION_IN_MODE              per phase: whether an active guard reads the stance foot's ground reaction
+                                  (else it is not computed after an accepted step)
     ACTIVATION                    when a guard is active besides its phases (see _is_active)
     dyn_dynamics_into, dyn_mass_matrix_into, dyn_points_into
                                   the massive tree (codegen, coordinates 0..NVD-1): dynamics, mass matrix, tracked points
@@ -22,7 +25,8 @@ that defines, for one robot,
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
                                   the robot's kernels (plants/walker3d.py documents them)
-    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE    slots of the kernels' parameter vector p
+    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF
+                                  slots of the kernels' parameter vector p
     HEEL_GUARD, PASSED_GUARD, CLEARS_GUARD, STRIKE_GUARD          indices of those guards
 
 and the integrator (``_stages``, ``_rk_error``, ``_rk_dense_coefficients``, ``_rk_dense``:
@@ -340,6 +344,51 @@ def _kinetic(q6, v, W):
 
 
 @njit(**_JIT)
+def _add_lateral_impulse(imp, Pd, Jd, pm):
+    """pm += the generalized impulse of imp (N s) on the pelvis along its axis (toward its left), from the
+    dynamics-plant points Pd and the mass points' Jacobians Jd at the same configuration."""
+    if imp == 0.0:
+        return
+    pr, pl = PELVIS_ROWS[0], PELVIS_ROWS[1]
+    e = np.zeros(3)
+    nrm = 0.0
+    for c in range(3):
+        e[c] = Pd[pl, c] - Pd[pr, c]
+        nrm += e[c] * e[c]
+    nrm = np.sqrt(nrm)
+    for c in range(3):
+        for j in range(NVD):
+            pm[j] += imp * e[c] / nrm * 0.5 * (Jd[c, j] + Jd[3 + c, j])  # mass points 0, 1: the pelvis
+
+
+@njit(**_JIT)
+def _lateral_push(y, imp, ws):
+    """The lateral impulse imp (N s) on the pelvis in single support (foot flat) at state y: v jumps to the
+    constrained impact's solution for M v + J_pelvis^T imp e."""
+    W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    for i in range(NQ):
+        qb[i] = y[i]
+        vb[i] = y[NQ + i]
+    Mf = np.empty((NVD, NVD))
+    dyn_mass_matrix_into(qb[:NVD], Mf)
+    dyn_points_into(qb[:NVD], Pd)
+    mass_point_jacobians_into(qb[:NVD], Jd)
+    pm = np.zeros(NVD)
+    for i in range(NVD):
+        s = 0.0
+        for j in range(NVD):
+            s += Mf[i, j] * vb[j]
+        pm[i] = s
+    _add_lateral_impulse(imp, Pd, Jd, pm)
+    qn = y[:NQ].copy()
+    vn = np.empty(NQ)
+    ok = _impulse(_PHASE[SS1], qn, pm, W, vn)
+    for i in range(NQ):
+        y[NQ + i] = vn[i]
+    return ok
+
+
+@njit(**_JIT)
 def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
     """The strike at the pre-impact state y: the new tree's coordinates and the impact on the
     open chain (the leading foot sticks, and the trailing toe stays), into ys.
@@ -368,18 +417,8 @@ def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
             u = T[c, 0] * vo[0] + T[c, 1] * vo[1] + T[c, 2] * vo[2]
             for j in range(NVD):
                 pm[j] += MASSES[k] * Jd[3 * pn + c, j] * u
-    imp = p[I_IMPULSE]
-    if imp != 0.0:  # a lateral impulse on the pelvis at the strike, along its axis (toward its left)
-        pr, pl = PELVIS_ROWS[0], PELVIS_ROWS[1]
-        e = np.zeros(3)
-        nrm = 0.0
-        for c in range(3):
-            e[c] = Pd[pl, c] - Pd[pr, c]
-            nrm += e[c] * e[c]
-        nrm = np.sqrt(nrm)
-        for c in range(3):
-            for j in range(NVD):
-                pm[j] += imp * e[c] / nrm * 0.5 * (Jd[c, j] + Jd[3 + c, j])  # mass points 0, 1: the pelvis
+    if p[I_PUSH_AT_TOE_OFF] == 0.0:
+        _add_lateral_impulse(p[I_IMPULSE], Pd, Jd, pm)
     vn = ys[NQ:2 * NQ]
     # Every strike enters double support: the trailing toe is held through the impact too (its
     # massless foot, pressed by the ankle's push-off torque, follows the ground). Its vertical
@@ -501,7 +540,10 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         for i in range(NQ):
             qb[i] = y1[i]
             vb[i] = y1[NQ + i]
-        _reaction(W, qb, vb, Pd, Jd, bd, F)
+        if REACTION_IN_MODE[mode]:
+            _reaction(W, qb, vb, Pd, Jd, bd, F)
+        else:  # no active guard reads F (its stale value is not used: guards are re-armed after an event)
+            dyn_points_into(qb[:NVD], Pd)
         guards(mode, qb, vb, Pd, W[6], F, tau, p, g1)
         first, th_first = -1, 1.0
         have_dense = False
@@ -586,6 +628,9 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             mode = _PHASE[SS1]
             y[NQ + C1_INDEX] = 0.0
             y[NQ + C2_INDEX] = 0.0
+            if p[I_PUSH_AT_TOE_OFF] != 0.0 and p[I_IMPULSE] != 0.0:
+                if not _lateral_push(y, p[I_IMPULSE], ws):
+                    return SOLVER_FAILURE, R_SINGULAR, steps
         elif act == A_HEEL_DOWN:
             mode = _PHASE[SS1]
             if not _heel_down(y, ws):
@@ -615,6 +660,39 @@ def step(x, p, settings, record):
     wsall = _workspace(0)
     status, reason, steps = _step(x, p, settings, record, x_next, wsall, False)
     return x_next, status, reason, steps
+
+
+@njit(**_JIT)
+def bout(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, W, settings, records):
+    """The closed loop over the disturbance rows W, one per step, in compiled code: each step's
+    inputs are u_base with u[input_index[j]] = clip(u*_j - K_j (x - x*), lo_j, hi_j), x the
+    section state. p_head: the kernels' constants. Returns (steps completed, status of the last
+    step, its reason, final state); records[k] = step k's record.
+    """
+    nc, nu, nw = p_head.shape[0], u_base.shape[0], W.shape[1]
+    p = np.zeros(nc + nu + nw + N_SCRATCH_P)
+    p[:nc] = p_head
+    wsall = _workspace(0)
+    x = x0.copy()
+    x_next = np.empty_like(x)
+    nx = x.shape[0]
+    for k in range(W.shape[0]):
+        for i in range(nu):
+            p[nc + i] = u_base[i]
+        for j in range(input_index.shape[0]):
+            u = u_star[j]
+            for i in range(nx):
+                u -= K[j, i] * (x[i] - x_star[i])
+            p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
+        for i in range(nw):
+            p[nc + nu + i] = W[k, i]
+        for i in range(nc + nu + nw, p.shape[0]):
+            p[i] = 0.0
+        status, reason, _ = _step(x, p, settings, records[k], x_next, wsall, False)
+        x, x_next = x_next, x
+        if status != STEP:
+            return k, status, reason, x
+    return W.shape[0], STEP, 0, x
 
 
 @njit(**_JIT)
