@@ -35,3 +35,27 @@ stages:
     outs:
       - results/planar_biped:
           cache: false
+  walker3d_lqr:
+    # the 3-D walker's five once-per-step families by LQR, both disturbances, both speeds (20 jobs);
+    # the sweep index holds the table beside the study's and the bar chart
+    cmd: python -m pipeline -m +experiment=walker3d_lqr store=results/walker3d_lqr/artifacts hydra.sweep.dir=results/walker3d_lqr/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_lqr:
+          cache: false
+  walker3d_table2:
+    # the study's ground-height table at the normal speed: five families, LQR then CMA-ES (population 30,
+    # up to 300 generations); hours on 2 cores
+    cmd: python -m pipeline -m +experiment=walker3d_table2 store=results/walker3d_table2/artifacts hydra.sweep.dir=results/walker3d_table2/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_table2:
+          cache: false

@@ -2,11 +2,11 @@
 # ground-height patches, LQR refined by a small CMA-ES run, on the compiled engine. Every key is validated against
 # the typed schemas in pipeline/schema.py before any simulation.
 defaults:
+  - controller: hip_torque   # controller and evaluation before robot: a robot's config may choose its own
+  - evaluation: default      #   defaults for them (conf/robot/walker3d.yaml); the command line wins
   - robot: compass_gait
-  - controller: hip_torque
   - disturbance: ground_height
   - design: cmaes
-  - evaluation: default
   - engine: compiled
   - executor: local
   - override hydra/launcher: parallel   # multirun jobs in parallel local processes (conf/hydra/launcher)

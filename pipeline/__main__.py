@@ -47,8 +47,9 @@ def app(cfg: DictConfig) -> float | None:
         print(f"walker3d {L['gait']} gait: {L['speed_mps']:.4f} m/s, step length {L['step_length_m']:.4f} m, width "
               f"{L['step_width_m']:.4f} m (targets {L['targets']}); largest Floquet multiplier {L['max_floquet']:.3f}; "
               f"artifacts in {store.root.resolve()}")
-        print(f"report: {path}")
-        return float(L["speed_mps"])
+        if "evaluate" not in run.artifacts:
+            print(f"report: {path}")
+            return float(L["speed_mps"])
     if run.is_gait_study:
         stats = run.artifacts["terrain_evaluation"].summary["statistics"]
         print("steps before falling (mean): " + ", ".join(f"{k} {v['mean']:.0f} ({v['finished']}/{v['trials']} finished)"

@@ -46,7 +46,8 @@ class EvaluationSpec:
     x_star: tuple[float, ...]
     u_star: tuple[float, ...]
     input_index: tuple[int, ...]
-    limits: tuple[float, float]
+    limits: tuple  # one (low, high) per controlled input
+    u_base: tuple[float, ...] | None = None  # the robot's whole input vector on the limit cycle
 
 
 _WORKER_CACHE: dict = {}
@@ -67,7 +68,7 @@ def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray) -> dict:
     step_map = _step_map_for(spec)
     nu = len(spec.u_star)
     policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
-                    spec.limits, np.array(spec.input_index))
+                    spec.limits, np.array(spec.input_index), None if spec.u_base is None else np.array(spec.u_base))
     results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation))
     h = float(np.mean([r.magnitude for r in results]))
     return {"h": h, "per_pattern": [r.magnitude for r in results], "bouts": sum(len(r.trials) for r in results),

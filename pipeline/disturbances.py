@@ -33,6 +33,29 @@ class GroundHeight:
 DISTURBANCES.add("ground_height")(GroundHeight())
 
 
+@dataclass(frozen=True)
+class LateralImpulse:
+    """An impulse on the pelvis along its lateral axis at each heel strike, uniform in [-m, m] (m in N s).
+
+    The step map's channel is the impulse of that step's strike (walker3d: in the frame of the
+    stance leg of the step, so its sign alternates with the leg in the world; the draw is symmetric).
+    """
+
+    name: str = "lateral_impulse"
+    channel: str = "lateral_impulse"
+    unit: str = "N s"
+
+    def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
+        rng = np.random.default_rng([seed, pattern, 1])  # 1: a stream apart from ground_height's
+        return rng.uniform(-1.0, 1.0, size=n_steps)
+
+    def sequence(self, unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
+        return magnitude * unit_pattern
+
+
+DISTURBANCES.add("lateral_impulse")(LateralImpulse())
+
+
 def disturbance_matrix(disturbance, channels: tuple[str, ...], unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
     """Per-step disturbance vectors (n_steps x len(channels)) for the step map."""
     w = np.zeros((len(unit_pattern), len(channels)))

@@ -22,8 +22,9 @@ class Policy:
     x_star: np.ndarray
     u_star: np.ndarray
     K: np.ndarray  # nu x nx
-    limits: tuple[float, float] = (-np.inf, np.inf)
+    limits: tuple = (-np.inf, np.inf)  # one (low, high) for all inputs, or one pair per input
     input_index: np.ndarray | None = None  # which robot inputs the controller drives
+    u_base: np.ndarray | None = None  # the robot's whole input vector; the law replaces the controlled entries
 
 
 @dataclass
@@ -43,7 +44,8 @@ def run_bout(step_map: StepMap, policy: Policy, w: np.ndarray, x0: np.ndarray | 
     """Iterate the closed loop over the disturbance rows ``w`` (one per step), in the engine's own loop."""
     x0 = policy.x_star if x0 is None else np.asarray(x0, float)
     index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
-    steps, outcome, reason, work, speed = step_map.bout(x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w)
+    steps, outcome, reason, work, speed = step_map.bout(x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w,
+                                                        u_base=policy.u_base)
     return BoutResult(steps, outcome, reason, work, speed)
 
 

@@ -28,13 +28,14 @@ def _step_ok(step_map: StepMap, x, u, w) -> tuple[np.ndarray, StepInfo]:
     return x1, info
 
 
-def jacobian(f, x0: np.ndarray, h: float) -> np.ndarray:
-    """Central-difference Jacobian of ``f`` at ``x0`` with step ``h``."""
+def jacobian(f, x0: np.ndarray, h) -> np.ndarray:
+    """Central-difference Jacobian of ``f`` at ``x0`` with step ``h`` (a number, or one per coordinate)."""
     cols = []
+    steps = np.broadcast_to(np.asarray(h, float), (len(x0),))
     for i in range(len(x0)):
         e = np.zeros_like(x0)
-        e[i] = h
-        cols.append((f(x0 + e) - f(x0 - e)) / (2 * h))
+        e[i] = steps[i]
+        cols.append((f(x0 + e) - f(x0 - e)) / (2 * steps[i]))
     return np.column_stack(cols) if cols else np.zeros((len(f(x0)), 0))
 
 
@@ -79,9 +80,16 @@ class Linearization:
     halving_change: float  # max relative change of [A B W] when the step is halved
 
 
-def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float) -> Linearization:
-    """x_{n+1} - x* = A (x_n - x*) + B (u_n - u*) + W w_n by central differences (step h and h/2)."""
+def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float, input_scale=None) -> Linearization:
+    """x_{n+1} - x* = A (x_n - x*) + B (u_n - u*) + W w_n by central differences (step h and h/2).
+
+    The step of input j is h * input_scale[j] (default 1), of disturbance k h times the robot's
+    ``disturbance_scale[k]`` (default 1): inputs in N m and rad, or impulses and heights, need
+    steps of their own size for the differences to rise above the integrator's error.
+    """
     w0 = step_map.zero_disturbance()
+    u_scale = np.ones(len(input_index)) if input_scale is None else np.asarray(input_scale, float)
+    w_scale = np.asarray(getattr(step_map.robot, "disturbance_scale", np.ones(len(w0))), float)
 
     def blocks(step):
         A = jacobian(lambda x: _step_ok(step_map, x, u_star_full, w0)[0], x_star, step)
@@ -91,12 +99,12 @@ def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float) -> 
             u[input_index] += du
             return _step_ok(step_map, x_star, u, w0)[0]
 
-        B = jacobian(with_u, np.zeros(len(input_index)), step)
-        W = jacobian(lambda w: _step_ok(step_map, x_star, u_star_full, w)[0], w0, step)
+        B = jacobian(with_u, np.zeros(len(input_index)), step * u_scale)
+        W = jacobian(lambda w: _step_ok(step_map, x_star, u_star_full, w)[0], w0, step * w_scale)
         return A, B, W
 
     A, B, W = blocks(h)
     A2, B2, W2 = blocks(h / 2)
-    full, half = np.hstack([A, B, W]), np.hstack([A2, B2, W2])
+    full, half = np.hstack([A, B * u_scale, W * w_scale]), np.hstack([A2, B2 * u_scale, W2 * w_scale])  # in scaled units
     change = float(np.max(np.abs(full - half)) / max(np.max(np.abs(half)), 1e-300))
     return Linearization(A2, B2, W2, change)

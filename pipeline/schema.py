@@ -8,7 +8,7 @@ checks that the groups fit together (a controller's inputs exist on the robot, .
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +33,14 @@ class ControllerConfig:
     name: str = param("hip_torque", "", None, "the controller family")
     robot: str | None = param(None, "", None, "the robot this family is for (null: any)")
     inputs: list[str] | str = param([], "", None, "once-per-step inputs, from the robot's input_names, or 'all'")
-    nominal: list[float] = param([], "", None, "u*, one per input (input units)")
-    limits: list[float] = param([-1e9, 1e9], "", None, "[low, high] clip of a commanded input")
+    nominal: list[float] | None = param([], "", None, "u*, one per input (input units); null: the limit cycle's (a robot whose "
+                                        "gait search sets its inputs, walker3d)")
+    limits: list = param([-1e9, 1e9], "", None, "[low, high] clip of every commanded input, or one [low, high] per input")
+    input_scale: list[float] | None = param(None, "", Interval(0, None, "neither"),
+                                            "typical size of each input (input units): LQR's R is divided by its square "
+                                            "(null: 1 for every input)")
+    section: str = param("post_impact", "", None, "where the inputs are decided: the robot's Poincare section "
+                         "(post_impact for the planar robots, midstance for walker3d)")
 
 
 @dataclass
@@ -121,6 +127,9 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+    engine_settings: dict = param({}, "", None, "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "
+                                  "e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}: the limit cycle and linearization keep "
+                                  "engine.settings; an engine not named uses engine.settings")
     terrain: TerrainEvaluationConfig | None = None  # the gait designs' evaluation (conf/evaluation/terrain.yaml)
 
 
@@ -173,6 +182,7 @@ class StudyConfig:
     engine_settings: Any = None
     robot_inputs: tuple[str, ...] = ()  # the robot's input_names (they may depend on its params)
     limit_cycle_only: bool = False  # the robot has no controller family yet: its gait is found, then the run stops
+    input_limits: list = field(default_factory=list)  # (low, high) per controlled input, from controller.limits
 
 
 def _controller_robot(option: str) -> str | None:
@@ -200,6 +210,21 @@ def _diag(value: float | list[float], n: int, key: str) -> list[float]:
     return [float(value)] * n
 
 
+def _input_limits(limits: list, inputs: list[str]) -> list[tuple[float, float]]:
+    """[low, high] for every input, or one [low, high] per input -> one (low, high) per input."""
+    def pair(v, where):
+        if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(isinstance(e, (int, float)) for e in v) and v[0] < v[1]):
+            raise ConfigError(f"'controller.limits'{where} must be [low, high] with low < high, got {v}")
+        return float(v[0]), float(v[1])
+
+    if limits and all(isinstance(e, (list, tuple)) for e in limits):
+        if len(limits) != len(inputs):
+            raise ConfigError(f"'controller.limits' has {len(limits)} [low, high] pairs; it needs one per input "
+                              f"({', '.join(inputs)}) or a single [low, high] for all")
+        return [pair(v, f" for '{n}'") for v, n in zip(limits, inputs)]
+    return [pair(limits, "")] * len(inputs)
+
+
 def validate(cfg: Any) -> StudyConfig:
     """Validate a composed config (a DictConfig or a plain mapping) into a ``StudyConfig``."""
     try:
@@ -215,6 +240,12 @@ def validate(cfg: Any) -> StudyConfig:
     study.robot_params = from_mapping(robot_cls.Params, study.robot.params, "robot.params")
     _check_name("engine", study.engine.name, ENGINES)
     study.engine_settings = from_mapping(ENGINES[study.engine.name].Settings, study.engine.settings, "engine.settings")
+    bad = [k for k in study.evaluation.engine_settings if k not in ENGINES]
+    if bad:
+        raise ConfigError(f"'evaluation.engine_settings' is keyed by engine name ({', '.join(ENGINES)}), got {', '.join(map(str, bad))}")
+    from_mapping(ENGINES[study.engine.name].Settings,
+                 {**study.engine.settings, **study.evaluation.engine_settings.get(study.engine.name, {})},
+                 f"evaluation.engine_settings.{study.engine.name}")
     _check_name("disturbance", study.disturbance.name, DISTURBANCES)
     _check_name("design", study.design.name, DESIGNS)
     if study.disturbance.name not in robot_cls.disturbance_names:
@@ -250,10 +281,19 @@ def validate(cfg: Any) -> StudyConfig:
             )
     if not c.inputs:
         raise ConfigError("'controller.inputs' is empty: list at least one of " + ", ".join(robot.input_names))
-    if len(c.nominal) != len(c.inputs):
+    modal = getattr(robot_cls, "modal", False)
+    if c.nominal is None and not modal:
+        raise ConfigError(f"'controller.nominal' is null (from the limit cycle), but robot '{robot.name}' takes u* from the "
+                          f"controller: give {len(c.inputs)} value(s), one per input")
+    if c.nominal is not None and len(c.nominal) != len(c.inputs):
         raise ConfigError(f"'controller.nominal' needs {len(c.inputs)} values (one per input), got {c.nominal}")
-    if len(c.limits) != 2 or c.limits[0] >= c.limits[1]:
-        raise ConfigError(f"'controller.limits' must be [low, high] with low < high, got {c.limits}")
+    study.input_limits = _input_limits(c.limits, c.inputs)
+    if c.input_scale is not None and len(c.input_scale) != len(c.inputs):
+        raise ConfigError(f"'controller.input_scale' needs {len(c.inputs)} values (one per input), got {c.input_scale}")
+    sections = getattr(robot_cls, "sections", ("post_impact",))
+    if c.section not in sections:
+        raise ConfigError(f"'controller.section' is '{c.section}'; robot '{robot.name}' decides its inputs at: "
+                          f"{', '.join(sections)}")
     n_x = len(robot_cls.state_names)
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")

@@ -27,7 +27,7 @@ from .store import Artifact, ArtifactStore, stage_key
 log = logging.getLogger("pipeline")
 
 # Bump a stage's version when its computation or its artifact's layout changes.
-STAGE_VERSIONS = {"limit_cycle": 1, "linearize": 1, "lqr": 1, "cmaes": 1, "evaluate": 1}
+STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "cmaes": 2, "evaluate": 2}
 
 
 @dataclass
@@ -57,13 +57,44 @@ class _Context:
         self.study = study
         self._step_map = None
         self.build_seconds = 0.0  # generating, compiling or loading the engine (not a stage's work)
+        self._eval_step_map = None
+        self.param_overrides: dict[str, Any] = {}  # robot parameters an upstream stage set (walker3d: the roll law's rest state)
+
+    def robot_params(self) -> dict[str, Any]:
+        """The robot's parameters as the stages use them: the config's, with the upstream stages' settings."""
+        return {**dict(self.study.robot.params), **self.param_overrides}
+
+    def set_params(self, **values) -> None:
+        """Set robot parameters that come out of a stage (they enter the kernels' constants, not the code)."""
+        self.param_overrides.update(values)
+        for sm in {id(m): m for m in (self._step_map, self._eval_step_map) if m is not None}.values():
+            for k, v in values.items():
+                setattr(sm.robot.params, k, v)
+
+    def eval_engine_settings(self) -> dict[str, Any]:
+        """The engine settings of the disturbance bouts: engine.settings with evaluation.engine_settings over them."""
+        s = self.study
+        return {**dict(s.engine.settings), **dict(s.evaluation.engine_settings.get(s.engine.name, {}))}
+
+    @property
+    def eval_step_map(self):
+        """The step map of the disturbance bouts (the study's own unless evaluation.engine_settings changes it)."""
+        if not self.study.evaluation.engine_settings.get(self.study.engine.name):
+            return self.step_map
+        if self._eval_step_map is None:
+            s = self.study
+            t0 = time.perf_counter()
+            self._eval_step_map = make_step_map(make_robot(s.robot.name, self.robot_params()), s.engine.name,
+                                                **self.eval_engine_settings())
+            self.build_seconds += time.perf_counter() - t0
+        return self._eval_step_map
 
     @property
     def step_map(self):
         if self._step_map is None:
             s = self.study
             t0 = time.perf_counter()
-            self._step_map = make_step_map(make_robot(s.robot.name, s.robot.params), s.engine.name, **s.engine.settings)
+            self._step_map = make_step_map(make_robot(s.robot.name, self.robot_params()), s.engine.name, **s.engine.settings)
             self.build_seconds = time.perf_counter() - t0
             log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, self.build_seconds)
         return self._step_map
@@ -78,6 +109,21 @@ def _full_input(study: StudyConfig, u: np.ndarray) -> np.ndarray:
     full = np.zeros(len(study.robot_inputs))
     full[_input_index(study)] = u
     return full
+
+
+def u_full(lc: Artifact) -> np.ndarray:
+    """The robot's whole input vector on the limit cycle (the inputs not controlled stay there)."""
+    return np.asarray(lc.summary["u_full"], float)
+
+
+def u_star(study: StudyConfig, lc: Artifact) -> np.ndarray:
+    """u* of the controlled inputs: the controller's nominal, or the limit cycle's (nominal: null)."""
+    return u_full(lc)[_input_index(study)]
+
+
+def _input_scale(study: StudyConfig) -> np.ndarray:
+    c = study.controller
+    return np.ones(len(c.inputs)) if c.input_scale is None else np.asarray(c.input_scale, float)
 
 
 def _matrix_table(name: str, M: np.ndarray, rows, cols) -> pd.DataFrame:
@@ -111,7 +157,7 @@ def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
     summary = {"residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
                "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length, "step_width_m": i.step_width,
                "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
-               "u_star": list(s.controller.nominal), "inputs": list(s.controller.inputs)}
+               "u_star": list(s.controller.nominal), "inputs": list(s.controller.inputs), "u_full": u_full.tolist()}
     log.info("limit cycle: |P(x) - x| = %.2e after %d Newton iterations; period %.6f s, speed %.4f m/s",
              fp.residual, fp.iterations, i.period, i.speed)
     return table, summary
@@ -121,7 +167,7 @@ def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     robot = ROBOTS[s.robot.name]
     x_star = fixed_state(lc)
-    lin = linearize(ctx.step_map, x_star, _full_input(s, np.array(s.controller.nominal)), _input_index(s), s.linearize.fd_step)
+    lin = linearize(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step, _input_scale(s))
     if lin.halving_change > s.linearize.halving_tolerance:
         raise RuntimeError(f"linearization is not converged in its step: halving linearize.fd_step={s.linearize.fd_step:g} "
                            f"changed [A B W] by {lin.halving_change:.2e} (relative) > linearize.halving_tolerance="
@@ -140,27 +186,34 @@ def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
 def stage_lqr(ctx: _Context, lin: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     A, B = matrix(lin, "A"), matrix(lin, "B")
-    K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(s.design.lqr.R))
+    R = np.asarray(s.design.lqr.R, float) / _input_scale(s) ** 2  # R per input, in units of its typical size
+    K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(R))
     eig = floquet_multipliers(A, B, K)
     table = _matrix_table("K", K, list(s.controller.inputs), list(ROBOTS[s.robot.name].state_names))
-    summary = {"Q": s.design.lqr.Q, "R": s.design.lqr.R, "closed_loop_multipliers_abs": np.abs(eig).tolist(),
+    summary = {"Q": s.design.lqr.Q, "R": s.design.lqr.R, "R_scaled": R.tolist(), "closed_loop_multipliers_abs": np.abs(eig).tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0]))}
     log.info("LQR: closed-loop largest Floquet multiplier %.4f", abs(eig[0]))
     return table, summary
 
 
-def _evaluation_spec(s: StudyConfig, lc: Artifact) -> EvaluationSpec:
+def _evaluation_spec(ctx: _Context, lc: Artifact) -> EvaluationSpec:
+    s = ctx.study
     return EvaluationSpec(
-        robot=s.robot.name, robot_params=dict(s.robot.params), engine=s.engine.name,
-        engine_settings=dict(s.engine.settings), disturbance=s.disturbance.name,
-        evaluation=asdict(s.evaluation), x_star=tuple(fixed_state(lc)), u_star=tuple(s.controller.nominal),
-        input_index=tuple(_input_index(s)), limits=tuple(s.controller.limits))
+        robot=s.robot.name, robot_params=ctx.robot_params(), engine=s.engine.name,
+        engine_settings=ctx.eval_engine_settings(), disturbance=s.disturbance.name,
+        evaluation=asdict(s.evaluation), x_star=tuple(fixed_state(lc)), u_star=tuple(u_star(s, lc)),
+        input_index=tuple(_input_index(s)), limits=tuple(s.input_limits), u_base=tuple(u_full(lc)))
+
+
+def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
+    """The once-per-step law u = clip(u* - K (x - x*)) of this study around its limit cycle."""
+    return Policy(fixed_state(lc), u_star(study, lc), K, tuple(study.input_limits), np.array(_input_index(study)), u_full(lc))
 
 
 def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     K0 = matrix(lqr, "K")
-    result = run_cmaes(_evaluation_spec(s, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info)
+    result = run_cmaes(_evaluation_spec(ctx, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info)
     table = pd.DataFrame(result["history"])
     best = result["best"]
     K = np.asarray(best["K"]).reshape(K0.shape)
@@ -173,8 +226,7 @@ def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr
 def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     K = matrix(gains, "K") if gains.stage == "lqr" else np.asarray(gains.summary["K"])
-    policy = Policy(fixed_state(lc), np.array(s.controller.nominal), K, tuple(s.controller.limits), np.array(_input_index(s)))
-    results = tolerance(ctx.step_map, policy, DISTURBANCES[s.disturbance.name], s.evaluation)
+    results = tolerance(ctx.eval_step_map, policy(s, lc, K), DISTURBANCES[s.disturbance.name], s.evaluation)
     rows = []
     for r in results:
         for m, bout in r.trials:
@@ -204,10 +256,10 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items() if k != "name"},
-                  "disturbance": s.disturbance.name, "limits": s.controller.limits}
+                  "disturbance": s.disturbance.name, "limits": s.input_limits}
     return {
         "limit_cycle": {**model, "limit_cycle": asdict(s.limit_cycle)},
-        "linearize": {"linearize": asdict(s.linearize)},
+        "linearize": {"linearize": asdict(s.linearize), "inputs": s.controller.inputs, "input_scale": s.controller.input_scale},
         "lqr": {"lqr": asdict(s.design.lqr)},
         "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
         "evaluate": evaluation,
@@ -257,10 +309,19 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         from .walker_stages import WALKER_STAGE_VERSIONS, run_walker_study, walker_stage_configs
 
         run_walker_study(study, store, run, ctx, stage_runner(store, ctx, run, walker_stage_configs(study), WALKER_STAGE_VERSIONS))
+        log.info("%s has no once-per-step controller family yet: the run stops after the limit cycle", study.robot.name)
         return run
-    stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
+    if getattr(ROBOTS[study.robot.name], "modal", False):  # walker3d: its gait search, then the controller's stages
+        from .walker_stages import WALKER_STAGE_VERSIONS, apply_cycle_params, run_walker_study, walker_stage_configs
 
-    lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
+        stage = stage_runner(store, ctx, run, {**stage_configs(study), **walker_stage_configs(study)},
+                             {**STAGE_VERSIONS, **WALKER_STAGE_VERSIONS})
+        lc, trace = run_walker_study(study, store, run, ctx, stage)
+        apply_cycle_params(ctx, trace)
+    else:
+        stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
+        lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
+
     lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))
     gains = stage("lqr", {"linearize": lin}, lambda k: stage_lqr(ctx, lin))
     if "cmaes" in design.stages:

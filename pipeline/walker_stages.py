@@ -102,7 +102,7 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
     summary = {
         "gait": robot.params.gait, "targets": {"speed_mps": targets[0], "step_length_m": targets[1], "step_width_m": targets[2]},
         "residual": r, "evaluations": n, "search_s": seconds,
-        "x_star": x.tolist(), "u_star": u.tolist(), "inputs": list(robot.input_names),
+        "x_star": x.tolist(), "u_star": u.tolist(), "u_full": u.tolist(), "inputs": list(robot.input_names),
         "period_s": info.period, "speed_mps": info.speed, "step_length_m": info.step_length, "step_width_m": info.step_width,
         "phase_durations_s": {"double_support": info.extras["time_double_support"], "foot_flat": info.extras["time_foot_flat"],
                               "on_toe": info.extras["time_on_toe"]},
@@ -140,12 +140,31 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
         table[f"grf_{axis}"] = quantities["ground_reaction"][:, c]
     table["trailing_toe_fz"] = quantities["trailing_toe_fz"]
     table["heel_fz"] = quantities["heel_fz"]
+    # the stance ankle's roll just after the strike (the first double-support row): the roll law's rest state
+    ds = np.flatnonzero(table["phase"].to_numpy() == 0)
+    after = {"ankle_roll": float(table["q_ankle_roll"].iloc[ds[0]]), "ankle_roll_rate": float(table["v_ankle_roll"].iloc[ds[0]]),
+             "t": float(table["t"].iloc[ds[0]])} if len(ds) else None
     summary = {"rows": len(table), "period_s": info.period, "x_next": x_next.tolist(),
-               "residual_after_one_step": float(np.max(np.abs(x_next - x))), "n_actuators": na}
+               "residual_after_one_step": float(np.max(np.abs(x_next - x))), "n_actuators": na, "after_strike": after}
     return table, summary
 
 
-WALKER_STAGE_VERSIONS = {"limit_cycle": 1, "gait_trace": 1}
+def apply_cycle_params(ctx, trace) -> None:
+    """Robot parameters the spec defines by the limit cycle: the ankle roll law's theta0 and thetadot0 are the
+    stance ankle's roll angle and rate just after heel strike (when the config leaves them null)."""
+    p, after = ctx.study.robot_params, trace.summary["after_strike"]
+    values = {}
+    if p.roll_rest_angle is None:
+        values["roll_rest_angle"] = after["ankle_roll"]
+    if p.roll_rest_rate is None:
+        values["roll_rest_rate"] = after["ankle_roll_rate"]
+    if values:
+        ctx.set_params(**values)
+        log.info("ankle roll law: rest angle %.5f rad, rate %.5f rad/s (the cycle's, just after heel strike)",
+                 after["ankle_roll"], after["ankle_roll_rate"])
+
+
+WALKER_STAGE_VERSIONS = {"limit_cycle": 2, "gait_trace": 2}
 
 
 def walker_stage_configs(s) -> dict[str, dict]:
@@ -158,7 +177,7 @@ def walker_stage_configs(s) -> dict[str, dict]:
             "gait_trace": {}}
 
 
-def run_walker_study(study, store, run, ctx, stage) -> None:
+def run_walker_study(study, store, run, ctx, stage):
+    """The gait and a traced step of it: (limit_cycle, gait_trace) artifacts."""
     lc = stage("limit_cycle", {}, lambda k: stage_walker_limit_cycle(ctx))
-    stage("gait_trace", {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))
-    log.info("walker3d has no once-per-step controller family yet: the run stops after the limit cycle")
+    return lc, stage("gait_trace", {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))

@@ -127,26 +127,11 @@ def _provenance(arts) -> str:
     return "\n".join(parts)
 
 
-def build_html(run, overrides: list[str] | None = None) -> str:
-    if run.is_walker_study:
-        from .walker_report import build_walker_html
-
-        return build_walker_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
-    if run.is_gait_study:
-        from .gait_report import build_gait_html
-
-        return build_gait_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
+def controller_sections(run) -> tuple[list[str], list[str]]:
+    """The once-per-step controller's sections of a run that has them: (tolerance, [linearization, gains, bouts])."""
     s, arts = run.study, run.artifacts
-    lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
-             f"<style>{CSS}</style></head><body>"]
-    parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")
-    parts.append(_table([{"robot": s.robot.name, "controller": s.controller.name, "inputs": s.controller.inputs,
-                          "disturbance": s.disturbance.name, "design": s.design.name, "engine": s.engine.name,
-                          "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} pattern(s), seed {s.evaluation.seed})"}]))
-    parts.append(f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
-                 f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>")
-
+    lin, ev = arts["linearize"], arts["evaluate"]
+    parts = []
     e = ev.summary
     parts.append("<h2 id='tolerance'>Tolerance per controller and design method</h2>")
     parts.append(_table([{"controller": s.controller.name, "design": s.design.name, "gains from": e["gains_from"],
@@ -158,13 +143,7 @@ def build_html(run, overrides: list[str] | None = None) -> str:
         parts.append(f"<p class='note'>LQR seed tolerance on the same patterns (CMA-ES generation 0): "
                      f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES best: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}.</p>")
 
-    L = lc.summary
-    parts.append("<h2 id='limit-cycle'>Limit cycle</h2>")
-    parts.append(_table([{"state": r.state, "x* (post-impact)": r.x_star} for r in lc.table.itertuples()], _source(lc)))
-    parts.append(_table([{"quantity": k, "value": L[k]} for k in
-                         ("period_s", "speed_mps", "step_length_m", "step_width_m", "positive_work_J", "impact_loss_J",
-                          "u_star", "residual", "iterations")], _source(lc)))
-
+    head, parts = parts, []
     parts.append("<h2 id='linearization'>Step-to-step linearization</h2>")
     parts.append(f"<p class='note'>x<sub>n+1</sub> - x* = A (x<sub>n</sub> - x*) + B (u<sub>n</sub> - u*) + W w<sub>n</sub>; "
                  f"central differences with step {lin.summary['fd_step']:g}; halving the step changed [A B W] by "
@@ -191,7 +170,40 @@ def build_html(run, overrides: list[str] | None = None) -> str:
     parts.append("<h2 id='evaluation'>Evaluation bouts</h2>")
     parts.append(_bouts_figure(ev, e["unit"]))
     parts.append(_table(ev.table.to_dict("records"), _source(ev)))
+    return head, parts
 
+
+def build_html(run, overrides: list[str] | None = None) -> str:
+    if run.is_walker_study:
+        from .walker_report import build_walker_html
+
+        return build_walker_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance,
+                                 controller_sections(run) if "evaluate" in run.artifacts else None)
+    if run.is_gait_study:
+        from .gait_report import build_gait_html
+
+        return build_gait_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
+    s, arts = run.study, run.artifacts
+    lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
+             f"<style>{CSS}</style></head><body>"]
+    parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")
+    parts.append(_table([{"robot": s.robot.name, "controller": s.controller.name, "inputs": s.controller.inputs,
+                          "disturbance": s.disturbance.name, "design": s.design.name, "engine": s.engine.name,
+                          "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} pattern(s), seed {s.evaluation.seed})"}]))
+    parts.append(f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
+                 f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>")
+
+    tolerance_parts, detail_parts = controller_sections(run)
+    parts += tolerance_parts
+    L = lc.summary
+    parts.append("<h2 id='limit-cycle'>Limit cycle</h2>")
+    parts.append(_table([{"state": r.state, "x* (post-impact)": r.x_star} for r in lc.table.itertuples()], _source(lc)))
+    parts.append(_table([{"quantity": k, "value": L[k]} for k in
+                         ("period_s", "speed_mps", "step_length_m", "step_width_m", "positive_work_J", "impact_loss_J",
+                          "u_star", "residual", "iterations")], _source(lc)))
+
+    parts += detail_parts
     parts.append(_provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)

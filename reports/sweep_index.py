@@ -78,7 +78,7 @@ def run_results(run) -> dict[str, Any]:
                                     for r in eff.itertuples()]},
             "artifacts": {name: art.key for name, art in arts.items()},
         }
-    if run.is_walker_study:  # a gait only (no controller family yet)
+    if run.is_walker_study and "evaluate" not in arts:  # a gait only (no controller ran)
         lc = arts["limit_cycle"].summary
         return {
             "robot": run.study.robot.name, "design": "-", "engine": run.study.engine.name, "disturbance": "-",
@@ -89,7 +89,21 @@ def run_results(run) -> dict[str, Any]:
             "artifacts": {name: art.key for name, art in arts.items()},
         }
     ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
-    return {
+    extra = {}
+    if run.is_walker_study:
+        from dataclasses import asdict
+
+        from .walker_study import variant
+
+        extra["walker_control"] = {
+            "family": run.study.controller.name, "variant": variant(asdict(run.study.robot_params)),
+            "gait": lc["gait"], "disturbance": run.study.disturbance.name, "h": ev["h_mean"], "unit": ev["unit"],
+            "gains_from": ev["gains_from"],
+            "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
+            "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
+            "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
+        }
+    return {**extra,
         "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
         "disturbance": run.study.disturbance.name,
         "h": ev["h_mean"], "h_std": ev["h_std"], "h_per_pattern": list(ev["h_per_pattern"]), "unit": ev["unit"],
@@ -224,7 +238,11 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
                      f"<tbody>{body}</tbody></table></div>")
         from .gait_report import sweep_tables
 
-        parts.append(sweep_tables([s.get("results") or {} for _, s in jobs if s.get("status") == "completed"]))
+        done = [s.get("results") or {} for _, s in jobs if s.get("status") == "completed"]
+        parts.append(sweep_tables(done))
+        from .walker_report import sweep_tables as walker_tables
+
+        parts.append(walker_tables(done))
     else:
         parts.append("<p class='note'>(no job has written a summary yet)</p>")
     parts.append("<p class='note'>Each row is read from the job's <code>summary.json</code>; every number is from the "

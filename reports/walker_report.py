@@ -75,7 +75,8 @@ def _timeline(tr, art, figure, source) -> str:
     return figure(fig, f"Phase timeline of one step. Source: {source(art)}")
 
 
-def build_walker_html(run, overrides, css, table, fmt, source, figure, provenance) -> str:
+def build_walker_html(run, overrides, css, table, fmt, source, figure, provenance, controller=None) -> str:
+    """The walker's gait (and, when the run has a controller, its tolerance, linearization, gains and bouts)."""
     s, arts = run.study, run.artifacts
     lc, gt = arts["limit_cycle"], arts["gait_trace"]
     L = lc.summary
@@ -89,7 +90,14 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
                      "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>. "
-             "walker3d has no once-per-step controller family yet, so the run stops after its limit cycle.</p>"]
+             + ("</p>" if controller else "No once-per-step controller ran, so the run stopped after the limit cycle.</p>")]
+    if controller:
+        parts.append(table([{"controller": s.controller.name, "inputs": s.controller.inputs, "decided at": s.controller.section,
+                             "disturbance": s.disturbance.name, "design": s.design.name,
+                             "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} pattern(s), "
+                                           f"seed {s.evaluation.seed}; bouts on {fmt(run.study.evaluation.engine_settings.get(s.engine.name, {})) or 'engine.settings'})"}]))
+        parts += controller[0]
+        parts.append(_study_comparison(run, table))
     parts.append("<h2 id='gait'>The gait beside the study's targets</h2>")
     rows = [{"quantity": "speed (m/s)", "ours": L["speed_mps"], "target (study)": tgt["speed_mps"]},
             {"quantity": "step length (m)", "ours": L["step_length_m"], "target (study)": tgt["step_length_m"]},
@@ -115,6 +123,90 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     parts.append("<h2 id='trace'>One step</h2>")
     parts.append(_timeline(tr, gt, figure, source))
     parts.append(_trace_figures(tr, gt, figure, source))
+    if controller:
+        parts += controller[1]
     parts.append(provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def _study_comparison(run, table) -> str:
+    """Our tolerance beside the study's for this run's family, disturbance, design and model variant."""
+    from dataclasses import asdict
+
+    from .walker_study import FLOQUET_GSN_LQR, published, variant
+
+    s, arts = run.study, run.artifacts
+    e = arts["evaluate"].summary
+    which = variant(asdict(s.robot_params))
+    design = "lqr" if e["gains_from"] == "lqr" else "cmaes"
+    theirs = published(s.controller.name, s.disturbance.name, design, which)
+    scale, unit = (100.0, "% leg length") if s.disturbance.name == "ground_height" else (1.0, "N s")
+    row = {"family": s.controller.name, "model": which, "disturbance": s.disturbance.name, "gains": design,
+           f"ours ({unit})": e["h_mean"] * scale, f"study ({unit})": "-" if theirs is None else theirs * scale,
+           "ours / study": "-" if not theirs else f"{e['h_mean'] / theirs:.2f}",
+           "closed-loop max |Floquet| ours": e["closed_loop_max_multiplier"]}
+    if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
+        row["max |Floquet| study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name][0]
+    note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7. Ours decide every input at mid-stance "
+            "(the study: push-off and ankle roll just after heel strike); the model's unstated parameters are ours "
+            "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case.</p>")
+    return "<h2 id='study'>Beside the study</h2>" + table([row], f"evaluate artifact {arts['evaluate'].key}") + note
+
+
+def sweep_tables(jobs: list[dict]) -> str:
+    """The walker study's tolerance table over a sweep's jobs: per family (and model variant, gait,
+    disturbance), LQR (CMA-ES generation 0 when CMA-ES ran) and CMA-ES beside the study's, the ratio,
+    the wall time of each stage; and a bar chart of the tolerances like the study's Fig. 6."""
+    from .html import _figure, _table
+    from .walker_study import FAMILIES, published
+
+    rows = []
+    for res in jobs:
+        w = res.get("walker_control")
+        if not w:
+            continue
+        scale, unit = (100.0, "% leg") if w["disturbance"] == "ground_height" else (1.0, "N s")
+        lqr_t = published(w["family"], w["disturbance"], "lqr", w["variant"])
+        cma_t = published(w["family"], w["disturbance"], "cmaes", w["variant"])
+        cma = w["h"] if w["gains_from"] == "cmaes" else None
+        rows.append({
+            "family": w["family"], "model": w["variant"], "disturbance": f"{w['disturbance']} ({unit})",
+            "LQR ours": w["h_lqr"] * scale, "LQR study": "-" if lqr_t is None else lqr_t * scale,
+            "LQR ours / study": "-" if not lqr_t else f"{w['h_lqr'] / lqr_t:.2f}",
+            "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
+            "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
+            "CMA-ES generations": w["generations"] or "-",
+            "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
+                f"{w['wall_s'][k]:.0f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
+            "artifacts": res.get("artifacts", {}).get("evaluate", "-")})
+    if not rows:
+        return ""
+    order = {f: i for i, f in enumerate(FAMILIES)}
+    rows.sort(key=lambda r: (r["model"], r["disturbance"], order.get(r["family"], 99)))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = sorted({(r["model"], r["disturbance"]) for r in rows})
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.4), squeeze=False)
+    for ax, (model, dist) in zip(axes[0], groups):
+        g = [r for r in rows if (r["model"], r["disturbance"]) == (model, dist)]
+        xs = np.arange(len(g))
+        num = lambda v: v if isinstance(v, float) else np.nan  # noqa: E731
+        ax.bar(xs - 0.3, [num(r["LQR ours"]) for r in g], 0.2, label="LQR ours", color="tab:blue")
+        ax.bar(xs - 0.1, [num(r["LQR study"]) for r in g], 0.2, label="LQR study", color="tab:blue", alpha=0.35)
+        ax.bar(xs + 0.1, [num(r["CMA-ES ours"]) for r in g], 0.2, label="CMA-ES ours", color="tab:orange")
+        ax.bar(xs + 0.3, [num(r["CMA-ES study"]) for r in g], 0.2, label="CMA-ES study", color="tab:orange", alpha=0.35)
+        ax.set_xticks(xs, [r["family"] for r in g], rotation=20)
+        ax.set_title(f"{model}: {dist}")
+        ax.set_ylabel("max. tolerable disturbance")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8)
+    return ("<h2 id='walker-table'>3-D walker: maximum tolerable disturbance per controller family</h2>" + _table(rows)
+            + _figure(fig, "Tolerance per family, ours beside the study's (like its Fig. 6); a missing bar: no figure.")
+            + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the 1 m leg "
+              "(the range of the patch heights). LQR ours: the LQR gain's tolerance on the same random pattern (CMA-ES "
+              "generation 0 when CMA-ES ran). Every input of ours is decided at mid-stance; see each job's report.</p>")

@@ -31,6 +31,8 @@ def robot_from_conf(name: str):
     robot = make_robot(name, yaml.safe_load((CONF / "robot" / f"{name}.yaml").read_text())["params"])
     option = next(o for o in group_options("controller") if _controller_robot(o) == name)
     controller = yaml.safe_load((CONF / "controller" / f"{option}.yaml").read_text())
+    if controller["nominal"] is None:  # u* from the gait search (walker3d): the robot's guess of it
+        return robot, robot.u_guess()
     inputs = robot.input_names if controller["inputs"] == "all" else controller["inputs"]
     u = np.zeros(len(robot.input_names))
     u[[robot.input_names.index(i) for i in inputs]] = controller["nominal"]

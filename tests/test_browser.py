@@ -153,14 +153,17 @@ def test_report_renders_offline_with_its_figures_and_tables(browser, site):
 
 def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
     store = tmp_path / "store"
-    run = run_study(validate(compose(["robot=walker3d", f"store={store}"])), ArtifactStore(store))
-    report = write_report(run, tmp_path / "walker3d" / "report.html", overrides=["robot=walker3d"])
+    overrides = ["robot=walker3d", "design=lqr", "evaluation.n_steps=5", "evaluation.engine_settings={}"]
+    run = run_study(validate(compose([*overrides, f"store={store}"])), ArtifactStore(store))
+    report = write_report(run, tmp_path / "walker3d" / "report.html", overrides=overrides)
     v = Visit(browser, report.as_uri())
     try:
         page = v.page
         assert page.locator("h1").inner_text().startswith("3-D walker")
-        _check_figures(page, 2)  # the phase timeline and one step's angles, torques and forces
-        assert "ours / target" in page.locator("table").nth(1).inner_text()
+        _check_figures(page, 3)  # the phase timeline, one step's angles, torques and forces, the tolerance search
+        assert page.locator("#study").count() == 1 and page.locator("#tolerance").count() == 1
+        assert "ours / target" in page.locator("h2#gait + table").inner_text()
+        assert "ours / study" in page.locator("h2#study + table").inner_text()
         assert page.locator("#provenance").count() == 1
         page.evaluate("window.scrollTo(0, 0)")
         page.screenshot(path=str(artifacts_dir() / "browser_walker3d_report.png"))

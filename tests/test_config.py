@@ -16,12 +16,32 @@ def test_default_config_validates():
     assert study.design.lqr.Q == [1.0] * 4  # a scalar weight becomes the diagonal
 
 
-def test_a_robot_without_a_controller_family_stops_after_its_gait():
+def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     study = validate(compose(["robot=walker3d"]))
-    assert study.limit_cycle_only and study.robot_params.gait == "normal"
-    assert validate(compose(["robot=walker3d", "engine=drake"])).limit_cycle_only  # the reference engine too
+    assert not study.limit_cycle_only and study.robot_params.gait == "normal"
+    assert study.controller.name == "pushoff" and study.evaluation.name == "walker3d"
+    assert study.controller.nominal is None and study.controller.section == "midstance"
+    assert study.input_limits == [(-150.0, 150.0)]
+    chosen = validate(compose(["robot=walker3d", "controller=foot_placement", "evaluation=quick"]))
+    assert chosen.controller.name == "foot_placement" and chosen.evaluation.name == "quick"
+    assert chosen.input_limits == [(-0.40, 0.25), (0.20, 1.30)]  # one [low, high] per input
+    assert validate(compose(["robot=walker3d", "engine=drake"])).controller.name == "pushoff"  # the reference engine too
     with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
         validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
+    (["robot=walker3d", "controller.limits=[[1.0,0.0]]"], "for 'pushoff_torque' must be \\[low, high\\] with low < high"),
+    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance"),
+    (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
+    (["controller.nominal=null"], "takes u\\* from the controller"),
+    (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),
+    (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),
+])
+def test_walker_controller_errors_name_the_key(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(compose(overrides))
 
 
 def _with_its_robot(group: str, option: str) -> list[str]:
@@ -36,6 +56,8 @@ def _with_its_robot(group: str, option: str) -> list[str]:
         return [f"robot={option}"] + ([f"controller={controller}"] if controller else [])
     if group == "design" and option.startswith("hzd_"):  # gait designs: the planar biped, evaluated on terrains
         return ["design=" + option, "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain"]
+    if group == "disturbance" and option == "lateral_impulse":  # the 3-D walker's only
+        return [f"{group}={option}", "robot=walker3d"]
     return [f"{group}={option}"]
 
 

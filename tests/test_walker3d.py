@@ -258,3 +258,110 @@ def test_slow_gait_and_wide_steps(walker):
         v, L, W = robot.targets
         assert info.speed == pytest.approx(v, rel=1e-6) and info.step_length == pytest.approx(L, rel=1e-6)
         assert info.step_width == pytest.approx(width, rel=1e-6)
+
+
+# ---- once-per-step control (issue 5): families, LQR, bouts, disturbances --------------------------
+FAMILIES = {"step_width": ["hip_abduction"], "foot_placement": ["hip_abduction", "hip_flexion_target"],
+            "ankle_roll": ["ankle_roll_kp", "ankle_roll_kd"], "pushoff": ["pushoff_torque"]}
+SCALE = {"hip_abduction": 0.02, "hip_flexion_target": 0.05, "ankle_roll_kp": 50.0, "ankle_roll_kd": 5.0, "pushoff_torque": 5.0}
+
+
+@pytest.fixture(scope="module")
+def controlled(gait, walker):
+    """The gait with the roll law's rest state from the cycle, its linearization on all five inputs,
+    and each family's LQR gain (Q = 1, R = 1 in units of the input's scale, as conf/ gives them)."""
+    from pipeline.design import lqr_gain
+    from pipeline.limit_cycle import linearize
+
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    ds = np.flatnonzero(tr[:, 1] == 0)[0]
+    robot.params.roll_rest_angle, robot.params.roll_rest_rate = tr[ds, 2 + wm.AI], tr[ds, 2 + 8 + wm.AI]
+    names = list(robot.input_names)
+    scale = np.array([SCALE[n] for n in names])
+    lin = linearize(sm, x, u, list(range(5)), 1e-5, scale)
+    gains = {}
+    for fam, inputs in FAMILIES.items():
+        cols = [names.index(i) for i in inputs]
+        gains[fam] = (cols, lqr_gain(lin.A, lin.B[:, cols], np.eye(6), np.diag(1.0 / scale[cols] ** 2)))
+    yield x, u, lin, gains
+    robot.params.roll_rest_angle, robot.params.roll_rest_rate = None, None
+
+
+def test_lqr_gains_stabilize_the_linear_step_map(controlled):
+    x, u, lin, gains = controlled
+    assert np.max(np.abs(np.linalg.eigvals(lin.A))) > 1.0  # the uncontrolled gait is (mildly) unstable
+    for fam, (cols, K) in gains.items():
+        rho = np.max(np.abs(np.linalg.eigvals(lin.A - lin.B[:, cols] @ K)))
+        assert rho < 1.0, (fam, rho)
+
+
+def test_the_closed_loop_map_is_the_linear_one_near_the_cycle(controlled, walker):
+    """Floquet multipliers of the nonlinear closed loop (finite differences of x -> P(x, u(x))) equal the
+    linear model's eig(A - B K), all inside the unit circle (push-off, no input at its limit)."""
+    from pipeline.limit_cycle import jacobian
+
+    robot, sm = walker
+    x, u, lin, gains = controlled
+    cols, K = gains["pushoff"]
+
+    def closed(z):
+        uu = u.copy()
+        uu[cols] = u[cols] - K @ (z - x)
+        return sm.step(z, uu, sm.zero_disturbance())[0]
+
+    J = jacobian(closed, x, 1e-6)
+    assert np.max(np.abs(J - (lin.A - lin.B[:, cols] @ K))) < 1e-3 * np.max(np.abs(J))
+    assert np.max(np.abs(np.linalg.eigvals(J))) < 1.0
+
+
+def test_the_compiled_bout_is_the_generic_closed_loop(controlled, walker):
+    """Per-input limits, the inputs not controlled at u_base, and the disturbance rows: the compiled bout
+    takes the same steps as the step-by-step loop of StepMap.bout."""
+    from plants.hybrid import StepMap
+
+    robot, sm = walker
+    x, u, lin, gains = controlled
+    cols, K = gains["foot_placement"]
+    rng = np.random.default_rng(3)
+    W = np.column_stack([0.02 * rng.uniform(-0.5, 0.5, 30), 2.0 * rng.uniform(-1, 1, 30)])
+    limits = [(-0.40, 0.25), (0.70, 0.74)]  # the second binds: the law is clipped
+    fast = sm.bout(x, x, u[cols], K, limits, cols, W, u_base=u)
+    slow = StepMap.bout(sm, x, x, u[cols], K, limits, cols, W, u_base=u)
+    assert fast[:3] == slow[:3] and fast[0] > 5
+    assert fast[4] == pytest.approx(slow[4], rel=1e-6)  # the feedback sums in another order: round-off, grown over 30 steps
+    assert all(fast[3][j] == pytest.approx(slow[3][j], rel=1e-6, abs=1e-9) for j in robot.joint_names)
+
+
+def test_lateral_impulse_acts_at_toe_off_in_both_engines(gait, walker):
+    """The impulse (default: at toe-off, the end of double support) moves the walker sideways; the Drake
+    engine agrees; applied at the strike instead, the double-support contacts take nearly all of it."""
+    robot, sm = walker
+    x, u = gait[0], gait[1]
+    x0, _ = sm.step(x, u, np.zeros(2))
+    x1, info = sm.step(x, u, np.array([0.0, 3.0]))
+    assert info.ok and abs(x1[4] - x0[4]) > 0.02  # the ankle roll rate at the next mid-stance
+    dk = make_step_map(robot, "drake", accuracy=1e-10)
+    xd, info_d = dk.step(x, u, np.array([0.0, 3.0]))
+    assert info_d.ok and np.max(np.abs(xd - x1)) < 1e-7
+    at_strike = make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="strike")), "compiled", tolerance=TOL)
+    xs, _ = at_strike.step(x, u, np.array([0.0, 3.0]))
+    assert abs(xs[4] - x0[4]) < 0.2 * abs(x1[4] - x0[4])
+
+
+def test_the_tolerance_search_brackets_a_fall(controlled, walker):
+    from types import SimpleNamespace
+
+    from pipeline.evaluation import Policy, max_tolerable_disturbance
+    from pipeline.registry import DISTURBANCES
+
+    robot, sm = walker
+    x, u, lin, gains = controlled
+    cols, K = gains["pushoff"]
+    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=0.004, growth=2.0, bisection_tolerance=0.1, max_magnitude=1.0)
+    r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
+                                  DISTURBANCES["ground_height"], cfg, 0)
+    assert 0.0 < r.magnitude < r.first_failure < np.inf and not r.capped
+    by_m = {m: b for m, b in r.trials}
+    assert by_m[r.magnitude].survived and not by_m[r.first_failure].survived and by_m[r.first_failure].reason
+    assert r.first_failure - r.magnitude <= 0.1 * r.first_failure

@@ -3,6 +3,10 @@
 #   python -m pipeline robot=walker3d                       # the normal gait (1.25 m/s, 0.70 m steps)
 #   python -m pipeline robot=walker3d robot.params.gait=slow   # 1.00 m/s, 0.63 m steps
 #   python -m pipeline robot=walker3d_wide | robot=walker3d_spring_hip   # the variants
+defaults:
+  - override /controller@_global_.controller: pushoff   # the walker's default family and evaluation (the command line's
+  - override /evaluation@_global_.evaluation: walker3d  #   controller=... and evaluation=... win)
+  - _self_
 name: walker3d
 params:
   pelvis_mass: 54.0          # kg, head, arms and trunk
@@ -28,13 +32,16 @@ params:
   pushoff_rate_width: 1.0    # rad/s; chosen: max(0, sign(rate)) of the push-off law smoothed as (1 + tanh(rate/1.0))/2.
                              # Chosen for integration speed: 0.1 gave 1,900 steps/s at 1e-6 in the benchmark, 1.0 gives
                              # about 2,200; the gait barely changes (tau_p 0.82 -> 1.15 N m), push-off rates are several rad/s
-  roll_rest_angle: 0.0       # rad; theta0 of the ankle roll law (nominal Kp = Kd = 0: it does not act on the gait)
-  roll_rest_rate: 0.0        # rad/s; thetadot0
+  roll_rest_angle: null      # rad; theta0 of the ankle roll law; null: the cycle's ankle roll just after heel strike (the
+  roll_rest_rate: null       # rad/s   spec's), set after the gait search (nominal Kp = Kd = 0: the law does not shape the gait)
   min_pelvis_height: 0.6     # m; chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)
   min_strike_distance: 0.05  # m; chosen: scuffing is ignored until the swing ankle is this far ahead of the stance
                              # ankle (straight legs bring the swing sole to the ground's height under the hip)
   swing_clearance: 0.005     # m; chosen: from there the sole must rise this far above the ground patch before it can
                              # strike (a sole grazing the ground there would strike or not by a 1e-6 rad change)
+  lateral_impulse_at: toe_off   # strike | toe_off; chosen: the study's lateral impulse comes at heel strike, but our
+                                # double support (1 DOF) takes nearly all of an impulse there (100 N s a strike does not
+                                # topple the uncontrolled gait), so it acts at toe-off, the end of double support (~0.08 s on)
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets

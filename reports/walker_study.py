@@ -1,0 +1,40 @@
+"""The published figures of Kim & Collins' 3-D walker study (``../shared/spec/walker3d.md`` section 7)
+that our walker3d runs are compared with, keyed by what a run's config selects."""
+from __future__ import annotations
+
+# maximum tolerable random ground-height disturbance, % of the leg length (1 m: % = 100 h / m)
+GROUND_HEIGHT = {  # variant -> family -> (LQR, CMA-ES)
+    "normal": {"step_width": (0.96, 1.10), "foot_placement": (1.50, 1.50), "ankle_roll": (0.12, 0.78),
+               "pushoff": (2.94, 7.80), "all_inputs": (3.21, 7.98)},
+    "spring_hip": {"step_width": (0.04, 0.13), "foot_placement": (0.04, 0.13), "ankle_roll": (0.17, 0.28),
+                   "pushoff": (0.41, 0.66), "all_inputs": (0.44, 0.81)},
+    "wide": {"pushoff": (4.3, None)},
+}
+# random lateral impulse, N s (CMA-ES only, "about")
+LATERAL_IMPULSE = {"normal": {"pushoff": (None, 6.3), "foot_placement": (None, 2.6)}}
+# largest Floquet multiplier and gait sensitivity norm with the LQR gains (normal speed)
+FLOQUET_GSN_LQR = {"step_width": (0.513, 0.093), "foot_placement": (0.381, 0.073), "ankle_roll": (0.533, 0.114),
+                   "pushoff": (0.533, 0.235), "all_inputs": (0.532, 0.308)}
+FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs")
+
+
+def variant(robot_params) -> str:
+    """Which of the study's models a walker3d config is: normal, slow, wide or spring_hip."""
+    if robot_params["hip_kp"] < 100.0:
+        return "spring_hip"
+    if abs(robot_params["target_step_width"] - 0.20) < 1e-9:
+        return "wide"
+    return "slow" if robot_params["gait"] == "slow" else "normal"
+
+
+def published(family: str, disturbance: str, design: str, which: str) -> float | None:
+    """The study's tolerance for this family, disturbance, design (lqr / cmaes) and variant, in our units
+    (m of ground height, N s of impulse), or None where it gives none."""
+    table = GROUND_HEIGHT if disturbance == "ground_height" else LATERAL_IMPULSE
+    pair = table.get(which, {}).get(family)
+    if pair is None:
+        return None
+    value = pair[0 if design == "lqr" else 1]
+    if value is None:
+        return None
+    return value / 100.0 if disturbance == "ground_height" else value
