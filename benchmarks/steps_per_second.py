@@ -18,7 +18,8 @@ walker3d (a step with several contact phases, on the modal forms of the engines)
 Drake C++ model; its achieved accuracy is measured against the compiled engine at tolerance
 1e-13 (which agrees with our Drake reference engine: tests/test_parity.py), and it is timed
 over 30-step bouts of its compiled closed loop (``bout``, as the pipeline's evaluations run it;
-zero gain). Our Drake engine is timed over two steps per setting (it takes seconds a step).
+zero gain) on random ground-height patches of 1 cm range. Our Drake engine is timed over two steps
+per setting (it takes seconds a step).
 """
 from __future__ import annotations
 
@@ -133,14 +134,20 @@ def walker3d(seconds: float) -> None:
     w = ref.zero_disturbance()
     starts = [x + 1e-3 * rng.standard_normal(len(x)) * np.array([1, 1, 0, 5, 5, 5]) for _ in range(6)]
     refs = [ref.step(z, u, w)[0] for z in starts]
+    # the timed bouts walk on random ground-height patches (1 cm range): on the exact cycle a tolerance can
+    # land on a lucky step-size sequence (DP5 at 5e-7 took 35 integrator steps a step there, 3e-7 took 49)
+    W_bench = np.zeros((30, len(w)))
+    W_bench[:, 0] = np.diff(np.r_[0.0, 0.01 * rng.uniform(-0.5, 0.5, 30)])
     rows = []
-    for method, tol in [(mt, m * 10.0 ** -k) for mt in ("dop853", "dp5") for k in range(4, 11) for m in (3.0, 1.0)]:
+    # tolerances 5, 2, 1 per decade (finer than the compass gait's half decades: the walker's figure is
+    # quoted at the loosest tolerance that reaches 1e-6, and half decades jump from 1.4e-6 to 4.5e-7)
+    for method, tol in [(mt, m * 10.0 ** -k) for mt in ("dop853", "dp5") for k in range(4, 11) for m in (5.0, 2.0, 1.0)]:
         e = make_step_map(robot, "compiled", tolerance=tol, method=method)
         err = achieved_error(lambda z: e.step(z, u, w)[0], starts, refs)
 
-        def bout(n=30, e=e):  # the closed-loop bout in compiled code (the pipeline's), zero gain
-            steps = e.bout(x, x, u, np.zeros((len(u), len(x))), (-1e9, 1e9), np.arange(len(u)), np.zeros((n, len(w))), u_base=u)[0]
-            assert steps == n
+        def bout(n=30, e=e):  # the closed-loop bout in compiled code (the pipeline's), zero gain, off the cycle
+            steps = e.bout(x, x, u, np.zeros((len(u), len(x))), (-1e9, 1e9), np.arange(len(u)), W_bench[:n], u_base=u)[0]
+            assert steps == n, steps
             return n
 
         rows.append({"setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": timed(bout, seconds)})

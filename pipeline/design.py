@@ -173,16 +173,25 @@ def make_executor(spec: EvaluationSpec, cfg) -> LocalExecutor:
 
 
 def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike, executor_cfg,
-              progress: Callable[[str], None] = log.info) -> dict:
+              progress: Callable[[str], None] = log.info, mask: np.ndarray | None = None) -> dict:
     """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
 
+    ``mask`` (K's shape, bool): the gains searched (a reduced-order law's sensors); the others stay 0.
     Returns the history (one dict per generation) and the best gain found (the seed K0
     counts as a candidate, so the result is never worse than the seed on these patterns).
     """
     import cma
 
     checkpoint = os.fspath(checkpoint)
-    k0 = np.asarray(K0, float).ravel()
+    K0 = np.asarray(K0, float)
+    where = np.ones(K0.size, bool) if mask is None else np.asarray(mask, bool).ravel()
+
+    def full(k):  # the whole K (flattened) from the searched gains
+        out = np.zeros(where.size)
+        out[where] = k
+        return out
+
+    k0 = K0.ravel()[where]
     scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + 0.1 * max(np.mean(np.abs(k0)), 1e-3)
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
@@ -195,25 +204,25 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             progress(f"resuming CMA-ES after generation {len(history) - 1} ({checkpoint})")
         else:
             t0 = time.perf_counter()
-            seed_eval = executor.map([k0])[0]
-            best = {"K": k0, "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
+            seed_eval = executor.map([full(k0)])[0]
+            best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "evaluations": 1,
                         "steps": seed_eval["steps"], "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
-                "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "verbose": -9,
+                "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
             })
-            progress(f"CMA-ES seed (LQR gain): h = {best['h']:.4g}")
+            progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}")
         while not es.stop() and len(history) <= cfg.max_generations:
             t0 = time.perf_counter()
             thetas = es.ask()
-            evals = executor.map([t * scale for t in thetas])
+            evals = executor.map([full(t * scale) for t in thetas])
             fs = [cost(e["h"]) for e in evals]
             es.tell(thetas, fs)
             i = int(np.argmin(fs))
             if fs[i] < best["f"]:
-                best = {"K": thetas[i] * scale, "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
+                best = {"K": full(thetas[i] * scale), "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
             history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
                             "h_best": evals[i]["h"], "h_best_so_far": best["h"], "sigma": float(es.sigma),
                             "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),

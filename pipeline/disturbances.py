@@ -56,6 +56,39 @@ class LateralImpulse:
 DISTURBANCES.add("lateral_impulse")(LateralImpulse())
 
 
+@dataclass(frozen=True)
+class Probe:
+    """A deterministic probe (no random pattern): the channel's value per step is magnitude m times
+    ``profile`` (repeated to the bout's length when ``repeat``, else zero after it). Its tolerance is the
+    largest m survived for n_steps, as for the random disturbances.
+
+    step_down: one step down of m at the first footfall (the ground stays there);
+    steps_down: every footfall m lower than the last (a staircase, an approximate downhill slope);
+    single_impulse: one lateral impulse of m on the first step, none after.
+    """
+
+    name: str
+    channel: str
+    unit: str
+    profile: tuple[float, ...]
+    repeat: bool = False
+
+    def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
+        if self.repeat:
+            return np.resize(np.asarray(self.profile, float), n_steps)
+        out = np.zeros(n_steps)
+        out[:len(self.profile)] = self.profile[:n_steps]
+        return out
+
+    def sequence(self, unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
+        return magnitude * unit_pattern
+
+
+DISTURBANCES.add("step_down")(Probe("step_down", "ground_height", "m", (-1.0,)))
+DISTURBANCES.add("steps_down")(Probe("steps_down", "ground_height", "m", (-1.0,), repeat=True))
+DISTURBANCES.add("single_impulse")(Probe("single_impulse", "lateral_impulse", "N s", (1.0,)))
+
+
 def disturbance_matrix(disturbance, channels: tuple[str, ...], unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
     """Per-step disturbance vectors (n_steps x len(channels)) for the step map."""
     w = np.zeros((len(unit_pattern), len(channels)))

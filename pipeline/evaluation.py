@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plants import Outcome, StepMap
+from plants.hybrid import input_limits
 
 from .disturbances import disturbance_matrix
 
@@ -100,6 +101,39 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
 
 def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[ToleranceResult]:
     return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in range(cfg.patterns)]
+
+
+def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
+    """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop: a single step down of ``step_down``
+    (m) at the first footfall, the step period as the gait indicator, sqrt(sum_k ((T_k - T*) / step_down)^2)
+    over ``n_steps`` steps (the study's: 20 steps after 0.001 m). NaN if the robot has no ground-height
+    channel or a step fails."""
+    names = step_map.robot.disturbance_names
+    if "ground_height" not in names:
+        return float("nan")
+    index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
+    lo, hi = input_limits(policy.limits, len(index))
+    base = step_map.zero_input() if policy.u_base is None else np.asarray(policy.u_base, float)
+
+    def inputs(x):
+        u = base.copy()
+        u[list(index)] = np.clip(policy.u_star - policy.K @ (x - policy.x_star), lo, hi)
+        return u
+
+    x = np.asarray(policy.x_star, float)
+    _, nominal = step_map.step(x, inputs(x), step_map.zero_disturbance())
+    if not nominal.ok:
+        return float("nan")
+    total = 0.0
+    for k in range(n_steps):
+        w = step_map.zero_disturbance()
+        if k == 0:
+            w[names.index("ground_height")] = -step_down
+        x, info = step_map.step(x, inputs(x), w)
+        if not info.ok:
+            return float("nan")
+        total += ((info.period - nominal.period) / step_down) ** 2
+    return float(np.sqrt(total))
 
 
 def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:

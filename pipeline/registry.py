@@ -21,6 +21,9 @@ class DesignMethod:
 
 DESIGNS.add("lqr")(DesignMethod("lqr", ("lqr",)))
 DESIGNS.add("cmaes")(DesignMethod("cmaes", ("lqr", "cmaes"), needs_cmaes=True))
+# A reduced-order law (controller.sensors): the full-state LQR law of the same inputs, regressed onto the
+# sensors, then CMA-ES over the sensors' gains.
+DESIGNS.add("regression_cmaes")(DesignMethod("regression_cmaes", ("lqr", "regression", "cmaes"), needs_cmaes=True))
 # Virtual-constraint gaits (the planar biped study): the gait is the design, evaluated on terrains.
 for _name in ("hzd_nominal", "hzd_robust_scaled", "hzd_robust_unscaled"):
     DESIGNS.add(_name)(DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), gait=True))

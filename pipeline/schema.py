@@ -41,6 +41,8 @@ class ControllerConfig:
                                             "(null: 1 for every input)")
     section: str = param("post_impact", "", None, "where the inputs are decided: the robot's Poincare section "
                          "(post_impact for the planar robots, midstance for walker3d)")
+    sensors: list[str] | None = param(None, "", None, "the section states the law reads (K is zero elsewhere; null: all, "
+                                      "full-state feedback); a reduced law needs design=regression_cmaes")
 
 
 @dataclass
@@ -63,6 +65,8 @@ class CmaesConfig:
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
     tolfun: float = param(0.0, "", Interval(0, None), "stop when the cost range falls below this (0: never)")
     tolflatfitness: int = param(10, "", Interval(1, None), "generations tolerated with a flat cost (h is quantized by the bisection)")
+    tolfunhist: float = param(1e-12, "", Interval(0, None), "stop when the best cost of the last 10+ generations spans less "
+                              "(pycma's default 1e-12; 0: never; with a quantized h a flat history is common)")
 
 
 @dataclass
@@ -94,10 +98,21 @@ class GaitDesignConfig:
 
 
 @dataclass
+class RegressionConfig:
+    """The reduced-order law's first design: least squares of the full-state law's command on the sensors."""
+
+    magnitude: float = param(0.02, "", Interval(0, None, "neither"), "disturbance magnitude of the sampled bouts (m or N s)")
+    patterns: int = param(5, "", Interval(1, None), "random patterns (bouts) sampled")
+    n_steps: int = param(100, "steps", Interval(1, None), "steps per sampled bout")
+    seed: int = param(7, "", Interval(0, None), "seed of the sampled patterns (apart from the evaluation's)")
+
+
+@dataclass
 class DesignConfig:
     name: str = param("lqr", "", None, "a registered design method")
     lqr: LqrConfig = dataclasses.field(default_factory=LqrConfig)
     cmaes: CmaesConfig | None = None
+    regression: RegressionConfig | None = None
     gait: GaitDesignConfig | None = None
 
 
@@ -127,6 +142,8 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+    energy_levels: int = param(0, "", Interval(0, None), "the energy stage: bouts at this many magnitudes from 0 to the "
+                               "tolerance h, work per step by joint, speed, steps without heel rise (0: no such stage)")
     engine_settings: dict = param({}, "", None, "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "
                                   "e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}: the limit cycle and linearization keep "
                                   "engine.settings; an engine not named uses engine.settings")
@@ -248,10 +265,11 @@ def validate(cfg: Any) -> StudyConfig:
                  f"evaluation.engine_settings.{study.engine.name}")
     _check_name("disturbance", study.disturbance.name, DISTURBANCES)
     _check_name("design", study.design.name, DESIGNS)
-    if study.disturbance.name not in robot_cls.disturbance_names:
+    if DISTURBANCES[study.disturbance.name].channel not in robot_cls.disturbance_names:
+        fits = [n for n in DISTURBANCES if DISTURBANCES[n].channel in robot_cls.disturbance_names]
         raise ConfigError(
             f"disturbance '{study.disturbance.name}' is not accepted by robot '{robot_cls.name}'; "
-            f"allowed: {', '.join(robot_cls.disturbance_names)}"
+            f"allowed: {', '.join(fits)}"
         )
     c = study.controller
     robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
@@ -297,6 +315,19 @@ def validate(cfg: Any) -> StudyConfig:
     n_x = len(robot_cls.state_names)
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
+    if c.sensors is not None:
+        bad = [n for n in c.sensors if n not in robot_cls.state_names]
+        if bad or not c.sensors:
+            raise ConfigError(f"'controller.sensors' must name section states of robot '{robot.name}' "
+                              f"({', '.join(robot_cls.state_names)}), got {c.sensors}")
+        if study.design.name != "regression_cmaes":
+            raise ConfigError(f"controller '{c.name}' reads only {c.sensors}: design it with design=regression_cmaes "
+                              f"(LQR gives a full-state gain), not design={study.design.name}")
+    elif study.design.name == "regression_cmaes":
+        raise ConfigError("design=regression_cmaes fits a reduced-order law: the controller must list its "
+                          "'controller.sensors' (e.g. controller=pushoff_reduced)")
+    if study.design.name == "regression_cmaes" and study.design.regression is None:
+        raise ConfigError("design 'regression_cmaes' needs a 'design.regression' section (see conf/design/regression_cmaes.yaml)")
     if DESIGNS[study.design.name].needs_cmaes and study.design.cmaes is None:
         raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
     if DESIGNS[study.design.name].gait:

@@ -18,7 +18,8 @@ from plants import ROBOTS, make_robot
 from plants.engines import make_step_map
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
-from .evaluation import Policy, floquet_multipliers, tolerance
+from .disturbances import disturbance_matrix
+from .evaluation import Policy, floquet_multipliers, gait_sensitivity_norm, run_bout, tolerance
 from .limit_cycle import fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
 from .schema import StudyConfig
@@ -27,7 +28,7 @@ from .store import Artifact, ArtifactStore, stage_key
 log = logging.getLogger("pipeline")
 
 # Bump a stage's version when its computation or its artifact's layout changes.
-STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "cmaes": 2, "evaluate": 2}
+STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "regression": 1, "cmaes": 2, "evaluate": 3, "energy": 1}
 
 
 @dataclass
@@ -210,10 +211,60 @@ def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
     return Policy(fixed_state(lc), u_star(study, lc), K, tuple(study.input_limits), np.array(_input_index(study)), u_full(lc))
 
 
+def sensor_mask(study: StudyConfig) -> np.ndarray | None:
+    """K's entries a reduced-order law may use (its sensors' columns), or None for full-state feedback."""
+    c = study.controller
+    if c.sensors is None:
+        return None
+    states = list(ROBOTS[study.robot.name].state_names)
+    mask = np.zeros((len(c.inputs), len(states)), bool)
+    mask[:, [states.index(n) for n in c.sensors]] = True
+    return mask
+
+
+def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
+    """The reduced-order law's first design: run the full-state LQR law of the same inputs on disturbed bouts,
+    and fit its commands u* - K (x - x*) by least squares on the sensors' deviations alone."""
+    s, r = ctx.study, ctx.study.design.regression
+    sm = ctx.eval_step_map
+    K_full = matrix(lqr, "K")
+    law = policy(s, lc, K_full)
+    states = list(ROBOTS[s.robot.name].state_names)
+    cols = [states.index(n) for n in s.controller.sensors]
+    dist = DISTURBANCES[s.disturbance.name]
+    lo, hi = np.array(s.input_limits).T
+    X, U = [], []
+    for pattern in range(r.patterns):
+        W = disturbance_matrix(dist, sm.robot.disturbance_names, dist.unit_pattern(r.seed, pattern, r.n_steps), r.magnitude)
+        x = law.x_star.copy()
+        for w in W:
+            du = -K_full @ (x - law.x_star)
+            X.append(x - law.x_star)
+            U.append(du)
+            u = law.u_base.copy()
+            u[law.input_index] = np.clip(law.u_star + du, lo, hi)
+            x, info = sm.step(x, u, w)
+            if not info.ok:
+                break
+    X, U = np.array(X), np.array(U)
+    G, *_ = np.linalg.lstsq(X[:, cols], U, rcond=None)  # U ~ X_s G, i.e. du = -K_s dx_s with K_s = -G^T
+    K = np.zeros_like(K_full)
+    K[:, cols] = -G.T
+    resid = U - X[:, cols] @ G
+    rms_error = float(np.sqrt(np.mean(resid ** 2)) / max(np.sqrt(np.mean(U ** 2)), 1e-300))
+    table = _matrix_table("K", K, list(s.controller.inputs), states)
+    summary = {"samples": len(X), "rms_error_relative": rms_error, "sensors": list(s.controller.sensors),
+               "K_full": K_full.tolist(), "magnitude": r.magnitude, "patterns": r.patterns}
+    log.info("regression of the full-state law on %s: %d samples, RMS error %.1f %% of the command",
+             ", ".join(s.controller.sensors), len(X), 100 * rms_error)
+    return table, summary
+
+
 def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     K0 = matrix(lqr, "K")
-    result = run_cmaes(_evaluation_spec(ctx, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info)
+    result = run_cmaes(_evaluation_spec(ctx, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info,
+                       sensor_mask(s))
     table = pd.DataFrame(result["history"])
     best = result["best"]
     K = np.asarray(best["K"]).reshape(K0.shape)
@@ -225,8 +276,10 @@ def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr
 
 def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
-    K = matrix(gains, "K") if gains.stage == "lqr" else np.asarray(gains.summary["K"])
-    results = tolerance(ctx.eval_step_map, policy(s, lc, K), DISTURBANCES[s.disturbance.name], s.evaluation)
+    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    law = policy(s, lc, K)
+    results = tolerance(ctx.eval_step_map, law, DISTURBANCES[s.disturbance.name], s.evaluation)
+    gsn = gait_sensitivity_norm(ctx.step_map, law)
     rows = []
     for r in results:
         for m, bout in r.trials:
@@ -243,9 +296,50 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) 
                "first_failure": [r.first_failure for r in results], "capped": [r.capped for r in results],
                "unit": DISTURBANCES[s.disturbance.name].unit, "gains_from": gains.stage, "K": K.tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0])), "positive_work_at_h_J": work,
+               "gait_sensitivity_norm": gsn,
                "bouts": len(rows), "n_steps": s.evaluation.n_steps}
     log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
              gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
+    return table, summary
+
+
+def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> tuple[pd.DataFrame, dict]:
+    """Positive work per step by joint, speed and the share of steps without heel rise at magnitudes from
+    0 to the tolerance h (the study's Fig. 7), on the evaluation's patterns; one bout per level and pattern."""
+    s = ctx.study
+    sm = ctx.eval_step_map
+    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    law = policy(s, lc, K)
+    dist = DISTURBANCES[s.disturbance.name]
+    h = ev.summary["h_mean"]
+    channels = sm.robot.disturbance_names
+    rows = []
+    for level, m in enumerate(np.linspace(0.0, h, s.evaluation.energy_levels)):
+        for pattern in range(s.evaluation.patterns):
+            W = disturbance_matrix(dist, channels, dist.unit_pattern(s.evaluation.seed, pattern, s.evaluation.n_steps), m)
+            row = {"level": level, "magnitude": float(m), "pattern": pattern}
+            if hasattr(sm, "bout_records"):  # per-step records: heel rise as well
+                steps, status, reason, rec = sm.bout_records(law.x_star, law.x_star, law.u_star, law.K, law.limits,
+                                                             law.input_index, W, law.u_base)
+                n = sm.module.N_REC_FIXED
+                row.update(steps=steps, survived=steps == len(W), speed_mps=float(rec[:, 3].mean()) if steps else np.nan,
+                           no_heel_rise=float(1.0 - rec[:, 8].mean()) if steps else np.nan)
+                for a, j in enumerate(sm.robot.joint_names):
+                    row[f"work_{j}_J"] = float(rec[:, n + a].mean()) if steps else np.nan
+            else:
+                b = run_bout(sm, law, W)
+                row.update(steps=b.steps, survived=b.survived, speed_mps=b.speed, no_heel_rise=np.nan,
+                           **{f"work_{j}_J": w for j, w in b.positive_work.items()})
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    work_cols = [c for c in table.columns if c.startswith("work_")]
+    table["work_total_J"] = table[work_cols].sum(axis=1)
+    by_level = table.groupby("level").mean(numeric_only=True)
+    summary = {"levels": s.evaluation.energy_levels, "h": h, "unit": dist.unit,
+               "total_work_J": by_level["work_total_J"].tolist(), "speed_mps": by_level["speed_mps"].tolist(),
+               "no_heel_rise": by_level["no_heel_rise"].tolist(), "magnitudes": by_level["magnitude"].tolist()}
+    log.info("energy: positive work per step %.1f J undisturbed, %.1f J at h; speed %.3f -> %.3f m/s",
+             summary["total_work_J"][0], summary["total_work_J"][-1], summary["speed_mps"][0], summary["speed_mps"][-1])
     return table, summary
 
 
@@ -255,14 +349,18 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
-    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items() if k != "name"},
+    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items() if k not in ("name", "energy_levels")},
                   "disturbance": s.disturbance.name, "limits": s.input_limits}
     return {
         "limit_cycle": {**model, "limit_cycle": asdict(s.limit_cycle)},
         "linearize": {"linearize": asdict(s.linearize), "inputs": s.controller.inputs, "input_scale": s.controller.input_scale},
         "lqr": {"lqr": asdict(s.design.lqr)},
+        "regression": {"regression": asdict(s.design.regression) if s.design.regression else None,
+                       "sensors": s.controller.sensors, "disturbance": s.disturbance.name, "limits": s.input_limits,
+                       "engine_settings": s.evaluation.engine_settings},
         "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
         "evaluate": evaluation,
+        "energy": {"energy_levels": s.evaluation.energy_levels},
     }
 
 
@@ -324,8 +422,13 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
 
     lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))
     gains = stage("lqr", {"linearize": lin}, lambda k: stage_lqr(ctx, lin))
+    if "regression" in design.stages:
+        full = gains
+        gains = stage("regression", {"lqr": full, "limit_cycle": lc}, lambda k: stage_regression(ctx, lc, full))
     if "cmaes" in design.stages:
         lqr = gains
         gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr))
-    stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains))
+    ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains))
+    if study.evaluation.energy_levels > 0:
+        stage("energy", {"evaluate": ev}, lambda k: stage_energy(ctx, lc, gains, ev))
     return run

@@ -137,10 +137,11 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
     parts.append(_table([{"controller": s.controller.name, "design": s.design.name, "gains from": e["gains_from"],
                           f"max. tolerable {s.disturbance.name} ({e['unit']})": e["h_mean"], "std over patterns": e["h_std"],
                           "per pattern": e["h_per_pattern"], "closed-loop max |Floquet|": e["closed_loop_max_multiplier"],
+                          "gait sensitivity norm (20 steps after a 1 mm step down; step period)": e.get("gait_sensitivity_norm", "-"),
                           "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
                           "artifact": ev.key}], _source(ev)))
     if "lqr" in arts and run.gains_stage == "cmaes":
-        parts.append(f"<p class='note'>LQR seed tolerance on the same patterns (CMA-ES generation 0): "
+        parts.append(f"<p class='note'>Seed gain's tolerance (LQR, or the regression for a reduced law) on the same patterns (CMA-ES generation 0): "
                      f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES best: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}.</p>")
 
     head, parts = parts, []

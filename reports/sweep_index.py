@@ -98,7 +98,8 @@ def run_results(run) -> dict[str, Any]:
         extra["walker_control"] = {
             "family": run.study.controller.name, "variant": variant(asdict(run.study.robot_params)),
             "gait": lc["gait"], "disturbance": run.study.disturbance.name, "h": ev["h_mean"], "unit": ev["unit"],
-            "gains_from": ev["gains_from"],
+            "gains_from": ev["gains_from"], "max_floquet": ev["closed_loop_max_multiplier"],
+            "gsn": ev.get("gait_sensitivity_norm"),
             "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},

@@ -125,6 +125,8 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     parts.append(_trace_figures(tr, gt, figure, source))
     if controller:
         parts += controller[1]
+        if "energy" in arts:
+            parts.append(_energy_section(arts["energy"], table, figure, source))
     parts.append(provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)
@@ -145,9 +147,10 @@ def _study_comparison(run, table) -> str:
     row = {"family": s.controller.name, "model": which, "disturbance": s.disturbance.name, "gains": design,
            f"ours ({unit})": e["h_mean"] * scale, f"study ({unit})": "-" if theirs is None else theirs * scale,
            "ours / study": "-" if not theirs else f"{e['h_mean'] / theirs:.2f}",
-           "closed-loop max |Floquet| ours": e["closed_loop_max_multiplier"]}
+           "closed-loop max |Floquet| ours": e["closed_loop_max_multiplier"],
+           "gait sensitivity norm ours": e.get("gait_sensitivity_norm", float("nan"))}
     if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
-        row["max |Floquet| study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name][0]
+        row["max |Floquet| study (LQR)"], row["gait sensitivity norm study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name]
     note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7. Ours decide every input at mid-stance "
             "(the study: push-off and ankle roll just after heel strike); the model's unstated parameters are ours "
             "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case.</p>")
@@ -177,8 +180,9 @@ def sweep_tables(jobs: list[dict]) -> str:
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
             "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
             "CMA-ES generations": w["generations"] or "-",
+            "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
-                f"{w['wall_s'][k]:.0f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
+                f"{w['wall_s'][k]:.1f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
             "artifacts": res.get("artifacts", {}).get("evaluate", "-")})
     if not rows:
         return ""
@@ -210,3 +214,39 @@ def sweep_tables(jobs: list[dict]) -> str:
             + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the 1 m leg "
               "(the range of the patch heights). LQR ours: the LQR gain's tolerance on the same random pattern (CMA-ES "
               "generation 0 when CMA-ES ran). Every input of ours is decided at mid-stance; see each job's report.</p>")
+
+
+def _energy_section(art, table, figure, source) -> str:
+    """Positive work per step (hip, ankle, total), speed and steps without heel rise against the
+    disturbance magnitude, from none to the tolerance (like the study's Fig. 7)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = art.table
+    g = t.groupby("level").mean(numeric_only=True)
+    hip = g["work_hip_J"]
+    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.2))
+    a1.plot(g["magnitude"], g["work_total_J"], "o-", label="total")
+    a1.plot(g["magnitude"], hip, "s--", label="hip")
+    a1.plot(g["magnitude"], ankle, "^--", label="ankles")
+    a1.set_xlabel(f"disturbance magnitude ({art.summary['unit']})")
+    a1.set_ylabel("positive work per step (J)")
+    a1.grid(alpha=0.3)
+    a1.legend(fontsize=8)
+    a2.plot(g["magnitude"], g["speed_mps"], "o-", color="tab:green")
+    a2.set_xlabel(f"disturbance magnitude ({art.summary['unit']})")
+    a2.set_ylabel("speed (m/s)", color="tab:green")
+    b2 = a2.twinx()
+    b2.plot(g["magnitude"], 100 * g["no_heel_rise"], "s--", color="tab:purple")
+    b2.set_ylabel("steps without heel rise (%)", color="tab:purple")
+    a2.grid(alpha=0.3)
+    rows = [{"magnitude": r.magnitude, "positive work per step (J)": r.work_total_J, "hip (J)": h, "ankles (J)": a,
+             "speed (m/s)": r.speed_mps, "steps without heel rise": r.no_heel_rise, "steps survived (mean)": r.steps}
+            for (_, r), h, a in zip(g.iterrows(), hip, ankle)]
+    return ("<h2 id='energy'>Energy against the disturbance</h2>"
+            + figure(fig, f"Work per step, speed and steps without heel rise from no disturbance to the tolerance (like "
+                          f"the study's Fig. 7). Source: {source(art)}")
+            + table(rows, source(art)))

@@ -50,13 +50,16 @@ def _with_its_robot(group: str, option: str) -> list[str]:
 
     if group == "controller":
         robot = _controller_robot(option)
-        return [f"controller={option}"] + ([f"robot={robot}"] if robot else [])
+        reduced = ["design=regression_cmaes"] if option == "pushoff_reduced" else []  # a law on a few sensors
+        return [f"controller={option}"] + ([f"robot={robot}"] if robot else []) + reduced
+    if group == "design" and option == "regression_cmaes":
+        return ["design=regression_cmaes", "robot=walker3d", "controller=pushoff_reduced"]
     if group == "robot":
         controller = next((o for o in group_options("controller") if _controller_robot(o) in (None, option)), None)
         return [f"robot={option}"] + ([f"controller={controller}"] if controller else [])
     if group == "design" and option.startswith("hzd_"):  # gait designs: the planar biped, evaluated on terrains
         return ["design=" + option, "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain"]
-    if group == "disturbance" and option == "lateral_impulse":  # the 3-D walker's only
+    if group == "disturbance" and option in ("lateral_impulse", "single_impulse"):  # the 3-D walker's only
         return [f"{group}={option}", "robot=walker3d"]
     return [f"{group}={option}"]
 
@@ -140,3 +143,15 @@ def test_every_experiment_preset_validates(experiment):
 def test_every_yaml_is_listed_in_the_conf_tree():
     groups = sorted(p.name for p in CONF.iterdir() if p.is_dir())
     assert {"robot", "controller", "disturbance", "design", "evaluation", "engine"} <= set(groups)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["robot=walker3d", "controller=pushoff_reduced"], "design it with design=regression_cmaes"),
+    (["robot=walker3d", "design=regression_cmaes"], "must list its 'controller.sensors'"),
+    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
+     "must name section states"),
+    (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, steps_down"),
+])
+def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(compose(overrides))

@@ -365,3 +365,44 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     by_m = {m: b for m, b in r.trials}
     assert by_m[r.magnitude].survived and not by_m[r.first_failure].survived and by_m[r.first_failure].reason
     assert r.first_failure - r.magnitude <= 0.1 * r.first_failure
+
+
+def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
+    """The reduced-order push-off law end to end on tiny budgets: the regression reads only its sensor,
+    CMA-ES searches only that gain, a deterministic probe (one step down) is the disturbance, and the
+    energy stage and the gait sensitivity norm come out."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import matrix, run_study
+    from pipeline.store import ArtifactStore
+
+    store = tmp_path / "store"
+    study = validate(compose([
+        "robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "disturbance=step_down",
+        "design.cmaes.max_generations=1", "design.cmaes.population=4", "executor.workers=1",
+        "design.regression.n_steps=20", "design.regression.patterns=2", "evaluation.n_steps=10",
+        "evaluation.engine_settings={}", "+evaluation.energy_levels=3", f"store={store}"]))
+    run = run_study(study, ArtifactStore(store))
+    a = run.artifacts
+    states = list(Walker3d.state_names)
+    K_reg = matrix(a["regression"], "K")
+    assert np.count_nonzero(K_reg) == 1 and K_reg[0, states.index("ankle_roll_rate")] != 0.0
+    assert 0.0 < a["regression"].summary["rms_error_relative"] < 1.0 and a["regression"].summary["samples"] >= 20
+    K = np.asarray(a["cmaes"].summary["K"])
+    assert np.count_nonzero(K) <= 1 and all(K[0, i] == 0.0 for i in range(6) if states[i] != "ankle_roll_rate")
+    ev = a["evaluate"].summary
+    assert ev["unit"] == "m" and ev["h_mean"] > 0.0 and np.isfinite(ev["gait_sensitivity_norm"])
+    energy = a["energy"].table
+    assert sorted(energy["level"].unique()) == [0, 1, 2] and energy["magnitude"].max() == pytest.approx(ev["h_mean"])
+    assert (energy["work_total_J"] > 0).all() and energy["survived"].all()
+
+
+def test_probes_are_deterministic_and_scaled():
+    from pipeline.registry import DISTURBANCES
+
+    down, stairs, push = DISTURBANCES["step_down"], DISTURBANCES["steps_down"], DISTURBANCES["single_impulse"]
+    assert list(down.sequence(down.unit_pattern(0, 3, 4), 0.02)) == [-0.02, 0.0, 0.0, 0.0]
+    assert list(stairs.sequence(stairs.unit_pattern(5, 0, 3), 0.01)) == [-0.01, -0.01, -0.01]
+    assert list(push.sequence(push.unit_pattern(0, 0, 3), 4.0)) == [4.0, 0.0, 0.0]
+    assert (down.channel, stairs.channel, push.channel) == ("ground_height", "ground_height", "lateral_impulse")

@@ -18,6 +18,8 @@ design:
     max_generations: 300    # the study ran 150-300
     sigma0: 0.3             # chosen: in units of the gain scale (|K_lqr| + 0.1 mean |K_lqr|)
     tolflatfitness: 20      # chosen: generations with a flat cost (h is quantized by the 5 % bisection) before stopping
+    tolfunhist: 0.0         # chosen: no stop on a flat history of the best cost (with pycma's 1e-12 the step-width
+                            # run stopped after 10 generations on a plateau of h; the study ran 150-300)
 executor:
   workers: 2                # a generation's 30 evaluations over both cores
 hydra:
