@@ -142,6 +142,9 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+    convergence_steps: list[int] = param([], "steps", None, "the convergence stage: the tolerance search repeated with "
+                                         "each of these bout lengths (the study's 1 to 500; empty: no such stage)")
+    convergence_patterns: int = param(5, "", Interval(1, None), "random patterns per bout length in the convergence stage")
     energy_levels: int = param(0, "", Interval(0, None), "the energy stage: bouts at this many magnitudes from 0 to the "
                                "tolerance h, work per step by joint, speed, steps without heel rise (0: no such stage)")
     engine_settings: dict = param({}, "", None, "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "

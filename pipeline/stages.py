@@ -28,7 +28,7 @@ from .store import Artifact, ArtifactStore, stage_key
 log = logging.getLogger("pipeline")
 
 # Bump a stage's version when its computation or its artifact's layout changes.
-STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "regression": 1, "cmaes": 2, "evaluate": 3, "energy": 1}
+STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "regression": 1, "cmaes": 2, "evaluate": 3, "energy": 1, "convergence": 1, "linear_analysis": 1}
 
 
 @dataclass
@@ -211,6 +211,66 @@ def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
     return Policy(fixed_state(lc), u_star(study, lc), K, tuple(study.input_limits), np.array(_input_index(study)), u_full(lc))
 
 
+def stage_linear_analysis(ctx: _Context, lc: Artifact, lin: Artifact) -> tuple[pd.DataFrame, dict]:
+    """The study's analyses on the linear model at the section (spec walker3d.md section 6), for this
+    family's inputs: how each input's effect on the centre-of-mass states aligns with each disturbance's
+    (angles weighted against rates by the robot's ``com_angle_weight``, vectors normalised); the condition
+    number of the centre-of-mass controllability matrix [B, A B, A^2 B] on those states; each input's
+    linear range (the largest perturbation whose central-difference B column stays within 10 % of the
+    small-perturbation one, on a grid of doublings from a hundredth of the input's scale)."""
+    s = ctx.study
+    robot = ROBOTS[s.robot.name]
+    states = list(robot.state_names)
+    rows_s = [states.index(n) for n in robot.com_states]
+    weight = np.array([robot.com_angle_weight if not n.endswith("_rate") else 1.0 for n in robot.com_states])
+    A, B, W = matrix(lin, "A"), matrix(lin, "B"), matrix(lin, "W")
+    inputs, dists = list(s.controller.inputs), list(robot.disturbance_names)
+
+    def unit(v):
+        v = weight * v[rows_s]
+        n = np.linalg.norm(v)
+        return v / n if n > 0 else v
+
+    table_rows = []
+    for j, name in enumerate(inputs):
+        for k, d in enumerate(dists):
+            table_rows.append({"kind": "alignment", "input": name, "with": d, "value": float(abs(unit(B[:, j]) @ unit(W[:, k])))})
+    C = np.hstack([B, A @ B, A @ A @ B])[rows_s] * weight[:, None]
+    sv = np.linalg.svd(C, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    # linear range of each input
+    sm, x_star, u0 = ctx.step_map, fixed_state(lc), u_full(lc)
+    index, scale = _input_index(s), _input_scale(s)
+    w0 = sm.zero_disturbance()
+    ranges = {}
+    for j, name in enumerate(inputs):
+        b0 = B[:, j]
+        good = 0.0
+        delta = 0.01 * scale[j]
+        for _ in range(16):
+            cols = []
+            for sign in (1.0, -1.0):
+                u = u0.copy()
+                u[index[j]] += sign * delta
+                xn, info = sm.step(x_star, u, w0)
+                cols.append(xn if info.ok else None)
+            if cols[0] is None or cols[1] is None:
+                break
+            bd = (cols[0] - cols[1]) / (2 * delta)
+            if np.linalg.norm(bd - b0) > 0.1 * np.linalg.norm(b0):
+                break
+            good, delta = delta, 2.0 * delta
+        ranges[name] = good
+        table_rows.append({"kind": "linear_range", "input": name, "with": "", "value": good})
+    table_rows.append({"kind": "controllability_condition", "input": ",".join(inputs), "with": "", "value": cond})
+    summary = {"alignment": {f"{r['input']}|{r['with']}": r["value"] for r in table_rows if r["kind"] == "alignment"},
+               "controllability_condition": cond, "linear_range": ranges, "com_states": list(robot.com_states),
+               "angle_weight": robot.com_angle_weight}
+    log.info("linear analysis: centre-of-mass controllability condition %.3g; linear range %s", cond,
+             ", ".join(f"{k} {v:.3g}" for k, v in ranges.items()))
+    return pd.DataFrame(table_rows), summary
+
+
 def sensor_mask(study: StudyConfig) -> np.ndarray | None:
     """K's entries a reduced-order law may use (its sensors' columns), or None for full-state feedback."""
     c = study.controller
@@ -343,13 +403,39 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
     return table, summary
 
 
+def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.DataFrame, dict]:
+    """The study's convergence test of the bout length: the maximum tolerable disturbance with bouts of
+    each length in ``evaluation.convergence_steps`` on ``convergence_patterns`` random patterns (the gains
+    evaluated), its mean and spread per length (the study's Fig. 5)."""
+    from types import SimpleNamespace
+
+    s = ctx.study
+    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    law = policy(s, lc, K)
+    rows = []
+    for n in s.evaluation.convergence_steps:
+        cfg = SimpleNamespace(**{**asdict(s.evaluation), "n_steps": int(n), "patterns": s.evaluation.convergence_patterns})
+        for r in tolerance(ctx.eval_step_map, law, DISTURBANCES[s.disturbance.name], cfg):
+            rows.append({"n_steps": int(n), "pattern": r.pattern, "h": r.magnitude, "bouts": len(r.trials)})
+    table = pd.DataFrame(rows)
+    g = table.groupby("n_steps")["h"]
+    mean, std = g.mean(), g.std(ddof=0)
+    last = float(mean.iloc[-1])
+    summary = {"n_steps": [int(n) for n in mean.index], "h_mean": mean.tolist(), "h_std": std.tolist(),
+               "relative_to_longest": (mean / last).tolist() if last > 0 else None,
+               "spread_relative": (std / mean).tolist(), "unit": DISTURBANCES[s.disturbance.name].unit}
+    log.info("convergence: h %s over bout lengths %s", ", ".join(f"{v:.4g}" for v in mean), summary["n_steps"])
+    return table, summary
+
+
 # ---- orchestration -------------------------------------------------------------------------------
 def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     """Exactly the config each stage's key hashes (upstream stages enter through their keys)."""
     model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
-    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items() if k not in ("name", "energy_levels")},
+    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items()
+                                 if k not in ("name", "energy_levels", "convergence_steps", "convergence_patterns")},
                   "disturbance": s.disturbance.name, "limits": s.input_limits}
     return {
         "limit_cycle": {**model, "limit_cycle": asdict(s.limit_cycle)},
@@ -361,6 +447,8 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
         "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
         "evaluate": evaluation,
         "energy": {"energy_levels": s.evaluation.energy_levels},
+        "linear_analysis": {"linear_range_tolerance": 0.1, "inputs": s.controller.inputs, "input_scale": s.controller.input_scale},
+        "convergence": {"convergence_steps": s.evaluation.convergence_steps, "convergence_patterns": s.evaluation.convergence_patterns},
     }
 
 
@@ -421,6 +509,8 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
 
     lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))
+    if getattr(ROBOTS[study.robot.name], "com_states", None):
+        stage("linear_analysis", {"linearize": lin}, lambda k: stage_linear_analysis(ctx, lc, lin))
     gains = stage("lqr", {"linearize": lin}, lambda k: stage_lqr(ctx, lin))
     if "regression" in design.stages:
         full = gains
@@ -431,4 +521,6 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
     ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains))
     if study.evaluation.energy_levels > 0:
         stage("energy", {"evaluate": ev}, lambda k: stage_energy(ctx, lc, gains, ev))
+    if study.evaluation.convergence_steps:
+        stage("convergence", {"evaluate": ev}, lambda k: stage_convergence(ctx, lc, gains))
     return run

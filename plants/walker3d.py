@@ -237,7 +237,10 @@ class Walker3d(WalkingRobot):
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
     disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
-    sections = ("midstance",)  # where once-per-step inputs are decided (the step map's Poincare section)
+    sections = ("midstance",)
+    # the study's linear analyses: the centre-of-mass states of the section and how angles weigh against rates
+    com_states = ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")
+    com_angle_weight = 13.5  # where once-per-step inputs are decided (the step map's Poincare section)
     strike_fall_reasons = ()
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active

@@ -171,7 +171,34 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
     parts.append("<h2 id='evaluation'>Evaluation bouts</h2>")
     parts.append(_bouts_figure(ev, e["unit"]))
     parts.append(_table(ev.table.to_dict("records"), _source(ev)))
+    if "convergence" in arts:
+        parts.append(_convergence_section(arts["convergence"]))
     return head, parts
+
+
+def _convergence_section(art) -> str:
+    """Tolerance against the bout length, mean and spread over the patterns (the walker study's Fig. 5)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = art.summary
+    n, m, sd = np.array(c["n_steps"]), np.array(c["h_mean"]), np.array(c["h_std"])
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.errorbar(n, m, yerr=sd, fmt="o-", capsize=3)
+    for p, g in art.table.groupby("pattern"):
+        ax.plot(g["n_steps"], g["h"], ".", color="grey", alpha=0.5)
+    ax.set_xscale("log")
+    ax.set_xlabel("steps a bout must survive")
+    ax.set_ylabel(f"max. tolerable disturbance ({c['unit']})")
+    ax.grid(alpha=0.3)
+    rows = [{"steps": int(k), "mean h": a, "std h": b, "mean / longest": r, "std / mean": q}
+            for k, a, b, r, q in zip(n, m, sd, c["relative_to_longest"] or [float("nan")] * len(n), c["spread_relative"])]
+    return ("<h2 id='convergence'>Convergence in the bout length</h2>"
+            + _figure(fig, f"Tolerance against the bout length: mean and spread over the random patterns (grey: each "
+                           f"pattern), like the study's Fig. 5. Source: {_source(art)}")
+            + _table(rows, _source(art)))
 
 
 def build_html(run, overrides: list[str] | None = None) -> str:

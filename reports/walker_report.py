@@ -127,6 +127,8 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
         parts += controller[1]
         if "energy" in arts:
             parts.append(_energy_section(arts["energy"], table, figure, source))
+        if "linear_analysis" in arts:
+            parts.append(_linear_section(arts["linear_analysis"], table, source))
     parts.append(provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)
@@ -250,3 +252,14 @@ def _energy_section(art, table, figure, source) -> str:
             + figure(fig, f"Work per step, speed and steps without heel rise from no disturbance to the tolerance (like "
                           f"the study's Fig. 7). Source: {source(art)}")
             + table(rows, source(art)))
+
+
+def _linear_section(art, table, source) -> str:
+    a = art.summary
+    rows = [{"input": k.split("|")[0], "disturbance": k.split("|")[1], "alignment |cos|": v} for k, v in a["alignment"].items()]
+    ranges = [{"input": k, "linear range (input units)": v} for k, v in a["linear_range"].items()]
+    return ("<h2 id='linear'>Linear-model analyses at mid-stance</h2>"
+            + f"<p class='note'>Centre-of-mass states {', '.join(a['com_states'])}; angles weighted {a['angle_weight']:g}x "
+              f"against rates. Condition number of the centre-of-mass controllability matrix [B, A B, A^2 B]: "
+              f"{a['controllability_condition']:.4g}.</p>"
+            + table(rows, source(art)) + table(ranges, source(art)))

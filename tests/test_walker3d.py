@@ -406,3 +406,29 @@ def test_probes_are_deterministic_and_scaled():
     assert list(stairs.sequence(stairs.unit_pattern(5, 0, 3), 0.01)) == [-0.01, -0.01, -0.01]
     assert list(push.sequence(push.unit_pattern(0, 0, 3), 4.0)) == [4.0, 0.0, 0.0]
     assert (down.channel, stairs.channel, push.channel) == ("ground_height", "ground_height", "lateral_impulse")
+
+
+def test_linear_analyses_and_bout_length_convergence(tmp_path):
+    """The linear-model analyses (alignment, centre-of-mass controllability, linear range) and the
+    convergence stage (tolerance per bout length and pattern) on a tiny budget."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+
+    store = tmp_path / "store"
+    study = validate(compose([
+        "robot=walker3d", "controller=foot_placement", "design=lqr", "evaluation.n_steps=10",
+        "evaluation.engine_settings={}", "+evaluation.convergence_steps=[1,5]", "+evaluation.convergence_patterns=2",
+        f"store={store}"]))
+    a = run_study(study, ArtifactStore(store)).artifacts
+    la = a["linear_analysis"].summary
+    assert set(la["alignment"]) == {f"{i}|{d}" for i in ("hip_abduction", "hip_flexion_target")
+                                    for d in ("ground_height", "lateral_impulse")}
+    assert all(0.0 <= v <= 1.0 + 1e-12 for v in la["alignment"].values())
+    assert 1.0 <= la["controllability_condition"] < np.inf
+    assert all(0.0 < v < 1.0 for v in la["linear_range"].values())  # rad: beyond a hundredth of the scale, below a radian
+    conv = a["convergence"].table
+    assert sorted(set(zip(conv["n_steps"], conv["pattern"]))) == [(1, 0), (1, 1), (5, 0), (5, 1)]
+    assert (conv["h"] > 0).all() and a["convergence"].summary["n_steps"] == [1, 5]
