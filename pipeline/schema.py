@@ -386,13 +386,14 @@ def check_overrides(overrides: list[str]) -> None:
         key = key.lstrip("+~")
         if key in groups:
             options = group_options(key)
-            for option in value.split(","):
+            is_list = value.startswith("[") and value.endswith("]")  # several options of one group at once
+            for option in (value[1:-1] if is_list else value).split(","):
                 option = option.strip()
                 if option and option not in options and not option.startswith(("range(", "choice(", "glob(")):
                     near = difflib.get_close_matches(option, options, n=1)
                     hint = f" Did you mean '{near[0]}'?" if near else ""
                     raise ConfigError(f"Unknown {key} '{option}' in override '{ov}'. Allowed: {', '.join(options)}.{hint}")
-            group_overrides.append(f"{'+' if added else ''}{key}={value.split(',')[0].strip()}")
+            group_overrides.append(f"{'+' if added else ''}{key}={value if is_list else value.split(',')[0].strip()}")
         elif not added and ("." in key or key in ("store", "report_name")):
             key_overrides.append(key)
     if not key_overrides:

@@ -160,8 +160,9 @@ def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
     try:
         page = v.page
         assert page.locator("h1").inner_text().startswith("3-D walker")
-        _check_figures(page, 3)  # the phase timeline, one step's angles, torques and forces, the tolerance search
+        _check_figures(page, 4)  # the phase timeline, one step's angles, torques and forces, the tolerance search, energy
         assert page.locator("#study").count() == 1 and page.locator("#tolerance").count() == 1
+        assert page.locator("#energy").count() == 1 and page.locator("#linear").count() == 1
         assert "ours / target" in page.locator("h2#gait + table").inner_text()
         assert "ours / study" in page.locator("h2#study + table").inner_text()
         assert page.locator("#provenance").count() == 1

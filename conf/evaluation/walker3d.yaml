@@ -1,7 +1,7 @@
 # The 3-D walker's maximum tolerable disturbance (spec section 6): the largest magnitude survived for
 # 100 steps, grown from initial_magnitude until a fall, then bisected. The bouts run on DP5 at tolerance
-# 3e-7 (a step-map error <= 1e-6 in benchmarks/steps_per_second.py --robot walker3d); the limit cycle
-# and the linearization keep engine.settings (DOP853, 1e-10).
+# 5e-7 (a step-map error of 6.3e-7, <= 1e-6, in benchmarks/steps_per_second.py --robot walker3d: its
+# fastest setting there); the limit cycle and the linearization keep engine.settings (DOP853, 1e-10).
 defaults:
   - default
   - _self_
@@ -10,8 +10,9 @@ n_steps: 100              # the study's
 patterns: 1               # chosen: one random pattern per evaluation, as we read the study (a pattern per bout)
 initial_magnitude: 0.004  # m (or N s); chosen: the study's tolerances are 0.1-8 % of the leg length
 bisection_tolerance: 0.05
+energy_levels: 6          # the energy stage: bouts at 6 magnitudes from 0 to h (the study's Fig. 7)
 max_magnitude: 100.0      # m or N s (a cap only: the growth stops at the first fall)
 engine_settings:           # the bouts' engine, per engine name (engine=drake keeps its own settings)
   compiled:
     method: dp5
-    tolerance: 3.0e-7
+    tolerance: 5.0e-7
