@@ -150,15 +150,15 @@ def fixed_state(art: Artifact) -> np.ndarray:
 def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     robot = ROBOTS[s.robot.name]
-    u_full = _full_input(s, np.array(s.controller.nominal))
-    fp = fixed_point(ctx.step_map, ctx.step_map.robot.x_guess(), u_full, ctx.step_map.zero_disturbance(),
+    u_all = _full_input(s, np.array(s.controller.nominal))
+    fp = fixed_point(ctx.step_map, ctx.step_map.robot.x_guess(), u_all, ctx.step_map.zero_disturbance(),
                      s.limit_cycle.tolerance, s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
     table = pd.DataFrame({"state": list(robot.state_names), "x_star": fp.x, "x_next": fp.x + 0.0})
     i = fp.info
     summary = {"residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
                "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length, "step_width_m": i.step_width,
                "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
-               "u_star": list(s.controller.nominal), "inputs": list(s.controller.inputs), "u_full": u_full.tolist()}
+               "u_star": list(s.controller.nominal), "inputs": list(s.controller.inputs), "u_full": u_all.tolist()}
     log.info("limit cycle: |P(x) - x| = %.2e after %d Newton iterations; period %.6f s, speed %.4f m/s",
              fp.residual, fp.iterations, i.period, i.speed)
     return table, summary
