@@ -153,7 +153,7 @@ def test_report_renders_offline_with_its_figures_and_tables(browser, site):
 
 def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
     store = tmp_path / "store"
-    overrides = ["robot=walker3d", "design=lqr", "evaluation.n_steps=5", "evaluation.engine_settings={}"]
+    overrides = ["robot=walker3d", "design=lqr", "evaluation.n_steps=5", "~evaluation.engine_settings.compiled"]
     run = run_study(validate(compose([*overrides, f"store={store}"])), ArtifactStore(store))
     report = write_report(run, tmp_path / "walker3d" / "report.html", overrides=overrides)
     v = Visit(browser, report.as_uri())

@@ -382,7 +382,7 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
         "robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "disturbance=step_down",
         "design.cmaes.max_generations=1", "design.cmaes.population=4", "executor.workers=1",
         "design.regression.n_steps=20", "design.regression.patterns=2", "evaluation.n_steps=10",
-        "evaluation.engine_settings={}", "evaluation.energy_levels=3", f"store={store}"]))
+        "~evaluation.engine_settings.compiled", "evaluation.energy_levels=3", f"store={store}"]))
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
     states = list(Walker3d.state_names)
@@ -420,7 +420,7 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
     store = tmp_path / "store"
     study = validate(compose([
         "robot=walker3d", "controller=foot_placement", "design=lqr", "evaluation.n_steps=10",
-        "evaluation.engine_settings={}", "evaluation.convergence_steps=[1,5]", "evaluation.convergence_patterns=2",
+        "~evaluation.engine_settings.compiled", "evaluation.convergence_steps=[1,5]", "evaluation.convergence_patterns=2",
         f"store={store}"]))
     a = run_study(study, ArtifactStore(store)).artifacts
     la = a["linear_analysis"].summary
