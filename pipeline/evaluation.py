@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plants import Outcome, StepMap
-from plants.hybrid import input_limits
+from plants.hybrid import closed_loop_input, input_limits
 
 from .disturbances import disturbance_matrix
 
@@ -113,12 +113,10 @@ def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, 
         return float("nan")
     index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
     lo, hi = input_limits(policy.limits, len(index))
-    base = step_map.zero_input() if policy.u_base is None else np.asarray(policy.u_base, float)
+    base = step_map.zero_input() if policy.u_base is None else policy.u_base
 
     def inputs(x):
-        u = base.copy()
-        u[list(index)] = np.clip(policy.u_star - policy.K @ (x - policy.x_star), lo, hi)
-        return u
+        return closed_loop_input(x, policy.x_star, policy.u_star, policy.K, lo, hi, index, base)
 
     x = np.asarray(policy.x_star, float)
     _, nominal = step_map.step(x, inputs(x), step_map.zero_disturbance())

@@ -16,6 +16,7 @@ import pandas as pd
 
 from plants import ROBOTS, make_robot
 from plants.engines import make_step_map
+from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
@@ -211,6 +212,9 @@ def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
     return Policy(fixed_state(lc), u_star(study, lc), K, tuple(study.input_limits), np.array(_input_index(study)), u_full(lc))
 
 
+LINEAR_RANGE_TOLERANCE = 0.1  # the study's: B within 10 % of the small-perturbation B
+
+
 def stage_linear_analysis(ctx: _Context, lc: Artifact, lin: Artifact) -> tuple[pd.DataFrame, dict]:
     """The study's analyses on the linear model at the section (spec walker3d.md section 6), for this
     family's inputs: how each input's effect on the centre-of-mass states aligns with each disturbance's
@@ -257,7 +261,7 @@ def stage_linear_analysis(ctx: _Context, lc: Artifact, lin: Artifact) -> tuple[p
             if cols[0] is None or cols[1] is None:
                 break
             bd = (cols[0] - cols[1]) / (2 * delta)
-            if np.linalg.norm(bd - b0) > 0.1 * np.linalg.norm(b0):
+            if np.linalg.norm(bd - b0) > LINEAR_RANGE_TOLERANCE * np.linalg.norm(b0):
                 break
             good, delta = delta, 2.0 * delta
         ranges[name] = good
@@ -298,11 +302,9 @@ def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.Dat
         W = disturbance_matrix(dist, sm.robot.disturbance_names, dist.unit_pattern(r.seed, pattern, r.n_steps), r.magnitude)
         x = law.x_star.copy()
         for w in W:
-            du = -K_full @ (x - law.x_star)
             X.append(x - law.x_star)
-            U.append(du)
-            u = law.u_base.copy()
-            u[law.input_index] = np.clip(law.u_star + du, lo, hi)
+            U.append(-K_full @ (x - law.x_star))  # the full-state law's command (before its limits)
+            u = closed_loop_input(x, law.x_star, law.u_star, K_full, lo, hi, law.input_index, law.u_base)
             x, info = sm.step(x, u, w)
             if not info.ok:
                 break
@@ -447,7 +449,7 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
         "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
         "evaluate": evaluation,
         "energy": {"energy_levels": s.evaluation.energy_levels},
-        "linear_analysis": {"linear_range_tolerance": 0.1, "inputs": s.controller.inputs, "input_scale": s.controller.input_scale},
+        "linear_analysis": {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE},  # inputs and scales: in linearize's key
         "convergence": {"convergence_steps": s.evaluation.convergence_steps, "convergence_patterns": s.evaluation.convergence_patterns},
     }
 

@@ -237,8 +237,7 @@ class StepMap(ABC):
         work = dict.fromkeys(self.robot.joint_names, 0.0)
         speed = 0.0
         for n in range(len(W)):
-            u = base.copy()
-            u[list(input_index)] = np.clip(u_star - K @ (x - x_star), lo, hi)
+            u = closed_loop_input(x, x_star, u_star, K, lo, hi, input_index, base)
             x, info = self.step(x, u, W[n])
             if not info.ok:
                 return n, info.outcome, info.reason, _per_step(work, n), speed / n if n else float("nan")
@@ -250,6 +249,14 @@ class StepMap(ABC):
 
     def zero_disturbance(self) -> np.ndarray:
         return np.zeros(self.nw)
+
+
+def closed_loop_input(x, x_star, u_star, K, lo, hi, input_index, u_base) -> np.ndarray:
+    """The robot's whole input vector of the once-per-step law at section state x: u_base with the
+    controlled entries clip(u* - K (x - x*), lo, hi) (what the compiled bouts' _policy_into computes)."""
+    u = np.array(u_base, float)
+    u[list(input_index)] = np.clip(u_star - K @ (np.asarray(x, float) - x_star), lo, hi)
+    return u
 
 
 def input_limits(limits, n: int) -> tuple[np.ndarray, np.ndarray]:

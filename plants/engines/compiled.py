@@ -91,7 +91,7 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
     return "\n".join(L) + _STEP_CONTROL
 
 
-# The step and its size control (the loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's
+# The step and its size control, and the bouts' once-per-step law (the loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's
 # aliases EXPO and FSAL). modal_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
 # which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
 _STEP_CONTROL = '''
@@ -114,6 +114,20 @@ def _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb):
         h *= max(0.2, SAFETY * e ** -EXPO)
         return (R_MIN_STEP if h < h_min else 1), e, h
     return 0, e, h
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base):
+    """The once-per-step inputs into their places in p (both loops' bouts): u_base, with
+    u[input_index[j]] = clip(u*_j - K_j (x - x*), lo_j, hi_j)."""
+    for i in range(u_base.shape[0]):
+        p[nc + i] = u_base[i]
+    nu, nx = K.shape
+    for j in range(nu):
+        u = u_star[j]
+        for i in range(nx):
+            u -= K[j, i] * (x[i] - x_star[i])
+        p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
 
 
 @njit(cache=True, error_model='numpy', nogil=True, inline='always')

@@ -564,20 +564,6 @@ def _step(x, p, settings, record, x_next, ws):
 
 
 @njit(**_JIT)
-def _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base):
-    """The once-per-step inputs into their places in p: u_base, with u[input_index[j]] =
-    clip(u*_j - K_j (x - x*), lo_j, hi_j)."""
-    for i in range(u_base.shape[0]):
-        p[nc + i] = u_base[i]
-    nu, nx = K.shape
-    for j in range(nu):
-        u = u_star[j]
-        for i in range(nx):
-            u -= K[j, i] * (x[i] - x_star[i])
-        p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
-
-
-@njit(**_JIT)
 def bout(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, W, settings, records):
     """Iterate the closed loop u = clip(u* - K (x - x*)) over the disturbance rows W (the inputs
     not controlled stay at u_base).

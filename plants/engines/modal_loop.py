@@ -366,20 +366,33 @@ def _lateral_push(y, imp, ws):
     """The lateral impulse imp (N s) on the pelvis in single support (foot flat) at state y: v jumps to the
     constrained impact's solution for M v + J_pelvis^T imp e."""
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
+    pm = _momentum(y, qb, vb)
+    dyn_points_into(qb[:NVD], Pd)
+    mass_point_jacobians_into(qb[:NVD], Jd)
+    _add_lateral_impulse(imp, Pd, Jd, pm)
+    return _foot_flat_impulse(y, pm, W)
+
+
+@njit(**_JIT)
+def _momentum(y, qb, vb):
+    """The generalized momentum M(q) v of the massive tree at state y (qb, vb <- its q, v)."""
     for i in range(NQ):
         qb[i] = y[i]
         vb[i] = y[NQ + i]
     Mf = np.empty((NVD, NVD))
     dyn_mass_matrix_into(qb[:NVD], Mf)
-    dyn_points_into(qb[:NVD], Pd)
-    mass_point_jacobians_into(qb[:NVD], Jd)
     pm = np.zeros(NVD)
     for i in range(NVD):
         s = 0.0
         for j in range(NVD):
             s += Mf[i, j] * vb[j]
         pm[i] = s
-    _add_lateral_impulse(imp, Pd, Jd, pm)
+    return pm
+
+
+@njit(**_JIT)
+def _foot_flat_impulse(y, pm, W):
+    """v of y <- the foot-flat phase's (SS1) constrained impact for the generalized momentum pm."""
     qn = y[:NQ].copy()
     vn = np.empty(NQ)
     ok = _impulse(_PHASE[SS1], qn, pm, W, vn)
@@ -435,24 +448,9 @@ def _strike(y, p, ws, ys, Jd_old, T, hold_trailing):
 def _heel_down(y, ws):
     """The stance heel lands again (SS2 -> SS1): inelastic, the foot's pitch rate to zero."""
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
-    for i in range(NQ):
-        qb[i] = y[i]
-        vb[i] = y[NQ + i]
-    Mf = np.empty((NVD, NVD))
-    dyn_mass_matrix_into(qb[:NVD], Mf)
-    pm = np.zeros(NVD)
-    for i in range(NVD):
-        s = 0.0
-        for j in range(NVD):
-            s += Mf[i, j] * vb[j]
-        pm[i] = s
+    pm = _momentum(y, qb, vb)
     y[0] = 0.0
-    qn = y[:NQ].copy()
-    vn = np.empty(NQ)
-    ok = _impulse(_PHASE[SS1], qn, pm, W, vn)
-    for i in range(NQ):
-        y[NQ + i] = vn[i]
-    return ok
+    return _foot_flat_impulse(y, pm, W)
 
 
 @njit(**_JIT)
@@ -675,15 +673,8 @@ def bout(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, W, settings
     wsall = _workspace(0)
     x = x0.copy()
     x_next = np.empty_like(x)
-    nx = x.shape[0]
     for k in range(W.shape[0]):
-        for i in range(nu):
-            p[nc + i] = u_base[i]
-        for j in range(input_index.shape[0]):
-            u = u_star[j]
-            for i in range(nx):
-                u -= K[j, i] * (x[i] - x_star[i])
-            p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
+        _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base)
         for i in range(nw):
             p[nc + nu + i] = W[k, i]
         for i in range(nc + nu + nw, p.shape[0]):
