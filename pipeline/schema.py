@@ -201,6 +201,7 @@ class StudyConfig:
     robot_params: Any = None
     engine_settings: Any = None
     robot_inputs: tuple[str, ...] = ()  # the robot's input_names (they may depend on its params)
+    state_names: tuple[str, ...] = ()  # the robot's section state at the controller's section
     limit_cycle_only: bool = False  # the robot has no controller family yet: its gait is found, then the run stops
     input_limits: list = field(default_factory=list)  # (low, high) per controlled input, from controller.limits
 
@@ -275,17 +276,32 @@ def validate(cfg: Any) -> StudyConfig:
             f"allowed: {', '.join(fits)}"
         )
     c = study.controller
-    robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
-    study.robot_inputs = tuple(robot.input_names)
-    fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot.name)]
+    study.robot_inputs = tuple(robot_cls(study.robot_params).input_names)
+    fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot_cls.name)]
     if not fits and getattr(robot_cls, "modal", False):
         # No once-per-step controller family for this robot yet (conf/controller): the run finds
         # its gait (limit cycle stage) and stops; the other groups are not used.
         study.limit_cycle_only = True
         return study
-    if c.robot is not None and c.robot != robot.name:
-        raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot.name}'. "
-                          f"Controllers for {robot.name}: {', '.join(fits) or '(none)'}")
+    if c.robot is not None and c.robot != robot_cls.name:
+        raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot_cls.name}'. "
+                          f"Controllers for {robot_cls.name}: {', '.join(fits) or '(none)'}")
+    sections = getattr(robot_cls, "sections", ("post_impact",))
+    if c.section not in sections:
+        raise ConfigError(f"'controller.section' is '{c.section}'; robot '{robot_cls.name}' decides its inputs at: "
+                          f"{', '.join(sections)}")
+    if len(sections) > 1:  # the robot's step map runs between the controller's sections (a robot parameter)
+        given = study.robot.params.get("section")
+        if given is not None and given != c.section:
+            raise ConfigError(f"'robot.params.section' is '{given}' but controller '{c.name}' decides its inputs at "
+                              f"'{c.section}': set controller.section (the robot's section follows it)")
+        if c.section != "midstance" and study.engine.name != "compiled":
+            raise ConfigError(f"controller.section={c.section} is built in the compiled engine only: use engine=compiled, "
+                              f"not engine={study.engine.name} (or a family decided at mid-stance)")
+        study.robot.params = {**study.robot.params, "section": c.section}
+        study.robot_params.section = c.section
+    robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
+    study.state_names = tuple(robot.state_names)  # the section state's, at the controller's section
     if c.inputs == "all":
         c.inputs = list(robot.input_names)
     elif isinstance(c.inputs, str):
@@ -311,18 +327,14 @@ def validate(cfg: Any) -> StudyConfig:
     study.input_limits = _input_limits(c.limits, c.inputs)
     if c.input_scale is not None and len(c.input_scale) != len(c.inputs):
         raise ConfigError(f"'controller.input_scale' needs {len(c.inputs)} values (one per input), got {c.input_scale}")
-    sections = getattr(robot_cls, "sections", ("post_impact",))
-    if c.section not in sections:
-        raise ConfigError(f"'controller.section' is '{c.section}'; robot '{robot.name}' decides its inputs at: "
-                          f"{', '.join(sections)}")
-    n_x = len(robot_cls.state_names)
+    n_x = len(robot.state_names)
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
     if c.sensors is not None:
-        bad = [n for n in c.sensors if n not in robot_cls.state_names]
+        bad = [n for n in c.sensors if n not in robot.state_names]
         if bad or not c.sensors:
             raise ConfigError(f"'controller.sensors' must name section states of robot '{robot.name}' "
-                              f"({', '.join(robot_cls.state_names)}), got {c.sensors}")
+                              f"({', '.join(robot.state_names)}), got {c.sensors}")
         if study.design.name != "regression_cmaes":
             raise ConfigError(f"controller '{c.name}' reads only {c.sensors}: design it with design=regression_cmaes "
                               f"(LQR gives a full-state gain), not design={study.design.name}")

@@ -154,7 +154,7 @@ def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
     u_all = _full_input(s, np.array(s.controller.nominal))
     fp = fixed_point(ctx.step_map, ctx.step_map.robot.x_guess(), u_all, ctx.step_map.zero_disturbance(),
                      s.limit_cycle.tolerance, s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
-    table = pd.DataFrame({"state": list(robot.state_names), "x_star": fp.x, "x_next": fp.x + 0.0})
+    table = pd.DataFrame({"state": list(s.state_names), "x_star": fp.x, "x_next": fp.x + 0.0})
     i = fp.info
     summary = {"residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
                "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length, "step_width_m": i.step_width,
@@ -174,7 +174,7 @@ def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
         raise RuntimeError(f"linearization is not converged in its step: halving linearize.fd_step={s.linearize.fd_step:g} "
                            f"changed [A B W] by {lin.halving_change:.2e} (relative) > linearize.halving_tolerance="
                            f"{s.linearize.halving_tolerance:g}; tighten the engine's accuracy or change the step")
-    states = list(robot.state_names)
+    states = list(s.state_names)
     table = pd.concat([_matrix_table("A", lin.A, states, states),
                        _matrix_table("B", lin.B, states, list(s.controller.inputs)),
                        _matrix_table("W", lin.W, states, list(robot.disturbance_names))], ignore_index=True)
@@ -191,7 +191,7 @@ def stage_lqr(ctx: _Context, lin: Artifact) -> tuple[pd.DataFrame, dict]:
     R = np.asarray(s.design.lqr.R, float) / _input_scale(s) ** 2  # R per input, in units of its typical size
     K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(R))
     eig = floquet_multipliers(A, B, K)
-    table = _matrix_table("K", K, list(s.controller.inputs), list(ROBOTS[s.robot.name].state_names))
+    table = _matrix_table("K", K, list(s.controller.inputs), list(s.state_names))
     summary = {"Q": s.design.lqr.Q, "R": s.design.lqr.R, "R_scaled": R.tolist(), "closed_loop_multipliers_abs": np.abs(eig).tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0]))}
     log.info("LQR: closed-loop largest Floquet multiplier %.4f", abs(eig[0]))
@@ -224,7 +224,7 @@ def stage_linear_analysis(ctx: _Context, lc: Artifact, lin: Artifact) -> tuple[p
     small-perturbation one, on a grid of doublings from a hundredth of the input's scale)."""
     s = ctx.study
     robot = ROBOTS[s.robot.name]
-    states = list(robot.state_names)
+    states = list(s.state_names)
     rows_s = [states.index(n) for n in robot.com_states]
     weight = np.array([robot.com_angle_weight if not n.endswith("_rate") else 1.0 for n in robot.com_states])
     A, B, W = matrix(lin, "A"), matrix(lin, "B"), matrix(lin, "W")
@@ -280,7 +280,7 @@ def sensor_mask(study: StudyConfig) -> np.ndarray | None:
     c = study.controller
     if c.sensors is None:
         return None
-    states = list(ROBOTS[study.robot.name].state_names)
+    states = list(study.state_names)
     mask = np.zeros((len(c.inputs), len(states)), bool)
     mask[:, [states.index(n) for n in c.sensors]] = True
     return mask
@@ -293,7 +293,7 @@ def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.Dat
     sm = ctx.eval_step_map
     K_full = matrix(lqr, "K")
     law = policy(s, lc, K_full)
-    states = list(ROBOTS[s.robot.name].state_names)
+    states = list(s.state_names)
     cols = [states.index(n) for n in s.controller.sensors]
     dist = DISTURBANCES[s.disturbance.name]
     lo, hi = np.array(s.input_limits).T
@@ -330,7 +330,7 @@ def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr
     table = pd.DataFrame(result["history"])
     best = result["best"]
     K = np.asarray(best["K"]).reshape(K0.shape)
-    summary = {"K": K.tolist(), "inputs": list(s.controller.inputs), "states": list(ROBOTS[s.robot.name].state_names),
+    summary = {"K": K.tolist(), "inputs": list(s.controller.inputs), "states": list(s.state_names),
                "h_best": best["h"], "f_best": best["f"], "best_generation": best["generation"],
                "generations": int(table["generation"].max()), "stop": result["stop"]}
     return table, summary

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .limit_cycle import LimitCycleError, jacobian
+from .limit_cycle import LimitCycleError, fixed_point, jacobian
 
 log = logging.getLogger("pipeline")
 
@@ -90,12 +90,46 @@ def floquet(step_map, x, u, fd_step: float) -> np.ndarray:
     return np.sort(np.abs(np.linalg.eigvals(jacobian(P, np.asarray(x, float), fd_step))))[::-1]
 
 
+def strike_state(step_map, x_mid, u, w=None) -> np.ndarray:
+    """The section state at the strike (robot.strike_state_names: just before the impact) of the step from the
+    mid-stance state x_mid under the disturbance w (default none): the last traced row before double support."""
+    tr, _, info, _ = step_map.trace(x_mid, u, step_map.zero_disturbance() if w is None else w)
+    if not info.ok:
+        raise LimitCycleError(f"the gait's step from mid-stance fell ({info.reason})")
+    k = int(np.flatnonzero(tr[:, 1] == 0)[0]) - 1  # the row at the strike event, before the impact
+    nq = len(step_map.robot.coordinate_names)
+    y = tr[k, 2:]
+    return np.array([*y[:6], y[nq + 0], y[nq + 1], y[nq + 2], y[nq + 4]])
+
+
+def _midstance_step_map(ctx):
+    """The walker on the mid-stance section (where the gait search runs), on the study's engine and settings."""
+    from plants import make_robot
+    from plants.engines import make_step_map
+
+    s = ctx.study
+    return make_step_map(make_robot(s.robot.name, {**ctx.robot_params(), "section": "midstance"}), s.engine.name,
+                         **s.engine.settings)
+
+
 def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
+    """The gait (found on the mid-stance section) and its fixed point on the controller's section."""
     s = ctx.study
     sm = ctx.step_map
     robot = sm.robot
     targets = robot.targets
-    x, u, info, r, n, seconds = find_gait(sm, robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
+    at_strike = robot.params.section == "strike"
+    search = _midstance_step_map(ctx) if at_strike else sm
+    x, u, info, r, n, seconds = find_gait(search, search.robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
+    extra = {}
+    if at_strike:
+        # the cycle's state at the strike, then Newton on the strike section's map (its Jacobian minus I is regular:
+        # the directions the mid-stance state does not span, the swing abduction and the sole's height, map to 0)
+        fp = fixed_point(sm, strike_state(search, x, u), u, sm.zero_disturbance(), s.limit_cycle.tolerance,
+                         s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
+        extra = {"x_star_midstance": x.tolist(), "residual_midstance": r, "residual": fp.residual,
+                 "strike_newton_iterations": fp.iterations}
+        x, info, r = fp.x, fp.info, fp.residual
     mult = floquet(sm, x, u, s.limit_cycle.fd_step)
     work = info.positive_work
     table = pd.DataFrame({"state": list(robot.state_names), "x_star": x})
@@ -110,7 +144,7 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
         "positive_work_J": work,
         "positive_work_by_joint_J": {"hip": work["hip"], "ankle": work["ankle_pitch"] + work["trailing_ankle_pitch"],
                                      "ankle_roll": work["ankle_roll"] + work["trailing_ankle_roll"]},
-        "floquet_abs": mult.tolist(), "max_floquet": float(mult[0]),
+        "floquet_abs": mult.tolist(), "max_floquet": float(mult[0]), "section": robot.params.section, **extra,
     }
     log.info("walker3d %s gait: %.4f m/s, step %.4f m, width %.4f m, period %.4f s (residual %.1e, %d steps, %.1f s); "
              "largest Floquet multiplier %.3f", robot.params.gait, info.speed, info.step_length, info.step_width,

@@ -56,6 +56,11 @@ I_CLEARED = I_D + 4  # the swing sole has risen above the patch: it can strike
 I_PASSED = I_D + 5  # the swing ankle is min_strike_distance ahead of the stance ankle
 I_TOE = I_D + 6  # 4 floats: the trailing toe's place in double support, then the toe line's level (0)
 N_SCRATCH = 4 + 4
+# The section state at the strike (section "strike": the state just before the impact; the
+# swing foot is massless and held level, so its coordinates are not part of it)
+STRIKE_STATE_NAMES = ("toe_pitch", "ankle_pitch", "ankle_roll", "stance_abduction", "hip_flexion", "swing_abduction",
+                      "toe_pitch_rate", "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+N_STRIKE_STATE = len(STRIKE_STATE_NAMES)
 
 # dynamics-plant points (model.points()[3:]): indices used by the kernels
 P_HEEL, P_ANKLE, P_HIP, P_SW_ANKLE, P_SW_X, P_SW_Y, P_PELVIS_R, P_PELVIS_L = 0, 1, 2, 3, 4, 5, 6, 7
@@ -106,7 +111,13 @@ class Walker3dParams:
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
+    section: str = param("midstance", "", Options(("midstance", "strike")),
+                         "the step map's Poincare section (the pipeline sets it from controller.section): midstance, the "
+                         "hip over the stance ankle, foot flat (6 states); strike, the state just before the heel strike's "
+                         "impact (10 states: the study's 'just after heel strike' but for an impulse at the strike itself)")
     x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
+    x_guess_strike: list[float] = param([0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791,
+                                         -0.284567, -0.602661], "rad, rad/s", None, "section state guess at the strike")
     u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
 
 
@@ -154,14 +165,25 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
 
 
 def start_state(x, p, y):
+    """y (q, v) <- the section state x: at mid-stance (6 numbers), or at the strike (N_STRIKE_STATE)."""
     for i in range(16):
         y[i] = 0.0
+    if x.shape[0] == N_STRIKE_STATE:  # just before the impact: the whole tree but the held swing foot
+        for i in range(6):
+            y[i] = x[i]
+        y[8 + 0], y[8 + 1], y[8 + 2], y[8 + 4] = x[6], x[7], x[8], x[9]
+        return
     y[2], y[4], y[3] = x[0], x[1], x[2]
     y[5] = p[I_U + 1]  # the swing hip abduction is set at mid-stance
     y[8 + 1], y[8 + 2], y[8 + 4] = x[3], x[4], x[5]
 
 
 def section_state(y, x):
+    if x.shape[0] == N_STRIKE_STATE:
+        for i in range(6):
+            x[i] = y[i]
+        x[6], x[7], x[8], x[9] = y[8 + 0], y[8 + 1], y[8 + 2], y[8 + 4]
+        return
     x[0], x[1], x[2] = y[2], y[4], y[3]
     x[3], x[4], x[5] = y[8 + 1], y[8 + 2], y[8 + 4]
 
@@ -213,8 +235,9 @@ class Walker3d(WalkingRobot):
     name = "walker3d"
     modal = True
     act = ACT
-    state_names = ("ankle_roll", "hip_flexion", "stance_abduction",
-                   "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+    midstance_state_names = ("ankle_roll", "hip_flexion", "stance_abduction",
+                             "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+    strike_state_names = STRIKE_STATE_NAMES
     coordinate_names = ("toe_pitch", "ankle_pitch", "ankle_roll", "stance_abduction", "hip_flexion", "swing_abduction",
                         "trailing_roll", "trailing_pitch")
     input_names = ("hip_flexion_target", "hip_abduction", "ankle_roll_kp", "ankle_roll_kd", "pushoff_torque")
@@ -237,7 +260,7 @@ class Walker3d(WalkingRobot):
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
     disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
-    sections = ("midstance",)
+    sections = ("midstance", "strike")
     # the study's linear analyses: the centre-of-mass states of the section and how angles weigh against rates
     com_states = ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")
     com_angle_weight = 13.5  # where once-per-step inputs are decided (the step map's Poincare section)
@@ -257,6 +280,14 @@ class Walker3d(WalkingRobot):
     def __init__(self, params: Walker3dParams | None = None):
         super().__init__(params or Walker3dParams())
         self.max_step_time = self.params.max_step_time
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The section state's names: at mid-stance or at the strike (``params.section``)."""
+        return self.strike_state_names if self.params.section == "strike" else self.midstance_state_names
+
+    def x_guess(self) -> np.ndarray:
+        return np.asarray(self.params.x_guess_strike if self.params.section == "strike" else self.params.x_guess, float)
 
     @property
     def points(self):

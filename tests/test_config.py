@@ -20,12 +20,17 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     study = validate(compose(["robot=walker3d"]))
     assert not study.limit_cycle_only and study.robot_params.gait == "normal"
     assert study.controller.name == "pushoff" and study.evaluation.name == "walker3d"
-    assert study.controller.nominal is None and study.controller.section == "midstance"
+    assert study.controller.nominal is None and study.controller.section == "strike"
     assert study.input_limits == [(-150.0, 150.0)]
     chosen = validate(compose(["robot=walker3d", "controller=foot_placement", "evaluation=quick"]))
     assert chosen.controller.name == "foot_placement" and chosen.evaluation.name == "quick"
     assert chosen.input_limits == [(-0.40, 0.25), (0.20, 1.30)]  # one [low, high] per input
-    assert validate(compose(["robot=walker3d", "engine=drake"])).controller.name == "pushoff"  # the reference engine too
+    # the reference engine steps from mid-stance only: the default push-off family (decided at the strike) is refused there
+    assert validate(compose(["robot=walker3d", "engine=drake", "controller=foot_placement"])).engine.name == "drake"
+    with pytest.raises(ConfigError, match="compiled engine only"):
+        validate(compose(["robot=walker3d", "engine=drake"]))
+    at_strike = validate(compose(["robot=walker3d"]))
+    assert at_strike.robot_params.section == "strike" and len(at_strike.state_names) == 10 == len(at_strike.design.lqr.Q)
     with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
         validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
 
@@ -33,7 +38,8 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
 @pytest.mark.parametrize("overrides, message", [
     (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
     (["robot=walker3d", "controller.limits=[[1.0,0.0]]"], "for 'pushoff_torque' must be \\[low, high\\] with low < high"),
-    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance"),
+    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike"),
+    (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
     (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
     (["controller.nominal=null"], "takes u\\* from the controller"),
     (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),

@@ -349,6 +349,97 @@ def test_lateral_impulse_acts_at_toe_off_in_both_engines(gait, walker):
     assert abs(xs[4] - x0[4]) < 0.2 * abs(x1[4] - x0[4])
 
 
+@pytest.fixture(scope="module")
+def at_strike(gait, walker):
+    """The step map on the strike section (just before one heel strike's impact to just before the next)
+    and the gait's state there."""
+    from pipeline.walker_stages import strike_state
+
+    robot, sm = walker
+    rs = Walker3d(type(robot.params)(section="strike"))
+    return rs, make_step_map(rs, "compiled", tolerance=TOL), strike_state(sm, gait[0], gait[1])
+
+
+def test_the_strike_section_walks_the_same_gait(gait, walker, at_strike):
+    """The state just before the impact is a fixed point of the strike section's map, whose step has the
+    mid-stance step's period, speed, length and work; the two sections' Floquet multipliers agree (the
+    four the mid-stance state does not span are ~0)."""
+    from pipeline.walker_stages import floquet
+
+    robot, sm = walker
+    x, u, info = gait[:3]
+    rs, ss, xs = at_strike
+    assert len(xs) == len(rs.state_names) == 10
+    xn, inf = ss.step(xs, u, ss.zero_disturbance())
+    assert inf.ok and np.max(np.abs(xn - xs)) < 1e-8
+    for a in ("period", "speed", "step_length", "step_width", "impact_loss"):
+        assert getattr(inf, a) == pytest.approx(getattr(info, a), rel=1e-8), a
+    # positive work integrates max(0, power): near a sign change of the hip's small late-stance power the
+    # integrator's path (its first step) moves it by up to ~2e-4 J of 44 J, on either section
+    assert all(inf.positive_work[j] == pytest.approx(info.positive_work[j], rel=1e-5, abs=1e-9) for j in robot.joint_names)
+    m_mid, m_strike = floquet(sm, x, u, 1e-6), floquet(ss, xs, u, 1e-6)
+    assert m_mid[0] > 1.0
+    assert np.max(np.abs(m_strike[:3] - m_mid[:3])) < 1e-3
+    assert np.max(m_strike[3:]) < 0.02  # a nilpotent block (stance abduction <- swing abduction <- u) under finite differences
+
+
+def test_the_strike_section_is_the_same_walk_half_a_step_on(gait, walker, at_strike):
+    """Under disturbances (patch heights, an impulse at toe-off), the strike map's states are the states just
+    before the impacts of the mid-stance map's steps. The rows pair up as the strike section's docstring says:
+    a step's patch is where it ends, its impulse acts after the impact it starts with."""
+    from pipeline.walker_stages import strike_state
+
+    robot, sm = walker
+    x, u = gait[:2]
+    rs, ss, xa = at_strike
+    xm, impulse_before = x.copy(), 0.0
+    for w in ([0.01, 2.0], [-0.015, -1.0], [0.005, 0.5]):
+        pre = strike_state(sm, xm, u, np.array(w))
+        xa, info = ss.step(xa, u, np.array([w[0], impulse_before]))
+        assert info.ok and np.max(np.abs(xa - pre)) < 1e-8
+        xm, _ = sm.step(xm, u, np.array(w))
+        impulse_before = w[1]
+
+
+def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
+    """The push-off and ankle-roll families decided at the strike (their section in conf/): LQR on the
+    10-state map stabilizes it, the nonlinear closed loop's multipliers are eig(A - B K), and the compiled
+    bout takes the generic loop's steps."""
+    from pipeline.design import lqr_gain
+    from pipeline.limit_cycle import jacobian, linearize
+    from plants.hybrid import StepMap
+
+    rs, ss, xs = at_strike
+    u = gait[1]
+    names = list(rs.input_names)
+    scale = np.array([SCALE[n] for n in names])
+    lin = linearize(ss, xs, u, list(range(5)), 1e-5, scale)
+    for fam in ("pushoff", "ankle_roll"):
+        cols = [names.index(i) for i in FAMILIES[fam]]
+        K = lqr_gain(lin.A, lin.B[:, cols], np.eye(10), np.diag(1.0 / scale[cols] ** 2))
+        rho = np.max(np.abs(np.linalg.eigvals(lin.A - lin.B[:, cols] @ K)))
+        assert rho < 1.0, (fam, rho)
+    cols = [names.index("pushoff_torque")]
+    K = lqr_gain(lin.A, lin.B[:, cols], np.eye(10), np.diag(1.0 / scale[cols] ** 2))
+
+    def closed(z):
+        uu = u.copy()
+        uu[cols] = u[cols] - K @ (z - xs)
+        return ss.step(z, uu, ss.zero_disturbance())[0]
+
+    J = jacobian(closed, xs, 1e-6)
+    lam = np.sort(np.abs(np.linalg.eigvals(J)))[::-1]
+    lam_lin = np.sort(np.abs(np.linalg.eigvals(lin.A - lin.B[:, cols] @ K)))[::-1]
+    assert lam[0] < 1.0 and abs(lam[0] - lam_lin[0]) < 1e-3
+    rng = np.random.default_rng(4)
+    W = np.column_stack([0.006 * rng.uniform(-0.5, 0.5, 30), np.zeros(30)])
+    limits = [(-150.0, 150.0)]
+    fast = ss.bout(xs, xs, u[cols], K, limits, cols, W, u_base=u)
+    slow = StepMap.bout(ss, xs, xs, u[cols], K, limits, cols, W, u_base=u)
+    assert fast[:3] == slow[:3] and fast[0] > 5
+    assert fast[4] == pytest.approx(slow[4], rel=1e-6)
+
+
 def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     from types import SimpleNamespace
 

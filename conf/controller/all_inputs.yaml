@@ -1,5 +1,7 @@
 # walker3d, all five once-per-step inputs (spec section 4) by full-state feedback at mid-stance
-# (the study decides each at its own time; ours are all decided at mid-stance: see pushoff.yaml).
+# (the study decides each at its own time: phi_ha, phi_hf at mid-stance, Kp, Kd, tau_p just after heel
+# strike; a run has one Poincare section, so all five are decided at mid-stance here; section: strike
+# would decide all five at heel strike).
 name: all_inputs
 robot: walker3d
 section: midstance

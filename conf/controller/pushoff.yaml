@@ -1,10 +1,11 @@
 # walker3d, ankle push-off (spec section 4): tau_p, the push-off torque offset, by full-state feedback
-# u = u* - K (x - x*) on the mid-stance section state. u* is the gait search's (nominal: null).
-# The study decides this family just after heel strike; our step map's only section is mid-stance,
-# so the offset is decided half a step later, just before the push-off it shapes (README "3-D walker").
+# u = u* - K (x - x*) on the section state at heel strike, as the study decides it: the state just
+# before the impact (10 numbers; section: midstance decides it from the 6 mid-stance states instead,
+# half a step later). The offset then acts from that strike to the next (the trailing ankle's push in
+# double support, then this stance's push-off). u* is the gait search's (nominal: null).
 name: pushoff
 robot: walker3d
-section: midstance
+section: strike
 inputs: [pushoff_torque]
 nominal: null
 limits: [[-150.0, 150.0]]   # N m; chosen (the gait's offset is a few N m; the study gives no bound)

@@ -281,6 +281,10 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
     def __init__(self, robot, **settings):
         from ..params import from_mapping
 
+        section = getattr(robot.params, "section", "midstance")
+        if section != "midstance":
+            raise ValueError(f"{robot.name}: the Drake engine's step runs from mid-stance to mid-stance; section "
+                             f"{section!r} is built in the compiled engine only (engine=compiled)")
         self.robot = robot
         self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
         self.model = ModalPlantModel(robot)

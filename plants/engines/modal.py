@@ -73,7 +73,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"from {mas.__name__} import point_jacobians_into as mass_point_jacobians_into, point_bias_into as mass_point_bias_into\n",
         f"from {kin.__name__} import points_into as kin_points_into, point_jacobians_into as kin_point_jacobians_into\n",
         f"from {kin.__name__} import point_bias_into as kin_point_bias_into\n",
-        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF\n",
+        f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U\n",
         # the control law is inlined into the right-hand side (its one call site, in the innermost
         # loop); the other kernels are called (compiled once each instead of at every call site)
         *(_kernel_import(robot, k, "always" if k == "control" else "never") for k in KERNELS),
@@ -108,6 +108,8 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"C1_INDEX, C2_INDEX = {wm.C1}, {wm.C2}\n",
         f"STABILIZATION = {float(robot.params.constraint_stabilization)!r}\n",
         f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
+        # the length of a section state at the strike (robots with that section; -1: none)
+        f"N_STRIKE_STATE = {len(getattr(robot, 'strike_state_names', ())) or -1}\n",
         "DP5, DOP853 = 0, 1\n",
         _dop853_source() if method == "dop853" else _dp5_source(),
         "\n# ---- the loop (plants/engines/modal_loop.py) ----\n",

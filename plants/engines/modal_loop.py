@@ -25,7 +25,7 @@ that defines, for one robot,
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
                                   the robot's kernels (plants/walker3d.py documents them)
-    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF
+    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U
                                   slots of the kernels' parameter vector p
     HEEL_GUARD, PASSED_GUARD, CLEARS_GUARD, STRIKE_GUARD          indices of those guards
 
@@ -474,7 +474,13 @@ def _trace_row(t, mode, y, trace, info):
 
 @njit(**_JIT)
 def _step(x, p, settings, record, x_next, wsall, tracing):
-    """One step from the section state x (mid-stance) to the next; returns (status, reason, steps)."""
+    """One step from the section state x to the next; returns (status, reason, steps).
+
+    Two sections: mid-stance (x has 6 numbers; the swing hip's abduction is set from u at the
+    start) and the strike (x has N_STRIKE_STATE numbers, the state just before the impact: the step
+    begins with the impact and ends at the next strike, before its impact; the swing hip's
+    abduction is set at the mid-stance within the step).
+    """
     ws, K, R, V, G, armed, Jd_old, T, trace, info = wsall
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
     y, ytmp, y1, ye = V[0], V[1], V[2], V[3]
@@ -483,6 +489,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     record[:] = np.nan
     for i in range(x.shape[0]):
         x_next[i] = x[i]
+    at_strike = x.shape[0] == N_STRIKE_STATE
     start_state(x, p, y)
     for i in range(2 * NQ, NY):
         y[i] = 0.0
@@ -497,14 +504,27 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     t_enter = 0.0
     heel_rose, ds_entered = 0.0, 0.0
     length, width, loss = np.nan, np.nan, np.nan
+    if at_strike:  # the step begins with the impact at x
+        for i in range(NY):
+            ytmp[i] = y[i]
+        mode, loss, ok = _strike(ytmp, p, ws, y1, Jd_old, T, True)
+        if not ok:
+            return SOLVER_FAILURE, R_SINGULAR, 0
+        for i in range(2 * NQ):
+            y[i] = y1[i]
+        struck = True
+        p[I_STRUCK] = 1.0
+        p[I_MODE] = mode
+        if mode == DS:
+            ds_entered = 1.0
     if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
         return SOLVER_FAILURE, R_SINGULAR, 0
-    if g0[HEEL_GUARD] <= 0.0:  # the heel is unloaded already: start on the toe
+    if mode == SS1 and g0[HEEL_GUARD] <= 0.0:  # the heel is unloaded already: start on the toe
         mode = _PHASE[SS2]
         p[I_MODE] = mode
         heel_rose = 1.0
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
-    if g0[PASSED_GUARD] <= 0.0:  # the swing ankle starts ahead (and maybe clear of the ground)
+    if not at_strike and g0[PASSED_GUARD] <= 0.0:  # the swing ankle starts ahead (and maybe clear of the ground)
         passed = True
         p[I_PASSED] = 1.0
         if g0[CLEARS_GUARD] <= 0.0:
@@ -581,9 +601,26 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         t_enter = t
         if act == A_FALL:
             return FALL, first, steps
-        if act == A_END:
-            if mode != SS1:
+        if act == A_END and at_strike:  # mid-stance within the step: the swing hip's abduction is set
+            y[5] = p[I_U + 1]
+            struck = False
+            p[I_STRUCK] = 0.0
+            if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
+                return SOLVER_FAILURE, R_SINGULAR, steps
+            if g0[PASSED_GUARD] <= 0.0:  # the swing ankle is ahead already (and maybe clear of the ground)
+                passed = True
+                p[I_PASSED] = 1.0
+                if g0[CLEARS_GUARD] <= 0.0:
+                    cleared = True
+                    p[I_CLEARED] = 1.0
+        elif act == A_END or (act == A_STRIKE and at_strike):  # the next section: the step ends
+            if act == A_END and mode != SS1:
                 return FALL, NG + N_STRIKE_CHECKS, steps  # mid-stance on the toe: no section state
+            if act == A_STRIKE:
+                for i in range(NQ):
+                    qb[i] = y[i]
+                dyn_points_into(qb[:NVD], Pd)
+                length, width = step_geometry(Pd)
             section_state(y, x_next)
             record[0], record[1], record[2], record[3], record[4] = t, length, width, length / t, loss
             record[5], record[6], record[7] = t_mode[0], t_mode[1], t_mode[2]
@@ -591,7 +628,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             for a in range(NA):
                 record[N_REC_FIXED + a] = y[2 * NQ + a]
             return STEP, 0, steps
-        if act == A_PASSED:
+        elif act == A_PASSED:
             for i in range(NQ):
                 qb[i] = y[i]
             dyn_points_into(qb[:NVD], Pd)
