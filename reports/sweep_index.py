@@ -97,6 +97,7 @@ def run_results(run) -> dict[str, Any]:
 
         extra["walker_control"] = {
             "family": run.study.controller.name, "variant": variant(asdict(run.study.robot_params)),
+            "section": run.study.controller.section,
             "gait": lc["gait"], "disturbance": run.study.disturbance.name, "h": ev["h_mean"], "unit": ev["unit"],
             "gains_from": ev["gains_from"], "max_floquet": ev["closed_loop_max_multiplier"],
             "gsn": ev.get("gait_sensitivity_norm"),

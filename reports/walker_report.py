@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .walker_study import LEG_M
+
 PHASES = {0: ("double support", "#f4c7a1"), 1: ("foot flat", "#cfe3f7"), 2: ("on the toe", "#d8efcf")}
 
 
@@ -145,7 +147,7 @@ def _study_comparison(run, table) -> str:
     which = variant(asdict(s.robot_params))
     design = "lqr" if e["gains_from"] == "lqr" else "cmaes"
     theirs = published(s.controller.name, s.disturbance.name, design, which)
-    scale, unit = (100.0, "% leg length") if s.disturbance.name == "ground_height" else (1.0, "N s")
+    scale, unit = (100.0 / LEG_M, "% leg length") if s.disturbance.name == "ground_height" else (1.0, "N s")
     row = {"family": s.controller.name, "model": which, "disturbance": s.disturbance.name, "gains": design,
            f"ours ({unit})": e["h_mean"] * scale, f"study ({unit})": "-" if theirs is None else theirs * scale,
            "ours / study": "-" if not theirs else f"{e['h_mean'] / theirs:.2f}",
@@ -153,8 +155,10 @@ def _study_comparison(run, table) -> str:
            "gait sensitivity norm ours": e.get("gait_sensitivity_norm", float("nan"))}
     if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
         row["max |Floquet| study (LQR)"], row["gait sensitivity norm study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name]
-    note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7. Ours decide every input at mid-stance "
-            "(the study: push-off and ankle roll just after heel strike); the model's unstated parameters are ours "
+    where = {"strike": "at heel strike (the state just before the impact)", "midstance": "at mid-stance"}[s.controller.section]
+    note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7; ground height in % of the "
+            f"{LEG_M} m leg (hip to sole). This run decides its inputs {where} (the study: push-off and ankle roll just "
+            "after heel strike, the others at mid-stance); the model's unstated parameters are ours "
             "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case.</p>")
     return "<h2 id='study'>Beside the study</h2>" + table([row], f"evaluate artifact {arts['evaluate'].key}") + note
 
@@ -171,12 +175,13 @@ def sweep_tables(jobs: list[dict]) -> str:
         w = res.get("walker_control")
         if not w:
             continue
-        scale, unit = (100.0, "% leg") if w["disturbance"] == "ground_height" else (1.0, "N s")
+        scale, unit = (100.0 / LEG_M, "% leg") if w["disturbance"] == "ground_height" else (1.0, "N s")
         lqr_t = published(w["family"], w["disturbance"], "lqr", w["variant"])
         cma_t = published(w["family"], w["disturbance"], "cmaes", w["variant"])
         cma = w["h"] if w["gains_from"] == "cmaes" else None
         rows.append({
-            "family": w["family"], "model": w["variant"], "disturbance": f"{w['disturbance']} ({unit})",
+            "family": w["family"], "decided at": w.get("section", "-"), "model": w["variant"],
+            "disturbance": f"{w['disturbance']} ({unit})",
             "LQR ours": w["h_lqr"] * scale, "LQR study": "-" if lqr_t is None else lqr_t * scale,
             "LQR ours / study": "-" if not lqr_t else f"{w['h_lqr'] / lqr_t:.2f}",
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
@@ -213,9 +218,11 @@ def sweep_tables(jobs: list[dict]) -> str:
     axes[0][0].legend(fontsize=8)
     return ("<h2 id='walker-table'>3-D walker: maximum tolerable disturbance per controller family</h2>" + _table(rows)
             + _figure(fig, "Tolerance per family, ours beside the study's (like its Fig. 6); a missing bar: no figure.")
-            + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the 1 m leg "
-              "(the range of the patch heights). LQR ours: the LQR gain's tolerance on the same random pattern (CMA-ES "
-              "generation 0 when CMA-ES ran). Every input of ours is decided at mid-stance; see each job's report.</p>")
+            + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the "
+              f"{LEG_M} m leg, hip to sole (the range of the patch heights). LQR ours: the LQR gain's tolerance on the same "
+              "random pattern (CMA-ES generation 0 when CMA-ES ran). Decided at: the Poincare section the inputs are "
+              "decided at (strike: just before the heel strike's impact); the study decides push-off and ankle roll just "
+              "after heel strike, the others at mid-stance.</p>")
 
 
 def _energy_section(art, table, figure, source) -> str:

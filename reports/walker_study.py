@@ -2,7 +2,16 @@
 that our walker3d runs are compared with, keyed by what a run's config selects."""
 from __future__ import annotations
 
-# maximum tolerable random ground-height disturbance, % of the leg length (1 m: % = 100 h / m)
+# The study's "% leg length" is of the leg from hip to sole, 1.09 m (spec section 1: 7.8 % = 0.085 m,
+# 1.5 % = 0.016 m): ground height h (m) is 100 h / LEG_M % leg.
+LEG_M = 1.09
+
+
+def percent_of_leg(h_m: float) -> float:
+    return 100.0 * h_m / LEG_M
+
+
+# maximum tolerable random ground-height disturbance, % leg length (of LEG_M)
 GROUND_HEIGHT = {  # variant -> family -> (LQR, CMA-ES)
     "normal": {"step_width": (0.96, 1.10), "foot_placement": (1.50, 1.50), "ankle_roll": (0.12, 0.78),
                "pushoff": (2.94, 7.80), "all_inputs": (3.21, 7.98)},
@@ -37,4 +46,4 @@ def published(family: str, disturbance: str, design: str, which: str) -> float |
     value = pair[0 if design == "lqr" else 1]
     if value is None:
         return None
-    return value / 100.0 if disturbance == "ground_height" else value
+    return value / 100.0 * LEG_M if disturbance == "ground_height" else value
