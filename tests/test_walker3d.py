@@ -523,3 +523,15 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
     conv = a["convergence"].table
     assert sorted(set(zip(conv["n_steps"], conv["pattern"]))) == [(1, 0), (1, 1), (5, 0), (5, 1)]
     assert (conv["h"] > 0).all() and a["convergence"].summary["n_steps"] == [1, 5]
+
+
+def test_the_studys_percent_of_leg_is_of_the_hip_to_sole_leg():
+    """Spec section 1: "% leg length" is of 1.09 m (7.8 % = 0.085 m, 1.5 % = 0.016 m); our model's hip to sole is the same."""
+    from reports.walker_study import LEG_M, percent_of_leg, published
+
+    p = Walker3d().params
+    assert LEG_M == pytest.approx(p.leg_length + p.sole_to_ankle)
+    assert published("pushoff", "ground_height", "cmaes", "normal") == pytest.approx(0.085, abs=5e-4)
+    assert published("foot_placement", "ground_height", "lqr", "normal") == pytest.approx(0.016, abs=5e-4)
+    assert percent_of_leg(0.085) == pytest.approx(7.8, abs=0.01)
+    assert published("pushoff", "lateral_impulse", "cmaes", "normal") == 6.3  # N s, as given
