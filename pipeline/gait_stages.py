@@ -37,7 +37,7 @@ from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 1, "limit_cycle": 1, "terrain_evaluation": 1, "efficiency": 1}
+STAGE_VERSIONS = {"gait_design": 1, "limit_cycle": 2, "terrain_evaluation": 2, "efficiency": 1}
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,8 @@ class TrialSpec:
 
 
 def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
-    """Walk terrain ``task = (kind, index)`` from the fixed point: steps, outcome, reason, mean impact loss."""
+    """Walk terrain ``task = (kind, index)`` from the fixed point: steps, outcome, reason, and per step the
+    minimum angular momentum about the stance foot (kg m^2/s) and the energy lost at its impact (J)."""
     kind, index = task
     sm = _step_map_for(spec)
     t = spec.terrain
@@ -67,8 +68,8 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
     t0 = time.perf_counter()
     if kind == "step":
         changes = seeded_terrains("step", index + 1, t["seed"], n_steps=t["max_steps"], max_change=t["max_change"])[index]
-        steps, outcome, reason, work, speed = sm.bout(x, x, beta, K, lim, idx, changes[:, None])
-        extra = {"mean_speed_mps": speed}
+        steps, outcome, reason, records = sm.bout_records(x, x, beta, K, lim, idx, changes[:, None])
+        extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan}
     else:
         if kind == "sloped":
             length = 1.5 * t["max_steps"] * spec.step_length + 10.0
@@ -84,8 +85,14 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
             extra["per_step"] = {"file": t["replay_csv"], "speed": records[:, 3].tolist(), "foot_x": feet[:, 0].tolist(),
                                  "foot_z": feet[:, 1].tolist(), "terrain_x": [0.0, *terrain.edges.tolist()],
                                  "terrain_z": [0.0, *terrain.heights.tolist()]}
+        if kind == "replay":
+            extra["per_step"].update(min_angular_momentum=records[:, 5].tolist(), impact_loss_J=records[:, 4].tolist())
+    l_min, loss = records[:, 5], records[:, 4]
     return {"kind": kind, "terrain": index, "steps": int(steps), "finished": bool(steps >= t["max_steps"]),
-            "outcome": outcome.value, "reason": reason, "seconds": time.perf_counter() - t0, **extra}
+            "outcome": outcome.value, "reason": reason, "seconds": time.perf_counter() - t0,
+            "min_angular_momentum": float(l_min.min()) if steps else np.nan,
+            "mean_impact_loss_J": float(loss.mean()) if steps else np.nan,
+            "per_step_min_angular_momentum": l_min.tolist(), "per_step_impact_loss_J": loss.tolist(), **extra}
 
 
 def _file_digest(path: str | None) -> str | None:
@@ -138,12 +145,20 @@ def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFr
     tr = step_map.trace(fp.x, beta, w, dt=0.01)
     robot = step_map.robot
     nq = robot.nx // 2
+    m = step_map.module
+    if m.PIVOT_ROW >= 0:  # the angular momentum about the stance foot along the step (kg m^2/s)
+        D = np.empty((m.NV, m.NV + 1))
+        momentum = [float(m._pivot_momentum(np.ascontiguousarray(xk, float), D)) for xk in tr.x]
+    else:
+        momentum = []
     trace = {"t": tr.t.tolist(), "swing_foot_x": (tr.points[:, 0, 0] - 0.0).tolist(), "swing_foot_z": tr.points[:, 0, 2].tolist(),
+             "angular_momentum": momentum,
              "joints": {n: tr.x[:, k].tolist() for k, n in enumerate(robot.state_names[:nq])},
              "torques": {n: tr.torque[:, k].tolist() for k, n in enumerate(robot.joint_names)}}
     summary = {"law": s.robot_params.law, "residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
                "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length,
                "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
+               "min_angular_momentum": i.extras.get("min_angular_momentum", np.nan),
                "J0_J_per_m": sum(i.positive_work.values()) / i.step_length,
                "floquet_abs": eig.tolist(), "max_floquet": float(eig[0]), "beta": beta.tolist(), "trace": trace}
     log.info("limit cycle (%s law): |P(x) - x| = %.2e; period %.4f s, speed %.4f m/s, max |Floquet| %.3f",
@@ -174,6 +189,11 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
     for kind, g in table.groupby("kind", sort=False):
         stats[kind] = steps_to_fall_statistics(g["steps"].to_numpy(), t["max_steps"])
         stats[kind]["reasons"] = {str(r): int(n) for r, n in g.loc[~g["finished"], "reason"].value_counts().items()}
+        per_step_l = np.concatenate([np.asarray(v, float) for v in g["per_step_min_angular_momentum"]])
+        per_step_loss = np.concatenate([np.asarray(v, float) for v in g["per_step_impact_loss_J"]])
+        stats[kind]["min_angular_momentum"] = float(per_step_l.min()) if per_step_l.size else np.nan
+        stats[kind]["median_step_min_angular_momentum"] = float(np.median(per_step_l)) if per_step_l.size else np.nan
+        stats[kind]["mean_impact_loss_J"] = float(per_step_loss.mean()) if per_step_loss.size else np.nan
         log.info("terrain %s: mean %.0f steps, median %.0f, min %d, max %d, %d of %d finished", kind,
                  stats[kind]["mean"], stats[kind]["median"], stats[kind]["min"], stats[kind]["max"],
                  stats[kind]["finished"], stats[kind]["trials"])

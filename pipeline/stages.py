@@ -380,7 +380,7 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
         for pattern in range(s.evaluation.patterns):
             W = disturbance_matrix(dist, channels, dist.unit_pattern(s.evaluation.seed, pattern, s.evaluation.n_steps), m)
             row = {"level": level, "magnitude": float(m), "pattern": pattern}
-            if hasattr(sm, "bout_records"):  # per-step records: heel rise as well
+            if getattr(sm.robot, "modal", False):  # the modal engine's per-step records: heel rise as well
                 steps, status, reason, rec = sm.bout_records(law.x_star, law.x_star, law.u_star, law.K, law.limits,
                                                              law.input_index, W, law.u_base)
                 n = sm.module.N_REC_FIXED

@@ -170,6 +170,11 @@ class WalkingRobot(ABC):
     # > 0: the compiled engine checks the stance foot's ground reaction after every accepted
     # integrator step (a fall 'lifted_off' if it pulls, 'slipped' if it leaves this friction cone)
     contact_friction = 0.0
+    # the coordinate that turns the whole robot about the stance foot (a root pivot joint): its generalized
+    # momentum (M v)[k] is the angular momentum about the foot, whose minimum over each step the compiled
+    # engine records (StepInfo.extras["min_angular_momentum"]); None: not tracked (it costs a dynamics call
+    # per accepted integrator step)
+    pivot_coordinate: int | None = None
 
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """p = [constants, u, w, scratch]: the kernels' parameter vector (scratch: kernel_scratch zeros,

@@ -227,6 +227,7 @@ class PlanarBiped(WalkingRobot):
 
     Params = PlanarBipedParams
     name = "planar_biped"
+    pivot_coordinate = 0  # the stance shin's absolute angle turns the whole robot about the foot
     state_names = ("stance_shin", "stance_knee", "stance_hip", "swing_hip", "swing_knee",
                    "stance_shin_rate", "stance_knee_rate", "stance_hip_rate", "swing_hip_rate", "swing_knee_rate")
     disturbance_names = ("ground_height",)  # m: terrain height d under the landing foot, relative to the stance foot

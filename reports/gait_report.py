@@ -66,7 +66,8 @@ def _trace_figure(art, figure, source) -> str:
     if not tr:
         return ""
     t = np.asarray(tr["t"])
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3))
+    momentum = tr.get("angular_momentum") or []
+    fig, ax = plt.subplots(1, 4 if momentum else 3, figsize=(16 if momentum else 12, 3))
     ax[0].plot(tr["swing_foot_x"], tr["swing_foot_z"])
     ax[0].set_xlabel("swing foot x (m, from the stance foot)")
     ax[0].set_ylabel("swing foot z (m)")
@@ -80,9 +81,14 @@ def _trace_figure(art, figure, source) -> str:
     ax[2].set_xlabel("t (s)")
     ax[2].set_ylabel("joint torque (N m)")
     ax[2].legend(fontsize=7)
+    if momentum:
+        ax[3].plot(t, momentum)
+        ax[3].set_xlabel("t (s)")
+        ax[3].set_ylabel("angular momentum about\nthe stance foot (kg m^2/s)")
     for a in ax:
         a.grid(alpha=0.3)
-    return figure(fig, f"One step of the limit cycle (evaluation law): swing-foot path, joint angles and torques. Source: {source(art)}")
+    return figure(fig, "One step of the limit cycle (evaluation law): swing-foot path, joint angles and torques"
+                  f"{', angular momentum about the stance foot' if momentum else ''}. Source: {source(art)}")
 
 
 def _steps_figure(art, figure, source) -> str:
@@ -112,7 +118,8 @@ def _replay_figure(art, figure, source) -> str:
     r = art.summary.get("replay")
     if not r:
         return ""
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3))
+    per_step = "min_angular_momentum" in r
+    fig, ax = plt.subplots(1, 4 if per_step else 2, figsize=(16 if per_step else 9, 3))
     ax[0].plot(r["foot_x"], r["foot_z"], ".-")
     ax[0].step(r["terrain_x"], r["terrain_z"], where="post", color="0.5", lw=0.8)
     ax[0].set_xlabel("x (m)")
@@ -120,9 +127,19 @@ def _replay_figure(art, figure, source) -> str:
     ax[1].plot(np.arange(1, len(r["speed"]) + 1), r["speed"], ".-")
     ax[1].set_xlabel("step")
     ax[1].set_ylabel("speed (m/s)")
+    if per_step:
+        steps = np.arange(1, len(r["speed"]) + 1)
+        ax[2].plot(steps, r["min_angular_momentum"], ".-")
+        ax[2].set_xlabel("step")
+        ax[2].set_ylabel("min. angular momentum about\nthe stance foot (kg m^2/s)")
+        ax[3].plot(steps, r["impact_loss_J"], ".-")
+        ax[3].set_xlabel("step")
+        ax[3].set_ylabel("energy lost at impact (J)")
     for a in ax:
         a.grid(alpha=0.3)
-    return figure(fig, f"Replayed course ({html.escape(str(r['file']))}): footholds on the course, walking speed per step. Source: {source(art)}")
+    return figure(fig, f"Replayed course ({html.escape(str(r['file']))}): footholds on the course, walking speed"
+                  f"{', minimum angular momentum about the stance foot and impact energy loss' if per_step else ''} per step. "
+                  f"Source: {source(art)}")
 
 
 def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance) -> str:
@@ -152,6 +169,10 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
         row["mean ours / study"] = _ratio(ours["mean"], theirs[0] if theirs else None)
         row["trials"] = ours["trials"]
         row["falls by reason"] = ours.get("reasons") or "-"
+        row["min. angular momentum about the stance foot, per step: median, lowest (kg m^2/s)"] = (
+            f"{ours['median_step_min_angular_momentum']:.3g}, {ours['min_angular_momentum']:.3g}"
+            if "min_angular_momentum" in ours else "-")
+        row["energy lost at impact, mean per step (J)"] = ours.get("mean_impact_loss_J", "-")
         rows.append(row)
     parts.append(table(rows, source(te)))
     parts.append(f"<p class='note'>Evaluation wall time {te.summary['evaluation_wall_s']:.1f} s on {te.summary['workers']} "

@@ -63,6 +63,36 @@ def test_terrain_bout_on_flat_ground_is_the_plain_bout(sm):
     assert np.all(feet[:, 1] == 0.0)
 
 
+def test_the_recorded_angular_momentum_is_drakes_about_the_stance_foot(sm):
+    """(M v)[0], the stance shin's generalized momentum, is the angular momentum about the stance foot
+    (Drake's spatial momentum about that point, rotor inertia aside); each step records its minimum, the
+    trace's lowest sample within the integrator's sampling; per step of a bout, with the impact loss."""
+    from plants.engines.drake import PlantModel
+
+    model = PlantModel(ROBOT)
+    plant, ctx = model.plant, model.plant.CreateDefaultContext()
+    m = sm.module
+    D = np.empty((m.NV, m.NV + 1))
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        x = ROBOT.x_guess() + 0.05 * rng.standard_normal(ROBOT.nx)
+        plant.SetPositions(ctx, x[:5])
+        plant.SetVelocities(ctx, x[5:])
+        L = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, np.zeros(3)).rotational()
+        assert abs(L[0]) < 1e-12 and abs(L[2]) < 1e-12  # planar: about y alone
+        assert m._pivot_momentum(x, D) == pytest.approx(L[1], rel=1e-10, abs=1e-10)
+    x = ROBOT.x_guess()
+    _, info = sm.step(x, BETA, [0.0])
+    tr = sm.trace(x, BETA, [0.0], dt=2e-4, max_samples=5000)  # samples 0.2 ms apart: within ~1e-6 of the true minimum
+    dense = min(m._pivot_momentum(np.ascontiguousarray(xk), D) for xk in tr.x)
+    assert 0.0 < dense - 1e-6 <= info.extras["min_angular_momentum"] <= dense + 1e-3 * abs(dense)
+    K = np.zeros((len(BETA), ROBOT.nx))
+    steps, outcome, _, records = sm.bout_records(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), np.zeros((3, 1)))
+    assert steps == 3 and np.all(records[:, 5] > 0.0) and np.all(records[:, 4] > 0.0)
+    assert records[0, 5] == pytest.approx(info.extras["min_angular_momentum"], rel=1e-12)
+    assert records[0, 4] == pytest.approx(info.impact_loss, rel=1e-12)
+
+
 def test_terrain_bout_lands_every_foot_on_the_profile(sm):
     """On sloped terrain each stance foot is where the profile is (the landing height is iterated to agree)."""
     terrain = seeded_terrains("sloped", 1, 3, length=40.0, max_change=0.02, min_interval=0.25, max_interval=0.75)[0]
@@ -134,11 +164,17 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     assert sorted(te.table["kind"].unique()) == ["replay", "sloped", "step"]
     assert set(te.summary["statistics"]) == {"step", "sloped", "replay"}
     assert all((te.table["steps"] <= 15) & (te.table["finished"] == (te.table["steps"] == 15)))
+    # per step: the minimum angular momentum about the stance foot and the impact loss, one each per completed step
+    assert all(len(a) == len(b) == n for a, b, n in zip(te.table["per_step_min_angular_momentum"],
+                                                         te.table["per_step_impact_loss_J"], te.table["steps"]))
+    assert "median_step_min_angular_momentum" in te.summary["statistics"]["step"]
+    assert len(te.summary["replay"]["min_angular_momentum"]) == len(te.summary["replay"]["speed"])
     gd = run.artifacts["gait_design"]
     assert len(gd.table) == gd.table["name"].nunique() > 100  # one row per constraint
     assert gd.summary["robust"] == "scaled"
     html = write_report(run, tmp_path / "report.html").read_text()
-    for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution"):
+    for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution",
+                 "angular momentum about the stance foot"):
         assert text in html
     again = run_study(study, ArtifactStore(study.store))
     assert all(a.cached for a in again.artifacts.values())

@@ -294,6 +294,8 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
         f"NSCRATCH = {int(robot.kernel_scratch)}\n",
         f"CONTACT_CHECK = {bool(robot.contact_friction > 0.0)}\n",
+        # the coordinate whose generalized momentum is the angular momentum about the stance foot (-1: not tracked)
+        f"PIVOT_ROW = {-1 if robot.pivot_coordinate is None else int(robot.pivot_coordinate)}\n",
         _dop853_source() if method == "dop853" else _dp5_source(),
         "\n# ---- the loop (plants/engines/compiled_loop.py) ----\n",
     ]
@@ -365,9 +367,10 @@ class CompiledStepMap(StepMap):
         if status != self.module.STEP:
             return StepInfo(self._outcome(status), self._reason(status, reason))
         n = self.module.N_REC_FIXED
+        extras = {} if np.isnan(rec[5]) else {"min_angular_momentum": float(rec[5])}
         return StepInfo(Outcome.STEP, period=float(rec[0]), speed=float(rec[3]), step_length=float(rec[1]),
                         step_width=float(rec[2]), impact_loss=float(rec[4]), time=float(rec[0]),
-                        positive_work=dict(zip(self.robot.joint_names, map(float, rec[n:]))))
+                        positive_work=dict(zip(self.robot.joint_names, map(float, rec[n:]))), extras=extras)
 
     def step(self, x, u, w):
         rec = np.empty(self._nrec)
@@ -415,8 +418,10 @@ class CompiledStepMap(StepMap):
     def _u_base(self, u_base) -> np.ndarray:
         return np.zeros(len(self.robot.input_names)) if u_base is None else np.asarray(u_base, float)
 
-    def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
-        """Closed-loop bout in compiled code: (steps, Outcome, reason, mean work per step, mean speed)."""
+    def bout_records(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
+        """The closed-loop bout in compiled code with every completed step's record: (steps, Outcome, reason,
+        records (steps x [period, step length, step width, speed, impact loss (J), min. angular momentum about
+        the stance foot (kg m^2/s; NaN unless the robot has a pivot_coordinate), positive work per actuator]))."""
         W = np.ascontiguousarray(W, float)
         records = np.full((len(W), self._nrec), np.nan)
         lo, hi = input_limits(limits, len(input_index))
@@ -424,11 +429,15 @@ class CompiledStepMap(StepMap):
             np.asarray(x0, float), self.robot.constants(), np.asarray(x_star, float), np.asarray(u_star, float),
             np.asarray(K, float), lo, hi, np.asarray(input_index, np.int64),
             self._u_base(u_base), W, self._settings, records)
-        done = records[:steps]
+        return steps, self._outcome(status), self._reason(status, reason), records[:steps]
+
+    def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
+        """Closed-loop bout in compiled code: (steps, Outcome, reason, mean work per step, mean speed)."""
+        steps, outcome, reason, done = self.bout_records(x0, x_star, u_star, K, limits, input_index, W, u_base)
         n = self.module.N_REC_FIXED
         work = {j: float(done[:, n + a].mean()) for a, j in enumerate(self.robot.joint_names)} if steps else {}
         speed = float(done[:, 3].mean()) if steps else float("nan")
-        return steps, self._outcome(status), self._reason(status, reason), work, speed
+        return steps, outcome, reason, work, speed
 
 
     def bout_terrain(self, x0, x_star, u_star, K, limits, input_index, terrain, n_steps: int,

@@ -55,7 +55,9 @@ R_STALL, R_ZENO, R_BUDGET, R_MIN_STEP, R_NONFINITE, R_SLIP, R_LIFTOFF = -1, -2, 
 #            (the method is fixed per generated module)
 DP5, DOP853 = 0, 1
 SAFETY = 0.9  # step size controller: h <- h SAFETY (1 / err)^(1 / (order + 1))
-N_REC_FIXED = 5  # record = [period, step length, step width, speed, impact loss, work per actuator...]
+# record = [period, step length, step width, speed, impact loss, min. angular momentum about the stance
+#           foot (NaN unless the robot names its PIVOT_ROW), positive work per actuator...]
+N_REC_FIXED = 6
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
@@ -442,6 +444,17 @@ def _trace_dense(t, h, t_end, inclusive, R, trace, out, dt, ys):
 
 
 @njit(**_JIT)
+def _pivot_momentum(y, D):
+    """Angular momentum about the stance foot, (M(q) v)[PIVOT_ROW]: the generalized momentum of the
+    root coordinate that turns the whole robot about the foot (D is scratch)."""
+    ss_dynamics_into(y, D)
+    s = 0.0
+    for j in range(NV):
+        s += D[PIVOT_ROW, j] * y[NQ + j]
+    return s
+
+
+@njit(**_JIT)
 def _step(x, p, settings, record, x_next, ws):
     """One walking step from x into x_next; returns (status, reason, n_steps).
 
@@ -472,6 +485,9 @@ def _step(x, p, settings, record, x_next, ws):
     for k in range(NG):
         armed[k] = g0[k] > 0.0
     record[:] = np.nan
+    # the minimum angular momentum about the stance foot over the step, sampled at its start, after
+    # every accepted integrator step and at the strike (a compile-time choice: robots without a pivot skip it)
+    l_min = _pivot_momentum(y, D) if PIVOT_ROW >= 0 else np.nan
     out[0] = np.nan  # the size of the second accepted step's attempt (step_probe)
     tracing = trace.shape[0] > 0
     if tracing:  # out[1]: trace rows used, out[2]: the next sample time
@@ -532,13 +548,15 @@ def _step(x, p, settings, record, x_next, ws):
                 x_next[:] = ye[:n]
                 return FALL, NG + check - 1, steps
             length, width = step_geometry(pts)
+            if PIVOT_ROW >= 0:
+                l_min = min(l_min, _pivot_momentum(ye, D))
             ke0, ke1 = impact_reset(ye[:NQ], ye[NQ:n], y1, Mi, Jall, Z, qv)
             for i in range(n):
                 if not np.isfinite(y1[i]):
                     return SOLVER_FAILURE, R_NONFINITE, steps
             x_next[:] = y1[:n]
             record[0], record[1], record[2] = te, length, width
-            record[3], record[4] = length / te, ke0 - ke1
+            record[3], record[4], record[5] = length / te, ke0 - ke1, l_min
             record[N_REC_FIXED:N_REC_FIXED + NA] = ye[n:]
             if te < settings[6]:
                 return FALL, R_ZENO, steps
@@ -555,6 +573,8 @@ def _step(x, p, settings, record, x_next, ws):
         t += h
         y[:] = y1
         K[0, :] = K[FSAL, :]
+        if PIVOT_ROW >= 0:
+            l_min = min(l_min, _pivot_momentum(y, D))
         for k in range(NG):  # a guard that started non-positive is armed once it is positive
             armed[k] = armed[k] or g1[k] > 0.0  # (as Drake's positive-then-non-positive witnesses)
         g0[:] = g1

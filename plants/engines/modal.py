@@ -191,13 +191,13 @@ class ModalStepMap(StepMap):
     def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
         """Closed-loop bout in compiled code (``StepMap.bout``): (steps, Outcome, reason, mean positive
         work per step by joint, mean speed)."""
-        steps, status, reason, records = self.bout_records(x0, x_star, u_star, K, limits, input_index, W, u_base)
+        steps, outcome, reason, records = self.bout_records(x0, x_star, u_star, K, limits, input_index, W, u_base)
         work = {j: float(records[:, N_REC_FIXED + a].mean()) for a, j in enumerate(self.robot.joint_names)} if steps else {}
         speed = float(records[:, 3].mean()) if steps else float("nan")
-        return steps, self.outcome(status), self.reason(status, reason), work, speed
+        return steps, outcome, reason, work, speed
 
     def bout_records(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
-        """As ``bout``, with every completed step's record: (steps, status, reason, records (steps x
+        """As ``bout``, with every completed step's record: (steps, Outcome, reason, records (steps x
         [period, step length, step width, speed, impact loss, time in DS, SS1, SS2, heel rose,
         double support, positive work per actuator]))."""
         W = np.ascontiguousarray(W, float)
@@ -208,7 +208,7 @@ class ModalStepMap(StepMap):
             np.asarray(x0, float), self.robot.constants(), base, np.asarray(x_star, float), np.asarray(u_star, float),
             np.ascontiguousarray(np.reshape(K, (len(input_index), -1)), float), lo, hi, np.asarray(input_index, np.int64),
             W, self._settings, records)
-        return int(steps), int(status), int(reason), records[:steps]
+        return int(steps), self.outcome(int(status)), self.reason(int(status), int(reason)), records[:steps]
 
     def quantities(self, trace: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
         """Per trace row: efforts (N m), ground reaction on the robot (N, the stance frame), the trailing
