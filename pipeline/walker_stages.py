@@ -97,9 +97,10 @@ def strike_state(step_map, x_mid, u, w=None) -> np.ndarray:
     if not info.ok:
         raise LimitCycleError(f"the gait's step from mid-stance fell ({info.reason})")
     k = int(np.flatnonzero(tr[:, 1] == 0)[0]) - 1  # the row at the strike event, before the impact
-    nq = len(step_map.robot.coordinate_names)
-    y = tr[k, 2:]
-    return np.array([*y[:6], y[nq + 0], y[nq + 1], y[nq + 2], y[nq + 4]])
+    robot = step_map.robot
+    x = np.empty(len(robot.strike_state_names))
+    robot.section_state(np.ascontiguousarray(tr[k, 2:]), x)  # the robot's kernel reads the section from len(x)
+    return x
 
 
 def _midstance_step_map(ctx):

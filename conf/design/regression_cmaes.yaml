@@ -7,7 +7,7 @@ defaults:
   - _self_
 name: regression_cmaes
 regression:
-  magnitude: 0.02           # chosen: m of ground-height range (or N s) of the sampled bouts (about half the
+  magnitude: 0.003          # chosen: m of ground-height range (or N s) of the sampled bouts (about half the
                             # full-state push-off law's tolerance)
   patterns: 5
   n_steps: 100
