@@ -63,11 +63,21 @@ def app(cfg: DictConfig) -> float | None:
     return float(evaluate["h_mean"])
 
 
+def _terminated(signum, frame) -> None:
+    """SIGTERM (a scheduler's or a user's kill) ends the run like Ctrl-C: the stages' ``finally`` and ``with``
+    blocks shut the worker pools down (without this their processes outlive the run, ~350 MB each for the
+    walker); finished artifacts stay in the store, a half-written one never lands (the store writes atomically)."""
+    raise SystemExit(128 + signum)
+
+
 def main() -> None:
+    import signal
+
     try:
         check_overrides([a for a in sys.argv[1:] if not a.startswith("-")])
     except ConfigError as err:
         _fail(err)
+    signal.signal(signal.SIGTERM, _terminated)
     app()
 
 

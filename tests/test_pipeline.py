@@ -175,6 +175,34 @@ def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
     assert (again.stderr + again.stdout).count("cached artifact") == 4
 
 
+def test_a_terminated_run_takes_its_worker_processes_with_it(tmp_path):
+    """SIGTERM (a scheduler's kill) ends a run like Ctrl-C: the CMA-ES worker pool shuts down with it."""
+    import signal
+    import time
+
+    import psutil
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "pipeline", *TINY, "design=cmaes", "executor.workers=2", "design.cmaes.population=4",
+           "design.cmaes.max_generations=100000", "design.cmaes.tolflatfitness=100000", "design.cmaes.tolfunhist=0",
+           f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 300
+        while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+            workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
+        assert len(workers) == 2, "the run did not start its two CMA-ES workers"
+        time.sleep(2.0)  # within a generation
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 128 + signal.SIGTERM
+        gone, alive = psutil.wait_procs(workers, timeout=30)
+        assert not alive, f"workers outlived the run: {[p.pid for p in alive]}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_cli_bad_config_fails_before_simulating(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for bad, says in [("robot=compas_gait", "Did you mean 'compass_gait'"),
