@@ -476,7 +476,7 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
         "~evaluation.engine_settings.compiled", "evaluation.energy_levels=3", f"store={store}"]))
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
-    states = list(Walker3d.state_names)
+    states = list(study.state_names)  # the section state at pushoff_reduced's section (heel strike)
     K_reg = matrix(a["regression"], "K")
     assert np.count_nonzero(K_reg) == 1 and K_reg[0, states.index("ankle_roll_rate")] != 0.0
     assert 0.0 < a["regression"].summary["rms_error_relative"] < 1.0 and a["regression"].summary["samples"] >= 20
