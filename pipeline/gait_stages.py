@@ -85,14 +85,10 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
             extra["per_step"] = {"file": t["replay_csv"], "speed": records[:, 3].tolist(), "foot_x": feet[:, 0].tolist(),
                                  "foot_z": feet[:, 1].tolist(), "terrain_x": [0.0, *terrain.edges.tolist()],
                                  "terrain_z": [0.0, *terrain.heights.tolist()]}
-        if kind == "replay":
-            extra["per_step"].update(min_angular_momentum=records[:, 5].tolist(), impact_loss_J=records[:, 4].tolist())
-    l_min, loss = records[:, 5], records[:, 4]
     return {"kind": kind, "terrain": index, "steps": int(steps), "finished": bool(steps >= t["max_steps"]),
             "outcome": outcome.value, "reason": reason, "seconds": time.perf_counter() - t0,
-            "min_angular_momentum": float(l_min.min()) if steps else np.nan,
-            "mean_impact_loss_J": float(loss.mean()) if steps else np.nan,
-            "per_step_min_angular_momentum": l_min.tolist(), "per_step_impact_loss_J": loss.tolist(), **extra}
+            "per_step_min_angular_momentum": records[:, 5].tolist(), "per_step_impact_loss_J": records[:, 4].tolist(),
+            **extra}
 
 
 def _file_digest(path: str | None) -> str | None:

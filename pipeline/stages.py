@@ -150,7 +150,6 @@ def fixed_state(art: Artifact) -> np.ndarray:
 # ---- stages ------------------------------------------------------------------------------------
 def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
-    robot = ROBOTS[s.robot.name]
     u_all = _full_input(s, np.array(s.controller.nominal))
     fp = fixed_point(ctx.step_map, ctx.step_map.robot.x_guess(), u_all, ctx.step_map.zero_disturbance(),
                      s.limit_cycle.tolerance, s.limit_cycle.max_iterations, s.limit_cycle.fd_step)

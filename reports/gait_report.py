@@ -118,7 +118,8 @@ def _replay_figure(art, figure, source) -> str:
     r = art.summary.get("replay")
     if not r:
         return ""
-    per_step = "min_angular_momentum" in r
+    rows = art.table[art.table["kind"] == "replay"]  # its per-step minimum angular momentum and impact loss
+    per_step = len(rows) == 1 and "per_step_min_angular_momentum" in rows
     fig, ax = plt.subplots(1, 4 if per_step else 2, figsize=(16 if per_step else 9, 3))
     ax[0].plot(r["foot_x"], r["foot_z"], ".-")
     ax[0].step(r["terrain_x"], r["terrain_z"], where="post", color="0.5", lw=0.8)
@@ -129,10 +130,10 @@ def _replay_figure(art, figure, source) -> str:
     ax[1].set_ylabel("speed (m/s)")
     if per_step:
         steps = np.arange(1, len(r["speed"]) + 1)
-        ax[2].plot(steps, r["min_angular_momentum"], ".-")
+        ax[2].plot(steps, rows["per_step_min_angular_momentum"].iloc[0], ".-")
         ax[2].set_xlabel("step")
         ax[2].set_ylabel("min. angular momentum about\nthe stance foot (kg m^2/s)")
-        ax[3].plot(steps, r["impact_loss_J"], ".-")
+        ax[3].plot(steps, rows["per_step_impact_loss_J"].iloc[0], ".-")
         ax[3].set_xlabel("step")
         ax[3].set_ylabel("energy lost at impact (J)")
     for a in ax:

@@ -168,7 +168,8 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     assert all(len(a) == len(b) == n for a, b, n in zip(te.table["per_step_min_angular_momentum"],
                                                          te.table["per_step_impact_loss_J"], te.table["steps"]))
     assert "median_step_min_angular_momentum" in te.summary["statistics"]["step"]
-    assert len(te.summary["replay"]["min_angular_momentum"]) == len(te.summary["replay"]["speed"])
+    replay = te.table[te.table["kind"] == "replay"].iloc[0]
+    assert len(replay["per_step_min_angular_momentum"]) == len(te.summary["replay"]["speed"]) == replay["steps"]
     gd = run.artifacts["gait_design"]
     assert len(gd.table) == gd.table["name"].nunique() > 100  # one row per constraint
     assert gd.summary["robust"] == "scaled"

@@ -473,6 +473,17 @@ def _trace_row(t, mode, y, trace, info):
 
 
 @njit(**_JIT)
+def _swing_start(g, p):
+    """Where the swing leg's guards start (at mid-stance, guard values g): (passed, cleared), also into p.
+    The swing ankle may be min_strike_distance ahead already, and its sole clear of the ground too."""
+    passed = g[PASSED_GUARD] <= 0.0
+    cleared = passed and g[CLEARS_GUARD] <= 0.0
+    p[I_PASSED] = 1.0 if passed else 0.0
+    p[I_CLEARED] = 1.0 if cleared else 0.0
+    return passed, cleared
+
+
+@njit(**_JIT)
 def _step(x, p, settings, record, x_next, wsall, tracing):
     """One step from the section state x to the next; returns (status, reason, steps).
 
@@ -524,12 +535,8 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         p[I_MODE] = mode
         heel_rose = 1.0
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
-    if not at_strike and g0[PASSED_GUARD] <= 0.0:  # the swing ankle starts ahead (and maybe clear of the ground)
-        passed = True
-        p[I_PASSED] = 1.0
-        if g0[CLEARS_GUARD] <= 0.0:
-            cleared = True
-            p[I_CLEARED] = 1.0
+    if not at_strike:
+        passed, cleared = _swing_start(g0, p)
     for k in range(NG):
         armed[k] = g0[k] > 0.0
     _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
@@ -607,12 +614,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
             p[I_STRUCK] = 0.0
             if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
                 return SOLVER_FAILURE, R_SINGULAR, steps
-            if g0[PASSED_GUARD] <= 0.0:  # the swing ankle is ahead already (and maybe clear of the ground)
-                passed = True
-                p[I_PASSED] = 1.0
-                if g0[CLEARS_GUARD] <= 0.0:
-                    cleared = True
-                    p[I_CLEARED] = 1.0
+            passed, cleared = _swing_start(g0, p)
         elif act == A_END or (act == A_STRIKE and at_strike):  # the next section: the step ends
             if act == A_END and mode != SS1:
                 return FALL, NG + N_STRIKE_CHECKS, steps  # mid-stance on the toe: no section state
