@@ -1,9 +1,11 @@
 """Gait optimization for virtual-constraint (HZD) robots: the nominal and the robust gaits.
 
-The decision variables are z = [beta, theta_dot-]: the Bezier coefficients the gait keeps
-from step to step and the phase rate just before the strike. On the design law
+The decision variables are z = [u, theta_dot-]: the gait's inputs u = [beta, theta_min,
+theta_max] (the Bezier coefficients the gait keeps from step to step and the phase range
+of the step, which sets its length; with ``phase_range: fixed`` the range stays the
+starting gait's) and the phase rate just before the strike. On the design law
 (input-output linearization, ``law = full``: the outputs stay zero along the step, so the
-gait is the robot's zero dynamics) the end of a step at tau = 1 is fixed by beta and that
+gait is the robot's zero dynamics) the end of a step at tau = 1 is fixed by u and that
 rate (``robot.pre_impact_state``), so the post-impact state x0 is its impact map and the
 gait is periodic when the step from x0 strikes again at tau = 1 with the same phase rate
 (and the step starts at tau = 0, where the re-fitted outputs are zero): three equations
@@ -90,8 +92,8 @@ class GaitMetrics:
 class GaitProblem:
     """The gait optimization of one virtual-constraint robot on the compiled engine.
 
-    ``robot`` must expose ``phase(q)`` (the phase variable theta), ``knee_bend(q)`` (stance,
-    swing; rad), ``params.theta_min/theta_max``, ``params.gear_ratio``,
+    ``robot`` must expose ``phase(q)`` (the phase variable theta), ``tau(q, u)``, ``knee_bend(q)``
+    (stance, swing; rad), inputs ending in theta_min, theta_max, ``params.gear_ratio``,
     ``params.motor_torque_limit`` and the kernel layout of ``plants.planar_biped``
     (p[2]: law, p[3]: joint torque limit).
     """
@@ -110,16 +112,16 @@ class GaitProblem:
         self.R = cfg.R_torque
 
     # ---- simulation -----------------------------------------------------------------------
-    def kernel_params(self, beta: np.ndarray, d: float) -> np.ndarray:
-        p = self.robot.kernel_params(np.asarray(beta, float), np.array([d]))
+    def kernel_params(self, u: np.ndarray, d: float) -> np.ndarray:
+        p = self.robot.kernel_params(np.asarray(u, float), np.array([d]))
         p[2] = 1.0  # the design law: input-output linearization (the zero dynamics)
         p[3] = 1e9  # no clipping: the torque limit is a constraint
         return p
 
-    def trace(self, x0, beta, d: float = 0.0) -> StepTrace:
+    def trace(self, x0, u, d: float = 0.0) -> StepTrace:
         self.evaluations += 1
         # no slip / lift-off falls in the design: its friction and normal-force constraints are smooth
-        return self.sm.trace(x0, beta, [d], dt=self.cfg.sample_interval, p=self.kernel_params(beta, d), contact_check=False)
+        return self.sm.trace(x0, u, [d], dt=self.cfg.sample_interval, p=self.kernel_params(u, d), contact_check=False)
 
     def swing_angle(self, q: np.ndarray) -> float:
         """Swing leg (hip to swing foot) from the vertical, forward positive (rad)."""
@@ -143,16 +145,12 @@ class GaitProblem:
         n = self.cfg.constraint_points
         return (np.arange(n) + 0.5) / n
 
-    def tau(self, q: np.ndarray) -> np.ndarray:
-        par = self.robot.params
-        return (self.robot.phase(q) - par.theta_min) / (par.theta_max - par.theta_min)
-
-    def metrics(self, tr: StepTrace) -> GaitMetrics:
+    def metrics(self, tr: StepTrace, u: np.ndarray) -> GaitMetrics:
         r, par = self.robot, self.robot.params
         if not tr.info.ok:
             return GaitMetrics(ok=False, reason=tr.info.reason or tr.info.outcome.value)
         q, v = tr.x[:, : self.nx // 2], tr.x[:, self.nx // 2:]
-        tau = self.tau(q)
+        tau = r.tau(q, u)
         foot, hip = tr.points[:, 0, :], tr.points[:, 1, :]
         swing = np.arctan2(foot[:, 0] - hip[:, 0], hip[:, 2] - foot[:, 2])  # swing leg from the vertical, forward +
         rate = self.swing_rate(tr.x[-1])  # at the strike
@@ -170,11 +168,11 @@ class GaitProblem:
             retraction_rate=float(rate * np.sqrt(leg / par.gravity)), impact_loss=tr.info.impact_loss,
             motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio)
 
-    def deviation(self, tr: StepTrace, nominal: StepTrace) -> float:
-        """Phase-synchronized deviation of one step from the nominal step, averaged over its phase range."""
+    def deviation(self, tr: StepTrace, nominal: StepTrace, u: np.ndarray) -> float:
+        """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase range."""
         nq = self.nx // 2
-        tau_n = self.tau(nominal.x[:, :nq])
-        tau = self.tau(tr.x[:, :nq])
+        tau_n = self.robot.tau(nominal.x[:, :nq], u)
+        tau = self.robot.tau(tr.x[:, :nq], u)
         dx = tr.x - np.column_stack([np.interp(tau, tau_n, nominal.x[:, i]) for i in range(self.nx)])
         du = tr.torque - np.column_stack([np.interp(tau, tau_n, nominal.torque[:, i]) for i in range(tr.torque.shape[1])])
         dev = np.einsum("ki,ij,kj->k", dx, self.Q, dx) + self.R * np.sum(du * du, axis=1)
@@ -187,59 +185,71 @@ class GaitProblem:
     def split(self, z: np.ndarray) -> tuple[np.ndarray, float]:
         return np.asarray(z[: self.nb], float), float(z[self.nb])
 
-    def start_state(self, beta: np.ndarray, theta_dot: float) -> np.ndarray:
+    def start_state(self, u: np.ndarray, theta_dot: float) -> np.ndarray:
         """x0: the impact map of the end of a step on the zero dynamics (tau = 1, phase rate theta_dot)."""
-        return self.sm.impact(self.robot.pre_impact_state(beta, theta_dot))[0]
+        return self.sm.impact(self.robot.pre_impact_state(u, theta_dot))[0]
 
-    def initial_guess(self, beta: np.ndarray, x_guess: np.ndarray) -> np.ndarray:
-        """z0 from a gait's beta and a post-impact state near its orbit: the phase rate at its strike."""
-        tr = self.trace(np.asarray(x_guess, float), beta)
+    def initial_guess(self, u: np.ndarray, x_guess: np.ndarray) -> np.ndarray:
+        """z0 from a gait's inputs u and a post-impact state near its orbit: the phase rate at its strike."""
+        tr = self.trace(np.asarray(x_guess, float), u)
         if not tr.info.ok:
             raise ValueError(f"the initial gait does not take a step from the robot's x_guess: {tr.info.reason}")
-        return np.r_[beta, self.robot.phase(tr.x[-1, self.nx // 2:])]
+        return np.r_[u, self.robot.phase(tr.x[-1, self.nx // 2:])]
+
+    def variable_bounds(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of z: the phase range's two entries (free: -theta_min, theta_max within phase_bounds;
+        fixed: pinned at z0's), the rest unbounded."""
+        lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        i = self.nb - 2  # theta_min, theta_max: the last two inputs
+        if self.cfg.phase_range == "fixed":
+            lo[i:i + 2] = hi[i:i + 2] = z0[i:i + 2]
+        else:
+            a, b = self.cfg.phase_bounds
+            lo[i:i + 2], hi[i:i + 2] = (-b, a), (-a, b)
+        return lo, hi
 
     def vector(self, z: np.ndarray) -> np.ndarray:
         key = np.asarray(z, float).tobytes()
         if key in self._cache:
             return self._cache[key]
-        beta, thd = self.split(np.asarray(z, float))
-        x0 = self.start_state(beta, thd)
-        tr = self.trace(x0, beta)
-        m = self.metrics(tr)
+        u, thd = self.split(np.asarray(z, float))
+        x0 = self.start_state(u, thd)
+        tr = self.trace(x0, u)
+        m = self.metrics(tr, u)
         if not m.ok or not np.all(np.isfinite(x0)):  # no step: infeasible everywhere, and costly
             n_ineq = len(GRID_NAMES) * self.cfg.constraint_points + len(SCALAR_NAMES)
             out = np.r_[self.cfg.fall_penalty, np.full(len(EQ_NAMES), self.cfg.fall_penalty), np.full(n_ineq, -self.cfg.fall_penalty)]
         else:
-            cost = m.J0 + self.robust_cost(x0, beta, tr)
+            cost = m.J0 + self.robust_cost(x0, u, tr)
             thd_end = float(self.robot.phase(tr.x[-1, self.nx // 2:]))
             out = np.r_[cost, m.tau_start, m.tau_end - 1.0, thd_end - thd, m.inequalities()]
         self._cache[key] = out
         return out
 
-    def robust_cost(self, x0, beta, nominal: StepTrace) -> float:
+    def robust_cost(self, x0, u, nominal: StepTrace) -> float:
         if self.robust == "none":
             return 0.0
         total = 0.0
         for d in self.cfg.robust_heights:
-            total += self.robust_weight_of(self.perturbed_steps(x0, beta, d), nominal)
+            total += self.robust_weight_of(self.perturbed_steps(x0, u, d), nominal, u)
         return total
 
-    def perturbed_steps(self, x0, beta, d: float) -> list[StepTrace]:
+    def perturbed_steps(self, x0, u, d: float) -> list[StepTrace]:
         """From x0 a step ending at height d, then (if it made it) one step on ground at that height."""
-        tr1 = self.trace(x0, beta, d)
-        return [tr1, self.trace(tr1.x_next, beta, 0.0)] if tr1.info.ok else [tr1]
+        tr1 = self.trace(x0, u, d)
+        return [tr1, self.trace(tr1.x_next, u, 0.0)] if tr1.info.ok else [tr1]
 
-    def robust_weight_of(self, steps: list[StepTrace], nominal: StepTrace) -> float:
+    def robust_weight_of(self, steps: list[StepTrace], nominal: StepTrace, u: np.ndarray) -> float:
         """w (deviation of each step taken); a step that falls adds fall_penalty (1 - tau reached),
         and a step never taken the full fall_penalty, so that the cost falls as a falling gait
         gets further (a flat penalty would give the optimizer nothing to follow)."""
         cost = 0.0
         for tr in steps:
             if tr.info.ok:
-                cost += self.deviation(tr, nominal)
+                cost += self.deviation(tr, nominal, u)
             else:
-                tau = self.tau(tr.x[:, : self.nx // 2])
-                cost += (self.deviation(tr, nominal) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
+                tau = self.robot.tau(tr.x[:, : self.nx // 2], u)
+                cost += (self.deviation(tr, nominal, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
                 cost += self.cfg.fall_penalty * float(np.clip(1.0 - tau.max(), 0.0, 1.0) + 0.1)
         cost += self.cfg.fall_penalty * 1.1 * (2 - len(steps))
         return self.cfg.robust_weight * cost
@@ -278,7 +288,7 @@ class GaitProblem:
 
 @dataclass
 class GaitSolution:
-    beta: np.ndarray
+    u: np.ndarray  # the gait's inputs: beta, theta_min, theta_max
     x0: np.ndarray  # post-impact state of the gait
     theta_dot: float  # phase rate just before the strike (rad/s)
     periodicity: float  # max |P(x0) - x0| on the design law (implied by the two periodicity equations)
@@ -296,13 +306,14 @@ class GaitSolution:
     history: list[dict]
 
 
-def solve_gait(problem: GaitProblem, beta0: np.ndarray, x0: np.ndarray, log=print) -> GaitSolution:
-    """Minimise the gait cost subject to its constraints with SNOPT or IPOPT (Drake's MathematicalProgram)."""
+def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) -> GaitSolution:
+    """Minimise the gait cost subject to its constraints with SNOPT or IPOPT (Drake's MathematicalProgram),
+    from the gait u0 and a post-impact state x0 near its orbit."""
     from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
     from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
     cfg = problem.cfg
-    z0 = problem.initial_guess(np.asarray(beta0, float), x0)
+    z0 = problem.initial_guess(np.asarray(u0, float), x0)
     f_init = problem.vector(z0)
     scale = 1.0 / max(abs(f_init[0]), 1e-6) if np.isfinite(f_init[0]) else 1.0  # cost of order one at the start
     lo, hi = problem.bounds()
@@ -331,6 +342,10 @@ def solve_gait(problem: GaitProblem, beta0: np.ndarray, x0: np.ndarray, log=prin
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(problem.n, "z")
     prog.AddCost(cost, vars=z)
+    zlo, zhi = problem.variable_bounds(z0)
+    bounded = np.isfinite(zlo)
+    if bounded.any():
+        prog.AddBoundingBoxConstraint(zlo[bounded], zhi[bounded], z[bounded])
     prog.AddConstraint(lambda zz: part(zz, slice(1, 1 + n_con)), lo, hi, vars=z)
     options = SolverOptions()
     if cfg.solver == "snopt":
@@ -351,10 +366,10 @@ def solve_gait(problem: GaitProblem, beta0: np.ndarray, x0: np.ndarray, log=prin
     zs = result.GetSolution(z)
     f = problem.vector(zs)
     viol = _violation(f[1:], lo, hi)
-    beta, thd = problem.split(zs)
-    xs = problem.start_state(beta, thd)
-    tr = problem.trace(xs, beta)
-    m = problem.metrics(tr)
+    u, thd = problem.split(zs)
+    xs = problem.start_state(u, thd)
+    tr = problem.trace(xs, u)
+    m = problem.metrics(tr, u)
     periodicity = float(np.max(np.abs(tr.x_next - xs))) if tr.info.ok else float("inf")
     names = problem.constraint_names()
     cons = [{"name": nm, "value": float(val), "lower": float(a), "upper": float(b),
@@ -367,7 +382,7 @@ def solve_gait(problem: GaitProblem, beta0: np.ndarray, x0: np.ndarray, log=prin
     else:
         status += f" (IPOPT status {int(details.status)})"
     iters = -1
-    sol = GaitSolution(beta=beta, x0=xs, theta_dot=thd, periodicity=periodicity, cost=float(f[0]), J0=m.J0, metrics=m,
+    sol = GaitSolution(u=u, x0=xs, theta_dot=thd, periodicity=periodicity, cost=float(f[0]), J0=m.J0, metrics=m,
                        constraints=cons, max_violation=viol,
                        solver=f"{cfg.solver.upper()} (Drake MathematicalProgram)", status=status,
                        success=bool(result.is_success()) or viol <= cfg.constraint_tolerance, iterations=iters,

@@ -2,11 +2,13 @@
 
 Used by the virtual-constraint designs (``design=hzd_nominal|hzd_robust_scaled|
 hzd_robust_unscaled``, registered with ``gait=True``) instead of the feedback-gain chain:
-the design is the gait itself (the Bezier coefficients beta, held from step to step), so
+the design is the gait itself (its inputs u: the Bezier coefficients beta and the phase
+range, held from step to step), so
 there is no step-to-step feedback to linearize or tune; the low-level law (robot.params.law,
 the study's PD law by default) keeps the outputs on the virtual constraints within a step.
 
-- ``gait_design``: IPOPT over [beta, x0] (pipeline/gait_design.py) on the design law.
+- ``gait_design``: SNOPT (or IPOPT) over [u, pre-impact phase rate] (pipeline/gait_design.py) on
+  the design law.
 - ``limit_cycle``: the designed gait's fixed point under the evaluation law (Newton from
   the design's x0), its Floquet multipliers, speed and work.
 - ``terrain_evaluation``: each terrain type's seeded terrains (pipeline/terrain.py) walked
@@ -37,7 +39,7 @@ from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 1, "limit_cycle": 2, "terrain_evaluation": 2, "efficiency": 1}
+STAGE_VERSIONS = {"gait_design": 2, "limit_cycle": 3, "terrain_evaluation": 3, "efficiency": 2}
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ class TrialSpec:
     engine: str
     engine_settings: dict
     x_star: tuple[float, ...]
-    beta: tuple[float, ...]
+    u: tuple[float, ...]  # the gait's inputs
     step_length: float
     terrain: dict
 
@@ -61,14 +63,14 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
     sm = _step_map_for(spec)
     t = spec.terrain
     x = np.array(spec.x_star)
-    beta = np.array(spec.beta)
-    K = np.zeros((len(beta), len(x)))
-    idx = np.arange(len(beta))
+    u = np.array(spec.u)
+    K = np.zeros((len(u), len(x)))
+    idx = np.arange(len(u))
     lim = (-1e9, 1e9)
     t0 = time.perf_counter()
     if kind == "step":
         changes = seeded_terrains("step", index + 1, t["seed"], n_steps=t["max_steps"], max_change=t["max_change"])[index]
-        steps, outcome, reason, records = sm.bout_records(x, x, beta, K, lim, idx, changes[:, None])
+        steps, outcome, reason, records = sm.bout_records(x, x, u, K, lim, idx, changes[:, None])
         extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan}
     else:
         if kind == "sloped":
@@ -77,7 +79,7 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
                                       min_interval=t["min_interval"], max_interval=t["max_interval"])[index]
         else:  # replay
             terrain = terrain_from_csv(t["replay_csv"])
-        steps, outcome, reason, records, feet = sm.bout_terrain(x, x, beta, K, lim, idx, terrain, t["max_steps"],
+        steps, outcome, reason, records, feet = sm.bout_terrain(x, x, u, K, lim, idx, terrain, t["max_steps"],
                                                                 length_guess=spec.step_length)
         extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan,
                  "distance_m": float(feet[-1, 0] + records[-1, 1]) if steps else 0.0}
@@ -118,7 +120,8 @@ def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
     sol = solve_gait(problem, np.array(s.controller.nominal), step_map.robot.x_guess(), log.info)
     m = sol.metrics
     table = pd.DataFrame(sol.constraints)
-    summary = {"robust": g.robust, "beta": sol.beta.tolist(), "x0": sol.x0.tolist(), "inputs": list(s.controller.inputs),
+    summary = {"robust": g.robust, "u": sol.u.tolist(), "phase_range": sol.u[-2:].tolist(), "x0": sol.x0.tolist(),
+               "inputs": list(s.controller.inputs),
                "theta_dot_pre_impact": sol.theta_dot, "periodicity_residual": sol.periodicity,
                "cost": sol.cost, "J0_J_per_m": sol.J0, "max_violation": sol.max_violation, "status": sol.status,
                "success": sol.success, "solver": sol.solver, "iterations": sol.iterations,
@@ -126,19 +129,24 @@ def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
                "design_law": "full (input-output linearization)", "period_s": m.period, "speed_mps": m.speed,
                "step_length_m": m.step_length, "peak_motor_torque_Nm": m.motor_torque.tolist(),
                "impact_loss_J": m.impact_loss, "x_guess": list(step_map.robot.x_guess()),
-               "beta_initial": list(s.controller.nominal)}
+               "u_initial": list(s.controller.nominal)}
     return table, summary
 
 
 def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFrame, dict]:
-    beta, w = np.array(gd.summary["beta"]), step_map.zero_disturbance()
+    u, w = np.array(gd.summary["u"]), step_map.zero_disturbance()
     lc = s.limit_cycle
-    fp = fixed_point(step_map, np.array(gd.summary["x0"]), beta, w, lc.tolerance, lc.max_iterations, lc.fd_step)
-    A = jacobian(lambda z: step_map.step(z, beta, w)[0], fp.x, lc.fd_step)
+    try:
+        fp = fixed_point(step_map, np.array(gd.summary["x0"]), u, w, lc.tolerance, lc.max_iterations, lc.fd_step)
+    except LimitCycleError as err:
+        raise LimitCycleError(f"the designed gait (design {gd.key}: {gd.summary['status']}, max. constraint violation "
+                              f"{gd.summary['max_violation']:.2g}) has no periodic orbit under the evaluation law "
+                              f"robot.params.law={s.robot_params.law}: {err}") from err
+    A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, lc.fd_step)
     eig = np.sort(np.abs(np.linalg.eigvals(A)))[::-1]
     i = fp.info
     table = pd.DataFrame({"state": list(step_map.robot.state_names), "x_star": fp.x, "x_design": gd.summary["x0"]})
-    tr = step_map.trace(fp.x, beta, w, dt=0.01)
+    tr = step_map.trace(fp.x, u, w, dt=0.01)
     robot = step_map.robot
     nq = robot.nx // 2
     m = step_map.module
@@ -156,7 +164,7 @@ def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFr
                "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
                "min_angular_momentum": i.extras.get("min_angular_momentum", np.nan),
                "J0_J_per_m": sum(i.positive_work.values()) / i.step_length,
-               "floquet_abs": eig.tolist(), "max_floquet": float(eig[0]), "beta": beta.tolist(), "trace": trace}
+               "floquet_abs": eig.tolist(), "max_floquet": float(eig[0]), "u": u.tolist(), "trace": trace}
     log.info("limit cycle (%s law): |P(x) - x| = %.2e; period %.4f s, speed %.4f m/s, max |Floquet| %.3f",
              s.robot_params.law, fp.residual, i.period, i.speed, eig[0])
     return table, summary
@@ -168,7 +176,7 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
     if t["engine_tolerance"] is not None:
         settings["tolerance"] = t["engine_tolerance"]
     spec = TrialSpec(s.robot.name, dict(s.robot.params), s.engine.name, settings,
-                     tuple(lc.table["x_star"]), tuple(lc.summary["beta"]), float(lc.summary["step_length_m"]), t)
+                     tuple(lc.table["x_star"]), tuple(lc.summary["u"]), float(lc.summary["step_length_m"]), t)
     tasks = [(k, i) for k in t["kinds"] for i in range(t["n_terrains"])]
     if t["replay_csv"]:
         tasks.append(("replay", 0))
@@ -200,7 +208,7 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
 
 
 def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame, dict]:
-    beta = np.array(lc.summary["beta"])
+    u = np.array(lc.summary["u"])
     x_star = lc.table["x_star"].to_numpy(float)
     c = s.limit_cycle
     rows = []
@@ -212,11 +220,11 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
             # walk onto the constant-change orbit first (Newton then starts inside its basin)
             x = x_star.copy()
             for _ in range(30):
-                x, info = step_map.step(x, beta, w)
+                x, info = step_map.step(x, u, w)
                 if info.outcome is not Outcome.STEP:
                     raise LimitCycleError(f"fell walking onto it: {info.reason}")
-            fp = fixed_point(step_map, x, beta, w, c.tolerance, c.max_iterations, c.fd_step)
-            A = jacobian(lambda z: step_map.step(z, beta, w)[0], fp.x, c.fd_step)
+            fp = fixed_point(step_map, x, u, w, c.tolerance, c.max_iterations, c.fd_step)
+            A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, c.fd_step)
             rho = float(np.max(np.abs(np.linalg.eigvals(A))))
             i = fp.info
             row.update(J0_J_per_m=sum(i.positive_work.values()) / i.step_length, stable=rho < 1.0, max_floquet=rho,

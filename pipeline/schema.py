@@ -87,6 +87,9 @@ class GaitDesignConfig:
     min_speed: float = param(0.75, "m/s", Interval(0, None), "average speed at least this")
     min_retraction: float = param(7.0, "deg", Interval(None, None), "swing-leg retraction at least this")
     max_retraction_rate: float = param(-0.5, "", Interval(None, None), "dimensionless swing-leg rate at the strike at most this")
+    phase_range: str = param("free", "", Options(("free", "fixed")), "free: theta_min, theta_max (the step's length) are "
+                             "design variables, as the fixed point is in the study; fixed: held at the controller's nominal")
+    phase_bounds: list[float] = param([0.05, 0.6], "rad", None, "a free phase range keeps -theta_min and theta_max in [lo, hi]")
     sample_interval: float = param(0.005, "s", Interval(0, None, "neither"), "trace sampling of a step")
     constraint_points: int = param(41, "", Interval(2, None), "phase grid of the path constraints: the midpoints of n equal cells of [0, 1]")
     solver: str = param("snopt", "", Options(("snopt", "ipopt")), "Drake MathematicalProgram solver")
@@ -352,6 +355,16 @@ def validate(cfg: Any) -> StudyConfig:
             raise ConfigError(f"design '{study.design.name}' optimizes virtual-constraint gaits on the compiled engine: "
                               f"it needs robot=planar_biped (or another with a phase variable) and engine=compiled, "
                               f"got robot={robot.name}, engine={study.engine.name}")
+        g = study.design.gait
+        bounds = list(g.phase_bounds)
+        if len(bounds) != 2 or not (0 < bounds[0] < bounds[1]):
+            raise ConfigError(f"'design.gait.phase_bounds' must be [lo, hi] with 0 < lo < hi (rad), got {bounds}")
+        lo, hi = bounds
+        th = study.controller.nominal[-2:] if study.controller.nominal is not None else []
+        if g.phase_range == "free" and len(th) == 2 and not (lo <= -th[0] <= hi and lo <= th[1] <= hi):
+            raise ConfigError(f"the starting gait's phase range (controller.nominal's theta_min, theta_max = {list(th)}) "
+                              f"lies outside design.gait.phase_bounds {list(g.phase_bounds)} (-theta_min and theta_max "
+                              f"must each be in it)")
         t = study.evaluation.terrain
         if t is None:
             raise ConfigError(f"design '{study.design.name}' is evaluated on terrains: use evaluation=terrain "

@@ -12,11 +12,14 @@ Outputs in the robot's own terms (for equal thigh and shin, exactly linear in q)
 to the torso), ``KA_st = -q1`` and ``KA_sw = q4`` (knee flexion, positive = human-like).
 Phase: ``theta = q0 + q1/2``, the stance virtual leg's angle from the vertical (the study
 measures it clockwise from the horizontal; only ``tau`` matters), ``tau = (theta -
-theta_min) / (theta_max - theta_min)``. Virtual constraints ``y = H0 q - h_d(tau)`` with
+theta_min) / (theta_max - theta_min)``, where ``theta_min`` and ``theta_max`` (the phase at
+the start and the end of the designed step: they set its length) are inputs of the gait
+like the Bezier coefficients. Virtual constraints ``y = H0 q - h_d(tau)`` with
 ``h_d`` Bezier polynomials of degree M (held at their end values outside tau in [0, 1]),
 coefficients ``alpha`` (4 x (M + 1)); ``alpha[:, 0:2]``
 are recomputed at the start of every step so that y = 0 and ydot = 0 right after impact,
-the rest (``beta``, 4 x (M - 1)) are the once-per-step inputs the gait design chooses.
+the rest (``beta``, 4 x (M - 1)) and the phase range are the once-per-step inputs the gait
+design chooses: ``u = [beta (output-major), theta_min, theta_max]``.
 """
 from __future__ import annotations
 
@@ -62,8 +65,6 @@ class PlanarBipedParams:
     kd: float = param(60.0, "1/s", Interval(0, None), "the study's D gain")
     law: str = param("pd", "", Options(("pd", "full")), "pd: -(LgLf h)^-1 (Kp y + Kd ydot); full: with Lf^2 h (input-output linearization)")
     bezier_degree: int = param(5, "", Interval(2, 12), "M")
-    theta_min: float = param(-0.28, "rad", Interval(-1.5, 1.5), "phase variable where the designed step starts (tau = 0)")
-    theta_max: float = param(0.28, "rad", Interval(-1.5, 1.5), "phase variable where it ends (tau = 1)")
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
     min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
@@ -74,11 +75,12 @@ class PlanarBipedParams:
         "rad, rad/s", None, "initial guess of the fixed point [q, v] (the hand-designed gait's, pd law)")
 
 
-# Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, theta_min, theta_max, M,
-#               min hip height, min strike distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), d,
+# Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, M, min hip height, min strike
+#               distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), theta_min, theta_max, d,
 #               workspace (kernel_scratch)]
-_I_ALPHA0 = 9
-_N_HEAD = _I_ALPHA0 + 2 * N_OUT
+I_ALPHA0 = 7  # alpha0, alpha1: re-fitted by step_start
+I_ALPHA1 = I_ALPHA0 + N_OUT
+I_U = I_ALPHA1 + N_OUT  # the inputs u = [beta, theta_min, theta_max]
 
 
 # Helpers of the kernels are compiled too (the kernels are compiled by the compiled engine
@@ -89,7 +91,7 @@ _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "alwa
 @njit(**_HELPER)
 def _scratch(p, M):
     """Views of the kernels' workspace at the end of p (robot.kernel_scratch floats): no allocation per call."""
-    o = _N_HEAD + N_OUT * (M - 1) + 1  # after beta and d
+    o = I_U + N_OUT * (M - 1) + 3  # after u and d
     n = M + 1
     b0, b1, b2 = p[o:o + n], p[o + n:o + 2 * n], p[o + 2 * n:o + 3 * n]
     o += 3 * n
@@ -106,6 +108,13 @@ def _scratch(p, M):
 
 
 @njit(**_HELPER)
+def _phase_range(p, M):
+    """(theta_min, theta_max): the last two inputs."""
+    o = I_U + N_OUT * (M - 1)
+    return p[o], p[o + 1]
+
+
+@njit(**_HELPER)
 def _outputs_of(q, v, Hq, Hv):
     """H0 q and H0 v (see the module docstring) into Hq, Hv."""
     Hq[0], Hq[1], Hq[2], Hq[3] = -0.5 * q[1] - q[2], q[3] + 0.5 * q[4], -q[1], q[4]
@@ -119,11 +128,12 @@ def control(t, q, v, p, D, tau):
     BLAS for each matrix product and allocate each temporary: more than the arithmetic
     costs at these sizes).
     """
-    M = int(p[6])
-    dth = p[5] - p[4]
+    M = int(p[4])
+    th_min, th_max = _phase_range(p, M)
+    dth = th_max - th_min
     theta = q[0] + 0.5 * q[1]
     theta_dot = v[0] + 0.5 * v[1]
-    s = (theta - p[4]) / dth
+    s = (theta - th_min) / dth
     b0, b1, b2, Hq, Hv, y, ydot, ddhd, Jy, A, X, L, r = _scratch(p, M)
     # Outside the designed phase range the desired posture holds its end value (a Bezier
     # polynomial extrapolated past [0, 1] runs away, and so would the torques).
@@ -138,11 +148,11 @@ def control(t, q, v, p, D, tau):
     Jy[2, 1] = -1.0
     Jy[3, 4] = 1.0
     for i in range(N_OUT):
-        hd = p[9 + i] * b0[0] + p[13 + i] * b0[1]
-        dhd = p[9 + i] * b1[0] + p[13 + i] * b1[1]
-        dd = p[9 + i] * b2[0] + p[13 + i] * b2[1]
+        hd = p[I_ALPHA0 + i] * b0[0] + p[I_ALPHA1 + i] * b0[1]
+        dhd = p[I_ALPHA0 + i] * b1[0] + p[I_ALPHA1 + i] * b1[1]
+        dd = p[I_ALPHA0 + i] * b2[0] + p[I_ALPHA1 + i] * b2[1]
         for k in range(M - 1):
-            a = p[17 + i * (M - 1) + k]
+            a = p[I_U + i * (M - 1) + k]
             hd += a * b0[2 + k]
             dhd += a * b1[2 + k]
             dd += a * b2[2 + k]
@@ -178,9 +188,10 @@ def control(t, q, v, p, D, tau):
 
 def step_start(q, v, p):
     """Recompute alpha0, alpha1 so that y = 0 and ydot = 0 at the start of the step (in p)."""
-    M = int(p[6])
-    dth = p[5] - p[4]
-    s = (q[0] + 0.5 * q[1] - p[4]) / dth
+    M = int(p[4])
+    th_min, th_max = _phase_range(p, M)
+    dth = th_max - th_min
+    s = (q[0] + 0.5 * q[1] - th_min) / dth
     sdot = (v[0] + 0.5 * v[1]) / dth
     b0, b1, b2, Hq, Hv, _, _, _, _, _, _, _, _ = _scratch(p, M)
     bernstein(M, s, b0, b1, b2)
@@ -189,19 +200,19 @@ def step_start(q, v, p):
         # h(s) = b0[0] a0 + b0[1] a1 + rest = Hq;  h'(s) sdot = (b1[0] a0 + b1[1] a1 + rest') sdot = Hv
         rest0, rest1 = 0.0, 0.0
         for k in range(M - 1):
-            beta = p[17 + i * (M - 1) + k]
+            beta = p[I_U + i * (M - 1) + k]
             rest0 += b0[2 + k] * beta
             rest1 += b1[2 + k] * beta
         c0 = Hq[i] - rest0
         c1 = Hv[i] / sdot - rest1
         det = b0[0] * b1[1] - b0[1] * b1[0]
-        p[9 + i] = (c0 * b1[1] - b0[1] * c1) / det
-        p[13 + i] = (b0[0] * c1 - c0 * b1[0]) / det
+        p[I_ALPHA0 + i] = (c0 * b1[1] - b0[1] * c1) / det
+        p[I_ALPHA1 + i] = (b0[0] * c1 - c0 * b1[0]) / det
 
 
 @njit(**_HELPER)
 def _ground(p):
-    return p[_N_HEAD + N_OUT * (int(p[6]) - 1)]  # d: after beta
+    return p[I_U + N_OUT * (int(p[4]) - 1) + 2]  # d: after u
 
 
 def guards(q, v, points, p, g):
@@ -210,11 +221,11 @@ def guards(q, v, points, p, g):
     # that starts non-positive (d above the foot) is armed once the foot has risen above d
     g[0] = foot_z - _ground(p)
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
-    g[2] = points[1, 2] - p[7]  # hip height above the fall threshold
+    g[2] = points[1, 2] - p[5]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
-    return 1 if points[0, 0] < p[8] else 0  # the foot came down behind min_strike_distance: it scuffed
+    return 1 if points[0, 0] < p[6] else 0  # the foot came down behind min_strike_distance: it scuffed
 
 
 def step_geometry(points):
@@ -223,7 +234,7 @@ def step_geometry(points):
 
 @ROBOTS.add("planar_biped")
 class PlanarBiped(WalkingRobot):
-    """The five-link biped; its once-per-step inputs are the Bezier coefficients beta."""
+    """The five-link biped; its once-per-step inputs are the Bezier coefficients beta and the phase range."""
 
     Params = PlanarBipedParams
     name = "planar_biped"
@@ -251,7 +262,7 @@ class PlanarBiped(WalkingRobot):
     def __init__(self, params: PlanarBipedParams | None = None):
         super().__init__(params or PlanarBipedParams())
         M = self.params.bezier_degree
-        self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1))
+        self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1)) + ("theta_min", "theta_max")
         self.max_step_time = self.params.max_step_time
         self.kernel_scratch = 3 * (M + 1) + 5 * N_OUT + 5 * N_OUT + 50 + 20  # see _scratch
         self.contact_friction = self.params.ground_friction
@@ -311,45 +322,36 @@ class PlanarBiped(WalkingRobot):
         S = np.linalg.solve(A, P @ A)
         return np.block([[S, np.zeros((5, 5))], [np.zeros((5, 5)), S]])
 
-    def alpha(self, beta: np.ndarray) -> np.ndarray:
-        """The Bezier coefficients (4 x (M + 1)) of the nominal orbit: alpha0, alpha1 from the
-        post-impact conditions at tau = 0 with zero outputs, beta given (4 x (M - 1))."""
+    def split_inputs(self, u: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """u = [beta (output-major), theta_min, theta_max] -> (beta as 4 x (M - 1), theta_min, theta_max)."""
         M = self.params.bezier_degree
-        alpha = np.zeros((N_OUT, M + 1))
-        alpha[:, 2:] = np.asarray(beta, float).reshape(N_OUT, M - 1)
-        return alpha
+        u = np.asarray(u, float)
+        if u.shape != (len(self.input_names),):
+            raise ValueError(f"planar_biped inputs: expected {len(self.input_names)} numbers (beta, then theta_min, "
+                             f"theta_max), got shape {u.shape}")
+        return u[:-2].reshape(N_OUT, M - 1), float(u[-2]), float(u[-1])
 
-    def pre_impact_state(self, beta: np.ndarray, theta_dot: float) -> np.ndarray:
+    def tau(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The phase tau of positions q (last axis: coordinates) under the gait u."""
+        _, th_min, th_max = self.split_inputs(u)
+        return (self.phase(q) - th_min) / (th_max - th_min)
+
+    def pre_impact_state(self, u: np.ndarray, theta_dot: float) -> np.ndarray:
         """The state at tau = 1 on the virtual constraints, for a phase rate (rad/s).
 
         There h_d = alpha_M and dh_d/dtau = M (alpha_M - alpha_{M-1}), both columns of beta
-        (M >= 3), so the end of every step on the zero dynamics is fixed by beta and the
+        (M >= 3), so the end of every step on the zero dynamics is fixed by u and the
         phase rate alone: solves H0 q = alpha_M, PHASE q = theta_max and
         H0 v = M (alpha_M - alpha_{M-1}) theta_dot / dtheta, PHASE v = theta_dot.
         """
-        p, M = self.params, self.params.bezier_degree
+        M = self.params.bezier_degree
         if M < 3:
             raise ValueError(f"pre_impact_state needs bezier_degree >= 3 (alpha_M-1 must be a design column), got {M}")
-        b = np.asarray(beta, float).reshape(N_OUT, M - 1)
+        b, th_min, th_max = self.split_inputs(u)
         A = np.vstack([H0, PHASE])
-        q = np.linalg.solve(A, np.concatenate([b[:, -1], [p.theta_max]]))
+        q = np.linalg.solve(A, np.concatenate([b[:, -1], [th_max]]))
         dh = M * (b[:, -1] - b[:, -2])
-        v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (p.theta_max - p.theta_min), [theta_dot]]))
-        return np.concatenate([q, v])
-
-    def state_on_orbit(self, beta: np.ndarray, alpha01: np.ndarray, theta_dot: float) -> np.ndarray:
-        """The state at tau = 0 where the outputs and their rates vanish, for a phase rate.
-
-        ``alpha01`` (4 x 2) gives h_d(0) = alpha0 and h_d'(0) = M (alpha1 - alpha0).
-        Solves H0 q = alpha0, PHASE q = theta_min and H0 v = h_d'(0) theta_dot / dtheta,
-        PHASE v = theta_dot.
-        """
-        p, M = self.params, self.params.bezier_degree
-        a = np.asarray(alpha01, float).reshape(N_OUT, 2)
-        A = np.vstack([H0, PHASE])
-        q = np.linalg.solve(A, np.concatenate([a[:, 0], [p.theta_min]]))
-        dh = M * (a[:, 1] - a[:, 0])
-        v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (p.theta_max - p.theta_min), [theta_dot]]))
+        v = np.linalg.solve(A, np.concatenate([dh * theta_dot / (th_max - th_min), [theta_dot]]))
         return np.concatenate([q, v])
 
     @staticmethod
@@ -365,6 +367,6 @@ class PlanarBiped(WalkingRobot):
 
     def constants(self) -> np.ndarray:
         p = self.params
-        head = [p.kp, p.kd, 1.0 if p.law == "full" else 0.0, p.motor_torque_limit * p.gear_ratio, p.theta_min,
-                p.theta_max, float(p.bezier_degree), p.min_hip_height, p.min_strike_distance]
+        head = [p.kp, p.kd, 1.0 if p.law == "full" else 0.0, p.motor_torque_limit * p.gear_ratio,
+                float(p.bezier_degree), p.min_hip_height, p.min_strike_distance]
         return np.array(head + [0.0] * (2 * N_OUT))  # alpha0, alpha1: filled by step_start

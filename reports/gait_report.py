@@ -211,15 +211,17 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                          "simulated steps": g["simulated_steps"],
                          "optimizer time (s)": g["optimizer_seconds"], "period (s)": g["period_s"],
                          "speed (m/s)": g["speed_mps"], "step length (m)": g["step_length_m"],
+                         "phase range theta_min, theta_max (rad)": g["phase_range"],
                          "solver": g["solver"]}], source(gd)))
     parts.append("<h3>Constraints at the solution</h3>")
     parts.append("<p class='note'>Path constraints are imposed at tau = 0 and at the midpoints of equal phase cells "
                  "(design.gait.constraint_points); the peak motor torque above is over every trace sample, so it can "
                  "exceed the limit between grid points.</p>")
     parts.append(table(gd.table.to_dict("records"), source(gd)))
-    M = len(g["beta"]) // 4
+    beta = g["u"][:-2]  # u = [beta, theta_min, theta_max]
+    M = len(beta) // 4
     parts.append("<h3>Bezier coefficients beta (columns 2..M; alpha0, alpha1 are re-fitted after every impact)</h3>")
-    parts.append(table([{"output": o, **{f"k={k + 2}": g["beta"][i * M + k] for k in range(M)}}
+    parts.append(table([{"output": o, **{f"k={k + 2}": beta[i * M + k] for k in range(M)}}
                         for i, o in enumerate(("LA_st", "LA_sw", "KA_st", "KA_sw"))], source(gd)))
     parts.append(_history_figure(gd, figure, source))
 

@@ -9,9 +9,9 @@ from pipeline.terrain import Terrain, seeded_terrains
 from plants import Outcome
 from plants.engines import make_step_map
 from plants.kernel_lib import bernstein
-from plants.planar_biped import H0, N_OUT, PHASE
+from plants.planar_biped import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
 
-ROBOT, BETA = robot_from_conf("planar_biped")
+ROBOT, U_GAIT = robot_from_conf("planar_biped")
 
 
 @pytest.fixture(scope="module")
@@ -22,11 +22,12 @@ def sm():
 def _outputs(x, p):
     par = ROBOT.params
     M = par.bezier_degree
-    dth = par.theta_max - par.theta_min
-    s = (PHASE @ x[:5] - par.theta_min) / dth
+    th_min, th_max = p[I_U + N_OUT * (M - 1):I_U + N_OUT * (M - 1) + 2]
+    s = (PHASE @ x[:5] - th_min) / (th_max - th_min)
     b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
     bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
-    alpha = np.column_stack([p[9:13], p[13:17], np.asarray(p[17:17 + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    alpha = np.column_stack([p[I_ALPHA0:I_ALPHA0 + N_OUT], p[I_ALPHA1:I_ALPHA1 + N_OUT],
+                             np.asarray(p[I_U:I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
     return H0 @ x[:5] - alpha @ b0
 
 
@@ -38,25 +39,25 @@ def test_the_full_law_keeps_the_outputs_on_the_virtual_constraints(sm):
 
     cfg = SimpleNamespace(sample_interval=0.01, Q_position=1.0, Q_velocity=0.1, R_torque=1e-4)
     problem = GaitProblem(sm, cfg)
-    tr = problem.trace(ROBOT.x_guess(), BETA)
+    tr = problem.trace(ROBOT.x_guess(), U_GAIT)
     assert tr.info.ok
-    tau = problem.tau(tr.x[:, :5])
+    tau = ROBOT.tau(tr.x[:, :5], U_GAIT)
     inside = (tau >= 0.0) & (tau <= 1.0)
     assert inside.sum() > 20
     y = np.array([_outputs(x, tr.p) for x in tr.x[inside]])
     assert np.max(np.abs(y)) < 1e-7, np.max(np.abs(y))
     # the study's PD law does not: its outputs leave zero along the step
-    tr_pd = sm.trace(ROBOT.x_guess(), BETA, [0.0], dt=0.01)
+    tr_pd = sm.trace(ROBOT.x_guess(), U_GAIT, [0.0], dt=0.01)
     y_pd = np.array([_outputs(x, tr_pd.p) for x in tr_pd.x[1:-1]])
     assert np.max(np.abs(y_pd)) > 1e-4
 
 
 def test_terrain_bout_on_flat_ground_is_the_plain_bout(sm):
-    K = np.zeros((len(BETA), ROBOT.nx))
-    idx = np.arange(len(BETA))
+    K = np.zeros((len(U_GAIT), ROBOT.nx))
+    idx = np.arange(len(U_GAIT))
     x = ROBOT.x_guess()
-    steps, outcome, reason, work, speed = sm.bout(x, x, BETA, K, (-1e9, 1e9), idx, np.zeros((25, 1)))
-    steps_t, outcome_t, _, records, feet = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), idx, Terrain([], []), 25)
+    steps, outcome, reason, work, speed = sm.bout(x, x, U_GAIT, K, (-1e9, 1e9), idx, np.zeros((25, 1)))
+    steps_t, outcome_t, _, records, feet = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), idx, Terrain([], []), 25)
     assert steps == steps_t == 25 and outcome is outcome_t is Outcome.STEP
     np.testing.assert_allclose(records[:, 3].mean(), speed, rtol=1e-12)
     np.testing.assert_allclose(np.diff(feet[:, 0]), records[:-1, 1], rtol=1e-12)
@@ -82,12 +83,12 @@ def test_the_recorded_angular_momentum_is_drakes_about_the_stance_foot(sm):
         assert abs(L[0]) < 1e-12 and abs(L[2]) < 1e-12  # planar: about y alone
         assert m._pivot_momentum(x, D) == pytest.approx(L[1], rel=1e-10, abs=1e-10)
     x = ROBOT.x_guess()
-    _, info = sm.step(x, BETA, [0.0])
-    tr = sm.trace(x, BETA, [0.0], dt=2e-4, max_samples=5000)  # samples 0.2 ms apart: within ~1e-6 of the true minimum
+    _, info = sm.step(x, U_GAIT, [0.0])
+    tr = sm.trace(x, U_GAIT, [0.0], dt=2e-4, max_samples=5000)  # samples 0.2 ms apart: within ~1e-6 of the true minimum
     dense = min(m._pivot_momentum(np.ascontiguousarray(xk), D) for xk in tr.x)
     assert 0.0 < dense - 1e-6 <= info.extras["min_angular_momentum"] <= dense + 1e-3 * abs(dense)
-    K = np.zeros((len(BETA), ROBOT.nx))
-    steps, outcome, _, records = sm.bout_records(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), np.zeros((3, 1)))
+    K = np.zeros((len(U_GAIT), ROBOT.nx))
+    steps, outcome, _, records = sm.bout_records(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), np.zeros((3, 1)))
     assert steps == 3 and np.all(records[:, 5] > 0.0) and np.all(records[:, 4] > 0.0)
     assert records[0, 5] == pytest.approx(info.extras["min_angular_momentum"], rel=1e-12)
     assert records[0, 4] == pytest.approx(info.impact_loss, rel=1e-12)
@@ -96,9 +97,9 @@ def test_the_recorded_angular_momentum_is_drakes_about_the_stance_foot(sm):
 def test_terrain_bout_lands_every_foot_on_the_profile(sm):
     """On sloped terrain each stance foot is where the profile is (the landing height is iterated to agree)."""
     terrain = seeded_terrains("sloped", 1, 3, length=40.0, max_change=0.02, min_interval=0.25, max_interval=0.75)[0]
-    K = np.zeros((len(BETA), ROBOT.nx))
+    K = np.zeros((len(U_GAIT), ROBOT.nx))
     x = ROBOT.x_guess()
-    steps, outcome, reason, records, feet = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), terrain, 30)
+    steps, outcome, reason, records, feet = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 30)
     assert steps >= 5, (steps, outcome, reason)
     np.testing.assert_allclose(feet[:, 1], terrain.height_at(feet[:, 0]), atol=2e-9)
     assert np.ptp(feet[:, 1]) > 0.005  # it did walk up and down
@@ -106,12 +107,12 @@ def test_terrain_bout_lands_every_foot_on_the_profile(sm):
 
 def test_terrain_bout_hits_a_riser_where_the_foot_comes_down_on_an_edge(sm):
     """A stepped profile with a riser just where the foot lands: the landing height cannot agree."""
-    K = np.zeros((len(BETA), ROBOT.nx))
+    K = np.zeros((len(U_GAIT), ROBOT.nx))
     x = ROBOT.x_guess()
-    _, _, _, records, _ = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), Terrain([], []), 1)
+    _, _, _, records, _ = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), Terrain([], []), 1)
     length = records[0, 1]
     terrain = Terrain([length - 0.005], [0.03])  # 3 cm up, 5 mm before the flat-ground landing point
-    steps, outcome, reason, _, _ = sm.bout_terrain(x, x, BETA, K, (-1e9, 1e9), np.arange(len(BETA)), terrain, 3)
+    steps, outcome, reason, _, _ = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 3)
     assert steps == 0 and outcome is Outcome.FALL and reason == "hit_riser"
 
 
@@ -124,19 +125,27 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
                               "design.gait.max_iterations=5"]))
     problem = GaitProblem(sm, study.design.gait)
-    sol = solve_gait(problem, BETA, ROBOT.x_guess(), log=lambda *_: None)
+    sol = solve_gait(problem, U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
     lo, hi = problem.bounds()
     values = np.array([c["value"] for c in sol.constraints])
-    np.testing.assert_allclose(values, problem.vector(np.r_[sol.beta, sol.theta_dot])[1:])
+    np.testing.assert_allclose(values, problem.vector(np.r_[sol.u, sol.theta_dot])[1:])
     viol = np.maximum(lo - values, values - hi).clip(min=0.0)
     assert sol.max_violation == pytest.approx(viol.max())
     assert len(sol.constraints) == len(problem.constraint_names()) == len(lo)
+    # the phase range is a design variable within its bounds (free, the default), or held (fixed)
+    a, b = study.design.gait.phase_bounds
+    assert a <= -sol.u[-2] <= b and a <= sol.u[-1] <= b and np.any(sol.u[-2:] != U_GAIT[-2:])
+    held = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
+                             "design.gait.max_iterations=2", "design.gait.phase_range=fixed"]))
+    sol_held = solve_gait(GaitProblem(sm, held.design.gait), U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
+    np.testing.assert_array_equal(sol_held.u[-2:], U_GAIT[-2:])
+    assert np.any(sol_held.u[:-2] != U_GAIT[:-2])
     # x0 is the impact map of the end of a step on the zero dynamics: tau(x0) = 0 up to the reported violation
-    assert abs(problem.tau(sol.x0[:5])) <= sol.max_violation + 1e-9
+    assert abs(ROBOT.tau(sol.x0[:5], sol.u)) <= sol.max_violation + 1e-9
     # the design law on the Drake engine (no torque clipping) gives the reported periodicity residual
     par = ROBOT.params
     robot_full = type(ROBOT)(type(par)(**{**vars(par), "law": "full", "motor_torque_limit": 1e9 / par.gear_ratio}))
-    x1, info = make_step_map(robot_full, "drake", accuracy=1e-11).step(sol.x0, sol.beta, [0.0])
+    x1, info = make_step_map(robot_full, "drake", accuracy=1e-11).step(sol.x0, sol.u, [0.0])
     assert info.ok
     assert np.max(np.abs(x1 - sol.x0)) == pytest.approx(sol.periodicity, rel=1e-3, abs=1e-8)
 
@@ -154,7 +163,8 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     csv = tmp_path / "course.csv"
     pd.DataFrame({"height_change": [0.01, -0.01, 0.0]}).to_csv(csv, index=False)
     study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain",
-                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]",
+                              # two SNOPT iterations: the phase range held, so the unfinished gait still walks
+                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]", "design.gait.phase_range=fixed",
                               "evaluation.terrain.n_terrains=2", "evaluation.terrain.max_steps=15", "executor.workers=1",
                               "evaluation.terrain.efficiency_changes=[0.0]", f"evaluation.terrain.replay_csv={csv}",
                               f"store={tmp_path / 'artifacts'}"]))
@@ -185,10 +195,10 @@ def test_the_stance_foot_slips_beyond_the_ground_friction():
     """The compiled engine's contact check: a friction coefficient below the gait's friction use is a slip."""
     par = ROBOT.params
     sm = make_step_map(ROBOT, "compiled", tolerance=1e-10)
-    tr = sm.trace(ROBOT.x_guess(), BETA, [0.0], dt=0.002)
+    tr = sm.trace(ROBOT.x_guess(), U_GAIT, [0.0], dt=0.002)
     use = np.max(np.abs(tr.grf[:, 0]) / tr.grf[:, 1])
     assert tr.info.ok and 0.05 < use < 1.0 and np.all(tr.grf[:, 1] > 0)
     for mu, slips in ((1.2 * use, False), (0.8 * use, True)):  # one compiled module for every mu > 0
         robot = type(ROBOT)(type(par)(**{**vars(par), "ground_friction": mu}))
-        _, info = make_step_map(robot, "compiled", tolerance=1e-10).step(ROBOT.x_guess(), BETA, [0.0])
+        _, info = make_step_map(robot, "compiled", tolerance=1e-10).step(ROBOT.x_guess(), U_GAIT, [0.0])
         assert (info.outcome is Outcome.FALL and info.reason == "slipped") == slips, (mu, info)

@@ -8,9 +8,9 @@ from conftest import robot_from_conf
 from plants.engines import make_step_map
 from plants.engines.drake import PlantModel
 from plants.kernel_lib import bernstein
-from plants.planar_biped import H0, N_OUT, PHASE
+from plants.planar_biped import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
 
-ROBOT, BETA = robot_from_conf("planar_biped")
+ROBOT, U_GAIT = robot_from_conf("planar_biped")
 MODEL = PlantModel(ROBOT)
 
 
@@ -19,11 +19,13 @@ def outputs(x, p):
     q, v = x[:5], x[5:]
     par = ROBOT.params
     M = par.bezier_degree
-    dth = par.theta_max - par.theta_min
-    s = (PHASE @ q - par.theta_min) / dth
+    th_min, th_max = p[I_U + N_OUT * (M - 1):I_U + N_OUT * (M - 1) + 2]
+    dth = th_max - th_min
+    s = (PHASE @ q - th_min) / dth
     b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
     bernstein(M, s, b0, b1, b2)
-    alpha = np.column_stack([p[9:13], p[13:17], np.asarray(p[17:17 + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    alpha = np.column_stack([p[I_ALPHA0:I_ALPHA0 + N_OUT], p[I_ALPHA1:I_ALPHA1 + N_OUT],
+                             np.asarray(p[I_U:I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
     return H0 @ q - alpha @ b0, H0 @ v - (alpha @ b1) * (PHASE @ v) / dth
 
 
@@ -33,23 +35,45 @@ def step_map():
 
 
 def test_bezier_reset_zeroes_outputs_and_rates_after_impact(step_map):
-    x1, info = step_map.step(ROBOT.x_guess(), BETA, [0.0])
+    x1, info = step_map.step(ROBOT.x_guess(), U_GAIT, [0.0])
     assert info.ok
     for x in (ROBOT.x_guess(), x1, x1 + 0.01 * np.random.default_rng(0).standard_normal(10)):
-        p = ROBOT.kernel_params(BETA, np.zeros(1))
+        p = ROBOT.kernel_params(U_GAIT, np.zeros(1))
         ROBOT.step_start(x[:5], x[5:], p)
         y, ydot = outputs(x, p)
         np.testing.assert_allclose(y, 0.0, atol=1e-12)
         np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
 
 
+def test_the_phase_range_is_an_input_of_the_gait():
+    """theta_min, theta_max come from u: the end of a step on the virtual constraints lies at theta_max of u with
+    the outputs at the last Bezier column, and the reset of a gait over another range zeroes its outputs there."""
+    u = U_GAIT.copy()
+    u[-2:] = (-0.22, 0.25)
+    beta = u[:-2].reshape(N_OUT, -1)
+    x = ROBOT.pre_impact_state(u, 1.1)
+    assert PHASE @ x[:5] == pytest.approx(0.25, abs=1e-12) and PHASE @ x[5:] == pytest.approx(1.1, abs=1e-12)
+    np.testing.assert_allclose(H0 @ x[:5], beta[:, -1], atol=1e-12)
+    M = ROBOT.params.bezier_degree
+    np.testing.assert_allclose(H0 @ x[5:], M * (beta[:, -1] - beta[:, -2]) * 1.1 / 0.47, atol=1e-12)
+    assert ROBOT.tau(x[:5], u) == pytest.approx(1.0) and ROBOT.tau(x[:5], U_GAIT) == pytest.approx(0.25 / 0.28 / 2 + 0.5)
+    x0 = ROBOT.x_guess()
+    p = ROBOT.kernel_params(u, np.zeros(1))
+    ROBOT.step_start(x0[:5], x0[5:], p)
+    y, ydot = outputs(x0, p)
+    np.testing.assert_allclose(y, 0.0, atol=1e-12)
+    np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
+    with pytest.raises(ValueError, match="expected 18 numbers"):
+        ROBOT.tau(x[:5], u[:-2])
+
+
 def test_the_designed_gait_is_a_stable_periodic_orbit(step_map):
     from pipeline.limit_cycle import fixed_point, jacobian
 
-    fp = fixed_point(step_map, ROBOT.x_guess(), BETA, np.zeros(1), tolerance=1e-9, max_iterations=10, fd_step=1e-6)
+    fp = fixed_point(step_map, ROBOT.x_guess(), U_GAIT, np.zeros(1), tolerance=1e-9, max_iterations=10, fd_step=1e-6)
     assert fp.residual < 1e-9
     assert 0.7 < fp.info.speed < 1.0 and 0.4 < fp.info.step_length < 0.5
-    A = jacobian(lambda z: step_map.step(z, BETA, np.zeros(1))[0], fp.x, 1e-6)
+    A = jacobian(lambda z: step_map.step(z, U_GAIT, np.zeros(1))[0], fp.x, 1e-6)
     assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
     # knees bent, torque within the 125 N m joint limit (the law clips at it)
     assert -fp.x[1] > 0.384 and fp.x[4] > 0.384
@@ -74,9 +98,9 @@ def test_trace_follows_the_step_and_its_ground_reaction_obeys_newton():
 
     sm = make_step_map(ROBOT, "compiled", tolerance=1e-11)
     x0 = ROBOT.x_guess()
-    x1, info = sm.step(x0, BETA, [0.0])
+    x1, info = sm.step(x0, U_GAIT, [0.0])
     dt = 0.002
-    tr = sm.trace(x0, BETA, [0.0], dt=dt)
+    tr = sm.trace(x0, U_GAIT, [0.0], dt=dt)
     assert tr.info.ok and np.allclose(tr.x_next, x1, atol=1e-12, rtol=0)
     assert tr.t[0] == 0.0 and np.isclose(tr.t[-1], info.period, rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.diff(tr.t[:-1]), dt, rtol=1e-9)

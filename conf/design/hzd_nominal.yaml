@@ -1,6 +1,6 @@
 # The nominal virtual-constraint gait (the study's "Nominal"): minimum positive joint work per
-# distance J0 subject to periodicity and the gait constraints of spec section 3, by IPOPT
-# (Drake's MathematicalProgram) over the Bezier coefficients beta and the post-impact state,
+# distance J0 subject to periodicity and the gait constraints of spec section 3, by SNOPT
+# (Drake's MathematicalProgram) over the Bezier coefficients beta, the phase range and the pre-impact phase rate,
 # starting from controller.nominal and the robot's x_guess. Needs robot=planar_biped,
 # controller=hzd_bezier, evaluation=terrain. See pipeline/gait_design.py.
 name: hzd_nominal
@@ -19,6 +19,9 @@ gait:
   min_speed: 0.75            # m/s
   min_retraction: 7.0        # deg
   max_retraction_rate: -0.5  # dimensionless
+  phase_range: free          # free: theta_min, theta_max (so the step length) are design variables, as the study's
+                             # fixed point is; fixed: held at controller.nominal's
+  phase_bounds: [0.05, 0.6]  # rad: a free range keeps -theta_min and theta_max each in [lo, hi] (chosen)
   sample_interval: 0.005     # s between trace samples of a step
   constraint_points: 41      # midpoints of 41 phase cells: where torque, ground reaction, phase rate and knees are constrained
   solver: snopt              # snopt or ipopt (both ship with the drake wheel)

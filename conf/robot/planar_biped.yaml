@@ -23,8 +23,6 @@ params:
   kd: 60.0                  # 1/s, the study's
   law: pd                   # pd (the study's evaluation law) or full (input-output linearization)
   bezier_degree: 5          # M
-  theta_min: -0.28          # rad; phase variable at the start of the designed step (hand-designed gait)
-  theta_max: 0.28           # rad; at its end
   min_hip_height: 0.6       # m; chosen: a lower hip is a fall
   min_strike_distance: 0.1  # m; chosen: a strike nearer the stance foot than this is a scuff (a fall)
   max_step_time: 2.0        # s; chosen: no strike by then is a stall
