@@ -135,10 +135,15 @@ def control(t, q, v, p, D, tau):
     theta_dot = v[0] + 0.5 * v[1]
     s = (theta - th_min) / dth
     b0, b1, b2, Hq, Hv, y, ydot, ddhd, Jy, A, X, L, r = _scratch(p, M)
-    # Outside the designed phase range the desired posture holds its end value (a Bezier
-    # polynomial extrapolated past [0, 1] runs away, and so would the torques).
-    bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
-    if s < 0.0 or s > 1.0:
+    # Past the end of the designed phase range (tau > 1: a late strike) the desired posture
+    # holds its end value (the Bezier polynomial extrapolated there runs away, and so would the
+    # torques). Before its start (tau < 0: a step that began behind theta_min, after a late
+    # strike or a step down) the polynomial is followed: step_start fitted alpha0, alpha1 at
+    # the step's own start, so the outputs and their rates are zero there; holding h_d(0)
+    # instead would demand zero joint rates right after the impact (a torque spike that
+    # brakes every such step).
+    bernstein(M, min(1.0, s), b0, b1, b2)
+    if s > 1.0:
         b1[:] = 0.0
         b2[:] = 0.0
     _outputs_of(q, v, Hq, Hv)

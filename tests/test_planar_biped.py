@@ -45,6 +45,23 @@ def test_bezier_reset_zeroes_outputs_and_rates_after_impact(step_map):
         np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
 
 
+def test_a_step_that_starts_behind_theta_min_starts_on_the_constraints():
+    """After a late strike the step starts at tau < 0: the reset fits the outputs there, and the law follows the
+    re-fitted polynomial (not h_d(0) held still), so the PD law commands no torque at the step's start."""
+    x = ROBOT.x_guess().copy()
+    x[0] -= 0.06  # stance leg further back: tau < 0
+    p = ROBOT.kernel_params(U_GAIT, np.zeros(1))
+    ROBOT.step_start(x[:5], x[5:], p)
+    assert ROBOT.tau(x[:5], U_GAIT) < -0.02
+    y, ydot = outputs(x, p)
+    np.testing.assert_allclose(y, 0.0, atol=1e-12)
+    np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
+    tau = np.empty(4)
+    ROBOT.control(0.0, x[:5], x[5:], p, MODEL.dynamics(x[:5], x[5:]), tau)
+    assert ROBOT.params.law == "pd"
+    np.testing.assert_allclose(tau, 0.0, atol=1e-8)
+
+
 def test_the_phase_range_is_an_input_of_the_gait():
     """theta_min, theta_max come from u: the end of a step on the virtual constraints lies at theta_max of u with
     the outputs at the last Bezier column, and the reset of a gait over another range zeroes its outputs there."""
