@@ -87,8 +87,8 @@ class GaitDesignConfig:
     min_speed: float = param(0.75, "m/s", Interval(0, None), "average speed at least this")
     min_retraction: float = param(7.0, "deg", Interval(None, None), "swing-leg retraction at least this")
     max_retraction_rate: float = param(-0.5, "", Interval(None, None), "dimensionless swing-leg rate at the strike at most this")
-    phase_range: str = param("free", "", Options(("free", "fixed")), "free: theta_min, theta_max (the step's length) are "
-                             "design variables, as the fixed point is in the study; fixed: held at the controller's nominal")
+    phase_range: str = param("fixed", "", Options(("free", "fixed")), "fixed: theta_min, theta_max (the step's length) held "
+                             "at the controller's nominal; free: design variables, as the fixed point is in the study")
     phase_bounds: list[float] = param([0.05, 0.6], "rad", None, "a free phase range keeps -theta_min and theta_max in [lo, hi]")
     sample_interval: float = param(0.005, "s", Interval(0, None, "neither"), "trace sampling of a step")
     constraint_points: int = param(41, "", Interval(2, None), "phase grid of the path constraints: the midpoints of n equal cells of [0, 1]")

@@ -221,10 +221,16 @@ def _ground(p):
 
 
 def guards(q, v, points, p, g):
-    foot_z = points[0, 2]
-    # strike: the swing foot coming down through the terrain height d (the spec's guard); a guard
-    # that starts non-positive (d above the foot) is armed once the foot has risen above d
-    g[0] = foot_z - _ground(p)
+    foot_x, foot_z = points[0, 0], points[0, 2]
+    # strike: the swing foot coming down through the landing height d (the spec's guard) ahead of
+    # the stance foot (the HZD switching surface: swing foot height = d with the foot in front).
+    # Behind the stance foot the swing foot is over the ground it left and the stance foot's,
+    # not over the landing ground: after a step down it starts above the stance foot, so a
+    # step up that follows (d >= its starting height) is no landing there. A foot that is
+    # still below d when it passes the stance foot crosses zero there: a strike short of
+    # min_strike_distance, i.e. it scuffed (into the riser). A guard that starts non-positive
+    # is armed once it is positive.
+    g[0] = foot_z - _ground(p) if foot_x > 0.0 else 1.0
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
     g[2] = points[1, 2] - p[5]  # hip height above the fall threshold
 

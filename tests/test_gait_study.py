@@ -64,6 +64,29 @@ def test_terrain_bout_on_flat_ground_is_the_plain_bout(sm):
     assert np.all(feet[:, 1] == 0.0)
 
 
+def test_the_swing_foot_lands_only_ahead_of_the_stance_foot(sm):
+    """The strike guard is the HZD switching surface: after a step down the swing foot starts above the
+    stance foot, and a step up that follows (landing height above where the foot starts) is a landing
+    ahead, not a strike at lift-off; a foot still below the landing height when it passes the stance
+    foot scuffs there (into the riser). The drake engine agrees."""
+    x = ROBOT.x_guess()
+    for _ in range(3):
+        x, _ = sm.step(x, U_GAIT, [0.0])
+    x_down, info = sm.step(x, U_GAIT, [-0.03])
+    assert info.ok
+    drake = make_step_map(ROBOT, "drake", accuracy=1e-10)
+    for up in (0.031, 0.035):  # the foot starts 3 cm above the stance foot and lands 3.1 / 3.5 cm above it
+        _, info_up = sm.step(x_down, U_GAIT, [up])
+        assert info_up.ok and info_up.step_length > 0.25, (up, info_up)
+        _, info_drake = drake.step(x_down, U_GAIT, [up])
+        assert info_drake.ok and info_drake.step_length == pytest.approx(info_up.step_length, abs=1e-5)
+    tr = sm.trace(x, U_GAIT, [0.0], dt=0.005)
+    tau = ROBOT.tau(tr.x[:, :5], U_GAIT)
+    clearance = np.interp(0.5, tau, tr.points[:, 0, 2])
+    _, info_riser = sm.step(x, U_GAIT, [clearance + 0.03])  # higher than the foot passes the stance foot
+    assert info_riser.fell and info_riser.reason == "scuffed"
+
+
 def test_the_recorded_angular_momentum_is_drakes_about_the_stance_foot(sm):
     """(M v)[0], the stance shin's generalized momentum, is the angular momentum about the stance foot
     (Drake's spatial momentum about that point, rotor inertia aside); each step records its minimum, the
@@ -132,14 +155,14 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     viol = np.maximum(lo - values, values - hi).clip(min=0.0)
     assert sol.max_violation == pytest.approx(viol.max())
     assert len(sol.constraints) == len(problem.constraint_names()) == len(lo)
-    # the phase range is a design variable within its bounds (free, the default), or held (fixed)
-    a, b = study.design.gait.phase_bounds
-    assert a <= -sol.u[-2] <= b and a <= sol.u[-1] <= b and np.any(sol.u[-2:] != U_GAIT[-2:])
-    held = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
-                             "design.gait.max_iterations=2", "design.gait.phase_range=fixed"]))
-    sol_held = solve_gait(GaitProblem(sm, held.design.gait), U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
-    np.testing.assert_array_equal(sol_held.u[-2:], U_GAIT[-2:])
-    assert np.any(sol_held.u[:-2] != U_GAIT[:-2])
+    # the phase range is held (fixed, the default), or a design variable within its bounds (free)
+    np.testing.assert_array_equal(sol.u[-2:], U_GAIT[-2:])
+    assert np.any(sol.u[:-2] != U_GAIT[:-2])
+    free = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
+                             "design.gait.max_iterations=2", "design.gait.phase_range=free"]))
+    sol_free = solve_gait(GaitProblem(sm, free.design.gait), U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
+    a, b = free.design.gait.phase_bounds
+    assert a <= -sol_free.u[-2] <= b and a <= sol_free.u[-1] <= b and np.any(sol_free.u[-2:] != U_GAIT[-2:])
     # x0 is the impact map of the end of a step on the zero dynamics: tau(x0) = 0 up to the reported violation
     assert abs(ROBOT.tau(sol.x0[:5], sol.u)) <= sol.max_violation + 1e-9
     # the design law on the Drake engine (no torque clipping) gives the reported periodicity residual
@@ -163,8 +186,7 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     csv = tmp_path / "course.csv"
     pd.DataFrame({"height_change": [0.01, -0.01, 0.0]}).to_csv(csv, index=False)
     study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain",
-                              # two SNOPT iterations: the phase range held, so the unfinished gait still walks
-                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]", "design.gait.phase_range=fixed",
+                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]",
                               "evaluation.terrain.n_terrains=2", "evaluation.terrain.max_steps=15", "executor.workers=1",
                               "evaluation.terrain.efficiency_changes=[0.0]", f"evaluation.terrain.replay_csv={csv}",
                               f"store={tmp_path / 'artifacts'}"]))

@@ -19,8 +19,9 @@ gait:
   min_speed: 0.75            # m/s
   min_retraction: 7.0        # deg
   max_retraction_rate: -0.5  # dimensionless
-  phase_range: free          # free: theta_min, theta_max (so the step length) are design variables, as the study's
-                             # fixed point is; fixed: held at controller.nominal's
+  phase_range: fixed         # fixed: theta_min, theta_max (so the step length) held at controller.nominal's;
+                             # free: design variables too (the study's fixed point includes them), but from our
+                             # starting gait SNOPT then stops infeasible for Nominal (README)
   phase_bounds: [0.05, 0.6]  # rad: a free range keeps -theta_min and theta_max each in [lo, hi] (chosen)
   sample_interval: 0.005     # s between trace samples of a step
   constraint_points: 41      # midpoints of 41 phase cells: where torque, ground reaction, phase rate and knees are constrained
