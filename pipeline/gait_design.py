@@ -314,6 +314,9 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
 
     cfg = problem.cfg
     z0 = problem.initial_guess(np.asarray(u0, float), x0)
+    if not cfg.optimize:  # the gait as given: its cost and constraints, no solver
+        t0 = time.perf_counter()
+        return _solution(problem, z0, "not optimized (controller.nominal as given)", None, "none", t0, [], log)
     f_init = problem.vector(z0)
     scale = 1.0 / max(abs(f_init[0]), 1e-6) if np.isfinite(f_init[0]) else 1.0  # cost of order one at the start
     lo, hi = problem.bounds()
@@ -364,6 +367,22 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
         options.SetOption(solver.solver_id(), k, v)
     result = solver.Solve(prog, z0, options)
     zs = result.GetSolution(z)
+    status = str(result.get_solution_result()).split(".")[-1]
+    details = result.get_solver_details()
+    if cfg.solver == "snopt":  # SNOPT's own exit code says more than Drake's summary of it
+        info = int(details.info)
+        status += f" (SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')})"
+    else:
+        status += f" (IPOPT status {int(details.status)})"
+    return _solution(problem, zs, status, bool(result.is_success()), f"{cfg.solver.upper()} (Drake MathematicalProgram)",
+                     t0, history, log)
+
+
+def _solution(problem: GaitProblem, zs: np.ndarray, status: str, solved: bool | None, solver: str, t0: float,
+              history: list[dict], log) -> GaitSolution:
+    """The gait at z: its step, cost and every constraint's value (solved: the solver's verdict, None without one)."""
+    cfg = problem.cfg
+    lo, hi = problem.bounds()
     f = problem.vector(zs)
     viol = _violation(f[1:], lo, hi)
     u, thd = problem.split(zs)
@@ -374,23 +393,13 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
     names = problem.constraint_names()
     cons = [{"name": nm, "value": float(val), "lower": float(a), "upper": float(b),
              "violation": float(max(a - val, val - b, 0.0))} for nm, val, a, b in zip(names, f[1:], lo, hi)]
-    status = str(result.get_solution_result()).split(".")[-1]
-    details = result.get_solver_details()
-    if cfg.solver == "snopt":  # SNOPT's own exit code says more than Drake's summary of it
-        info = int(details.info)
-        status += f" (SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')})"
-    else:
-        status += f" (IPOPT status {int(details.status)})"
-    iters = -1
     sol = GaitSolution(u=u, x0=xs, theta_dot=thd, periodicity=periodicity, cost=float(f[0]), J0=m.J0, metrics=m,
-                       constraints=cons, max_violation=viol,
-                       solver=f"{cfg.solver.upper()} (Drake MathematicalProgram)", status=status,
-                       success=bool(result.is_success()) or viol <= cfg.constraint_tolerance, iterations=iters,
+                       constraints=cons, max_violation=viol, solver=solver, status=status,
+                       success=bool(solved) or viol <= cfg.constraint_tolerance, iterations=-1,
                        evaluations=problem.evaluations, seconds=time.perf_counter() - t0, history=history)
     log(f"gait design ({problem.robust}): {status}, cost {sol.cost:.4g}, J0 {sol.J0:.4g} J/m, max constraint "
         f"violation {viol:.2e}, |P(x0) - x0| {periodicity:.1e}, {problem.evaluations} simulated steps in {sol.seconds:.1f} s")
     return sol
-
 
 _SNOPT_INFO = {1: "optimality conditions satisfied", 3: "requested accuracy could not be achieved",
                13: "nonlinear infeasibilities minimized", 31: "iteration limit reached", 32: "major iteration limit reached",

@@ -25,5 +25,5 @@ DESIGNS.add("cmaes")(DesignMethod("cmaes", ("lqr", "cmaes"), needs_cmaes=True))
 # sensors, then CMA-ES over the sensors' gains.
 DESIGNS.add("regression_cmaes")(DesignMethod("regression_cmaes", ("lqr", "regression", "cmaes"), needs_cmaes=True))
 # Virtual-constraint gaits (the planar biped study): the gait is the design, evaluated on terrains.
-for _name in ("hzd_nominal", "hzd_robust_scaled", "hzd_robust_unscaled"):
+for _name in ("hzd_nominal", "hzd_robust_scaled", "hzd_robust_unscaled", "hzd_given"):
     DESIGNS.add(_name)(DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), gait=True))

@@ -74,6 +74,8 @@ class GaitDesignConfig:
     """Gait optimization of a virtual-constraint robot (pipeline/gait_design.py)."""
 
     robust: str = param("none", "", Options(("none", "scaled", "unscaled")), "none: the nominal gait; scaled (S) / unscaled (NS) robust gaits")
+    optimize: bool = param(True, "", None, "false: no optimization, the gait is controller.nominal as given (its cost and "
+                           "constraints are still reported; design=hzd_given)")
     robust_heights: list[float] = param([0.02, -0.02, 0.04, -0.04], "m", None, "the non-zero ground heights d_j of the robust cost")
     robust_weight: float = param(100.0, "", Interval(0, None), "w_j")
     Q_position: float = param(1.0, "1/rad^2", Interval(0, None), "deviation weight of each position (chosen)")

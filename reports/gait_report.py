@@ -15,6 +15,14 @@ import numpy as np
 
 # Griffin & Grizzle's published figures (../shared/spec/planar_biped.md, section 5).
 GAIT_NAMES = {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}
+GIVEN = "starting gait (not optimized)"  # design=hzd_given: the study has no such row
+
+
+def gait_name(summary: dict) -> str:
+    """The study's name of a gait design's result (its robust variant), or GIVEN for design=hzd_given."""
+    if not summary.get("optimized", True):
+        return GIVEN
+    return GAIT_NAMES.get(summary["robust"], summary["robust"])
 STUDY_STEPS = {  # (terrain, gait) -> mean, median, min, max, coefficient of variation, finished (of 50)
     ("step", "Nominal"): (192, 112, 6, 1157, 1.22, 0), ("step", "NS_4cm"): (85, 67, 5, 404, 0.96, 0),
     ("step", "S_4cm"): (4616, 4499, 165, 10000, 0.73, 4), ("sloped", "Nominal"): (481, 331, 17, 2224, 0.93, 0),
@@ -146,11 +154,11 @@ def _replay_figure(art, figure, source) -> str:
 def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance) -> str:
     s, arts = run.study, run.artifacts
     gd, lc, te, ef = arts["gait_design"], arts["limit_cycle"], arts["terrain_evaluation"], arts["efficiency"]
-    gait = GAIT_NAMES[gd.summary["robust"]]
+    gait = gait_name(gd.summary)
     tcfg = s.evaluation.terrain
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} gait study</title>"
              f"<style>{css}</style></head><body>",
-             f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} (the study's {gait})</h1>",
+             f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} ({'the study&#39;s ' + gait if gait != GIVEN else gait})</h1>",
              table([{"robot": s.robot.name, "controller": s.controller.name, "design": s.design.name,
                      "evaluation law": s.robot_params.law, "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
@@ -246,7 +254,7 @@ def sweep_tables(jobs: list[dict]) -> str:
         g = res.get("gait")
         if not g:
             continue
-        name = GAIT_NAMES.get(g["robust"], g["robust"])
+        name = gait_name(g)
         gaits.append(name)
         for kind, st in g["statistics"].items():
             theirs = STUDY_STEPS.get((kind, name))

@@ -71,7 +71,7 @@ def run_results(run) -> dict[str, Any]:
             "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
             "disturbance": "terrain", "h": None, "unit": None, "gains_from": run.study.design.name,
             "closed_loop_max_multiplier": lc["max_floquet"], "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
-            "gait": {"robust": gd["robust"], "J0_design_J_per_m": gd["J0_J_per_m"], "max_violation": gd["max_violation"],
+            "gait": {"robust": gd["robust"], "optimized": gd.get("optimized", True), "J0_design_J_per_m": gd["J0_J_per_m"], "max_violation": gd["max_violation"],
                      "status": gd["status"], "J0_J_per_m": lc["J0_J_per_m"], "statistics": te["statistics"],
                      "evaluation_wall_s": te["evaluation_wall_s"], "max_steps": run.study.evaluation.terrain.max_steps,
                      "efficiency": [{"step_change_m": r.step_change_m, "J0_J_per_m": r.J0_J_per_m, "stable": bool(r.stable)}

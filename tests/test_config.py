@@ -82,7 +82,7 @@ def _with_its_robot(group: str, option: str) -> list[str]:
     (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
       "design.gait.phase_bounds=[0.3,0.1]"], r"phase_bounds' must be \[lo, hi\] with 0 < lo < hi"),
     (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "design.gait.phase_bounds=[0.3,0.5]"], r"phase range .*-0.28, 0.28.* outside design.gait.phase_bounds"),
+      "design.gait.phase_range=free", "design.gait.phase_bounds=[0.3,0.5]"], r"phase range .*-0.28, 0.28.* outside design.gait.phase_bounds"),
     (["robot=planar_biped", "controller=hzd_bezier", "+robot.params.theta_max=0.3"], "Unknown key 'robot.params.theta_max'"),
 ])
 def test_gait_study_configs_fail_before_simulating(overrides, expected):

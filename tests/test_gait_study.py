@@ -173,6 +173,21 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     assert np.max(np.abs(x1 - sol.x0)) == pytest.approx(sol.periodicity, rel=1e-3, abs=1e-8)
 
 
+def test_the_given_gait_is_reported_not_optimized(sm):
+    """design=hzd_given: the starting gait as it is, with its cost and constraints on the design law."""
+    from pipeline.gait_design import GaitProblem, solve_gait
+    from pipeline.schema import validate
+
+    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_given", "evaluation=terrain"]))
+    problem = GaitProblem(sm, study.design.gait)
+    sol = solve_gait(problem, U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
+    np.testing.assert_array_equal(sol.u, U_GAIT)
+    assert sol.status.startswith("not optimized") and sol.history == []
+    z0 = problem.initial_guess(U_GAIT, ROBOT.x_guess())
+    np.testing.assert_allclose([c["value"] for c in sol.constraints], problem.vector(z0)[1:])
+    assert sol.J0 == pytest.approx(problem.vector(z0)[0])
+
+
 def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     """Every stage of a gait study on tiny budgets; the report has both of the study's tables; a rerun
     reads every stage from the store."""

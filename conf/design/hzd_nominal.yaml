@@ -6,6 +6,7 @@
 name: hzd_nominal
 gait:
   robust: none
+  optimize: true             # false: no optimization, controller.nominal as given (design=hzd_given)
   robust_heights: [0.02, -0.02, 0.04, -0.04]   # m, the study's D without 0
   robust_weight: 100.0       # the study's w_j
   Q_position: 1.0            # chosen: deviation weight per position (rad^-2)
