@@ -39,7 +39,7 @@ from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 4, "efficiency": 3}
+STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 3}
 
 
 @dataclass(frozen=True)

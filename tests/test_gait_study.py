@@ -128,6 +128,18 @@ def test_terrain_bout_lands_every_foot_on_the_profile(sm):
     assert np.ptp(feet[:, 1]) > 0.005  # it did walk up and down
 
 
+def test_terrain_bout_finds_the_landing_where_a_fixed_point_update_oscillates(sm):
+    """The study's sloped terrain (seed 0, terrain 4): the step length changes by metres per metre of landing
+    height, so 'take the height where the foot landed' oscillates; the bracketed secant finds every landing
+    (eight plain-and-secant tries had called step 114 a riser on this course)."""
+    terrain = seeded_terrains("sloped", 5, 0, length=300.0, max_change=0.04, min_interval=0.25, max_interval=0.75)[4]
+    K = np.zeros((len(U_GAIT), ROBOT.nx))
+    x = ROBOT.x_guess()
+    steps, outcome, reason, _, feet = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 300)
+    assert steps == 300 and outcome is Outcome.STEP, (steps, reason)
+    np.testing.assert_allclose(feet[:, 1], terrain.height_at(feet[:, 0]), atol=1e-9)
+
+
 def test_terrain_bout_hits_a_riser_where_the_foot_comes_down_on_an_edge(sm):
     """A stepped profile with a riser just where the foot lands: the landing height cannot agree."""
     K = np.zeros((len(U_GAIT), ROBOT.nx))

@@ -351,6 +351,10 @@ class CompiledStepMap(StepMap):
             return ""
         if reason == len(self.robot.guards_spec) + len(self.robot.strike_fall_reasons):
             return "hit_riser"  # bout_terrain: the landing height kept changing (the foot came down on an edge)
+        if reason == len(self.robot.guards_spec) + len(self.robot.strike_fall_reasons) + 1:
+            # bout_terrain on a linear profile: no landing height agreed with where the foot landed in 40 tries
+            # (the foot's path nearly parallel to the slope: it grazes the ground)
+            return "landing_not_found"
         if reason >= len(self.robot.guards_spec):
             return self.robot.strike_fall_reasons[reason - len(self.robot.guards_spec)]
         if reason >= 0:

@@ -631,11 +631,15 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, w_b
     The landing height (disturbance entry gh, relative to the stance foot) of each step is
     the profile's height where the swing foot lands. It is guessed from the last step
     length; when the foot lands where the profile's height differs, the step is taken again
-    with the height found there (a secant update from the second retry on) until the two
-    agree to 1e-9 m (eight tries). On a stepped profile a landing that keeps changing its
-    height is a landing onto an edge, i.e. into a riser: a fall (reason NG + number of
-    strike checks). The ground under the swing foot before it lands is not checked against
-    the profile. feet[k] = (x, z) of the stance foot at the start of step k. Returns
+    with the height found there until the two agree to 1e-9 m. On a stepped profile (eight
+    tries) a landing that keeps changing its height is a landing onto an edge, i.e. into a
+    riser: a fall (reason NG + number of strike checks). On a linear profile the landing
+    height is a root of landed-minus-assumed height: secant steps, kept inside the bracket
+    once one is found (bisection otherwise), up to 40 tries (the step length can change by
+    several metres per metre of landing height, so a plain fixed-point update oscillates);
+    one that still does not agree is a fall (reason NG + number of strike checks + 1: the
+    foot's path grazes the slope). The ground under the swing foot
+    before it lands is not checked against the profile. feet[k] = (x, z) of the stance foot at the start of step k. Returns
     (steps, status, reason, final state).
     """
     nc, nw, n_inputs = consts.shape[0], w_base.shape[0], u_base.shape[0]
@@ -649,7 +653,9 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, w_b
         d = _terrain_height(edges, heights, linear, xs + length) - zs
         status, reason = STEP, 0
         d_prev, r_prev = np.nan, np.nan
-        for attempt in range(8):
+        d_pos, d_neg = np.nan, np.nan  # landing heights whose mismatch was positive / negative (a bracket)
+        tries = 40 if linear else 8
+        for attempt in range(tries):
             p[:nc] = consts
             _policy_into(p, nc, x, x_star, u_star, K, lo, hi, input_index, u_base)
             p[nc + n_inputs:nc + n_inputs + nw] = w_base
@@ -660,12 +666,21 @@ def bout_terrain(x0, consts, x_star, u_star, K, lo, hi, input_index, u_base, w_b
             r = _terrain_height(edges, heights, linear, xs + records[k, 1]) - zs - d  # landed minus assumed
             if abs(r) <= 1e-9:
                 break
-            if attempt == 7:
-                status, reason = FALL, NG + N_STRIKE_CHECKS
+            if attempt == tries - 1:  # on an edge (hit_riser), or no landing found on a linear profile
+                status, reason = FALL, NG + N_STRIKE_CHECKS + (1 if linear else 0)
                 break
             d_next = d + r
-            if linear and attempt > 0 and r != r_prev:
-                d_next = d - r * (d - d_prev) / (r - r_prev)  # secant on the landing mismatch
+            if linear:
+                if r > 0.0:
+                    d_pos = d
+                else:
+                    d_neg = d
+                if attempt > 0 and r != r_prev:
+                    d_next = d - r * (d - d_prev) / (r - r_prev)  # secant on the landing mismatch
+                if not (np.isnan(d_pos) or np.isnan(d_neg)):
+                    a, b = min(d_pos, d_neg), max(d_pos, d_neg)
+                    if not (a < d_next < b):
+                        d_next = 0.5 * (a + b)  # the secant left the bracket: bisect it
             d_prev, r_prev = d, r
             d = d_next
         if status != STEP:
