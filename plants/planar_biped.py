@@ -15,7 +15,8 @@ measures it clockwise from the horizontal; only ``tau`` matters), ``tau = (theta
 theta_min) / (theta_max - theta_min)``, where ``theta_min`` and ``theta_max`` (the phase at
 the start and the end of the designed step: they set its length) are inputs of the gait
 like the Bezier coefficients. Virtual constraints ``y = H0 q - h_d(tau)`` with
-``h_d`` Bezier polynomials of degree M (held at their end values outside tau in [0, 1]),
+``h_d`` Bezier polynomials of degree M (held at their end values past tau = 1; before
+tau = 0 the polynomial re-fitted at the step's start is followed),
 coefficients ``alpha`` (4 x (M + 1)); ``alpha[:, 0:2]``
 are recomputed at the start of every step so that y = 0 and ydot = 0 right after impact,
 the rest (``beta``, 4 x (M - 1)) and the phase range are the once-per-step inputs the gait
