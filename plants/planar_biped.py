@@ -227,11 +227,13 @@ def guards(q, v, points, p, g):
     # the stance foot (the HZD switching surface: swing foot height = d with the foot in front).
     # Behind the stance foot the swing foot is over the ground it left and the stance foot's,
     # not over the landing ground: after a step down it starts above the stance foot, so a
-    # step up that follows (d >= its starting height) is no landing there. A foot that is
-    # still below d when it passes the stance foot crosses zero there: a strike short of
-    # min_strike_distance, i.e. it scuffed (into the riser). A guard that starts non-positive
-    # is armed once it is positive.
-    g[0] = foot_z - _ground(p) if foot_x > 0.0 else 1.0
+    # step up that follows (d >= its starting height) is no landing there. Behind, the guard
+    # is raised by the foot's distance behind the stance foot (continuous: a guard that jumps
+    # is seen or missed depending on where the integrator's steps end, and the engines would
+    # disagree), so a foot that is still below d as it reaches the stance foot crosses zero
+    # there: a strike short of min_strike_distance, i.e. it scuffed (into the riser). A guard
+    # that starts non-positive is armed once it is positive.
+    g[0] = foot_z - _ground(p) + max(0.0, -foot_x)
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
     g[2] = points[1, 2] - p[5]  # hip height above the fall threshold
 

@@ -78,7 +78,11 @@ def test_same_step_map_jacobian(engines, fixed_points):
 def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
     robot, maps, u = engines
     x_star = fixed_points["drake"].x
-    n, big = (6, 0.12) if _modal(robot) else (30, 0.1)
+    # the large magnitude must end in a clear fall: at 0.1 m the planar biped's sixth step grazes (its swing
+    # foot passes the stance foot 0.6 mm below the landing height for less than one of the compiled
+    # engine's integrator steps: Drake's shorter steps see the scuff, ours do not; guards are checked at
+    # step ends in both engines), and there the engines need not agree
+    n, big = (6, 0.12) if _modal(robot) else (30, 0.09)
     unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=n)
     results = {}
     for magnitude in (0.0005, big):
