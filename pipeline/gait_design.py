@@ -401,6 +401,7 @@ def _solution(problem: GaitProblem, zs: np.ndarray, status: str, solved: bool | 
         f"violation {viol:.2e}, |P(x0) - x0| {periodicity:.1e}, {problem.evaluations} simulated steps in {sol.seconds:.1f} s")
     return sol
 
+
 _SNOPT_INFO = {1: "optimality conditions satisfied", 3: "requested accuracy could not be achieved",
                13: "nonlinear infeasibilities minimized", 31: "iteration limit reached", 32: "major iteration limit reached",
                41: "current point cannot be improved", 42: "singular basis", 43: "cannot satisfy the general constraints",

@@ -120,7 +120,7 @@ def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
     sol = solve_gait(problem, np.array(s.controller.nominal), step_map.robot.x_guess(), log.info)
     m = sol.metrics
     table = pd.DataFrame(sol.constraints)
-    summary = {"robust": g.robust, "optimized": g.optimize, "u": sol.u.tolist(), "phase_range": sol.u[-2:].tolist(), "x0": sol.x0.tolist(),
+    summary = {"robust": g.robust, "optimized": g.optimize, "u": sol.u.tolist(), "x0": sol.x0.tolist(),
                "inputs": list(s.controller.inputs),
                "theta_dot_pre_impact": sol.theta_dot, "periodicity_residual": sol.periodicity,
                "cost": sol.cost, "J0_J_per_m": sol.J0, "max_violation": sol.max_violation, "status": sol.status,

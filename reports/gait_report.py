@@ -219,7 +219,7 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                          "simulated steps": g["simulated_steps"],
                          "optimizer time (s)": g["optimizer_seconds"], "period (s)": g["period_s"],
                          "speed (m/s)": g["speed_mps"], "step length (m)": g["step_length_m"],
-                         "phase range theta_min, theta_max (rad)": g["phase_range"],
+                         "phase range theta_min, theta_max (rad)": g["u"][-2:],
                          "solver": g["solver"]}], source(gd)))
     parts.append("<h3>Constraints at the solution</h3>")
     parts.append("<p class='note'>Path constraints are imposed at tau = 0 and at the midpoints of equal phase cells "
