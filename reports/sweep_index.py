@@ -104,6 +104,7 @@ def run_results(run) -> dict[str, Any]:
             "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
+            "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
         }
     return {**extra,
         "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
@@ -113,6 +114,17 @@ def run_results(run) -> dict[str, Any]:
         "period_s": lc["period_s"], "speed_mps": lc["speed_mps"], "n_steps": ev["n_steps"],
         "artifacts": {name: art.key for name, art in arts.items()},
     }
+
+
+def fall_beyond_tolerance(bouts) -> list[str]:
+    """Per pattern, how the bout at the smallest magnitude found to fail ended ("reason, step n"): what
+    limits the tolerance (a balance fall, or e.g. a swing foot that cannot clear a higher patch)."""
+    failed = bouts[~bouts["survived"].astype(bool)]
+    out = []
+    for pattern, g in failed.groupby("pattern", sort=True):
+        r = g.sort_values("magnitude").iloc[0]
+        out.append(f"{r['reason'] or r['outcome']}, in step {int(r['steps']) + 1}")
+    return out
 
 
 def read_summaries(sweep_dir: str | os.PathLike) -> list[tuple[Path, dict]]:

@@ -187,6 +187,7 @@ def sweep_tables(jobs: list[dict]) -> str:
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
             "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
             "CMA-ES generations": w["generations"] or "-",
+            "fall just beyond ours": "; ".join(w.get("fall_beyond") or []) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
                 f"{w['wall_s'][k]:.1f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
@@ -222,7 +223,10 @@ def sweep_tables(jobs: list[dict]) -> str:
               f"{LEG_M} m leg, hip to sole (the range of the patch heights). LQR ours: the LQR gain's tolerance on the same "
               "random pattern (CMA-ES generation 0 when CMA-ES ran). Decided at: the Poincare section the inputs are "
               "decided at (strike: just before the heel strike's impact); the study decides push-off and ankle roll just "
-              "after heel strike, the others at mid-stance.</p>")
+              "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
+              "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; a "
+              "swing foot that did not clear the ground is the landing patch too high for the swing sole to rise above, "
+              "not a loss of balance.</p>")
 
 
 def _energy_section(art, table, figure, source) -> str:
