@@ -63,6 +63,8 @@ class Probe:
     largest m survived for n_steps, as for the random disturbances.
 
     step_down: one step down of m at the first footfall (the ground stays there);
+    step_up: one step up of m at the first footfall (the ground stays there): on the walker, the
+    largest patch its swing sole can rise above, where the clearance rule rather than balance decides;
     steps_down: every footfall m lower than the last (a staircase, an approximate downhill slope);
     single_impulse: one lateral impulse of m on the first step, none after.
     """
@@ -85,6 +87,7 @@ class Probe:
 
 
 DISTURBANCES.add("step_down")(Probe("step_down", "ground_height", "m", (-1.0,)))
+DISTURBANCES.add("step_up")(Probe("step_up", "ground_height", "m", (1.0,)))
 DISTURBANCES.add("steps_down")(Probe("steps_down", "ground_height", "m", (-1.0,), repeat=True))
 DISTURBANCES.add("single_impulse")(Probe("single_impulse", "lateral_impulse", "N s", (1.0,)))
 

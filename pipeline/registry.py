@@ -27,3 +27,6 @@ DESIGNS.add("regression_cmaes")(DesignMethod("regression_cmaes", ("lqr", "regres
 # Virtual-constraint gaits (the planar biped study): the gait is the design, evaluated on terrains.
 for _name in ("hzd_nominal", "hzd_robust_scaled", "hzd_robust_unscaled", "hzd_given"):
     DESIGNS.add(_name)(DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), gait=True))
+
+# The disturbances register themselves where they are defined; importing the registry fills it.
+from . import disturbances as _disturbances  # noqa: E402,F401

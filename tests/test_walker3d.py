@@ -493,10 +493,12 @@ def test_probes_are_deterministic_and_scaled():
     from pipeline.registry import DISTURBANCES
 
     down, stairs, push = DISTURBANCES["step_down"], DISTURBANCES["steps_down"], DISTURBANCES["single_impulse"]
+    up = DISTURBANCES["step_up"]
     assert list(down.sequence(down.unit_pattern(0, 3, 4), 0.02)) == [-0.02, 0.0, 0.0, 0.0]
+    assert list(up.sequence(up.unit_pattern(0, 3, 4), 0.02)) == [0.02, 0.0, 0.0, 0.0]
     assert list(stairs.sequence(stairs.unit_pattern(5, 0, 3), 0.01)) == [-0.01, -0.01, -0.01]
     assert list(push.sequence(push.unit_pattern(0, 0, 3), 4.0)) == [4.0, 0.0, 0.0]
-    assert (down.channel, stairs.channel, push.channel) == ("ground_height", "ground_height", "lateral_impulse")
+    assert (down.channel, up.channel, stairs.channel, push.channel) == ("ground_height",) * 3 + ("lateral_impulse",)
 
 
 def test_linear_analyses_and_bout_length_convergence(tmp_path):
