@@ -39,7 +39,7 @@ from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 3}
+STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 4}
 
 
 @dataclass(frozen=True)
@@ -208,33 +208,49 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
 
 
 def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame, dict]:
+    """J0 on the periodic orbit of each constant step change (every footfall ``change`` higher).
+
+    The orbit is followed from the flat one by continuation in the step change (Newton at every
+    ``efficiency_increment``, each from the last orbit), so it is found whether or not the gait can
+    walk onto it from flat ground; it is stable when its largest Floquet multiplier is below 1. Whether
+    30 steps on the staircase from the flat orbit stay up is recorded beside it (``walks_onto_it``).
+    """
     u = np.array(lc.summary["u"])
     x_star = lc.table["x_star"].to_numpy(float)
-    c = s.limit_cycle
+    c, inc = s.limit_cycle, s.evaluation.terrain.efficiency_increment
     rows = []
     for change in s.evaluation.terrain.efficiency_changes:
         w = np.array([change])
         row = {"step_change_m": change, "J0_J_per_m": np.nan, "stable": False, "max_floquet": np.nan, "speed_mps": np.nan,
-               "note": ""}
+               "walks_onto_it": False, "x_orbit": None, "note": ""}
+        x = x_star.copy()
+        for _ in range(30):
+            x, info = step_map.step(x, u, w)
+            if info.outcome is not Outcome.STEP:
+                row["note"] = f"walking onto it from flat ground: {info.reason}; "
+                break
+        else:
+            row["walks_onto_it"] = True
+        n = max(1, int(np.ceil(abs(change) / inc - 1e-9)))
+        x, reached = x_star.copy(), 0.0
         try:
-            # walk onto the constant-change orbit first (Newton then starts inside its basin)
-            x = x_star.copy()
-            for _ in range(30):
-                x, info = step_map.step(x, u, w)
-                if info.outcome is not Outcome.STEP:
-                    raise LimitCycleError(f"fell walking onto it: {info.reason}")
-            fp = fixed_point(step_map, x, u, w, c.tolerance, c.max_iterations, c.fd_step)
+            for level in np.linspace(0.0, change, n + 1)[1:]:
+                fp = fixed_point(step_map, x, u, np.array([level]), c.tolerance, c.max_iterations, c.fd_step)
+                x, reached = fp.x, level
             A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, c.fd_step)
             rho = float(np.max(np.abs(np.linalg.eigvals(A))))
             i = fp.info
             row.update(J0_J_per_m=sum(i.positive_work.values()) / i.step_length, stable=rho < 1.0, max_floquet=rho,
-                       speed_mps=i.speed, note="" if rho < 1.0 else "periodic but unstable")
+                       speed_mps=i.speed, x_orbit=fp.x.tolist())
+            row["note"] += "" if rho < 1.0 else "periodic but unstable"
         except LimitCycleError as err:
-            row["note"] = f"unstable: {err}"[:200]
+            row["note"] += (f"no periodic orbit found beyond {reached:+.3f} m per step: {err}")[:200]
+        row["note"] = row["note"].rstrip("; ")
         rows.append(row)
-        log.info("efficiency at %+.3f m per step: %s", change,
-                 f"J0 {row['J0_J_per_m']:.2f} J/m" if row["stable"] else row["note"] or "unstable")
-    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes)}
+        log.info("efficiency at %+.3f m per step: %s%s", change,
+                 f"J0 {row['J0_J_per_m']:.2f} J/m" if row["stable"] else row["note"] or "unstable",
+                 "" if row["walks_onto_it"] or not row["stable"] else f" ({row['note']})")
+    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes), "increment_m": inc}
 
 
 def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:

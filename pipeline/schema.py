@@ -133,6 +133,8 @@ class TerrainEvaluationConfig:
     max_interval: float = param(0.75, "m", Interval(0, None, "neither"), "sloped: longest interval between changes")
     seed: int = param(0, "", Interval(0, None), "terrain i of a type is the same for every gait and every n_terrains")
     efficiency_changes: list[float] = param([0.03, 0.02, 0.0, -0.02, -0.04], "m", None, "constant step change per step of the efficiency table")
+    efficiency_increment: float = param(0.005, "m", Interval(0, None, "neither"), "continuation step: the orbit of each step "
+                                        "change is followed from the flat one by Newton at every increment")
     replay_csv: str | None = param(None, "", None, "a lab course to replay (x, height_change or height_change only; pipeline/terrain.py)")
     engine_tolerance: float | None = param(None, "", Interval(0, None, "neither"), "the trials' engine tolerance (null: engine.settings')")
 

@@ -202,13 +202,18 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
         erows.append({"step change (m)": r.step_change_m, f"{gait} (ours)": ours if ours is not None else "unstable",
                       f"{gait} (study)": "unstable" if theirs is None else theirs,
                       "ours / study": _ratio(ours, theirs if isinstance(theirs, float) else None),
-                      "max |Floquet|": r.max_floquet, "speed (m/s)": r.speed_mps, "note": r.note or ""})
+                      "max |Floquet|": r.max_floquet, "speed (m/s)": r.speed_mps,
+                      "walks onto it from flat ground": ("yes" if r.walks_onto_it else "no") if hasattr(r, "walks_onto_it") else "-",
+                      "note": r.note or ""})
     parts.append(table(erows, source(ef)))
     parts.append("<p class='note'>J0 here is the positive joint work per step over the step length (motor torque times "
                  "motor speed equals joint torque times joint speed; negative work is not recovered). The study's J0 "
                  "integrates &lt;motor torque, motor speed&gt;; its model is MARLO's, ours a MARLO-like five-link biped "
                  "with chosen segment masses and inertias (conf/robot/planar_biped.yaml), so absolute values differ; "
-                 "the comparison that carries over is between gaits.</p>")
+                 "the comparison that carries over is between gaits. Each orbit is followed from the flat one by "
+                 "continuation in the step change (Newton every evaluation.terrain.efficiency_increment) and is stable when "
+                 "its largest Floquet multiplier is below 1; 'walks onto it': 30 steps up (or down) the staircase from the "
+                 "flat orbit stay up. 'unstable': no stable periodic orbit at that change.</p>")
 
     # ---- design
     g = gd.summary

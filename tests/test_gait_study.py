@@ -200,6 +200,33 @@ def test_the_given_gait_is_reported_not_optimized(sm):
     assert sol.J0 == pytest.approx(problem.vector(z0)[0])
 
 
+def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
+    """The efficiency table's orbits: continuation from the flat orbit in the step change; each row's
+    orbit is a fixed point of the step map on that staircase, with the J0 of that step."""
+    import pandas as pd
+
+    from pipeline.gait_stages import stage_efficiency
+    from pipeline.limit_cycle import fixed_point
+    from pipeline.schema import validate
+    from pipeline.store import Artifact
+
+    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_given", "evaluation=terrain",
+                              "evaluation.terrain.efficiency_changes=[0.015,0.0]", "evaluation.terrain.efficiency_increment=0.01"]))
+    fp = fixed_point(sm, ROBOT.x_guess(), U_GAIT, np.zeros(1), 1e-10, 30, 1e-6)
+    lc = Artifact("limit_cycle", "test", pd.DataFrame({"x_star": fp.x}), {"u": list(U_GAIT)}, {}, {}, {}, None)
+    table, summary = stage_efficiency(sm, study, lc)
+    assert list(table["step_change_m"]) == [0.015, 0.0] and summary["increment_m"] == 0.01
+    for row in table.itertuples():
+        assert row.stable and row.max_floquet < 1.0 and row.walks_onto_it
+        x = np.asarray(row.x_orbit)
+        x1, info = sm.step(x, U_GAIT, [row.step_change_m])
+        assert info.ok and np.max(np.abs(x1 - x)) < 1e-8
+        assert row.J0_J_per_m == pytest.approx(sum(info.positive_work.values()) / info.step_length, rel=1e-6)
+    flat, up = table.iloc[1], table.iloc[0]
+    np.testing.assert_allclose(flat.x_orbit, fp.x, atol=1e-8)
+    assert up.J0_J_per_m > flat.J0_J_per_m  # climbing costs work
+
+
 def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     """Every stage of a gait study on tiny budgets; the report has both of the study's tables; a rerun
     reads every stage from the store."""

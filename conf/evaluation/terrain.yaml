@@ -15,5 +15,6 @@ terrain:
   max_interval: 0.75        # m (sloped)
   seed: 0
   efficiency_changes: [0.03, 0.02, 0.0, -0.02, -0.04]   # m per step
+  efficiency_increment: 0.005  # m: each change's orbit is followed from the flat one by Newton at every 0.5 cm (chosen)
   replay_csv: null          # e.g. conf/terrain/lab_course.csv
   engine_tolerance: null    # the trials' engine tolerance (null: the engine's own)
