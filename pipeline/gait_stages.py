@@ -207,50 +207,69 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
     return table, summary
 
 
+def follow_orbit(step_map, x_flat: np.ndarray, u: np.ndarray, change: float, increment: float, tolerance: float,
+                 max_iterations: int, fd_step: float):
+    """The periodic orbit of a constant step change (every footfall ``change`` higher), followed from the
+    flat ground's orbit ``x_flat`` by Newton at every ``increment`` of the change, each from the last
+    orbit (natural-parameter continuation). LimitCycleError says the last change reached."""
+    n = max(1, int(np.ceil(abs(change) / increment - 1e-9)))
+    x, reached = np.asarray(x_flat, float).copy(), 0.0
+    for level in np.linspace(0.0, change, n + 1)[1:]:
+        try:
+            fp = fixed_point(step_map, x, u, np.array([level]), tolerance, max_iterations, fd_step)
+        except LimitCycleError as err:
+            raise LimitCycleError(f"no periodic orbit found beyond {reached:+.4f} m per step (at {level:+.4f}: {err})") from err
+        x, reached = fp.x, level
+    return fp
+
+
 def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame, dict]:
     """J0 on the periodic orbit of each constant step change (every footfall ``change`` higher).
 
-    The orbit is followed from the flat one by continuation in the step change (Newton at every
-    ``efficiency_increment``, each from the last orbit), so it is found whether or not the gait can
-    walk onto it from flat ground; it is stable when its largest Floquet multiplier is below 1. Whether
-    30 steps on the staircase from the flat orbit stay up is recorded beside it (``walks_onto_it``).
+    The orbit is looked for two ways: Newton from where 30 steps up (or down) the staircase from the
+    flat orbit end, when they stay up; else by continuation in the step change from the flat orbit
+    (Newton at every ``efficiency_increment``, each from the last orbit), so an orbit is found whether
+    or not the gait can walk onto it. It is stable when its largest Floquet multiplier is below 1.
     """
     u = np.array(lc.summary["u"])
     x_star = lc.table["x_star"].to_numpy(float)
-    c, inc = s.limit_cycle, s.evaluation.terrain.efficiency_increment
+    c, inc, tol = s.limit_cycle, s.evaluation.terrain.efficiency_increment, s.evaluation.terrain.efficiency_tolerance
     rows = []
     for change in s.evaluation.terrain.efficiency_changes:
         w = np.array([change])
         row = {"step_change_m": change, "J0_J_per_m": np.nan, "stable": False, "max_floquet": np.nan, "speed_mps": np.nan,
-               "walks_onto_it": False, "x_orbit": None, "note": ""}
+               "walks_onto_it": False, "found_by": "", "x_orbit": None, "note": ""}
+        notes, fp = [], None
         x = x_star.copy()
         for _ in range(30):
             x, info = step_map.step(x, u, w)
             if info.outcome is not Outcome.STEP:
-                row["note"] = f"walking onto it from flat ground: {info.reason}; "
+                notes.append(f"walking onto it from flat ground: {info.reason}")
                 break
         else:
             row["walks_onto_it"] = True
-        n = max(1, int(np.ceil(abs(change) / inc - 1e-9)))
-        x, reached = x_star.copy(), 0.0
-        try:
-            for level in np.linspace(0.0, change, n + 1)[1:]:
-                fp = fixed_point(step_map, x, u, np.array([level]), c.tolerance, c.max_iterations, c.fd_step)
-                x, reached = fp.x, level
+            try:
+                fp, row["found_by"] = fixed_point(step_map, x, u, w, tol, c.max_iterations, c.fd_step), "walking onto it"
+            except LimitCycleError as err:
+                notes.append(f"Newton from the state walked to: {err}")
+        if fp is None:
+            try:
+                fp, row["found_by"] = follow_orbit(step_map, x_star, u, change, inc, tol, c.max_iterations, c.fd_step), "continuation"
+            except LimitCycleError as err:
+                notes.append(f"continuation: {err}")
+        if fp is not None:
             A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, c.fd_step)
             rho = float(np.max(np.abs(np.linalg.eigvals(A))))
             i = fp.info
             row.update(J0_J_per_m=sum(i.positive_work.values()) / i.step_length, stable=rho < 1.0, max_floquet=rho,
                        speed_mps=i.speed, x_orbit=fp.x.tolist())
-            row["note"] += "" if rho < 1.0 else "periodic but unstable"
-        except LimitCycleError as err:
-            row["note"] += (f"no periodic orbit found beyond {reached:+.3f} m per step: {err}")[:200]
-        row["note"] = row["note"].rstrip("; ")
+            if rho >= 1.0:
+                notes.append("periodic but unstable")
+        row["note"] = "; ".join(n[:160] for n in notes)
         rows.append(row)
-        log.info("efficiency at %+.3f m per step: %s%s", change,
-                 f"J0 {row['J0_J_per_m']:.2f} J/m" if row["stable"] else row["note"] or "unstable",
-                 "" if row["walks_onto_it"] or not row["stable"] else f" ({row['note']})")
-    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes), "increment_m": inc}
+        log.info("efficiency at %+.3f m per step: %s", change,
+                 f"J0 {row['J0_J_per_m']:.2f} J/m (found by {row['found_by']})" if row["stable"] else row["note"] or "unstable")
+    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes), "increment_m": inc, "tolerance": tol}
 
 
 def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:

@@ -135,6 +135,8 @@ class TerrainEvaluationConfig:
     efficiency_changes: list[float] = param([0.03, 0.02, 0.0, -0.02, -0.04], "m", None, "constant step change per step of the efficiency table")
     efficiency_increment: float = param(0.005, "m", Interval(0, None, "neither"), "continuation step: the orbit of each step "
                                         "change is followed from the flat one by Newton at every increment")
+    efficiency_tolerance: float = param(1e-8, "", Interval(0, None, "neither"), "|P(x) - x| accepted for an orbit of the "
+                                        "efficiency table (the step map's own noise on a staircase is about 1e-9 at 1e-10)")
     replay_csv: str | None = param(None, "", None, "a lab course to replay (x, height_change or height_change only; pipeline/terrain.py)")
     engine_tolerance: float | None = param(None, "", Interval(0, None, "neither"), "the trials' engine tolerance (null: engine.settings')")
 

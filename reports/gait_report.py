@@ -204,16 +204,17 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                       "ours / study": _ratio(ours, theirs if isinstance(theirs, float) else None),
                       "max |Floquet|": r.max_floquet, "speed (m/s)": r.speed_mps,
                       "walks onto it from flat ground": ("yes" if r.walks_onto_it else "no") if hasattr(r, "walks_onto_it") else "-",
+                      "orbit found by": getattr(r, "found_by", "") or "-",
                       "note": r.note or ""})
     parts.append(table(erows, source(ef)))
     parts.append("<p class='note'>J0 here is the positive joint work per step over the step length (motor torque times "
                  "motor speed equals joint torque times joint speed; negative work is not recovered). The study's J0 "
                  "integrates &lt;motor torque, motor speed&gt;; its model is MARLO's, ours a MARLO-like five-link biped "
                  "with chosen segment masses and inertias (conf/robot/planar_biped.yaml), so absolute values differ; "
-                 "the comparison that carries over is between gaits. Each orbit is followed from the flat one by "
-                 "continuation in the step change (Newton every evaluation.terrain.efficiency_increment) and is stable when "
+                 "the comparison that carries over is between gaits. An orbit is stable when "
                  "its largest Floquet multiplier is below 1; 'walks onto it': 30 steps up (or down) the staircase from the "
-                 "flat orbit stay up. 'unstable': no stable periodic orbit at that change.</p>")
+                 "flat orbit stay up, and Newton starts from where they end; otherwise the orbit is followed from the flat "
+                 "one by continuation. 'unstable': no stable periodic orbit found at that change.</p>")
 
     # ---- design
     g = gd.summary

@@ -205,8 +205,8 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     orbit is a fixed point of the step map on that staircase, with the J0 of that step."""
     import pandas as pd
 
-    from pipeline.gait_stages import stage_efficiency
-    from pipeline.limit_cycle import fixed_point
+    from pipeline.gait_stages import follow_orbit, stage_efficiency
+    from pipeline.limit_cycle import LimitCycleError, fixed_point
     from pipeline.schema import validate
     from pipeline.store import Artifact
 
@@ -217,7 +217,7 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     table, summary = stage_efficiency(sm, study, lc)
     assert list(table["step_change_m"]) == [0.015, 0.0] and summary["increment_m"] == 0.01
     for row in table.itertuples():
-        assert row.stable and row.max_floquet < 1.0 and row.walks_onto_it
+        assert row.stable and row.max_floquet < 1.0 and row.walks_onto_it and row.found_by == "walking onto it"
         x = np.asarray(row.x_orbit)
         x1, info = sm.step(x, U_GAIT, [row.step_change_m])
         assert info.ok and np.max(np.abs(x1 - x)) < 1e-8
@@ -225,6 +225,11 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     flat, up = table.iloc[1], table.iloc[0]
     np.testing.assert_allclose(flat.x_orbit, fp.x, atol=1e-8)
     assert up.J0_J_per_m > flat.J0_J_per_m  # climbing costs work
+    # continuation from the flat orbit in steps of 0.5 cm reaches the same orbit
+    cont = follow_orbit(sm, fp.x, U_GAIT, 0.015, 0.005, 1e-8, 20, 1e-6)
+    np.testing.assert_allclose(cont.x, up.x_orbit, atol=1e-6)
+    with pytest.raises(LimitCycleError, match=r"beyond \+0\.0[0-9]+ m per step"):  # the starting gait scuffs on 10 cm stairs
+        follow_orbit(sm, fp.x, U_GAIT, 0.1, 0.05, 1e-8, 20, 1e-6)
 
 
 def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):

@@ -16,5 +16,6 @@ terrain:
   seed: 0
   efficiency_changes: [0.03, 0.02, 0.0, -0.02, -0.04]   # m per step
   efficiency_increment: 0.005  # m: each change's orbit is followed from the flat one by Newton at every 0.5 cm (chosen)
+  efficiency_tolerance: 1.0e-8  # |P(x) - x| of an orbit there (chosen: Newton stalls near 2e-9 on the starting gait's -4 cm orbit)
   replay_csv: null          # e.g. conf/terrain/lab_course.csv
   engine_tolerance: null    # the trials' engine tolerance (null: the engine's own)
