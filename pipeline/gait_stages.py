@@ -39,7 +39,7 @@ from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 4}
+STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 5}
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ def stage_configs(s: StudyConfig) -> dict:
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     t = asdict(s.evaluation.terrain)
-    eff = t.pop("efficiency_changes")
+    eff = {k: t.pop(k) for k in ("efficiency_changes", "efficiency_increment", "efficiency_tolerance")}
     t["replay_digest"] = _file_digest(t["replay_csv"])
     # The design runs on its own law (input-output linearization) whatever robot.params.law says:
     # the evaluation law enters from the limit cycle on, so gaits are shared between laws.
@@ -111,7 +111,7 @@ def stage_configs(s: StudyConfig) -> dict:
     return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
             "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), "law": s.robot_params.law},
             "terrain_evaluation": {"terrain": t},
-            "efficiency": {"efficiency_changes": eff, "limit_cycle": asdict(s.limit_cycle)}}
+            "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)}}
 
 
 def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
