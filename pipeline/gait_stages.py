@@ -15,7 +15,9 @@ the study's PD law by default) keeps the outputs on the virtual constraints with
   from the fixed point until ``max_steps`` or a fall, the fall's reason, the statistics of
   the spec's table; trials run in parallel worker processes (``executor.workers``).
 - ``efficiency``: J0 (positive joint work per distance) on the periodic orbit under a
-  constant step change every step, or "unstable".
+  constant step change every step (found from the state 30 steps onto the staircase reach, or
+  by continuation from the flat orbit), stable or not by its Floquet multipliers, or "unstable"
+  where none is found.
 """
 from __future__ import annotations
 
