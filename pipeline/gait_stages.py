@@ -267,7 +267,7 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
                        speed_mps=i.speed, x_orbit=fp.x.tolist())
             if rho >= 1.0:
                 notes.append("periodic but unstable")
-        row["note"] = "; ".join(n[:160] for n in notes)
+        row["note"] = "; ".join(n[:200] for n in notes)
         rows.append(row)
         log.info("efficiency at %+.3f m per step: %s", change,
                  f"J0 {row['J0_J_per_m']:.2f} J/m (found by {row['found_by']})" if row["stable"] else row["note"] or "unstable")

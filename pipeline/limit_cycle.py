@@ -24,7 +24,7 @@ class FixedPoint:
 def _step_ok(step_map: StepMap, x, u, w) -> tuple[np.ndarray, StepInfo]:
     x1, info = step_map.step(x, u, w)
     if not info.ok:
-        raise LimitCycleError(f"the step map did not take a step from x = {np.array2string(x, precision=6)}: {info.outcome.value} ({info.reason})")
+        raise LimitCycleError(f"the step map did not take a step ({info.outcome.value}: {info.reason}) from x = {np.array2string(x, precision=6)}")
     return x1, info
 
 
