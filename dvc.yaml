@@ -35,6 +35,18 @@ stages:
     outs:
       - results/planar_biped:
           cache: false
+  planar_biped_no_retraction:
+    # the same three gaits designed without the swing-leg retraction constraints (a measured variant:
+    # README, "Planar biped: the gait study"); the sweep index holds the tables beside the study's
+    cmd: python -m pipeline -m "+experiment=[planar_biped_gaits,planar_biped_no_retraction]" executor.workers=2 store=results/planar_biped_no_retraction/artifacts hydra.sweep.dir=results/planar_biped_no_retraction/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/planar_biped_no_retraction:
+          cache: false
   walker3d_lqr:
     # the 3-D walker's five once-per-step families by LQR, both disturbances, both speeds (20 jobs);
     # the sweep index holds the table beside the study's and the bar chart
