@@ -92,6 +92,20 @@ def _type_ok(value: Any, tp: Any) -> bool:
     return isinstance(value, tp) if isinstance(tp, type) else True
 
 
+def _as_declared(value: Any, tp: Any) -> Any:
+    """An int given for a float field (``-90`` on the command line, ``-90.0`` in a YAML) as a float, in lists
+    too: the same config then gives the same artifact key however its numbers were written."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return _as_declared(value, args[0]) if len(args) == 1 else value
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if typing.get_origin(tp) in (list, tuple, Sequence) and isinstance(value, Sequence) and not isinstance(value, str):
+        args = typing.get_args(tp)
+        return [_as_declared(v, args[0]) for v in value] if args else list(value)
+    return value
+
+
 def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 
@@ -135,6 +149,7 @@ def from_mapping(cls: type, data: Mapping[str, Any], path: str) -> Any:
                         near = f" Did you mean {m[0]!r}?" if m else ""
                     unit = f" {f.metadata['unit']}" if f.metadata.get("unit") else ""
                     raise ConfigError(f"'{key}' must be {check}{unit}, got {item!r}.{near}")
+        value = _as_declared(value, tp)
         kwargs[name] = list(value) if isinstance(value, Sequence) and not isinstance(value, str) else value
     return cls(**kwargs)
 

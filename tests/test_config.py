@@ -161,8 +161,20 @@ def test_every_yaml_is_listed_in_the_conf_tree():
     (["robot=walker3d", "design=regression_cmaes"], "must list its 'controller.sensors'"),
     (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
      "must name section states"),
-    (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, steps_down"),
+    (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down"),
 ])
 def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(overrides))
+
+
+def test_a_number_written_as_int_or_float_gives_the_same_config():
+    """-90 on the command line and -90.0 in a YAML are one value of a float field, so one artifact key."""
+    from pipeline.gait_stages import stage_configs
+
+    base = ["+experiment=planar_biped_gaits", "design=hzd_robust_scaled"]
+    a = validate(compose(base + ["design.gait.min_retraction=-90", "design.gait.robust_heights=[1,-1]"]))
+    b = validate(compose(base + ["design.gait.min_retraction=-90.0", "design.gait.robust_heights=[1.0,-1.0]"]))
+    assert type(a.design.gait.min_retraction) is float and all(type(h) is float for h in a.design.gait.robust_heights)
+    assert stage_configs(a) == stage_configs(b)
+    assert type(validate(compose(["design=cmaes", "design.cmaes.population=6"])).design.cmaes.population) is int
