@@ -63,8 +63,7 @@ class Probe:
     largest m survived for n_steps, as for the random disturbances.
 
     step_down: one step down of m at the first footfall (the ground stays there);
-    step_up: one step up of m at the first footfall (the ground stays there): on the walker, the
-    largest patch its swing sole can rise above, where the clearance rule rather than balance decides;
+    step_up: one step up of m at the first footfall (the ground stays there);
     steps_down: every footfall m lower than the last (a staircase, an approximate downhill slope);
     single_impulse: one lateral impulse of m on the first step, none after.
     """

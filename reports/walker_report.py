@@ -224,9 +224,9 @@ def sweep_tables(jobs: list[dict]) -> str:
               "random pattern (CMA-ES generation 0 when CMA-ES ran). Decided at: the Poincare section the inputs are "
               "decided at (strike: just before the heel strike's impact); the study decides push-off and ankle roll just "
               "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
-              "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; a "
-              "swing foot that did not clear the ground is the landing patch too high for the swing sole to rise above, "
-              "not a loss of balance.</p>")
+              "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; 'swing "
+              "foot did not clear the ground': the swing leg ended its swing before its sole rose above the landing patch "
+              "(the study's push-off controller failed this way at its largest disturbances).</p>")
 
 
 def _energy_section(art, table, figure, source) -> str:

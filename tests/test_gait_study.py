@@ -201,8 +201,9 @@ def test_the_given_gait_is_reported_not_optimized(sm):
 
 
 def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
-    """The efficiency table's orbits: continuation from the flat orbit in the step change; each row's
-    orbit is a fixed point of the step map on that staircase, with the J0 of that step."""
+    """The efficiency table's orbits (Newton from 30 steps onto each staircase; continuation from the flat
+    orbit as the fallback): each row's orbit is a fixed point of the step map on that staircase, with
+    the J0 of that step, and continuation reaches the same orbit."""
     import pandas as pd
 
     from pipeline.gait_stages import follow_orbit, stage_efficiency
