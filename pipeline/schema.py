@@ -16,8 +16,7 @@ from plants import ROBOTS, ConfigError
 from plants.engines import ENGINES
 from plants.params import Interval, Options, from_mapping, param
 
-from . import disturbances as _disturbances  # noqa: F401  (registers the disturbances)
-from .registry import DESIGNS, DISTURBANCES
+from .registry import DESIGNS, DISTURBANCES  # importing the registry registers the disturbances
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -136,7 +135,7 @@ class TerrainEvaluationConfig:
     efficiency_increment: float = param(0.005, "m", Interval(0, None, "neither"), "continuation step: the orbit of each step "
                                         "change is followed from the flat one by Newton at every increment")
     efficiency_tolerance: float = param(1e-8, "", Interval(0, None, "neither"), "|P(x) - x| accepted for an orbit of the "
-                                        "efficiency table (the step map's own noise on a staircase is about 1e-9 at 1e-10)")
+                                        "efficiency table (with 1e-10, Newton stalled at 2e-9 on the starting gait's -4 cm orbit)")
     replay_csv: str | None = param(None, "", None, "a lab course to replay (x, height_change or height_change only; pipeline/terrain.py)")
     engine_tolerance: float | None = param(None, "", Interval(0, None, "neither"), "the trials' engine tolerance (null: engine.settings')")
 

@@ -203,8 +203,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                       f"{gait} (study)": "unstable" if theirs is None else theirs,
                       "ours / study": _ratio(ours, theirs if isinstance(theirs, float) else None),
                       "max |Floquet|": r.max_floquet, "speed (m/s)": r.speed_mps,
-                      "walks onto it from flat ground": ("yes" if r.walks_onto_it else "no") if hasattr(r, "walks_onto_it") else "-",
-                      "orbit found by": getattr(r, "found_by", "") or "-",
+                      "walks onto it from flat ground": "yes" if r.walks_onto_it else "no",
+                      "orbit found by": r.found_by or "-",
                       "note": r.note or ""})
     parts.append(table(erows, source(ef)))
     parts.append("<p class='note'>J0 here is the positive joint work per step over the step length (motor torque times "

@@ -118,7 +118,7 @@ def run_results(run) -> dict[str, Any]:
 
 def fall_beyond_tolerance(bouts) -> list[str]:
     """Per pattern, how the bout at the smallest magnitude found to fail ended ("reason, step n"): what
-    limits the tolerance (a balance fall, or e.g. a swing foot that cannot clear a higher patch)."""
+    limits the tolerance (e.g. the centre of pressure leaving the foot, or a swing foot that did not clear)."""
     failed = bouts[~bouts["survived"].astype(bool)]
     out = []
     for pattern, g in failed.groupby("pattern", sort=True):
