@@ -42,11 +42,15 @@ falling gait.
 
 Solved by SNOPT (default) or IPOPT through Drake's MathematicalProgram with central-difference gradients of
 the simulated quantities (cached per z: the cost and the constraints share one
-evaluation).
+evaluation). The 2 n simulations of a gradient are independent and run on ``threads``
+threads (the compiled step map releases the GIL; nine tenths of a gradient's time is in
+it); the result does not depend on how many.
 """
 from __future__ import annotations
 
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,13 +102,15 @@ class GaitProblem:
     (p[2]: law, p[3]: joint torque limit).
     """
 
-    def __init__(self, step_map, cfg, robust: str = "none"):
+    def __init__(self, step_map, cfg, robust: str = "none", threads: int = 1):
         if robust not in ("none", "scaled", "unscaled"):
             raise ValueError(f"robust must be none|scaled|unscaled, not {robust!r}")
         self.sm, self.robot, self.cfg, self.robust = step_map, step_map.robot, cfg, robust
         self.nb, self.nx = len(self.robot.input_names), self.robot.nx
         self.n = self.nb + 1
         self.evaluations = 0
+        self.threads = int(threads)
+        self._count_lock = threading.Lock()
         self._cache: dict[bytes, np.ndarray] = {}
         self._jac_cache: dict[bytes, np.ndarray] = {}
         nq = self.nx // 2
@@ -119,7 +125,8 @@ class GaitProblem:
         return p
 
     def trace(self, x0, u, d: float = 0.0) -> StepTrace:
-        self.evaluations += 1
+        with self._count_lock:
+            self.evaluations += 1
         # no slip / lift-off falls in the design: its friction and normal-force constraints are smooth
         return self.sm.trace(x0, u, [d], dt=self.cfg.sample_interval, p=self.kernel_params(u, d), contact_check=False)
 
@@ -255,19 +262,30 @@ class GaitProblem:
         return self.cfg.robust_weight * cost
 
     def jacobian(self, z: np.ndarray) -> np.ndarray:
+        """Central differences of ``vector`` (the simulated quantities are strongly curved), every
+        column, the pinned phase range's too: SNOPT's path depends on them (zeroed, the Nominal
+        design ended elsewhere: J0 27.42 instead of 27.22 J/m)."""
         key = np.asarray(z, float).tobytes()
         if key in self._jac_cache:
             return self._jac_cache[key]
         z = np.asarray(z, float)
         f0 = self.vector(z)
-        J = np.empty((len(f0), self.n))
-        for i in range(self.n):  # central differences: the simulated quantities are strongly curved
-            h = self.cfg.fd_step * max(1.0, abs(z[i]))
+        hs = self.cfg.fd_step * np.maximum(1.0, np.abs(z))
+        points = []
+        for i in range(self.n):
             e = z.copy()
-            e[i] += h
-            fp = self.vector(e)
-            e[i] -= 2 * h
-            J[:, i] = (fp - self.vector(e)) / (2 * h)
+            e[i] += hs[i]
+            points.append(e.copy())
+            e[i] -= 2 * hs[i]  # (z + h) - 2 h, not z - h: the designs in the store were made so, and an ulp
+            points.append(e)   # in one difference moves SNOPT's path (Nominal: J0 27.227 instead of 27.221 J/m)
+        if self.threads > 1:
+            with ThreadPoolExecutor(self.threads) as pool:
+                values = list(pool.map(self.vector, points))
+        else:
+            values = [self.vector(e) for e in points]
+        J = np.empty((len(f0), self.n))
+        for i in range(self.n):
+            J[:, i] = (values[2 * i] - values[2 * i + 1]) / (2 * hs[i])
         self._jac_cache[key] = J
         return J
 

@@ -118,7 +118,8 @@ def stage_configs(s: StudyConfig) -> dict:
 
 def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
     g = s.design.gait
-    problem = GaitProblem(step_map, g, robust=g.robust)
+    # the gradient's simulations on executor.workers threads (the design does not depend on how many)
+    problem = GaitProblem(step_map, g, robust=g.robust, threads=s.executor.workers)
     sol = solve_gait(problem, np.array(s.controller.nominal), step_map.robot.x_guess(), log.info)
     m = sol.metrics
     table = pd.DataFrame(sol.constraints)

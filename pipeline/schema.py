@@ -164,7 +164,7 @@ class EvaluationConfig:
 @dataclass
 class ExecutorConfig:
     name: str = param("local", "", Options(("local", "dask")), "where a CMA-ES generation is evaluated")
-    workers: int = param(2, "", Interval(1, None), "local: worker processes (1 = in this process)")
+    workers: int = param(2, "", Interval(1, None), "local: worker processes (1 = in this process); a gait design's threads")
     address: str | None = param(None, "", None, "dask: scheduler address; null starts a LocalCluster")
     n_workers: int = param(2, "", Interval(1, None), "dask LocalCluster: worker processes")
     threads_per_worker: int = param(1, "", Interval(1, None), "dask LocalCluster: threads per worker")

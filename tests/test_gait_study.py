@@ -185,6 +185,24 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     assert np.max(np.abs(x1 - sol.x0)) == pytest.approx(sol.periodicity, rel=1e-3, abs=1e-8)
 
 
+def test_the_gradient_on_threads_is_the_gradient_in_sequence(sm):
+    """The robust cost's central differences on two threads: bit for bit the sequential ones (and
+    the simulated-step count), so a design does not depend on executor.workers."""
+    from pipeline.gait_design import GaitProblem
+    from pipeline.schema import validate
+
+    g = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled",
+                          "evaluation=terrain"])).design.gait
+    one, two = GaitProblem(sm, g, robust="scaled", threads=1), GaitProblem(sm, g, robust="scaled", threads=2)
+    z = one.initial_guess(U_GAIT, ROBOT.x_guess())
+    J1 = one.jacobian(z)
+    assert two.initial_guess(U_GAIT, ROBOT.x_guess()).tobytes() == z.tobytes()
+    J2 = two.jacobian(z)
+    assert np.all(np.isfinite(J1)) and np.any(J1[0] != 0.0)
+    assert J1.tobytes() == J2.tobytes()
+    assert one.evaluations == two.evaluations == 1 + (2 * one.n + 1) * (1 + 2 * len(g.robust_heights))
+
+
 def test_the_given_gait_is_reported_not_optimized(sm):
     """design=hzd_given: the starting gait as it is, with its cost and constraints on the design law."""
     from pipeline.gait_design import GaitProblem, solve_gait
