@@ -103,6 +103,51 @@ def strike_state(step_map, x_mid, u, w=None) -> np.ndarray:
     return x
 
 
+def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: float = 0.02) -> dict:
+    """How the swing hip reaches its target on one traced step of the cycle (spec section 2: the gains
+    must make it settle "within 90 % of the stance period").
+
+    Rows are placed by their time since the strike (rows before it a period later), so a trace that starts at
+    mid-stance and one that starts at the strike read the same (the coordinates are by role, and the
+    legs swap at the strike). The swing runs from the end of double support to the next strike.
+    Settled: from the last time |q_hf - phi_hf| exceeds ``band`` times the swing's excursion (|q_hf -
+    phi_hf| at toe-off; a 2 % settling band) on, interpolated linearly between the trace's samples (the
+    integrator's steps, up to about 0.03 s apart); times are fractions of the step period from the strike
+    (our reading of "stance period": the stance leg's single support plus the double support before it).
+    """
+    t, ph, q = (table[c].to_numpy(float) for c in ("t", "phase", "q_hip_flexion"))
+    ds = np.flatnonzero(ph == 0)
+    if not len(ds):
+        raise ValueError("swing_hip_settling: the trace has no double support (phase 0) row")
+    first = int(ds[0])
+    strike = t[first] if first > 0 else t[0]
+    before = (t < strike) | ((t == strike) & (np.arange(len(t)) < first))  # the pre-impact row shares the strike's t
+    rel = np.where(before, t - strike + period, t - strike)  # a row at t = strike + period stays at the end
+    ds_end = float(np.max(rel[ph == 0]))
+    order = np.argsort(rel, kind="stable")
+    swing = order[rel[order] > ds_end]
+    rs, err = rel[swing], q[swing] - phi_hf
+    excursion = float(abs(err[0]))
+    outside = np.flatnonzero(np.abs(err) > band * excursion)
+    crossings = np.flatnonzero(np.diff(np.sign(err)) != 0)
+    if not len(outside):
+        settled = float(rs[0])
+    elif outside[-1] + 1 == len(rs):
+        settled = float(rs[-1])  # still outside the band at the strike
+    else:  # between the last sample outside and the next (the trace's samples are the integrator's steps)
+        i, lim = int(outside[-1]), band * excursion
+        a, b = abs(err[i]), abs(err[i + 1])
+        settled = float(rs[i] + (a - lim) / (a - b) * (rs[i + 1] - rs[i]))
+    if len(crossings):
+        i = int(crossings[0])
+        first_on = float(rs[i] + err[i] / (err[i] - err[i + 1]) * (rs[i + 1] - rs[i])) / period
+    else:
+        first_on = None
+    return {"toe_off": ds_end / period, "first_on_target": first_on,
+            "overshoot_rad": float(np.max(np.sign(-err[0]) * err)), "excursion_rad": excursion, "band": band,
+            "settled": settled / period, "error_at_strike_rad": float(err[-1])}
+
+
 def _midstance_step_map(ctx):
     """The walker on the mid-stance section (where the gait search runs), on the study's engine and settings."""
     from plants import make_robot

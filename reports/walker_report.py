@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.walker_stages import swing_hip_settling
+
 from .walker_study import LEG_M
 
 PHASES = {0: ("double support", "#f4c7a1"), 1: ("foot flat", "#cfe3f7"), 2: ("on the toe", "#d8efcf")}
@@ -108,7 +110,15 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
         r["ours / target"] = f"{r['ours'] / r['target (study)']:.4f}"
     parts.append(table(rows, source(lc)))
     u = dict(zip(L["inputs"], L["u_star"]))
+    hs = swing_hip_settling(gt.table, u["hip_flexion_target"], L["period_s"])
+    settling = (f"crosses phi_hf at {100 * hs['first_on_target']:.0f} % of the step period from the strike, overshoots "
+                f"{hs['overshoot_rad']:.3f} rad, stays within 2 % of its {hs['excursion_rad']:.2f} rad swing from "
+                f"{100 * hs['settled']:.0f} % on, {hs['error_at_strike_rad']:+.4f} rad off at the strike (spec: settled "
+                "within 90 % of the stance period, read as the step period)") if hs["first_on_target"] is not None else \
+        (f"settles without crossing phi_hf: within 2 % of its {hs['excursion_rad']:.2f} rad swing from "
+         f"{100 * hs['settled']:.0f} % of the step period on (spec: within 90 %)")
     parts.append(table([{"quantity": k, "value": v} for k, v in (
+        ("swing hip on its target", settling),
         ("period (s)", L["period_s"]), ("phase durations (s)", L["phase_durations_s"]), ("heel rose", L["heel_rose"]),
         ("positive work per step by joint (J)", L["positive_work_by_joint_J"]),
         ("positive work per actuator (J)", L["positive_work_J"]), ("impact loss (J)", L["impact_loss_J"]),

@@ -401,6 +401,48 @@ def test_the_strike_section_is_the_same_walk_half_a_step_on(gait, walker, at_str
         impulse_before = w[1]
 
 
+def test_swing_hip_settling_on_a_known_approach():
+    """A first-order approach from toe-off: it settles in the 2 % band at toe-off + tc ln 50, never crosses,
+    and the trace read from mid-stance gives what the trace read from the strike does."""
+    import pandas as pd
+
+    from pipeline.walker_stages import swing_hip_settling
+
+    T, ds, tc, phi, q0 = 0.6, 0.08, 0.07, 0.7, -0.6
+    t = np.linspace(0.0, T, 6001)
+    q = np.where(t < ds, q0, phi + (q0 - phi) * np.exp(-(t - ds) / tc))
+    strike = pd.DataFrame({"t": t, "phase": np.where(t < ds, 0, 1), "q_hip_flexion": q})
+    r = swing_hip_settling(strike, phi, T)
+    assert r["settled"] == pytest.approx((ds + tc * np.log(50.0)) / T, abs=5e-4)  # the excursion is read a sample after toe-off
+    assert r["first_on_target"] is None and r["overshoot_rad"] <= 0.0 and r["excursion_rad"] == pytest.approx(1.3, rel=2e-3)
+    # the same step from mid-stance: the second half first, then the first half a period on (the strike's
+    # post-impact row at the time of the pre-impact one, as in a trace)
+    half = len(t) // 2
+    mid = pd.DataFrame({"t": np.r_[t[half:] - t[half], t[:half + 1] + T - t[half]],
+                        "phase": np.r_[strike.phase[half:], strike.phase[:half + 1]],
+                        "q_hip_flexion": np.r_[q[half:], q[:half + 1]]})
+    assert swing_hip_settling(mid, phi, T)["settled"] == pytest.approx(r["settled"], abs=1e-4)
+
+
+def test_swing_hip_settling_reads_the_same_from_either_section(gait, walker, at_strike):
+    """The gait's swing hip crosses its target, overshoots and is back on it at the strike; the trace from
+    mid-stance and the trace from the strike give the same settling time."""
+    from pipeline.walker_stages import swing_hip_settling
+
+    robot, sm = walker
+    x, u, info = gait[:3]
+    rs, ss, xs = at_strike
+    cols = ["t", "phase", *(f"q_{n}" for n in robot.coordinate_names)]
+    import pandas as pd
+
+    reads = [swing_hip_settling(pd.DataFrame(m.trace(x0, u, m.zero_disturbance())[0][:, :len(cols)], columns=cols),
+                                u[0], info.period) for m, x0 in ((sm, x), (ss, xs))]
+    for r in reads:
+        assert 0.5 < r["first_on_target"] < r["settled"] < 1.0 and r["overshoot_rad"] > 0.0
+        assert abs(r["error_at_strike_rad"]) < 0.02 * r["excursion_rad"]
+    assert reads[0]["settled"] == pytest.approx(reads[1]["settled"], abs=0.005)
+
+
 def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
     """The push-off and ankle-roll families decided at the strike (their section in conf/): LQR on the
     10-state map stabilizes it, the nonlinear closed loop's multipliers are eig(A - B K), and the compiled
