@@ -112,7 +112,8 @@ def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: 
     legs swap at the strike). The swing runs from the end of double support to the next strike.
     Settled: from the last time |q_hf - phi_hf| exceeds ``band`` times the swing's excursion (|q_hf -
     phi_hf| at toe-off; a 2 % settling band) on, interpolated linearly between the trace's samples (the
-    integrator's steps, up to about 0.03 s apart); times are fractions of the step period from the strike
+    integrator's steps, up to about 0.03 s apart; ``settles`` False: still outside the band at the strike,
+    as the spring-like hip is); times are fractions of the step period from the strike
     (our reading of "stance period": the stance leg's single support plus the double support before it).
     """
     t, ph, q = (table[c].to_numpy(float) for c in ("t", "phase", "q_hip_flexion"))
@@ -130,9 +131,10 @@ def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: 
     excursion = float(abs(err[0]))
     outside = np.flatnonzero(np.abs(err) > band * excursion)
     crossings = np.flatnonzero(np.diff(np.sign(err)) != 0)
+    settles = not len(outside) or outside[-1] + 1 < len(rs)
     if not len(outside):
         settled = float(rs[0])
-    elif outside[-1] + 1 == len(rs):
+    elif not settles:
         settled = float(rs[-1])  # still outside the band at the strike
     else:  # between the last sample outside and the next (the trace's samples are the integrator's steps)
         i, lim = int(outside[-1]), band * excursion
@@ -145,7 +147,7 @@ def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: 
         first_on = None
     return {"toe_off": ds_end / period, "first_on_target": first_on,
             "overshoot_rad": float(np.max(np.sign(-err[0]) * err)), "excursion_rad": excursion, "band": band,
-            "settled": settled / period, "error_at_strike_rad": float(err[-1])}
+            "settles": bool(settles), "settled": settled / period, "error_at_strike_rad": float(err[-1])}
 
 
 def _midstance_step_map(ctx):

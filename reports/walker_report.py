@@ -111,12 +111,12 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     parts.append(table(rows, source(lc)))
     u = dict(zip(L["inputs"], L["u_star"]))
     hs = swing_hip_settling(gt.table, u["hip_flexion_target"], L["period_s"])
-    settling = (f"crosses phi_hf at {100 * hs['first_on_target']:.0f} % of the step period from the strike, overshoots "
-                f"{hs['overshoot_rad']:.3f} rad, stays within 2 % of its {hs['excursion_rad']:.2f} rad swing from "
-                f"{100 * hs['settled']:.0f} % on, {hs['error_at_strike_rad']:+.4f} rad off at the strike (spec: settled "
-                "within 90 % of the stance period, read as the step period)") if hs["first_on_target"] is not None else \
-        (f"settles without crossing phi_hf: within 2 % of its {hs['excursion_rad']:.2f} rad swing from "
-         f"{100 * hs['settled']:.0f} % of the step period on (spec: within 90 %)")
+    crossing = (f"crosses phi_hf at {100 * hs['first_on_target']:.0f} % of the step period from the strike, overshoots "
+                f"{hs['overshoot_rad']:.3f} rad, " if hs["first_on_target"] is not None else "does not cross phi_hf, ")
+    band = f"2 % of its {hs['excursion_rad']:.2f} rad swing"
+    settling = crossing + (f"stays within {band} from {100 * hs['settled']:.0f} % on" if hs["settles"] else
+                           f"is still outside {band} at the strike") + \
+        f", {hs['error_at_strike_rad']:+.4f} rad off at the strike (spec: settled within 90 % of the stance period, read as the step period)"
     parts.append(table([{"quantity": k, "value": v} for k, v in (
         ("swing hip on its target", settling),
         ("period (s)", L["period_s"]), ("phase durations (s)", L["phase_durations_s"]), ("heel rose", L["heel_rose"]),

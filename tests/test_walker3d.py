@@ -422,6 +422,9 @@ def test_swing_hip_settling_on_a_known_approach():
                         "phase": np.r_[strike.phase[half:], strike.phase[:half + 1]],
                         "q_hip_flexion": np.r_[q[half:], q[:half + 1]]})
     assert swing_hip_settling(mid, phi, T)["settled"] == pytest.approx(r["settled"], abs=1e-4)
+    assert r["settles"]
+    slow = strike.assign(q_hip_flexion=np.where(t < ds, q0, phi + (q0 - phi) * np.exp(-(t - ds) / (5 * tc))))
+    assert not swing_hip_settling(slow, phi, T)["settles"]  # 5 tc ln 50 is past the strike
 
 
 def test_swing_hip_settling_reads_the_same_from_either_section(gait, walker, at_strike):
