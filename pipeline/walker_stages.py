@@ -121,7 +121,7 @@ def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: 
     if not len(ds):
         raise ValueError("swing_hip_settling: the trace has no double support (phase 0) row")
     first = int(ds[0])
-    strike = t[first] if first > 0 else t[0]
+    strike = t[first]
     before = (t < strike) | ((t == strike) & (np.arange(len(t)) < first))  # the pre-impact row shares the strike's t
     rel = np.where(before, t - strike + period, t - strike)  # a row at t = strike + period stays at the end
     ds_end = float(np.max(rel[ph == 0]))
