@@ -128,7 +128,7 @@ def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
                "theta_dot_pre_impact": sol.theta_dot, "periodicity_residual": sol.periodicity,
                "cost": sol.cost, "J0_J_per_m": sol.J0, "max_violation": sol.max_violation, "status": sol.status,
                "success": sol.success, "solver": sol.solver, "iterations": sol.iterations,
-               "simulated_steps": sol.evaluations, "optimizer_seconds": sol.seconds, "history": sol.history,
+               "simulated_steps": sol.evaluations, "optimizer_seconds": sol.seconds, "gradient_threads": problem.threads, "history": sol.history,
                "design_law": "full (input-output linearization)", "period_s": m.period, "speed_mps": m.speed,
                "step_length_m": m.step_length, "peak_motor_torque_Nm": m.motor_torque.tolist(),
                "impact_loss_J": m.impact_loss, "x_guess": list(step_map.robot.x_guess()),

@@ -223,7 +223,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                          "max. constraint violation": g["max_violation"], "|P(x0) - x0| (design law)": g["periodicity_residual"],
                          "peak motor torque over the trace (N m)": g["peak_motor_torque_Nm"],
                          "simulated steps": g["simulated_steps"],
-                         "optimizer time (s)": g["optimizer_seconds"], "period (s)": g["period_s"],
+                         "optimizer time (s)": g["optimizer_seconds"],
+                         "gradient threads": g.get("gradient_threads", "not recorded"), "period (s)": g["period_s"],
                          "speed (m/s)": g["speed_mps"], "step length (m)": g["step_length_m"],
                          "phase range theta_min, theta_max (rad)": g["u"][-2:],
                          "solver": g["solver"]}], source(gd)))
