@@ -99,19 +99,24 @@ def _file_digest(path: str | None) -> str | None:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else None
 
 
+# robot parameters the gait design does not read: the evaluation law and the ground's friction
+EVALUATION_ONLY_PARAMS = ("law", "ground_friction")
+
+
 def stage_configs(s: StudyConfig) -> dict:
-    model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
-             "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
-             "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     t = asdict(s.evaluation.terrain)
     eff = {k: t.pop(k) for k in ("efficiency_changes", "efficiency_increment", "efficiency_tolerance")}
     t["replay_digest"] = _file_digest(t["replay_csv"])
-    # The design runs on its own law (input-output linearization) whatever robot.params.law says:
-    # the evaluation law enters from the limit cycle on, so gaits are shared between laws.
-    design_model = {**model, "robot": {"name": s.robot.name,
-                                       "params": {k: v for k, v in asdict(s.robot_params).items() if k != "law"}}}
+    # The design runs on its own law (input-output linearization) whatever robot.params.law says, and
+    # never checks slip or lift-off (its friction and normal-force constraints are smooth): those
+    # parameters enter from the limit cycle on, so one gait serves every evaluation law and friction.
+    params = asdict(s.robot_params)
+    evaluation_only = {k: params.pop(k) for k in EVALUATION_ONLY_PARAMS if k in params}
+    design_model = {"robot": {"name": s.robot.name, "params": params},
+                    "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
+                    "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
-            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), "law": s.robot_params.law},
+            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), **evaluation_only},
             "terrain_evaluation": {"terrain": t},
             "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)}}
 

@@ -178,3 +178,15 @@ def test_a_number_written_as_int_or_float_gives_the_same_config():
     assert type(a.design.gait.min_retraction) is float and all(type(h) is float for h in a.design.gait.robust_heights)
     assert stage_configs(a) == stage_configs(b)
     assert type(validate(compose(["design=cmaes", "design.cmaes.population=6"])).design.cmaes.population) is int
+
+
+def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
+    """The gait design never checks slip (nor runs the PD law): friction and law key the limit cycle on."""
+    from pipeline.gait_stages import stage_configs
+
+    base = ["+experiment=planar_biped_gaits", "design=hzd_nominal"]
+    a = stage_configs(validate(compose(base)))
+    b = stage_configs(validate(compose(base + ["robot.params.ground_friction=0.8", "robot.params.law=full"])))
+    assert a["gait_design"] == b["gait_design"]
+    assert a["limit_cycle"] != b["limit_cycle"]
+    assert b["limit_cycle"]["ground_friction"] == 0.8 and b["limit_cycle"]["law"] == "full"
