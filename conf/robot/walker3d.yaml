@@ -28,7 +28,9 @@ params:
   hip_kd: 20.0               # N m s/rad   the normal gait needed a negative push-off offset: the hip put in the energy)
   ankle_stiffness: 400.0     # N m/rad; chosen: k_ank of the push-off law (about 5.4 N m/rad/kg, the order of the
                              # human ankle's quasi-stiffness in stance; the heel then rises in late stance)
-  ankle_rest_angle: 0.15     # rad of plantarflexion; chosen: theta0 of the push-off law
+  ankle_rest_angle: 0.15     # rad of plantarflexion; chosen: theta0 of the push-off law. Push-off's LQR tolerance
+                             # depends on this pair: 0.60 % leg here, 1.9-3.3 % elsewhere on a grid of k_ank and theta0
+                             # (+experiment=walker3d_ankle_spring; theta0 = 0: +experiment=walker3d_ankle_neutral)
   pushoff_rate_width: 1.0    # rad/s; chosen: max(0, sign(rate)) of the push-off law smoothed as (1 + tanh(rate/1.0))/2.
                              # Chosen for integration speed: 0.1 gave 1,900 steps/s at 1e-6 in the benchmark, 1.0 gives
                              # about 2,200; the gait barely changes (tau_p 0.82 -> 1.15 N m), push-off rates are several rad/s
