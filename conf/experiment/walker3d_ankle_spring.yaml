@@ -4,7 +4,7 @@
 # given by the study (spec walker3d.md section 2). Each pair gets its own limit cycle (the outer search
 # meets the same speed and step length) and the five families their LQR gains, against random
 # ground-height patches at the normal speed.
-#   python -m pipeline -m +experiment=walker3d_ankle_spring        # 50 jobs, two at a time (about 2 min)
+#   python -m pipeline -m +experiment=walker3d_ankle_spring        # 50 jobs, two at a time (70 s on 2 cores)
 # The grid is where the gait search converges from the config's guess: at 500 N m/rad it does for
 # theta0 <= 0.05 rad only, at 400 N m/rad up to 0.15 rad (README, "3-D walker").
 defaults:
