@@ -96,7 +96,8 @@ class GaitMetrics:
 class GaitProblem:
     """The gait optimization of one virtual-constraint robot on the compiled engine.
 
-    ``robot`` must expose ``phase(q)`` (the phase variable theta), ``tau(q, u)``, ``knee_bend(q)``
+    ``robot`` must expose ``phase(q)`` (the phase variable theta), ``tau(q, u)`` (the designed
+    phase), ``step_tau(q, u)`` (the phase the law uses along a step from its start), ``knee_bend(q)``
     (stance, swing; rad), inputs ending in theta_min, theta_max, ``params.gear_ratio``,
     ``params.motor_torque_limit`` and the kernel layout of ``plants.planar_biped``
     (p[2]: law, p[3]: joint torque limit).
@@ -178,8 +179,8 @@ class GaitProblem:
     def deviation(self, tr: StepTrace, nominal: StepTrace, u: np.ndarray) -> float:
         """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase range."""
         nq = self.nx // 2
-        tau_n = self.robot.tau(nominal.x[:, :nq], u)
-        tau = self.robot.tau(tr.x[:, :nq], u)
+        tau_n = self.robot.step_tau(nominal.x[:, :nq], u)
+        tau = self.robot.step_tau(tr.x[:, :nq], u)
         dx = tr.x - np.column_stack([np.interp(tau, tau_n, nominal.x[:, i]) for i in range(self.nx)])
         du = tr.torque - np.column_stack([np.interp(tau, tau_n, nominal.torque[:, i]) for i in range(tr.torque.shape[1])])
         dev = np.einsum("ki,ij,kj->k", dx, self.Q, dx) + self.R * np.sum(du * du, axis=1)
@@ -255,7 +256,7 @@ class GaitProblem:
             if tr.info.ok:
                 cost += self.deviation(tr, nominal, u)
             else:
-                tau = self.robot.tau(tr.x[:, : self.nx // 2], u)
+                tau = self.robot.step_tau(tr.x[:, : self.nx // 2], u)
                 cost += (self.deviation(tr, nominal, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
                 cost += self.cfg.fall_penalty * float(np.clip(1.0 - tau.max(), 0.0, 1.0) + 0.1)
         cost += self.cfg.fall_penalty * 1.1 * (2 - len(steps))

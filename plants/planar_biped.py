@@ -69,6 +69,9 @@ class PlanarBipedParams:
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
     min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
+    phase_start: str = param("designed", "", Options(("designed", "impact")),
+                             "designed: tau = 0 at the gait's theta_min every step; impact: theta_min is re-set to the "
+                             "post-impact theta at every step start, so tau = 0 after every impact (theta_max stays)")
     ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips (a fall) beyond it, lifts off if it would pull; 0: not checked (the default, see the README)")
     x_guess: list[float] = param(
         [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
@@ -77,9 +80,10 @@ class PlanarBipedParams:
 
 
 # Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, M, min hip height, min strike
-#               distance, alpha0 (4), alpha1 (4), beta (4 x (M - 1)), theta_min, theta_max, d,
-#               workspace (kernel_scratch)]
-I_ALPHA0 = 7  # alpha0, alpha1: re-fitted by step_start
+#               distance, phase start (0 designed, 1 impact), alpha0 (4), alpha1 (4), beta (4 x (M - 1)),
+#               theta_min, theta_max, d, workspace (kernel_scratch)]
+I_PHASE_START = 7
+I_ALPHA0 = 8  # alpha0, alpha1: re-fitted by step_start
 I_ALPHA1 = I_ALPHA0 + N_OUT
 I_U = I_ALPHA1 + N_OUT  # the inputs u = [beta, theta_min, theta_max]
 
@@ -193,8 +197,11 @@ def control(t, q, v, p, D, tau):
 
 
 def step_start(q, v, p):
-    """Recompute alpha0, alpha1 so that y = 0 and ydot = 0 at the start of the step (in p)."""
+    """Recompute alpha0, alpha1 so that y = 0 and ydot = 0 at the start of the step (in p); with
+    phase_start = impact first move theta_min (in p) to this state's theta, so the step starts at tau = 0."""
     M = int(p[4])
+    if p[I_PHASE_START] > 0.5:
+        p[I_U + N_OUT * (M - 1)] = q[0] + 0.5 * q[1]
     th_min, th_max = _phase_range(p, M)
     dth = th_max - th_min
     s = (q[0] + 0.5 * q[1] - th_min) / dth
@@ -346,9 +353,21 @@ class PlanarBiped(WalkingRobot):
         return u[:-2].reshape(N_OUT, M - 1), float(u[-2]), float(u[-1])
 
     def tau(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The phase tau of positions q (last axis: coordinates) under the gait u."""
+        """The phase tau of positions q (last axis: coordinates) under the gait u's designed range."""
         _, th_min, th_max = self.split_inputs(u)
         return (self.phase(q) - th_min) / (th_max - th_min)
+
+    def step_tau(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The phase tau the control law uses along one step, positions q (rows: the step from its start).
+
+        The designed range unless ``phase_start = impact``, where the step's own start replaces
+        theta_min (tau = 0 at q[0]); on a periodic orbit that starts at theta_min the two agree.
+        """
+        if self.params.phase_start != "impact":
+            return self.tau(q, u)
+        _, _, th_max = self.split_inputs(u)
+        theta = self.phase(q)
+        return (theta - theta[0]) / (th_max - theta[0])
 
     def pre_impact_state(self, u: np.ndarray, theta_dot: float) -> np.ndarray:
         """The state at tau = 1 on the virtual constraints, for a phase rate (rad/s).
@@ -382,5 +401,6 @@ class PlanarBiped(WalkingRobot):
     def constants(self) -> np.ndarray:
         p = self.params
         head = [p.kp, p.kd, 1.0 if p.law == "full" else 0.0, p.motor_torque_limit * p.gear_ratio,
-                float(p.bezier_degree), p.min_hip_height, p.min_strike_distance]
+                float(p.bezier_degree), p.min_hip_height, p.min_strike_distance,
+                1.0 if p.phase_start == "impact" else 0.0]
         return np.array(head + [0.0] * (2 * N_OUT))  # alpha0, alpha1: filled by step_start
