@@ -14,7 +14,10 @@ Phase: ``theta = q0 + q1/2``, the stance virtual leg's angle from the vertical (
 measures it clockwise from the horizontal; only ``tau`` matters), ``tau = (theta -
 theta_min) / (theta_max - theta_min)``, where ``theta_min`` and ``theta_max`` (the phase at
 the start and the end of the designed step: they set its length) are inputs of the gait
-like the Bezier coefficients. Virtual constraints ``y = H0 q - h_d(tau)`` with
+like the Bezier coefficients. With ``phase_start = impact`` (the default) every step moves
+theta_min to its own post-impact theta, so tau = 0 after every impact and the designed
+polynomial is spread over [theta+, theta_max]; on an orbit that starts at theta_min (the
+design's) that is the same law. Virtual constraints ``y = H0 q - h_d(tau)`` with
 ``h_d`` Bezier polynomials of degree M (held at their end values past tau = 1; before
 tau = 0 the polynomial re-fitted at the step's start is followed),
 coefficients ``alpha`` (4 x (M + 1)); ``alpha[:, 0:2]``
@@ -69,9 +72,10 @@ class PlanarBipedParams:
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
     min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
-    phase_start: str = param("designed", "", Options(("designed", "impact")),
-                             "designed: tau = 0 at the gait's theta_min every step; impact: theta_min is re-set to the "
-                             "post-impact theta at every step start, so tau = 0 after every impact (theta_max stays)")
+    phase_start: str = param("impact", "", Options(("designed", "impact")),
+                             "impact: theta_min is re-set to the post-impact theta at every step start, so tau = 0 after "
+                             "every impact (the spec's wording; theta_max stays); designed: tau = 0 at the gait's theta_min "
+                             "every step (before 2026-12-17)")
     ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips (a fall) beyond it, lifts off if it would pull; 0: not checked (the default, see the README)")
     x_guess: list[float] = param(
         [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,

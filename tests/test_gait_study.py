@@ -19,6 +19,17 @@ def sm():
     return make_step_map(ROBOT, "compiled", tolerance=1e-11)
 
 
+@pytest.fixture(scope="module")
+def sm_designed():
+    """The step map with phase_start = designed (tau = 0 at the gait's theta_min), the law before 2026-12-17."""
+    from dataclasses import replace
+
+    from plants import make_robot
+
+    return make_step_map(make_robot("planar_biped", vars(replace(ROBOT.params, phase_start="designed"))), "compiled",
+                         tolerance=1e-11)
+
+
 def _outputs(x, p):
     par = ROBOT.params
     M = par.bezier_degree
@@ -128,10 +139,12 @@ def test_terrain_bout_lands_every_foot_on_the_profile(sm):
     assert np.ptp(feet[:, 1]) > 0.005  # it did walk up and down
 
 
-def test_terrain_bout_finds_the_landing_where_a_fixed_point_update_oscillates(sm):
+def test_terrain_bout_finds_the_landing_where_a_fixed_point_update_oscillates(sm_designed):
     """The study's sloped terrain (seed 0, terrain 4): the step length changes by metres per metre of landing
     height, so 'take the height where the foot landed' oscillates; the bracketed secant finds every landing
-    (eight plain-and-secant tries had called step 114 a riser on this course)."""
+    (eight plain-and-secant tries had called step 114 a riser on this course, with phase_start = designed; with
+    impact the starting gait scuffs in step 126 of this course, a fall that does not test the landing search)."""
+    sm = sm_designed
     terrain = seeded_terrains("sloped", 5, 0, length=300.0, max_change=0.04, min_interval=0.25, max_interval=0.75)[4]
     K = np.zeros((len(U_GAIT), ROBOT.nx))
     x = ROBOT.x_guess()

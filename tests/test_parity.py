@@ -11,7 +11,11 @@ from plants.engines import make_step_map
 
 from conftest import robot_from_conf
 
-TIGHT = {"drake": {"accuracy": 1e-12}, "compiled": {"tolerance": 1e-12}}
+# Drake's minimum step 1e-14 s (the engine's default 1e-12): past tau = 1 the planar biped's law holds the
+# Bezier end value, so the desired rates jump to zero and the PD torques jump (from -125 to +125 N m on the
+# hips in this bout's fourth step, a 2 cm step down); at accuracy 1e-12 Drake's error control steps over that
+# jump only below 1e-12 s (it failed there; with 1e-14 it takes the step, as the compiled engine does).
+TIGHT = {"drake": {"accuracy": 1e-12, "min_step": 1e-14}, "compiled": {"tolerance": 1e-12}}
 
 
 # A robot with several contact phases (walker3d) runs the Drake reference at accuracy 1e-10:

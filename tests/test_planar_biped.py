@@ -4,7 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dataclasses import replace
+
 from conftest import robot_from_conf
+from plants import make_robot
 from plants.engines import make_step_map
 from plants.engines.drake import PlantModel
 from plants.kernel_lib import bernstein
@@ -12,6 +15,7 @@ from plants.planar_biped import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
 
 ROBOT, U_GAIT = robot_from_conf("planar_biped")
 MODEL = PlantModel(ROBOT)
+ROBOT_DESIGNED = make_robot("planar_biped", vars(replace(ROBOT.params, phase_start="designed")))
 
 
 def outputs(x, p):
@@ -45,21 +49,47 @@ def test_bezier_reset_zeroes_outputs_and_rates_after_impact(step_map):
         np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
 
 
-def test_a_step_that_starts_behind_theta_min_starts_on_the_constraints():
-    """After a late strike the step starts at tau < 0: the reset fits the outputs there, and the law follows the
-    re-fitted polynomial (not h_d(0) held still), so the PD law commands no torque at the step's start."""
-    x = ROBOT.x_guess().copy()
+@pytest.mark.parametrize("robot", [ROBOT, ROBOT_DESIGNED], ids=["phase_start=impact", "phase_start=designed"])
+def test_a_step_that_starts_behind_theta_min_starts_on_the_constraints(robot):
+    """After a late strike the step starts behind theta_min (tau < 0 on the designed phase): the reset fits the
+    outputs there, and the law follows the re-fitted polynomial (not h_d(0) held still), so the PD law commands
+    no torque at the step's start."""
+    x = robot.x_guess().copy()
     x[0] -= 0.06  # stance leg further back: tau < 0
-    p = ROBOT.kernel_params(U_GAIT, np.zeros(1))
-    ROBOT.step_start(x[:5], x[5:], p)
-    assert ROBOT.tau(x[:5], U_GAIT) < -0.02
+    p = robot.kernel_params(U_GAIT, np.zeros(1))
+    robot.step_start(x[:5], x[5:], p)
+    assert robot.tau(x[:5], U_GAIT) < -0.02
     y, ydot = outputs(x, p)
     np.testing.assert_allclose(y, 0.0, atol=1e-12)
     np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
     tau = np.empty(4)
-    ROBOT.control(0.0, x[:5], x[5:], p, MODEL.dynamics(x[:5], x[5:]), tau)
-    assert ROBOT.params.law == "pd"
+    robot.control(0.0, x[:5], x[5:], p, MODEL.dynamics(x[:5], x[5:]), tau)
+    assert robot.params.law == "pd"
     np.testing.assert_allclose(tau, 0.0, atol=1e-8)
+
+
+def test_phase_start_impact_starts_every_step_at_tau_0():
+    """With phase_start = impact, step_start moves theta_min to the post-impact theta: a step that begins behind
+    the designed theta_min starts at tau = 0 on the constraints, both engines take the same step, and it is not
+    the designed-phase step (the option changes the law off the orbit)."""
+    robot = ROBOT
+    assert robot.params.phase_start == "impact"  # the default (conf/robot/planar_biped.yaml)
+    x = ROBOT.x_guess().copy()
+    x[0] -= 0.06  # stance leg further back than theta_min
+    p = robot.kernel_params(U_GAIT, np.zeros(1))
+    robot.step_start(x[:5], x[5:], p)
+    M = robot.params.bezier_degree
+    assert p[I_U + N_OUT * (M - 1)] == pytest.approx(PHASE @ x[:5], abs=1e-15)
+    assert robot.step_tau(x[None, :5], U_GAIT)[0] == 0.0 and robot.tau(x[:5], U_GAIT) < -0.02
+    y, ydot = outputs(x, p)
+    np.testing.assert_allclose(y, 0.0, atol=1e-12)
+    np.testing.assert_allclose(ydot, 0.0, atol=1e-10)
+    x_drake, info_d = make_step_map(robot, "drake", accuracy=1e-10).step(x, U_GAIT, [0.0])
+    x_comp, info_c = make_step_map(robot, "compiled", tolerance=1e-11).step(x, U_GAIT, [0.0])
+    assert info_d.ok and info_c.ok
+    np.testing.assert_allclose(x_comp, x_drake, atol=1e-6)
+    x_designed, _ = make_step_map(ROBOT_DESIGNED, "compiled", tolerance=1e-11).step(x, U_GAIT, [0.0])
+    assert np.max(np.abs(x_designed - x_comp)) > 1e-3
 
 
 def test_the_phase_range_is_an_input_of_the_gait():

@@ -23,8 +23,8 @@ params:
   kd: 60.0                  # 1/s, the study's
   law: pd                   # pd (the study's evaluation law) or full (input-output linearization)
   bezier_degree: 5          # M
-  phase_start: designed     # designed: tau = 0 at the gait's theta_min every step; impact: theta_min re-set to the
-                            # post-impact theta each step (tau = 0 after every impact; theta_max stays). See the README.
+  phase_start: impact       # impact: theta_min re-set to the post-impact theta each step (tau = 0 after every impact,
+                            # spec section 2; theta_max stays); designed: tau = 0 at the gait's theta_min. See the README.
   min_hip_height: 0.6       # m; chosen: a lower hip is a fall
   min_strike_distance: 0.1  # m; chosen: a strike nearer the stance foot than this is a scuff (a fall)
   max_step_time: 2.0        # s; chosen: no strike by then is a stall
