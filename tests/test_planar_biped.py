@@ -1,10 +1,10 @@
 """The planar biped's virtual constraints: the Bezier reset, the orbit, the leg swap."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
-
-from dataclasses import replace
 
 from conftest import robot_from_conf
 from plants import make_robot
