@@ -286,4 +286,53 @@ def sweep_tables(jobs: list[dict]) -> str:
     return ("<h2>Gait study: steps before falling</h2>" + _table(rows)
             + "<h2>Gait study: periodic efficiency J0 (J/m)</h2>" + _table(erows)
             + "<p class='note'>Study values: Griffin and Grizzle (spec section 5). Our J0 is positive joint work per "
-              "distance on a MARLO-like model, see each job's report.</p>")
+              "distance on a MARLO-like model, see each job's report.</p>"
+            + finding_checks(rows, eff, gaits))
+
+
+def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
+    """The study's finding, ours beside theirs: the ratios of mean steps between the gaits per terrain type,
+    whether S_4cm reaches at least 10x Nominal's, and which gait is the most efficient on flat ground.
+    Empty unless the sweep holds each of Nominal, NS_4cm and S_4cm exactly once."""
+    from .html import _table
+
+    names = ("Nominal", "NS_4cm", "S_4cm")
+    if any(gaits.count(n) != 1 for n in names):
+        return ""
+    mean = {(r["terrain"], r["gait"]): r["mean (ours)"] for r in rows}
+
+    def ratio(a, b):
+        return a / b if b else float("nan")
+
+    checks = []
+    for kind in dict.fromkeys(r["terrain"] for r in rows):
+        if not all((kind, n) in mean for n in names):
+            continue
+        for a, b in (("S_4cm", "Nominal"), ("S_4cm", "NS_4cm"), ("NS_4cm", "Nominal")):
+            ours = ratio(mean[kind, a], mean[kind, b])
+            theirs = STUDY_STEPS[kind, a][0] / STUDY_STEPS[kind, b][0]
+            check = {"terrain": kind, "quantity": f"mean steps, {a} / {b}", "ours": ours, "study": theirs}
+            if (a, b) == ("S_4cm", "Nominal"):
+                check["holds?"] = "yes (at least 10x)" if ours >= 10.0 else "no (below 10x)"
+            else:
+                check["holds?"] = "same side of 1" if (ours > 1.0) == (theirs > 1.0) else "no: the other side of 1"
+            checks.append(check)
+        ours = ratio(mean[kind, "S_4cm"], STUDY_STEPS[kind, "S_4cm"][0])
+        checks.append({"terrain": kind, "quantity": "mean steps of S_4cm, ours / the study's", "ours": ours,
+                       "study": 1.0, "holds?": "-"})
+    flat = eff.get(0.0, {})
+    if all(flat.get(n) is not None for n in names):
+        best = min(names, key=lambda n: flat[n])
+        checks.append({"terrain": "flat", "quantity": "most efficient gait (least J0 at 0 cm per step)", "ours": best,
+                       "study": "Nominal", "holds?": "yes" if best == "Nominal" else "no"})
+        for n in ("NS_4cm", "S_4cm"):
+            theirs = STUDY_EFFICIENCY[0.0][n] / STUDY_EFFICIENCY[0.0]["Nominal"]
+            checks.append({"terrain": "flat", "quantity": f"J0, {n} / Nominal", "ours": flat[n] / flat["Nominal"],
+                           "study": theirs, "holds?": "above 1, as in the study" if flat[n] > flat["Nominal"] else "no"})
+    if not checks:
+        return ""
+    return ("<h2>Gait study: the study's finding, checked</h2>" + _table(checks)
+            + "<p class='note'>Computed from the tables above. The study's finding: S_4cm survives far longer than "
+              "Nominal and NS_4cm on both terrain types (the issue asks for at least 10x Nominal's mean steps), "
+              "Nominal is the most efficient on flat ground, and S_4cm pays for its robustness with energy. Rows "
+              "marked 'no' are where ours and the study's differ.</p>")
