@@ -160,7 +160,10 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
              f"<style>{css}</style></head><body>",
              f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} ({'the study&#39;s ' + gait if gait != GIVEN else gait})</h1>",
              table([{"robot": s.robot.name, "controller": s.controller.name, "design": s.design.name,
-                     "evaluation law": s.robot_params.law, "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
+                     "evaluation law": s.robot_params.law,
+                     "phase start (tau = 0 at)": ("each step's impact" if getattr(s.robot_params, "phase_start", "") == "impact"
+                                                  else "the gait's theta_min"),
+                     "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]

@@ -298,7 +298,7 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     assert gd.summary["robust"] == "scaled"
     html = write_report(run, tmp_path / "report.html").read_text()
     for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution",
-                 "angular momentum about the stance foot"):
+                 "angular momentum about the stance foot", "phase start (tau = 0 at)", "each step&#x27;s impact"):
         assert text in html
     again = run_study(study, ArtifactStore(study.store))
     assert all(a.cached for a in again.artifacts.values())
