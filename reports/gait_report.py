@@ -161,8 +161,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
              f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} ({'the study&#39;s ' + gait if gait != GIVEN else gait})</h1>",
              table([{"robot": s.robot.name, "controller": s.controller.name, "design": s.design.name,
                      "evaluation law": s.robot_params.law,
-                     "phase start (tau = 0 at)": ("each step's impact" if getattr(s.robot_params, "phase_start", "") == "impact"
-                                                  else "the gait's theta_min"),
+                     **({"phase start (tau = 0 at)": {"impact": "each step's impact", "designed": "the gait's theta_min"}[
+                         s.robot_params.phase_start]} if hasattr(s.robot_params, "phase_start") else {}),
                      "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
@@ -304,23 +304,23 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
         return ""
     mean = {(r["terrain"], r["gait"]): r["mean (ours)"] for r in rows}
 
-    def ratio(a, b):
-        return a / b if b else float("nan")
-
     checks = []
     for kind in dict.fromkeys(r["terrain"] for r in rows):
         if not all((kind, n) in mean for n in names):
             continue
         for a, b in (("S_4cm", "Nominal"), ("S_4cm", "NS_4cm"), ("NS_4cm", "Nominal")):
-            ours = ratio(mean[kind, a], mean[kind, b])
             theirs = STUDY_STEPS[kind, a][0] / STUDY_STEPS[kind, b][0]
-            check = {"terrain": kind, "quantity": f"mean steps, {a} / {b}", "ours": ours, "study": theirs}
-            if (a, b) == ("S_4cm", "Nominal"):
-                check["holds?"] = "yes (at least 10x)" if ours >= 10.0 else "no (below 10x)"
+            if mean[kind, b] <= 0:  # every trial fell in its first step: no ratio
+                ours, holds = "-", f"- ({b} took no step)"
             else:
-                check["holds?"] = "same side of 1" if (ours > 1.0) == (theirs > 1.0) else "no: the other side of 1"
-            checks.append(check)
-        ours = ratio(mean[kind, "S_4cm"], STUDY_STEPS[kind, "S_4cm"][0])
+                ours = mean[kind, a] / mean[kind, b]
+                if (a, b) == ("S_4cm", "Nominal"):
+                    holds = "yes (at least 10x)" if ours >= 10.0 else "no (below 10x)"
+                else:
+                    holds = "same side of 1" if (ours > 1.0) == (theirs > 1.0) else "no: the other side of 1"
+            checks.append({"terrain": kind, "quantity": f"mean steps, {a} / {b}", "ours": ours, "study": theirs,
+                           "holds?": holds})
+        ours = mean[kind, "S_4cm"] / STUDY_STEPS[kind, "S_4cm"][0]
         checks.append({"terrain": kind, "quantity": "mean steps of S_4cm, ours / the study's", "ours": ours,
                        "study": 1.0, "holds?": "-"})
     flat = eff.get(0.0, {})

@@ -177,7 +177,9 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     """No simulation: three gait jobs by hand (this session's figures, rounded). The ratios come from the rows,
     S_4cm's 10x is judged per terrain type, the flat-ground ranking from the efficiency table; a sweep that holds
     a gait twice (e.g. over friction) gets no check, since which rows to compare is not given."""
-    from reports.gait_report import finding_checks, sweep_tables
+    import re
+
+    from reports.gait_report import sweep_tables
 
     def job(robust, step, sloped, flat):
         stats = {k: {"mean": m, "median": m, "min": 1, "max": m, "coefficient_of_variation": 1.0, "finished": 0,
@@ -185,17 +187,20 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
         return {"design": robust, "gait": {"robust": robust, "statistics": stats,
                                            "efficiency": [{"step_change_m": 0.0, "J0_J_per_m": flat, "stable": True}]}}
 
+    def check_row(page, terrain, quantity):
+        """The cells of the check table's row (terrain, quantity): ours, study, holds?"""
+        rows = re.findall(r"<tr>(.*?)</tr>", page.split("finding, checked")[1], re.S)
+        cells = [re.findall(r"<td[^>]*>(.*?)</td>", r, re.S) for r in rows]
+        return next(c[2:] for c in cells if c[:2] == [terrain, quantity])
+
     jobs = [job("none", 2.8, 3.1, 28.4), job("unscaled", 5.4, 8.0, 52.2), job("scaled", 53.2, 4.9, 92.9)]
     page = sweep_tables(jobs)
-    assert "the study's finding, checked" in page and f">{4.9 / 3.1:g}<" in page
-    rows, eff = [], {0.0: {"Nominal": 28.4, "NS_4cm": 52.2, "S_4cm": 92.9}}
-    for j in jobs:
-        for kind, st in j["gait"]["statistics"].items():
-            rows.append({"terrain": kind, "gait": {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}[j["design"]],
-                         "mean (ours)": st["mean"]})
-    text = finding_checks(rows, eff, ["Nominal", "NS_4cm", "S_4cm"])
-    assert f">{53.2 / 2.8:g}<" in text and "yes (at least 10x)" in text  # step: 53.2 / 2.8 = 19.0
-    assert "no (below 10x)" in text  # sloped: 4.9 / 3.1 = 1.6
-    assert "no: the other side of 1" in text  # NS_4cm / Nominal above 1 where the study's is below
-    assert text.count("Nominal</td>") >= 2  # the most efficient gait, ours and the study's
-    assert finding_checks(rows, eff, ["Nominal", "Nominal", "NS_4cm", "S_4cm"]) == ""
+    assert check_row(page, "step", "mean steps, S_4cm / Nominal")[::2] == [f"{53.2 / 2.8:g}", "yes (at least 10x)"]
+    assert check_row(page, "sloped", "mean steps, S_4cm / Nominal")[::2] == [f"{4.9 / 3.1:g}", "no (below 10x)"]
+    # NS_4cm outlasts Nominal here, where the study's falls sooner
+    assert check_row(page, "step", "mean steps, NS_4cm / Nominal")[2] == "no: the other side of 1"
+    assert check_row(page, "flat", "most efficient gait (least J0 at 0 cm per step)") == ["Nominal", "Nominal", "yes"]
+    # a Nominal that never took a step has no ratio (not a failed 10x)
+    page = sweep_tables([job("none", 0.0, 3.1, 28.4), *jobs[1:]])
+    assert check_row(page, "step", "mean steps, S_4cm / Nominal")[::2] == ["-", "- (Nominal took no step)"]
+    assert "finding, checked" not in sweep_tables([*jobs, job("none", 2.0, 2.0, 30.0)])
