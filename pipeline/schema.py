@@ -336,7 +336,13 @@ def validate(cfg: Any) -> StudyConfig:
     if c.input_scale is not None and len(c.input_scale) != len(c.inputs):
         raise ConfigError(f"'controller.input_scale' needs {len(c.inputs)} values (one per input), got {c.input_scale}")
     n_x = len(robot.state_names)
+    q_number = isinstance(study.design.lqr.Q, (int, float))
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
+    if c.section == "split" and q_number:  # a number weighs the section states, not the inputs the law holds
+        study.design.lqr.Q = [0.0 if n.startswith("held_") else q for n, q in zip(robot.state_names, study.design.lqr.Q)]
+    if c.section == "split" and study.design.name == "regression_cmaes":
+        raise ConfigError(f"design=regression_cmaes fits a law decided at one section; controller '{c.name}' decides its "
+                          "inputs each at its own time (controller.section=split): use controller.section=strike or midstance")
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
     if c.sensors is not None:
         bad = [n for n in c.sensors if n not in robot.state_names]

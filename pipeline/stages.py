@@ -21,7 +21,8 @@ from plants.hybrid import closed_loop_input
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
 from .evaluation import Policy, floquet_multipliers, gait_sensitivity_norm, run_bout, tolerance
-from .limit_cycle import fixed_point, linearize
+from . import split
+from .limit_cycle import Linearization, fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
 from .schema import StudyConfig
 from .store import Artifact, ArtifactStore, stage_key
@@ -164,11 +165,41 @@ def stage_limit_cycle(ctx: _Context) -> tuple[pd.DataFrame, dict]:
     return table, summary
 
 
+def is_split(study: StudyConfig) -> bool:
+    """Each input decided at its own time (controller.section = split; pipeline/split.py)."""
+    return study.controller.section == "split"
+
+
+def _robot(study: StudyConfig):
+    return ROBOTS[study.robot.name](study.robot_params)
+
+
+def split_model(study: StudyConfig, lin: Artifact) -> split.SplitModel:
+    """The period-2 linear model of a split law from the linearize stage's half-step matrices."""
+    return split.model(_robot(study), _input_index(study), matrix(lin, "A1"), matrix(lin, "B1"), matrix(lin, "A2"),
+                       matrix(lin, "B2"))
+
+
+def closed_loop_eigenvalues(study: StudyConfig, lin: Artifact, K: np.ndarray) -> np.ndarray:
+    """Floquet multipliers of the closed loop u = u* - K (x - x*) on the linear model, largest modulus first."""
+    if is_split(study):
+        return split.closed_loop_multipliers(split_model(study, lin), K)
+    return floquet_multipliers(matrix(lin, "A"), matrix(lin, "B"), K)
+
+
 def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     robot = ROBOTS[s.robot.name]
     x_star = fixed_state(lc)
-    lin = linearize(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step, _input_scale(s))
+    halves = []
+    if is_split(s):  # each half step, then the whole step composed from them
+        r = ctx.step_map.robot
+        halves = split.half_linearizations(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step,
+                                           _input_scale(s))
+        (a, b), index = halves, _input_index(s)
+        lin = Linearization(*split.lifted(r, index, a.A, a.B, a.W, b.A, b.B, b.W), max(a.halving_change, b.halving_change))
+    else:
+        lin = linearize(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step, _input_scale(s))
     if lin.halving_change > s.linearize.halving_tolerance:
         raise RuntimeError(f"linearization is not converged in its step: halving linearize.fd_step={s.linearize.fd_step:g} "
                            f"changed [A B W] by {lin.halving_change:.2e} (relative) > linearize.halving_tolerance="
@@ -177,6 +208,14 @@ def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
     table = pd.concat([_matrix_table("A", lin.A, states, states),
                        _matrix_table("B", lin.B, states, list(s.controller.inputs)),
                        _matrix_table("W", lin.W, states, list(robot.disturbance_names))], ignore_index=True)
+    if halves:
+        r = ctx.step_map.robot
+        mid, strike, inputs, dists = list(r.midstance_state_names), list(r.strike_state_names), list(s.controller.inputs), list(robot.disturbance_names)
+        strike = [f"strike_{n}" for n in strike]
+        a, b = halves
+        table = pd.concat([table, _matrix_table("A1", a.A, strike, mid), _matrix_table("B1", a.B, strike, inputs),
+                           _matrix_table("W1", a.W, strike, dists), _matrix_table("A2", b.A, mid, strike),
+                           _matrix_table("B2", b.B, mid, inputs), _matrix_table("W2", b.W, mid, dists)], ignore_index=True)
     eig = floquet_multipliers(lin.A, lin.B, np.zeros((lin.B.shape[1], lin.A.shape[0])))
     summary = {"fd_step": s.linearize.fd_step, "halving_change": lin.halving_change,
                "open_loop_multipliers_abs": np.abs(eig).tolist(), "open_loop_max_multiplier": float(np.abs(eig[0]))}
@@ -188,8 +227,11 @@ def stage_lqr(ctx: _Context, lin: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     A, B = matrix(lin, "A"), matrix(lin, "B")
     R = np.asarray(s.design.lqr.R, float) / _input_scale(s) ** 2  # R per input, in units of its typical size
-    K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(R))
-    eig = floquet_multipliers(A, B, K)
+    if is_split(s):  # the period-2 system's periodic Riccati equation
+        K = split.periodic_lqr(split_model(s, lin), s.design.lqr.Q, R)
+    else:
+        K = lqr_gain(A, B, np.diag(s.design.lqr.Q), np.diag(R))
+    eig = closed_loop_eigenvalues(s, lin, K)
     table = _matrix_table("K", K, list(s.controller.inputs), list(s.state_names))
     summary = {"Q": s.design.lqr.Q, "R": s.design.lqr.R, "R_scaled": R.tolist(), "closed_loop_multipliers_abs": np.abs(eig).tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0]))}
@@ -275,14 +317,16 @@ def stage_linear_analysis(ctx: _Context, lc: Artifact, lin: Artifact) -> tuple[p
 
 
 def sensor_mask(study: StudyConfig) -> np.ndarray | None:
-    """K's entries a reduced-order law may use (its sensors' columns), or None for full-state feedback."""
+    """K's entries the law may use: a reduced-order law's sensors' columns, a split law's own section's (each input
+    on the state where it is decided), or None for full-state feedback."""
     c = study.controller
+    structure = split.mask(_robot(study), _input_index(study)) if is_split(study) else None
     if c.sensors is None:
-        return None
+        return structure
     states = list(study.state_names)
     mask = np.zeros((len(c.inputs), len(states)), bool)
     mask[:, [states.index(n) for n in c.sensors]] = True
-    return mask
+    return mask if structure is None else mask & structure
 
 
 def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
@@ -352,7 +396,7 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) 
     # Work per step at the largest survived magnitude of each pattern.
     at_h = [next(b for m, b in reversed(r.trials) if b.survived and m == r.magnitude) for r in results if r.trials[0][1].survived]
     work = {j: float(np.mean([b.positive_work.get(j, np.nan) for b in at_h])) for j in ROBOTS[s.robot.name].joint_names} if at_h else {}
-    eig = floquet_multipliers(matrix(lin, "A"), matrix(lin, "B"), K)
+    eig = closed_loop_eigenvalues(s, lin, K)
     summary = {"h_mean": float(np.mean(h)), "h_std": float(np.std(h)), "h_per_pattern": h,
                "first_failure": [r.first_failure for r in results], "capped": [r.capped for r in results],
                "unit": DISTURBANCES[s.disturbance.name].unit, "gains_from": gains.stage, "K": K.tolist(),

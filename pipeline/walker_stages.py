@@ -166,10 +166,19 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
     sm = ctx.step_map
     robot = sm.robot
     targets = robot.targets
-    at_strike = robot.params.section == "strike"
-    search = _midstance_step_map(ctx) if at_strike else sm
+    at_strike, split = robot.params.section == "strike", robot.params.section == "split"
+    search = _midstance_step_map(ctx) if at_strike or split else sm
     x, u, info, r, n, seconds = find_gait(search, search.robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
     extra = {}
+    if split:
+        # the state just before the impact is the first half step's end from the mid-stance fixed point
+        xs, half = sm.half_step(x, u, sm.zero_disturbance())
+        if not half.ok:
+            raise LimitCycleError(f"the gait's step from mid-stance to the strike failed: {half.reason}")
+        z = robot.split_state(x, xs, u)
+        zn, info = sm.step(z, u, sm.zero_disturbance())
+        extra = {"x_star_midstance": x.tolist(), "residual_midstance": r}
+        x, r = z, float(np.max(np.abs(zn - z)))
     if at_strike:
         # the cycle's state at the strike, then Newton on the strike section's map (its Jacobian minus I is regular:
         # the directions the mid-stance state does not span, the swing abduction and the sole's height, map to 0)
@@ -227,7 +236,9 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     after = {"ankle_roll": float(table["q_ankle_roll"].iloc[ds[0]]), "ankle_roll_rate": float(table["v_ankle_roll"].iloc[ds[0]]),
              "t": float(table["t"].iloc[ds[0]])} if len(ds) else None
     summary = {"rows": len(table), "period_s": info.period, "x_next": x_next.tolist(),
-               "residual_after_one_step": float(np.max(np.abs(x_next - x))), "n_actuators": na, "after_strike": after}
+               # (on section split the traced step is a whole step from the mid-stance part of x)
+               "residual_after_one_step": float(np.max(np.abs(x_next - x[:len(x_next)]))), "n_actuators": na,
+               "after_strike": after}
     return table, summary
 
 

@@ -111,10 +111,12 @@ class Walker3dParams:
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
-    section: str = param("midstance", "", Options(("midstance", "strike")),
+    section: str = param("midstance", "", Options(("midstance", "strike", "split")),
                          "the step map's Poincare section (the pipeline sets it from controller.section): midstance, the "
                          "hip over the stance ankle, foot flat (6 states); strike, the state just before the heel strike's "
-                         "impact (10 states: the study's 'just after heel strike' but for an impulse at the strike itself)")
+                         "impact (10 states: the study's 'just after heel strike' but for an impulse at the strike itself); "
+                         "split, each input at its own time (Walker3d.strike_inputs at the strike, the others at mid-stance; "
+                         "the state is both sections' with the inputs each holds, 21 numbers)")
     x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
     x_guess_strike: list[float] = param([0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791,
                                          -0.284567, -0.602661], "rad, rad/s", None, "section state guess at the strike")
@@ -260,7 +262,10 @@ class Walker3d(WalkingRobot):
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
     disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
-    sections = ("midstance", "strike")
+    sections = ("midstance", "strike", "split")
+    # section split (each input at its own time, the study's all-inputs law): these are decided just after heel
+    # strike (from the state just before the impact), the others (step length and width) at mid-stance
+    strike_inputs = ("ankle_roll_kp", "ankle_roll_kd", "pushoff_torque")
     # the study's linear analyses: the centre-of-mass states of the section and how angles weigh against rates
     com_states = ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")
     com_angle_weight = 13.5  # where once-per-step inputs are decided (the step map's Poincare section)
@@ -283,11 +288,35 @@ class Walker3d(WalkingRobot):
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        """The section state's names: at mid-stance or at the strike (``params.section``)."""
+        """The section state's names: at mid-stance, at the strike or both (``params.section``)."""
+        if self.params.section == "split":
+            return self.split_state_names
         return self.strike_state_names if self.params.section == "strike" else self.midstance_state_names
 
+    @property
+    def split_state_names(self) -> tuple[str, ...]:
+        """Section ``split``: [mid-stance state, the strike-decided inputs in force there, the state just before the
+        impact (prefixed ``strike_``), the mid-stance-decided inputs in force there (prefixed ``held_``)]."""
+        strike, mid = self.input_groups()
+        return (*self.midstance_state_names, *(f"held_{self.input_names[i]}" for i in strike),
+                *(f"strike_{n}" for n in self.strike_state_names), *(f"held_{self.input_names[i]}" for i in mid))
+
+    def input_groups(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Section ``split``: (indices of the inputs decided at the strike, of those decided at mid-stance)."""
+        strike = tuple(self.input_names.index(n) for n in self.strike_inputs)
+        return strike, tuple(i for i in range(len(self.input_names)) if i not in strike)
+
+    def split_state(self, x_mid, x_strike, u) -> np.ndarray:
+        """The ``split`` section state from the two sections' states and the robot's whole input vector u."""
+        strike, mid = self.input_groups()
+        u = np.asarray(u, float)
+        return np.concatenate([np.asarray(x_mid, float), u[list(strike)], np.asarray(x_strike, float), u[list(mid)]])
+
     def x_guess(self) -> np.ndarray:
-        return np.asarray(self.params.x_guess_strike if self.params.section == "strike" else self.params.x_guess, float)
+        p = self.params
+        if p.section == "split":
+            return self.split_state(p.x_guess, p.x_guess_strike, p.u_guess)
+        return np.asarray(p.x_guess_strike if p.section == "strike" else p.x_guess, float)
 
     @property
     def points(self):

@@ -165,7 +165,9 @@ def _study_comparison(run, table) -> str:
            "gait sensitivity norm ours": e.get("gait_sensitivity_norm", float("nan"))}
     if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
         row["max |Floquet| study (LQR)"], row["gait sensitivity norm study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name]
-    where = {"strike": "at heel strike (the state just before the impact)", "midstance": "at mid-stance"}[s.controller.section]
+    where = {"strike": "at heel strike (the state just before the impact)", "midstance": "at mid-stance",
+             "split": "each at its own time (push-off and the roll law at heel strike, the others at mid-stance)"
+             }[s.controller.section]
     note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7; ground height in % of the "
             f"{LEG_M} m leg (hip to sole). This run decides its inputs {where} (the study: push-off and ankle roll just "
             "after heel strike, the others at mid-stance); the model's unstated parameters are ours "
@@ -232,7 +234,7 @@ def sweep_tables(jobs: list[dict]) -> str:
             + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the "
               f"{LEG_M} m leg, hip to sole (the range of the patch heights). LQR ours: the LQR gain's tolerance on the same "
               "random pattern (CMA-ES generation 0 when CMA-ES ran). Decided at: the Poincare section the inputs are "
-              "decided at (strike: just before the heel strike's impact); the study decides push-off and ankle roll just "
+              "decided at (strike: just before the heel strike's impact; split: each input at its own time); the study decides push-off and ankle roll just "
               "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
               "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; 'swing "
               "foot did not clear the ground': the swing leg ended its swing before its sole rose above the landing patch "

@@ -38,7 +38,7 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
 @pytest.mark.parametrize("overrides, message", [
     (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
     (["robot=walker3d", "controller.limits=[[1.0,0.0]]"], "for 'pushoff_torque' must be \\[low, high\\] with low < high"),
-    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike"),
+    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, split"),
     (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
     (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
     (["controller.nominal=null"], "takes u\\* from the controller"),

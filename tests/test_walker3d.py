@@ -485,6 +485,161 @@ def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
     assert fast[4] == pytest.approx(slow[4], rel=1e-6)
 
 
+@pytest.fixture(scope="module")
+def split_walker(gait, walker):
+    """The step map on section split (each input at its own time), the roll law's rest state from the cycle, the
+    gait's split state, and the half steps' linearization on all five inputs."""
+    from pipeline import split
+
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    ds = np.flatnonzero(tr[:, 1] == 0)[0]
+    rs = Walker3d(type(robot.params)(section="split", roll_rest_angle=tr[ds, 2 + wm.AI], roll_rest_rate=tr[ds, 2 + 8 + wm.AI]))
+    ss = make_step_map(rs, "compiled", tolerance=TOL)
+    xs, half = ss.half_step(x, u, ss.zero_disturbance())
+    assert half.ok
+    z = rs.split_state(x, xs, u)
+    scale = np.array([SCALE[n] for n in rs.input_names])
+    a, b = split.half_linearizations(ss, z, u, list(range(5)), 1e-5, scale)
+    return rs, ss, z, (a, b), scale
+
+
+def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
+    """One step of the split law in Python (the kernel's bout_split does this in compiled code): the mid-stance
+    inputs from [x_m, c_s], half a step, the strike inputs from [x_s, c_m], the other half. (z', info of each half)."""
+    rs = ss.robot
+    strike, mid = rs.input_groups()
+    nm, ns = len(rs.midstance_state_names), len(rs.strike_state_names)
+    na = nm + len(strike)
+    lo, hi = np.broadcast_to(lo, len(u_star)), np.broadcast_to(hi, len(u_star))  # per robot input (K's rows here)
+    u = u_star.copy()
+    u[list(strike)] = z[nm:na]
+    u[list(mid)] = np.clip(u_star[list(mid)] - K[list(mid), :na] @ (z[:na] - z_star[:na]), lo[list(mid)], hi[list(mid)])
+    xs, ia = ss.half_step(z[:nm], u, w)
+    if not ia.ok:
+        return None, ia, None
+    zb = np.concatenate([xs, u[list(mid)]])
+    u[list(strike)] = np.clip(u_star[list(strike)] - K[list(strike), na:] @ (zb - z_star[na:]), lo[list(strike)],
+                              hi[list(strike)])
+    xm, ib = ss.half_step(xs, u, w)
+    return (rs.split_state(xm, xs, u) if ib.ok else None), ia, ib
+
+
+def test_the_split_section_is_two_half_steps_of_the_same_walk(gait, walker, at_strike, split_walker):
+    """Section split's step is two half steps: mid-stance to just before the impact (the strike section's state),
+    then on to mid-stance. On the gait its state is a fixed point with the gait's period; with every gain zero its
+    compiled bout walks the mid-stance map's bout under disturbances."""
+    robot, sm = walker
+    x, u, info = gait[:3]
+    rs, ss, z, _, _ = split_walker
+    _, _, xs_strike = at_strike
+    nm = len(rs.midstance_state_names)
+    assert len(z) == len(rs.state_names) == 21 and rs.state_names[nm:nm + 3] == (
+        "held_ankle_roll_kp", "held_ankle_roll_kd", "held_pushoff_torque")
+    assert np.max(np.abs(z[nm + 3:nm + 13] - xs_strike)) < 1e-8
+    zn, inf = ss.step(z, u, ss.zero_disturbance())
+    assert inf.ok and np.max(np.abs(zn - z)) < 1e-8
+    for a in ("period", "speed", "step_length", "step_width", "impact_loss"):
+        assert getattr(inf, a) == pytest.approx(getattr(info, a), rel=1e-8), a
+    rng = np.random.default_rng(5)
+    W = np.column_stack([0.01 * rng.uniform(-0.5, 0.5, 15), rng.uniform(-2.0, 2.0, 15)])
+    whole = sm.bout_records(x, x, u[:1], np.zeros((1, 6)), [(-1.0, 2.0)], [0], W, u)
+    halves = ss.bout_records(z, z, u[:1], np.zeros((1, 21)), [(-1.0, 2.0)], [0], W, u)
+    assert whole[0] == halves[0] == 15 and whole[1] == halves[1]
+    # a whole step locates the strike inside one integration, the halves start a new one there: 1e-10 per step
+    assert np.allclose(halves[3], whole[3], rtol=1e-5, atol=1e-8)
+
+
+def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait, split_walker):
+    """All five inputs each at its own time: the periodic Riccati gain stabilizes the period-2 model, no nearby gain
+    of its structure costs less, the nonlinear closed loop's multipliers are the model's, and the compiled bout
+    takes the Python loop's steps."""
+    from pipeline import split
+    from pipeline.limit_cycle import jacobian
+
+    u = gait[1]
+    rs, ss, z, (a, b), scale = split_walker
+    index = list(range(5))
+    m = split.model(rs, index, a.A, a.B, b.A, b.B)
+    Q = np.array([0.0 if n.startswith("held_") else 1.0 for n in rs.state_names])
+    R = 1.0 / scale ** 2
+    K = split.periodic_lqr(m, Q, R)
+    assert np.all(K[~split.mask(rs, index)] == 0.0)
+    assert np.abs(split.closed_loop_multipliers(m, np.zeros_like(K))[0]) > 1.0
+    rho = np.abs(split.closed_loop_multipliers(m, K)[0])
+    assert rho < 1.0
+
+    def cost(Kt, n=400):  # sum over the two stages of z'Qz + u'Ru from each unit start z_a, on the linear model
+        Ka, Kb = Kt[m.mid_rows, :m.n_a], Kt[m.strike_rows, m.n_a:]
+        Qa, Qb, Ra, Rb = np.diag(Q[:m.n_a]), np.diag(Q[m.n_a:]), np.diag(R[m.mid_rows]), np.diag(R[m.strike_rows])
+        Za, total = np.eye(m.n_a), 0.0
+        for _ in range(n):
+            Ua = -Ka @ Za
+            Zb = m.Fa @ Za + m.Ga @ Ua
+            Ub = -Kb @ Zb
+            total += np.trace(Za.T @ Qa @ Za) + np.trace(Ua.T @ Ra @ Ua) + np.trace(Zb.T @ Qb @ Zb) + np.trace(Ub.T @ Rb @ Ub)
+            Za = m.Fb @ Zb + m.Gb @ Ub
+        return total
+
+    J = cost(K)
+    rng = np.random.default_rng(0)
+    where = split.mask(rs, index)
+    for _ in range(3):
+        D = np.where(where, rng.normal(size=K.shape), 0.0) * 1e-3 * np.abs(K).max()
+        assert cost(K + D) > J and cost(K - D) > J
+    # the nonlinear closed loop over a whole step, on z_a = [x_m, c_s]
+    w0 = ss.zero_disturbance()
+
+    def closed(za):
+        zz = z.copy()
+        zz[:m.n_a] = za
+        zn, ia, ib = _split_law_step(ss, zz, K, z, u, w0)
+        return zn[:m.n_a]
+
+    lam = np.sort(np.abs(np.linalg.eigvals(jacobian(closed, z[:m.n_a], 1e-6))))[::-1]
+    assert abs(lam[0] - rho) < 1e-3
+    # the compiled bout (bout_split) against the Python loop of the same law, with limits and disturbances
+    W = np.column_stack([0.012 * rng.uniform(-0.5, 0.5, 25), rng.uniform(-3.0, 3.0, 25)])
+    lo = np.array([0.20, -0.40, -300.0, -30.0, -150.0])  # the robot's input order (conf/controller's limits)
+    hi = np.array([1.30, 0.25, 300.0, 30.0, 150.0])
+    steps, outcome, reason, rec = ss.bout_records(z, z, u, K, list(zip(lo, hi)), index, W, u)
+    zz, periods = z.copy(), []
+    for w in W:
+        zz, ia, ib = _split_law_step(ss, zz, K, z, u, w, lo, hi)
+        if zz is None:
+            break
+        periods.append(ia.period + ib.period)
+    assert steps == len(periods) > 5
+    assert np.allclose(rec[:, 0], periods, rtol=1e-9)
+
+
+def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
+    """controller=all_inputs (section split) end to end on tiny budgets: the fixed point on both sections, the
+    periodic LQR, CMA-ES searching only the gains of the split structure, the evaluation and the report's note."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import matrix, run_study
+    from pipeline.store import ArtifactStore
+    from reports.html import build_html
+
+    store = tmp_path / "store"
+    study = validate(compose([
+        "robot=walker3d", "controller=all_inputs", "design=cmaes", "design.cmaes.max_generations=1",
+        "design.cmaes.population=4", "executor.workers=1", "evaluation.n_steps=10", f"store={store}"]))
+    assert study.controller.section == "split" and len(study.state_names) == 21
+    assert [q for n, q in zip(study.state_names, study.design.lqr.Q) if n.startswith("held_")] == [0.0] * 5
+    run = run_study(study, ArtifactStore(store))
+    a = run.artifacts
+    assert a["limit_cycle"].summary["residual"] < 1e-8
+    assert {"A1", "B1", "W1", "A2", "B2", "W2"} <= set(a["linearize"].table["matrix"])
+    assert a["lqr"].summary["closed_loop_max_multiplier"] < 1.0
+    K0, K = matrix(a["lqr"], "K"), np.asarray(a["cmaes"].summary["K"])
+    assert np.all((K0 == 0.0) == (K == 0.0))  # CMA-ES keeps the structure: no input reads the other section's state
+    assert a["evaluate"].summary["h_mean"] > 0.0 and np.isfinite(a["evaluate"].summary["gait_sensitivity_norm"])
+    assert "each at its own time" in build_html(run, [])
+
+
 def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     from types import SimpleNamespace
 

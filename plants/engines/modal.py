@@ -110,6 +110,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
         # the length of a section state at the strike (robots with that section; -1: none)
         f"N_STRIKE_STATE = {len(getattr(robot, 'strike_state_names', ())) or -1}\n",
+        f"N_MID_STATE = {len(getattr(robot, 'midstance_state_names', ())) or -1}\n",
         "DP5, DOP853 = 0, 1\n",
         _dop853_source() if method == "dop853" else _dp5_source(),
         "\n# ---- the loop (plants/engines/modal_loop.py) ----\n",
@@ -139,13 +140,23 @@ class ModalStepMap(StepMap):
         self._nrec = N_REC_FIXED + self.module.NA
         t0 = time.perf_counter()
         p = self.kernel_params(robot.u_guess(), self.zero_disturbance())
-        status, h = self.module.step_probe(np.asarray(robot.x_guess(), float), p, self._settings)
+        status, h = self.module.step_probe(self._whole_step_state(robot.x_guess()), p, self._settings)
         if s.probe_first_step and status == self.module.STEP and 0.0 < h < np.inf:
             self._settings[1] = min(h, s.max_step)
         self.module.BUILD_INFO["seconds_to_first_step"] = time.perf_counter() - t0
         for w in self.module.BACKGROUND_COMPILES:  # done by now (or not needed any more)
             w.wait()
         self.module.BACKGROUND_COMPILES = []
+
+    @property
+    def split(self) -> bool:
+        """Each input decided at its own time (section ``split``): the state holds both sections' (robot.split_state)."""
+        return getattr(self.robot.params, "section", "") == "split"
+
+    def _whole_step_state(self, x) -> np.ndarray:
+        """The state a whole step of the module starts from: x, or its mid-stance part on section ``split``."""
+        x = np.asarray(x, float)
+        return x[:self.module.N_MID_STATE].copy() if self.split else x
 
     def kernel_params(self, u, w) -> np.ndarray:
         return self.robot.kernel_params(np.asarray(u, float), np.asarray(w, float))
@@ -183,10 +194,45 @@ class ModalStepMap(StepMap):
                         positive_work=dict(zip(self.robot.joint_names, map(float, rec[N_REC_FIXED:]))), extras=extras)
 
     def step(self, x, u, w):
+        if self.split:
+            return self._split_step(x, u, w)
         rec = np.empty(self._nrec)
         p = self.kernel_params(u, w)
         x_next, status, reason, _ = self.module.step(np.asarray(x, float), p, self._settings, rec)
         return x_next, self.info(status, reason, rec)
+
+    def half_step(self, x, u, w):
+        """Half a step: from a mid-stance state to the strike (the state just before the impact), or from that
+        to the next mid-stance; (the other section's state, StepInfo of the half)."""
+        rec = np.empty(self._nrec)
+        x_next, status, reason, _ = self.module.half_step(np.asarray(x, float), self.kernel_params(u, w), self._settings, rec)
+        return x_next, self.info(status, reason, rec)
+
+    def _split_step(self, z, u, w):
+        """Section ``split`` with the inputs u open loop: the strike-decided inputs in force up to the strike are
+        z's (held from the step before), u's from it on; the mid-stance-decided ones are u's from the start."""
+        m = self.module
+        strike, mid = self.robot.input_groups()
+        nm, ns = m.N_MID_STATE, m.N_STRIKE_STATE
+        z, u = np.asarray(z, float), np.asarray(u, float)
+        u_before = u.copy()
+        u_before[list(strike)] = z[nm:nm + len(strike)]
+        xs, ia = self.half_step(z[:nm], u_before, w)
+        if not ia.ok:
+            return z.copy(), ia
+        xm, ib = self.half_step(xs, u, w)
+        if not ib.ok:
+            return z.copy(), ib
+        rec, ra, rb = np.empty(self._nrec), self._record(ia), self._record(ib)
+        m._join_records(ra, rb, rec)
+        return self.robot.split_state(xm, xs, u), self.info(m.STEP, 0, rec)
+
+    def _record(self, info) -> np.ndarray:
+        """A step's record (the module's layout) from its StepInfo."""
+        e = info.extras
+        return np.array([info.period, info.step_length, info.step_width, info.speed, info.impact_loss,
+                         e["time_double_support"], e["time_foot_flat"], e["time_on_toe"], e["heel_rose"], e["double_support"],
+                         *(info.positive_work[j] for j in self.robot.joint_names)], float)
 
     def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
         """Closed-loop bout in compiled code (``StepMap.bout``): (steps, Outcome, reason, mean positive
@@ -204,6 +250,15 @@ class ModalStepMap(StepMap):
         records = np.full((len(W), self._nrec), np.nan)
         lo, hi = input_limits(limits, len(input_index))
         base = self.zero_input() if u_base is None else np.asarray(u_base, float)
+        if self.split:
+            strike, mid = self.robot.input_groups()
+            index = np.asarray(input_index, np.int64)
+            steps, status, reason, _ = self.module.bout_split(
+                np.asarray(x0, float), self.robot.constants(), base, np.asarray(x_star, float), np.asarray(u_star, float),
+                np.ascontiguousarray(np.reshape(K, (len(index), -1)), float), lo, hi, index,
+                np.array([i in strike for i in index], np.bool_), np.array(strike, np.int64), np.array(mid, np.int64),
+                W, self._settings, records)
+            return int(steps), self.outcome(int(status)), self.reason(int(status), int(reason)), records[:steps]
         steps, status, reason, _ = self.module.bout(
             np.asarray(x0, float), self.robot.constants(), base, np.asarray(x_star, float), np.asarray(u_star, float),
             np.ascontiguousarray(np.reshape(K, (len(input_index), -1)), float), lo, hi, np.asarray(input_index, np.int64),
@@ -238,9 +293,10 @@ class ModalStepMap(StepMap):
         return out, T, int(mode), float(loss), p
 
     def trace(self, x, u, w, max_rows: int = 20000):
-        """(rows [t, phase, q (8), v (8), positive work (5), net work (5)], x_next, StepInfo, p)."""
+        """(rows [t, phase, q (8), v (8), positive work (5), net work (5)], x_next, StepInfo, p); on section
+        ``split`` a whole step from x's mid-stance part (x_next is the next mid-stance state)."""
         rec = np.empty(self._nrec)
         p = self.kernel_params(u, w)
-        x_next, status, reason, tr = self.module.step_trace(np.asarray(x, float), p, self._settings, rec, int(max_rows))
+        x_next, status, reason, tr = self.module.step_trace(self._whole_step_state(x), p, self._settings, rec, int(max_rows))
         return tr, x_next, self.info(status, reason, rec), p
 

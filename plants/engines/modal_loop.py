@@ -484,13 +484,16 @@ def _swing_start(g, p):
 
 
 @njit(**_JIT)
-def _step(x, p, settings, record, x_next, wsall, tracing):
+def _step(x, p, settings, record, x_next, wsall, tracing, half):
     """One step from the section state x to the next; returns (status, reason, steps).
 
-    Two sections: mid-stance (x has 6 numbers; the swing hip's abduction is set from u at the
-    start) and the strike (x has N_STRIKE_STATE numbers, the state just before the impact: the step
-    begins with the impact and ends at the next strike, before its impact; the swing hip's
-    abduction is set at the mid-stance within the step).
+    Two sections: mid-stance (x has N_MID_STATE numbers; the swing hip's abduction is set from u at
+    the start) and the strike (x has N_STRIKE_STATE numbers, the state just before the impact: the
+    step begins with the impact and ends at the next strike, before its impact; the swing hip's
+    abduction is set at the mid-stance within the step). With ``half`` the step ends at the other
+    section instead (x_next has its length): from mid-stance at the strike, before the impact; from
+    the strike at the mid-stance, before the swing abduction is set. Two halves with the same p make
+    one whole step from mid-stance.
     """
     ws, K, R, V, G, armed, Jd_old, T, trace, info = wsall
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
@@ -498,8 +501,11 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
     g0, g1 = G[0], G[1]
     tol, h, h_max, h_min, t_max, budget = settings[0], settings[1], settings[2], settings[3], settings[4], settings[5]
     record[:] = np.nan
-    for i in range(x.shape[0]):
-        x_next[i] = x[i]
+    if x_next.shape[0] == x.shape[0]:
+        for i in range(x.shape[0]):
+            x_next[i] = x[i]
+    else:
+        x_next[:] = np.nan
     at_strike = x.shape[0] == N_STRIKE_STATE
     start_state(x, p, y)
     for i in range(2 * NQ, NY):
@@ -608,14 +614,14 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
         t_enter = t
         if act == A_FALL:
             return FALL, first, steps
-        if act == A_END and at_strike:  # mid-stance within the step: the swing hip's abduction is set
+        if act == A_END and at_strike and not half:  # mid-stance within the step: the swing hip's abduction is set
             y[5] = p[I_U + 1]
             struck = False
             p[I_STRUCK] = 0.0
             if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
                 return SOLVER_FAILURE, R_SINGULAR, steps
             passed, cleared = _swing_start(g0, p)
-        elif act == A_END or (act == A_STRIKE and at_strike):  # the next section: the step ends
+        elif act == A_END or (act == A_STRIKE and (at_strike or half)):  # the next section: the step ends
             if act == A_END and mode != SS1:
                 return FALL, NG + N_STRIKE_CHECKS, steps  # mid-stance on the toe: no section state
             if act == A_STRIKE:
@@ -623,7 +629,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
                     qb[i] = y[i]
                 dyn_points_into(qb[:NVD], Pd)
                 length, width = step_geometry(Pd)
-            section_state(y, x_next)
+            section_state(y, x_next)  # (its length says which section)
             record[0], record[1], record[2], record[3], record[4] = t, length, width, length / t, loss
             record[5], record[6], record[7] = t_mode[0], t_mode[1], t_mode[2]
             record[8], record[9] = heel_rose, ds_entered
@@ -695,7 +701,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing):
 def step(x, p, settings, record):
     x_next = np.empty(x.shape[0])
     wsall = _workspace(0)
-    status, reason, steps = _step(x, p, settings, record, x_next, wsall, False)
+    status, reason, steps = _step(x, p, settings, record, x_next, wsall, False, False)
     return x_next, status, reason, steps
 
 
@@ -718,7 +724,7 @@ def bout(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, W, settings
             p[nc + nu + i] = W[k, i]
         for i in range(nc + nu + nw, p.shape[0]):
             p[i] = 0.0
-        status, reason, _ = _step(x, p, settings, records[k], x_next, wsall, False)
+        status, reason, _ = _step(x, p, settings, records[k], x_next, wsall, False, False)
         x, x_next = x_next, x
         if status != STEP:
             return k, status, reason, x
@@ -726,11 +732,102 @@ def bout(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, W, settings
 
 
 @njit(**_JIT)
+def half_step(x, p, settings, record):
+    """Half a step (``_step`` with ``half``): from mid-stance to the strike, before the impact, or from
+    the strike to the mid-stance; x_next has the other section's length."""
+    x_next = np.empty(N_STRIKE_STATE if x.shape[0] == N_MID_STATE else N_MID_STATE)
+    wsall = _workspace(0)
+    status, reason, steps = _step(x, p, settings, record, x_next, wsall, False, True)
+    return x_next, status, reason, steps
+
+
+@njit(**_JIT)
+def _join_records(ra, rb, out):
+    """One step's record from its halves: mid-stance to the strike (ra), the strike to mid-stance (rb)."""
+    out[0] = ra[0] + rb[0]
+    out[1], out[2] = ra[1], ra[2]  # the step's length and width, at its strike
+    out[3] = ra[1] / out[0]
+    out[4] = rb[4]  # the impact's loss
+    for i in range(5, 8):
+        out[i] = ra[i] + rb[i]
+    out[8] = max(ra[8], rb[8])
+    out[9] = rb[9]
+    for i in range(N_REC_FIXED, out.shape[0]):
+        out[i] = ra[i] + rb[i]
+
+
+@njit(**_JIT)
+def _decide(p, nc, z, n, off, u_star, K, lo, hi, input_index, rows):
+    """u[input_index[j]] = clip(u*_j - K_j[off:off + n] (z - z*)) into p for the controller rows j in rows; z holds
+    the deviations from the fixed point already."""
+    for j in rows:
+        u = u_star[j]
+        for i in range(n):
+            u -= K[j, off + i] * z[i]
+        p[nc + input_index[j]] = min(hi[j], max(lo[j], u))
+
+
+@njit(**_JIT)
+def bout_split(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, at_strike, strike_group, mid_group, W,
+               settings, records):
+    """The closed loop with each input decided at its own time (section ``split``): every step runs from
+    mid-stance to the strike and from the strike to mid-stance. x = [x_mid, c_strike, x_strike, c_mid]: the
+    mid-stance state, the robot's strike-decided inputs in force there (strike_group), the state just before the
+    impact, the mid-stance-decided inputs in force there (mid_group). At mid-stance the controller rows j with
+    at_strike[j] False are set from [x_mid, c_strike] (K's first columns), at the strike the others from
+    [x_strike, c_mid] (its last); each input holds until it is decided again. x0's carried inputs start the bout.
+    Returns (steps completed, status of the last half step, its reason, final mid-stance state)."""
+    nc, nu, nw = p_head.shape[0], u_base.shape[0], W.shape[1]
+    p = np.zeros(nc + nu + nw + N_SCRATCH_P)
+    p[:nc] = p_head
+    for i in range(nu):
+        p[nc + i] = u_base[i]
+    nm, ns, ngs, ngm = N_MID_STATE, N_STRIKE_STATE, strike_group.shape[0], mid_group.shape[0]
+    off_s = nm + ngs
+    for i in range(ngs):
+        p[nc + strike_group[i]] = x0[nm + i]
+    for i in range(ngm):
+        p[nc + mid_group[i]] = x0[off_s + ns + i]
+    mid_rows = np.flatnonzero(~at_strike)
+    strike_rows = np.flatnonzero(at_strike)
+    wsall = _workspace(0)
+    xm, xm_next, xs = x0[:nm].copy(), np.empty(nm), np.empty(ns)
+    za, zb = np.empty(off_s), np.empty(ns + ngm)
+    ra, rb = np.empty(records.shape[1]), np.empty(records.shape[1])
+    for k in range(W.shape[0]):
+        for i in range(nm):
+            za[i] = xm[i] - x_star[i]
+        for i in range(ngs):
+            za[nm + i] = p[nc + strike_group[i]] - x_star[nm + i]
+        _decide(p, nc, za, off_s, 0, u_star, K, lo, hi, input_index, mid_rows)
+        for i in range(nw):
+            p[nc + nu + i] = W[k, i]
+        for i in range(nc + nu + nw, p.shape[0]):
+            p[i] = 0.0
+        status, reason, _ = _step(xm, p, settings, ra, xs, wsall, False, True)
+        if status != STEP:
+            return k, status, reason, xm
+        for i in range(ns):
+            zb[i] = xs[i] - x_star[off_s + i]
+        for i in range(ngm):
+            zb[ns + i] = p[nc + mid_group[i]] - x_star[off_s + ns + i]
+        _decide(p, nc, zb, ns + ngm, off_s, u_star, K, lo, hi, input_index, strike_rows)
+        for i in range(nc + nu + nw, p.shape[0]):
+            p[i] = 0.0
+        status, reason, _ = _step(xs, p, settings, rb, xm_next, wsall, False, True)
+        if status != STEP:
+            return k, status, reason, xm
+        _join_records(ra, rb, records[k])
+        xm, xm_next = xm_next, xm
+    return W.shape[0], STEP, 0, xm
+
+
+@njit(**_JIT)
 def step_trace(x, p, settings, record, max_rows):
     """step, with a row [t, phase, y] at the start, after every accepted integrator step and at every event."""
     x_next = np.empty(x.shape[0])
     wsall = _workspace(max_rows)
-    status, reason, steps = _step(x, p, settings, record, x_next, wsall, True)
+    status, reason, steps = _step(x, p, settings, record, x_next, wsall, True, False)
     info = wsall[-1]
     return x_next, status, reason, wsall[-2][:int(info[1])].copy()
 
@@ -738,7 +835,7 @@ def step_trace(x, p, settings, record, max_rows):
 @njit(**_JIT)
 def step_probe(x, p, settings):
     wsall = _workspace(0)
-    status, _, _ = _step(x, p, settings, np.empty(N_REC_FIXED + NA), np.empty(x.shape[0]), wsall, False)
+    status, _, _ = _step(x, p, settings, np.empty(N_REC_FIXED + NA), np.empty(x.shape[0]), wsall, False, False)
     return status, wsall[-1][0]
 
 
