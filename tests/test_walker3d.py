@@ -509,7 +509,7 @@ def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
     inputs from [x_m, c_s], half a step, the strike inputs from [x_s, c_m], the other half. (z', info of each half)."""
     rs = ss.robot
     strike, mid = rs.input_groups()
-    nm, ns = len(rs.midstance_state_names), len(rs.strike_state_names)
+    nm = len(rs.midstance_state_names)
     na = nm + len(strike)
     lo, hi = np.broadcast_to(lo, len(u_star)), np.broadcast_to(hi, len(u_star))  # per robot input (K's rows here)
     u = u_star.copy()
@@ -618,9 +618,11 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     periodic LQR, CMA-ES searching only the gains of the split structure, the evaluation and the report's note."""
     from conftest import compose
 
+    from pipeline import split
     from pipeline.schema import validate
     from pipeline.stages import matrix, run_study
     from pipeline.store import ArtifactStore
+    from plants import ROBOTS
     from reports.html import build_html
 
     store = tmp_path / "store"
@@ -635,7 +637,10 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     assert {"A1", "B1", "W1", "A2", "B2", "W2"} <= set(a["linearize"].table["matrix"])
     assert a["lqr"].summary["closed_loop_max_multiplier"] < 1.0
     K0, K = matrix(a["lqr"], "K"), np.asarray(a["cmaes"].summary["K"])
-    assert np.all((K0 == 0.0) == (K == 0.0))  # CMA-ES keeps the structure: no input reads the other section's state
+    index = [study.robot_inputs.index(n) for n in study.controller.inputs]
+    outside = ~split.mask(ROBOTS["walker3d"](study.robot_params), index)
+    # neither gain lets an input read the other section's state
+    assert np.all(K0[outside] == 0.0) and np.all(K[outside] == 0.0) and a["cmaes"].summary["generations"] == 1
     assert a["evaluate"].summary["h_mean"] > 0.0 and np.isfinite(a["evaluate"].summary["gait_sensitivity_norm"])
     assert "each at its own time" in build_html(run, [])
 

@@ -213,7 +213,7 @@ class ModalStepMap(StepMap):
         z's (held from the step before), u's from it on; the mid-stance-decided ones are u's from the start."""
         m = self.module
         strike, mid = self.robot.input_groups()
-        nm, ns = m.N_MID_STATE, m.N_STRIKE_STATE
+        nm = m.N_MID_STATE
         z, u = np.asarray(z, float), np.asarray(u, float)
         u_before = u.copy()
         u_before[list(strike)] = z[nm:nm + len(strike)]
