@@ -308,6 +308,12 @@ def validate(cfg: Any) -> StudyConfig:
                               f"not engine={study.engine.name} (or a family decided at mid-stance)")
         study.robot.params = {**study.robot.params, "section": c.section}
         study.robot_params.section = c.section
+    if c.sensors and "step_period" in c.sensors and hasattr(study.robot_params, "period_in_state"):
+        if c.section != "strike":
+            raise ConfigError(f"'controller.sensors' names step_period, which the walker measures at the strike: "
+                              f"controller.section must be strike, not {c.section}")
+        study.robot.params = {**study.robot.params, "period_in_state": True}  # the strike state carries the period
+        study.robot_params.period_in_state = True
     robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
     study.state_names = tuple(robot.state_names)  # the section state's, at the controller's section
     if c.inputs == "all":
@@ -338,8 +344,8 @@ def validate(cfg: Any) -> StudyConfig:
     n_x = len(robot.state_names)
     q_number = isinstance(study.design.lqr.Q, (int, float))
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
-    if c.section == "split" and q_number:  # a number weighs the section states, not the inputs the law holds
-        study.design.lqr.Q = [0.0 if n.startswith("held_") else q for n, q in zip(robot.state_names, study.design.lqr.Q)]
+    if q_number:  # a number weighs the section states (not, on walker3d, the inputs a split law holds or a sensor)
+        study.design.lqr.Q = [q * robot.lqr_state_weight(n) for n, q in zip(robot.state_names, study.design.lqr.Q)]
     if c.section == "split" and study.design.name == "regression_cmaes":
         raise ConfigError(f"design=regression_cmaes fits a law decided at one section; controller '{c.name}' decides its "
                           "inputs each at its own time (controller.section=split): use controller.section=strike or midstance")

@@ -182,7 +182,10 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
     if at_strike:
         # the cycle's state at the strike, then Newton on the strike section's map (its Jacobian minus I is regular:
         # the directions the mid-stance state does not span, the swing abduction and the sole's height, map to 0)
-        fp = fixed_point(sm, strike_state(search, x, u), u, sm.zero_disturbance(), s.limit_cycle.tolerance,
+        x0 = strike_state(search, x, u)
+        if robot.params.period_in_state:  # the strike state's sensor: the period of the step that ended there
+            x0 = np.append(x0, info.period)
+        fp = fixed_point(sm, x0, u, sm.zero_disturbance(), s.limit_cycle.tolerance,
                          s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
         extra = {"x_star_midstance": x.tolist(), "residual_midstance": r, "residual": fp.residual,
                  "strike_newton_iterations": fp.iterations}

@@ -201,6 +201,10 @@ class WalkingRobot(ABC):
         """An initial guess of the fixed point (from the robot's config)."""
         return np.asarray(self.params.x_guess, dtype=float)
 
+    def lqr_state_weight(self, name: str) -> float:
+        """The weight of section state ``name`` when design.lqr.Q is a number (times this)."""
+        return 1.0
+
 
 class StepMap(ABC):
     """``step(x, u, w) -> (x_next, info)``: one step from a Poincare section to the next."""

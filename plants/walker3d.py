@@ -118,6 +118,10 @@ class Walker3dParams:
                          "split, each input at its own time (Walker3d.strike_inputs at the strike, the others at mid-stance; "
                          "the state is both sections' with the inputs each holds, 21 numbers)")
     x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
+    period_in_state: bool = param(False, "", None,
+                                  "the strike section's state also carries the period of the step that ended at it "
+                                  "(state step_period: a sensor of reduced-order laws, not a dynamic state; the pipeline "
+                                  "sets it when controller.sensors names step_period)")
     x_guess_strike: list[float] = param([0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791,
                                          -0.284567, -0.602661], "rad, rad/s", None, "section state guess at the strike")
     u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
@@ -167,10 +171,11 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
 
 
 def start_state(x, p, y):
-    """y (q, v) <- the section state x: at mid-stance (6 numbers), or at the strike (N_STRIKE_STATE)."""
+    """y (q, v) <- the section state x: at mid-stance (6 numbers), or at the strike (N_STRIKE_STATE; one more,
+    the period of the step that ended there, is a sensor and not read)."""
     for i in range(16):
         y[i] = 0.0
-    if x.shape[0] == N_STRIKE_STATE:  # just before the impact: the whole tree but the held swing foot
+    if x.shape[0] >= N_STRIKE_STATE:  # just before the impact: the whole tree but the held swing foot
         for i in range(6):
             y[i] = x[i]
         y[8 + 0], y[8 + 1], y[8 + 2], y[8 + 4] = x[6], x[7], x[8], x[9]
@@ -181,7 +186,8 @@ def start_state(x, p, y):
 
 
 def section_state(y, x):
-    if x.shape[0] == N_STRIKE_STATE:
+    """x <- the section state of y (the engine writes a step period after the strike's N_STRIKE_STATE)."""
+    if x.shape[0] >= N_STRIKE_STATE:
         for i in range(6):
             x[i] = y[i]
         x[6], x[7], x[8], x[9] = y[8 + 0], y[8 + 1], y[8 + 2], y[8 + 4]
@@ -291,7 +297,14 @@ class Walker3d(WalkingRobot):
         """The section state's names: at mid-stance, at the strike or both (``params.section``)."""
         if self.params.section == "split":
             return self.split_state_names
-        return self.strike_state_names if self.params.section == "strike" else self.midstance_state_names
+        if self.params.section == "strike":
+            return self.strike_state_names + (("step_period",) if self.params.period_in_state else ())
+        return self.midstance_state_names
+
+    def lqr_state_weight(self, name: str) -> float:
+        """The weight of a section state in a scalar LQR Q: 1, but 0 for what the controller holds or measures
+        (held_* inputs of section split, the step period) rather than the walker's own state."""
+        return 0.0 if name.startswith("held_") or name == "step_period" else 1.0
 
     @property
     def split_state_names(self) -> tuple[str, ...]:
@@ -316,7 +329,11 @@ class Walker3d(WalkingRobot):
         p = self.params
         if p.section == "split":
             return self.split_state(p.x_guess, p.x_guess_strike, p.u_guess)
-        return np.asarray(p.x_guess_strike if p.section == "strike" else p.x_guess, float)
+        if p.section == "strike":
+            return np.asarray(p.x_guess_strike + ([self.period_guess] if p.period_in_state else []), float)
+        return np.asarray(p.x_guess, float)
+
+    period_guess = 0.56  # s, the normal gait's (the step_period entry of the strike state guess)
 
     @property
     def points(self):

@@ -31,6 +31,10 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
         validate(compose(["robot=walker3d", "engine=drake"]))
     at_strike = validate(compose(["robot=walker3d"]))
     assert at_strike.robot_params.section == "strike" and len(at_strike.state_names) == 10 == len(at_strike.design.lqr.Q)
+    reduced = validate(compose(["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes",
+                                "controller.sensors=[step_period,ankle_roll_rate]"]))
+    assert reduced.robot_params.period_in_state and reduced.state_names[-1] == "step_period"
+    assert reduced.design.lqr.Q == [1.0] * 10 + [0.0]  # a number weighs the walker's states, not the sensor
     with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
         validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
 
@@ -41,6 +45,10 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, split"),
     (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
     (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
+    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.section=midstance",
+      "controller.sensors=[step_period]"], "measures at the strike: controller.section must be strike"),
+    (["robot=walker3d", "controller=all_inputs", "design=regression_cmaes", "+controller.sensors=[ankle_roll]"],
+     "each at its own time"),
     (["controller.nominal=null"], "takes u\\* from the controller"),
     (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),
     (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),

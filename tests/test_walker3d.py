@@ -401,6 +401,27 @@ def test_the_strike_section_is_the_same_walk_half_a_step_on(gait, walker, at_str
         impulse_before = w[1]
 
 
+def test_the_strike_state_can_carry_the_step_period_as_a_sensor(gait, walker, at_strike):
+    """robot.params.period_in_state: the strike state's 11th number is the period of the step that ended at it;
+    the walker's own 10 states step as without it, and nothing depends on the period (its column of A is 0)."""
+    from pipeline.limit_cycle import linearize
+
+    robot, sm = walker
+    u, info = gait[1], gait[2]
+    rs, ss, xs = at_strike
+    rp = Walker3d(type(robot.params)(section="strike", period_in_state=True))
+    sp = make_step_map(rp, "compiled", tolerance=TOL)
+    assert rp.state_names[-1] == "step_period" and len(rp.state_names) == 11 and rp.lqr_state_weight("step_period") == 0.0
+    w = np.array([0.004, 1.0])
+    x10, i10 = ss.step(xs, u, w)
+    x11, i11 = sp.step(np.append(xs, 0.3), u, w)  # the period in the state is not read
+    assert i11.ok and np.array_equal(x11[:10], x10) and x11[10] == i10.period == i11.period
+    z = np.append(xs, info.period)
+    assert np.max(np.abs(sp.step(z, u, sp.zero_disturbance())[0] - z)) < 1e-8
+    lin = linearize(sp, z, u, [4], 1e-5, [5.0])
+    assert np.all(lin.A[:, 10] == 0.0) and np.abs(lin.A[10, :10]).max() > 1e-3  # the period reads the state before
+
+
 def test_swing_hip_settling_on_a_known_approach():
     """A first-order approach from toe-off: it settles in the 2 % band at toe-off + tc ln 50, never crosses,
     and the trace read from mid-stance gives what the trace read from the strike does."""

@@ -506,7 +506,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             x_next[i] = x[i]
     else:
         x_next[:] = np.nan
-    at_strike = x.shape[0] == N_STRIKE_STATE
+    at_strike = x.shape[0] >= N_STRIKE_STATE  # (one more number: the period of the step that ended there)
     start_state(x, p, y)
     for i in range(2 * NQ, NY):
         y[i] = 0.0
@@ -630,6 +630,8 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
                 dyn_points_into(qb[:NVD], Pd)
                 length, width = step_geometry(Pd)
             section_state(y, x_next)  # (its length says which section)
+            if x_next.shape[0] > N_STRIKE_STATE:  # the strike's state carries the step's period (a sensor)
+                x_next[N_STRIKE_STATE] = t
             record[0], record[1], record[2], record[3], record[4] = t, length, width, length / t, loss
             record[5], record[6], record[7] = t_mode[0], t_mode[1], t_mode[2]
             record[8], record[9] = heel_rose, ds_entered
