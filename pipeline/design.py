@@ -172,6 +172,21 @@ def make_executor(spec: EvaluationSpec, cfg) -> LocalExecutor:
     return LocalExecutor(spec, cfg.workers, cfg.retries)
 
 
+def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndarray | float:
+    """The floor added to |K0| in CMA-ES's per-gain scale, for the searched gains (``where``, flat): 0.1 times the
+    mean |K0| over them (``mean``), or 0.1 times the geometric mean of its row's and its column's mean |K0| over
+    them (``row_column``), so a gain between an input and a state of small units is not searched on the scale of
+    one between large ones. At least 1e-4 either way (an all-zero seed still moves)."""
+    A = np.abs(np.asarray(K0, float))
+    if kind == "mean":
+        return 0.1 * max(np.mean(A.ravel()[where]), 1e-3)
+    W = np.asarray(where, bool).reshape(A.shape)
+    count_r, count_c = np.maximum(W.sum(axis=1), 1), np.maximum(W.sum(axis=0), 1)
+    row = np.where(W, A, 0.0).sum(axis=1) / count_r
+    col = np.where(W, A, 0.0).sum(axis=0) / count_c
+    return np.maximum(0.1 * np.sqrt(np.outer(row, col)), 1e-4).ravel()[W.ravel()]
+
+
 def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike, executor_cfg,
               progress: Callable[[str], None] = log.info, mask: np.ndarray | None = None) -> dict:
     """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
@@ -192,7 +207,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         return out
 
     k0 = K0.ravel()[where]
-    scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + 0.1 * max(np.mean(np.abs(k0)), 1e-3)
+    scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + gain_floor(K0, where, cfg.scale_floor)
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
     with make_executor(spec, executor_cfg) as executor:

@@ -60,6 +60,10 @@ class CmaesConfig:
     population: int = param(8, "", Interval(2, None), "candidates per generation")
     sigma0: float = param(0.5, "", Interval(0, None, "neither"), "initial step in gain-scale units")
     scale: list[float] | None = param(None, "", Interval(0, None, "neither"), "per-gain scale (null: from K_lqr)")
+    scale_floor: str = param("mean", "", Options(("mean", "row_column")),
+                             "the floor added to |K_lqr| in the gain scale: 0.1 mean |K_lqr| over every searched gain "
+                             "(mean), or 0.1 sqrt(mean of its row x mean of its column) over the searched gains "
+                             "(row_column: gains whose inputs or states have other units get floors of their own size)")
     max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
     tolfun: float = param(0.0, "", Interval(0, None), "stop when the cost range falls below this (0: never)")

@@ -474,6 +474,17 @@ def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.
 
 
 # ---- orchestration -------------------------------------------------------------------------------
+def _cmaes_key_config(s: StudyConfig) -> dict | None:
+    """design.cmaes as the cmaes stage's key hashes it: a field added after artifacts were stored (scale_floor)
+    enters only when set off its default, so those artifacts keep their keys."""
+    if not s.design.cmaes:
+        return None
+    c = asdict(s.design.cmaes)
+    if c.get("scale_floor") == "mean":
+        del c["scale_floor"]
+    return c
+
+
 def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     """Exactly the config each stage's key hashes (upstream stages enter through their keys)."""
     model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
@@ -489,7 +500,7 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
         "regression": {"regression": asdict(s.design.regression) if s.design.regression else None,
                        "sensors": s.controller.sensors, "disturbance": s.disturbance.name, "limits": s.input_limits,
                        "engine_settings": s.evaluation.engine_settings},
-        "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **evaluation},
+        "cmaes": {"cmaes": _cmaes_key_config(s), **evaluation},
         "evaluate": evaluation,
         "energy": {"energy_levels": s.evaluation.energy_levels},
         "linear_analysis": {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE},  # inputs and scales: in linearize's key

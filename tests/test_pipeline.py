@@ -233,3 +233,18 @@ def test_dvc_repro_runs_then_does_nothing(tmp_path):
     second = subprocess.run([dvc, "repro", "smoke"], cwd=work, env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0
     assert "didn't change, skipping" in second.stdout and "Running stage" not in second.stdout
+
+
+def test_cmaes_gain_scale_floors():
+    """mean: one floor, 0.1 mean |K| over the searched gains (the scale every stored run used); row_column: each
+    gain's floor from its row's and its column's mean, so gains of small units get small floors."""
+    from pipeline.design import gain_floor
+
+    K = np.array([[0.2, 0.1, 0.0], [20.0, 10.0, 30.0]])
+    where = np.array([[True, True, False], [True, True, True]]).ravel()
+    assert gain_floor(K, where, "mean") == pytest.approx(0.1 * np.mean([0.2, 0.1, 20.0, 10.0, 30.0]))
+    f = gain_floor(K, where, "row_column")
+    row, col = np.array([0.15, 20.0]), np.array([10.1, 5.05, 30.0])
+    assert f == pytest.approx(0.1 * np.sqrt(np.outer(row, col)).ravel()[where])
+    assert f[0] < 0.2 * gain_floor(K, where, "mean") and f[0] < f[2]  # the small row's gains: a floor of their size
+    assert np.all(gain_floor(np.zeros((1, 2)), np.ones(2, bool), "row_column") == 1e-4)
