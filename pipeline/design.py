@@ -180,6 +180,9 @@ def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndar
     A = np.abs(np.asarray(K0, float))
     if kind == "mean":
         return 0.1 * max(np.mean(A.ravel()[where]), 1e-3)
+    if kind != "row_column":
+        raise ValueError(f"design.cmaes.scale_floor must be 'mean' or 'row_column' here ('auto' is resolved by the "
+                         f"config's validation), got {kind!r}")
     W = np.asarray(where, bool).reshape(A.shape)
     count_r, count_c = np.maximum(W.sum(axis=1), 1), np.maximum(W.sum(axis=0), 1)
     row = np.where(W, A, 0.0).sum(axis=1) / count_r
@@ -207,7 +210,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         return out
 
     k0 = K0.ravel()[where]
-    scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + gain_floor(K0, where, cfg.scale_floor)
+    floor = gain_floor(K0, where, getattr(cfg, "scale_floor", "mean"))
+    scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + floor
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
     with make_executor(spec, executor_cfg) as executor:

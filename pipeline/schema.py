@@ -60,10 +60,12 @@ class CmaesConfig:
     population: int = param(8, "", Interval(2, None), "candidates per generation")
     sigma0: float = param(0.5, "", Interval(0, None, "neither"), "initial step in gain-scale units")
     scale: list[float] | None = param(None, "", Interval(0, None, "neither"), "per-gain scale (null: from K_lqr)")
-    scale_floor: str = param("mean", "", Options(("mean", "row_column")),
+    scale_floor: str = param("auto", "", Options(("auto", "mean", "row_column")),
                              "the floor added to |K_lqr| in the gain scale: 0.1 mean |K_lqr| over every searched gain "
                              "(mean), or 0.1 sqrt(mean of its row x mean of its column) over the searched gains "
-                             "(row_column: gains whose inputs or states have other units get floors of their own size)")
+                             "(row_column: gains whose inputs or states have other units get floors of their own size); "
+                             "auto: row_column for a law decided at two sections (controller.section=split, whose gains on "
+                             "held inputs are in other units than those on states), else mean")
     max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
     tolfun: float = param(0.0, "", Interval(0, None), "stop when the cost range falls below this (0: never)")
@@ -369,6 +371,8 @@ def validate(cfg: Any) -> StudyConfig:
         raise ConfigError("design 'regression_cmaes' needs a 'design.regression' section (see conf/design/regression_cmaes.yaml)")
     if DESIGNS[study.design.name].needs_cmaes and study.design.cmaes is None:
         raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
+    if study.design.cmaes is not None and study.design.cmaes.scale_floor == "auto":
+        study.design.cmaes.scale_floor = "row_column" if c.section == "split" else "mean"
     if DESIGNS[study.design.name].gait:
         if study.design.gait is None:
             raise ConfigError(f"design '{study.design.name}' needs a 'design.gait' section (see conf/design/hzd_nominal.yaml)")

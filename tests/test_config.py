@@ -31,6 +31,7 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
         validate(compose(["robot=walker3d", "engine=drake"]))
     at_strike = validate(compose(["robot=walker3d"]))
     assert at_strike.robot_params.section == "strike" and len(at_strike.state_names) == 10 == len(at_strike.design.lqr.Q)
+    assert validate(compose(["robot=walker3d", "design=cmaes"])).design.cmaes.scale_floor == "mean"  # auto, one section
     reduced = validate(compose(["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes",
                                 "controller.sensors=[step_period,ankle_roll_rate]"]))
     assert reduced.robot_params.period_in_state and reduced.state_names[-1] == "step_period"

@@ -651,6 +651,7 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
         "robot=walker3d", "controller=all_inputs", "design=cmaes", "design.cmaes.max_generations=1",
         "design.cmaes.population=4", "executor.workers=1", "evaluation.n_steps=10", f"store={store}"]))
     assert study.controller.section == "split" and len(study.state_names) == 21
+    assert study.design.cmaes.scale_floor == "row_column"  # auto: the split law's gains have several units
     assert [q for n, q in zip(study.state_names, study.design.lqr.Q) if n.startswith("held_")] == [0.0] * 5
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts

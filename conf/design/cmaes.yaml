@@ -9,8 +9,9 @@ cmaes:
   population: 8           # the study used 30
   sigma0: 0.5             # initial step, in units of the gain scale below
   scale: null             # per-gain scale; null = |K_lqr| + a floor (scale_floor)
-  scale_floor: mean       # mean: 0.1 * mean |K_lqr| for every gain; row_column: 0.1 * sqrt(row mean * column
-                          # mean) of |K_lqr|, a floor in each gain's own units (inputs and states of other units)
+  scale_floor: auto       # mean: 0.1 * mean |K_lqr| for every gain; row_column: 0.1 * sqrt(row mean * column
+                          # mean) of |K_lqr|, a floor in each gain's own units (inputs and states of other units);
+                          # auto: row_column for a law decided at two sections (section split), else mean
   max_generations: 12     # the study ran 150-300
   seed: 1
   tolfun: 0.0             # 0: no stop on a small cost range (h is quantized, equal costs are common)
