@@ -48,7 +48,7 @@ def _index(step_map: StepMap, policy: Policy) -> np.ndarray:
 def run_bout(step_map: StepMap, policy: Policy, w: np.ndarray, x0: np.ndarray | None = None) -> BoutResult:
     """Iterate the closed loop over the disturbance rows ``w`` (one per step), in the engine's own loop."""
     x0 = policy.x_star if x0 is None else np.asarray(x0, float)
-    index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
+    index = _index(step_map, policy)
     steps, outcome, reason, work, speed = step_map.bout(x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w,
                                                         u_base=policy.u_base)
     return BoutResult(steps, outcome, reason, work, speed)
@@ -117,15 +117,14 @@ def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, 
         return float("nan")
     if hasattr(step_map, "bout_records"):  # the engine's own closed loop (the only one a split law has)
         W = np.zeros((n_steps, len(names)))
-        steps, _, _, nominal = step_map.bout_records(policy.x_star, policy.x_star, policy.u_star, policy.K, policy.limits,
-                                                     _index(step_map, policy), W[:1], policy.u_base)
+        args = (policy.x_star, policy.x_star, policy.u_star, policy.K, policy.limits, _index(step_map, policy))
+        steps, _, _, nominal = step_map.bout_records(*args, W[:1], policy.u_base)
         W[0, names.index("ground_height")] = -step_down
-        n, _, _, rec = step_map.bout_records(policy.x_star, policy.x_star, policy.u_star, policy.K, policy.limits,
-                                             _index(step_map, policy), W, policy.u_base)
+        n, _, _, rec = step_map.bout_records(*args, W, policy.u_base)
         if steps < 1 or n < n_steps:
             return float("nan")
         return float(np.sqrt(np.sum(((rec[:, 0] - nominal[0, 0]) / step_down) ** 2)))
-    index = policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
+    index = _index(step_map, policy)
     lo, hi = input_limits(policy.limits, len(index))
     base = step_map.zero_input() if policy.u_base is None else policy.u_base
 

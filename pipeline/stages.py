@@ -191,31 +191,28 @@ def stage_linearize(ctx: _Context, lc: Artifact) -> tuple[pd.DataFrame, dict]:
     s = ctx.study
     robot = ROBOTS[s.robot.name]
     x_star = fixed_state(lc)
-    halves = []
+    index, inputs, dists = _input_index(s), list(s.controller.inputs), list(robot.disturbance_names)
+    halves = None
     if is_split(s):  # each half step, then the whole step composed from them
         r = ctx.step_map.robot
-        halves = split.half_linearizations(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step,
-                                           _input_scale(s))
-        (a, b), index = halves, _input_index(s)
+        a, b = halves = split.half_linearizations(ctx.step_map, x_star, u_full(lc), index, s.linearize.fd_step,
+                                                  _input_scale(s))
         lin = Linearization(*split.lifted(r, index, a.A, a.B, a.W, b.A, b.B, b.W), max(a.halving_change, b.halving_change))
     else:
-        lin = linearize(ctx.step_map, x_star, u_full(lc), _input_index(s), s.linearize.fd_step, _input_scale(s))
+        lin = linearize(ctx.step_map, x_star, u_full(lc), index, s.linearize.fd_step, _input_scale(s))
     if lin.halving_change > s.linearize.halving_tolerance:
         raise RuntimeError(f"linearization is not converged in its step: halving linearize.fd_step={s.linearize.fd_step:g} "
                            f"changed [A B W] by {lin.halving_change:.2e} (relative) > linearize.halving_tolerance="
                            f"{s.linearize.halving_tolerance:g}; tighten the engine's accuracy or change the step")
     states = list(s.state_names)
-    table = pd.concat([_matrix_table("A", lin.A, states, states),
-                       _matrix_table("B", lin.B, states, list(s.controller.inputs)),
-                       _matrix_table("W", lin.W, states, list(robot.disturbance_names))], ignore_index=True)
+    tables = [_matrix_table("A", lin.A, states, states), _matrix_table("B", lin.B, states, inputs),
+              _matrix_table("W", lin.W, states, dists)]
     if halves:
-        r = ctx.step_map.robot
-        mid, strike, inputs, dists = list(r.midstance_state_names), list(r.strike_state_names), list(s.controller.inputs), list(robot.disturbance_names)
-        strike = [f"strike_{n}" for n in strike]
-        a, b = halves
-        table = pd.concat([table, _matrix_table("A1", a.A, strike, mid), _matrix_table("B1", a.B, strike, inputs),
-                           _matrix_table("W1", a.W, strike, dists), _matrix_table("A2", b.A, mid, strike),
-                           _matrix_table("B2", b.B, mid, inputs), _matrix_table("W2", b.W, mid, dists)], ignore_index=True)
+        mid, strike = list(r.midstance_state_names), [f"strike_{n}" for n in r.strike_state_names]
+        tables += [_matrix_table("A1", a.A, strike, mid), _matrix_table("B1", a.B, strike, inputs),
+                   _matrix_table("W1", a.W, strike, dists), _matrix_table("A2", b.A, mid, strike),
+                   _matrix_table("B2", b.B, mid, inputs), _matrix_table("W2", b.W, mid, dists)]
+    table = pd.concat(tables, ignore_index=True)
     eig = floquet_multipliers(lin.A, lin.B, np.zeros((lin.B.shape[1], lin.A.shape[0])))
     summary = {"fd_step": s.linearize.fd_step, "halving_change": lin.halving_change,
                "open_loop_multipliers_abs": np.abs(eig).tolist(), "open_loop_max_multiplier": float(np.abs(eig[0]))}

@@ -204,9 +204,13 @@ class ModalStepMap(StepMap):
     def half_step(self, x, u, w):
         """Half a step: from a mid-stance state to the strike (the state just before the impact), or from that
         to the next mid-stance; (the other section's state, StepInfo of the half)."""
+        x_next, status, reason, rec = self._half(x, u, w)
+        return x_next, self.info(status, reason, rec)
+
+    def _half(self, x, u, w):
         rec = np.empty(self._nrec)
         x_next, status, reason, _ = self.module.half_step(np.asarray(x, float), self.kernel_params(u, w), self._settings, rec)
-        return x_next, self.info(status, reason, rec)
+        return x_next, status, reason, rec
 
     def _split_step(self, z, u, w):
         """Section ``split`` with the inputs u open loop: the strike-decided inputs in force up to the strike are
@@ -217,22 +221,14 @@ class ModalStepMap(StepMap):
         z, u = np.asarray(z, float), np.asarray(u, float)
         u_before = u.copy()
         u_before[list(strike)] = z[nm:nm + len(strike)]
-        xs, ia = self.half_step(z[:nm], u_before, w)
-        if not ia.ok:
-            return z.copy(), ia
-        xm, ib = self.half_step(xs, u, w)
-        if not ib.ok:
-            return z.copy(), ib
-        rec, ra, rb = np.empty(self._nrec), self._record(ia), self._record(ib)
+        xs, status, reason, ra = self._half(z[:nm], u_before, w)
+        if status == m.STEP:
+            xm, status, reason, rb = self._half(xs, u, w)
+        if status != m.STEP:
+            return z.copy(), self.info(status, reason, ra)
+        rec = np.empty(self._nrec)
         m._join_records(ra, rb, rec)
         return self.robot.split_state(xm, xs, u), self.info(m.STEP, 0, rec)
-
-    def _record(self, info) -> np.ndarray:
-        """A step's record (the module's layout) from its StepInfo."""
-        e = info.extras
-        return np.array([info.period, info.step_length, info.step_width, info.speed, info.impact_loss,
-                         e["time_double_support"], e["time_foot_flat"], e["time_on_toe"], e["heel_rose"], e["double_support"],
-                         *(info.positive_work[j] for j in self.robot.joint_names)], float)
 
     def bout(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
         """Closed-loop bout in compiled code (``StepMap.bout``): (steps, Outcome, reason, mean positive

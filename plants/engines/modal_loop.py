@@ -760,8 +760,8 @@ def _join_records(ra, rb, out):
 
 @njit(**_JIT)
 def _decide(p, nc, z, n, off, u_star, K, lo, hi, input_index, rows):
-    """u[input_index[j]] = clip(u*_j - K_j[off:off + n] (z - z*)) into p for the controller rows j in rows; z holds
-    the deviations from the fixed point already."""
+    """u[input_index[j]] = clip(u*_j - K_j[off:off + n] z) into p for the controller rows j in rows (z: the
+    deviations from the fixed point)."""
     for j in rows:
         u = u_star[j]
         for i in range(n):
