@@ -10,7 +10,8 @@ foot flat) to the next mid-stance of the other leg:
     SS1 (foot flat, 3 DOF) --heel force 0--> SS2 (on the toe, 4 DOF) --swing sole at the
     ground--> strike: inelastic impact, legs swap (mirror) --> DS (leading foot flat,
     trailing toe pivoting in pitch and yaw: 1 DOF as the joints are described, not the
-    study's 2) --trailing toe force 0--> SS1 --hip over the ankle--> section
+    study's 2; with params.trailing_toe = "ball" the toe rolls too: 2 DOF) --trailing toe
+    force 0--> SS1 --hip over the ankle--> section
 
 A strike can come from SS1 too; the heel can land again (SS2 -> SS1, inelastic). Every
 strike enters double support: the trailing toe is held through the impact (its massless
@@ -54,7 +55,7 @@ I_MODE = I_D + 2
 I_STRUCK = I_D + 3
 I_CLEARED = I_D + 4  # the swing sole has risen above the patch: it can strike
 I_PASSED = I_D + 5  # the swing ankle is min_strike_distance ahead of the stance ankle
-I_TOE = I_D + 6  # 4 floats: the trailing toe's place in double support, then the toe line's level (0)
+I_TOE = I_D + 6  # 4 floats: the trailing toe's place in double support, then the toe line's level (0; hinge toe only)
 N_SCRATCH = 4 + 4
 # The section state at the strike (section "strike": the state just before the impact; the
 # swing foot is massless and held level, so its coordinates are not part of it)
@@ -105,6 +106,10 @@ class Walker3dParams:
                                     "chosen: when the lateral_impulse disturbance acts. The study: at heel strike; in our double "
                                     "support (1 DOF) the two feet take nearly all of it (100 N s a strike does not topple the "
                                     "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later)")
+    trailing_toe: str = param("hinge", "", Options(("hinge", "ball")),
+                              "the trailing foot's toe in double support: hinge, pitch and yaw about the toe line (the "
+                              "spec's joints: double support then has 1 DOF); ball, pitch, yaw and roll about the toe's "
+                              "middle (a measured variant, not the spec's joints: 2 DOF, the study's count)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
@@ -284,13 +289,19 @@ class Walker3d(WalkingRobot):
         (True, True, False, False, True, True, False, True, True, True, True, True),
     )
     free = ((AP, AI, HF, C1, C2), (AP, AI, HF), (TP, AP, AI, HF))
-    # double support: the trailing toe's x, y, z (point 0) and the toe line level (z of point 1 minus z of point 2)
-    constraints = (((0, -1), (1, -1), (2, -1), (5, 8)), (), ())
     heel_guard = 2
 
     def __init__(self, params: Walker3dParams | None = None):
         super().__init__(params or Walker3dParams())
         self.max_step_time = self.params.max_step_time
+
+    @property
+    def constraints(self) -> tuple:
+        """Per phase, the holonomic constraints (rows (a, b): point coordinate a minus b, -1 none) of the
+        kinematic plant's points: in double support the trailing toe's x, y, z (point 0) and, for the
+        hinge toe, the toe line level (z of point 1 minus z of point 2)."""
+        toe = ((0, -1), (1, -1), (2, -1))
+        return (toe + ((5, 8),) if self.params.trailing_toe == "hinge" else toe), (), ()
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -44,6 +44,9 @@ params:
   lateral_impulse_at: toe_off   # strike | toe_off; chosen: the study's lateral impulse comes at heel strike, but our
                                 # double support (1 DOF) takes nearly all of an impulse there (100 N s a strike does not
                                 # topple the uncontrolled gait), so it acts at toe-off, the end of double support (~0.08 s on)
+  trailing_toe: hinge        # hinge | ball; the trailing toe in double support: hinge = pitch and yaw about the toe
+                             # line (the spec's joints; double support then has 1 DOF); ball = pitch, yaw and roll about
+                             # the toe's middle (a measured variant, not the spec's joints: 2 DOF, the study's count)
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets
