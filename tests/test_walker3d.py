@@ -188,6 +188,12 @@ def test_single_contact_impact_conserves_angular_momentum_about_the_landing_ankl
 def test_energy_balance_over_a_step(gait, walker):
     robot, sm = walker
     x, u, info, tr, p = gait
+    _check_energy_balance(robot, tr, info)
+
+
+def _check_energy_balance(robot, tr, info):
+    """Over a traced step the mechanical energy changes by the joints' net work less the impact's
+    loss, and phase by phase (away from the strike) by the work alone."""
     plant, ctx = _drake(robot)
 
     def energy(row):
@@ -207,6 +213,41 @@ def test_energy_balance_over_a_step(gait, walker):
             continue
         w = tr[b - 1, 18 + na:18 + 2 * na].sum() - tr[a, 18 + na:18 + 2 * na].sum()
         assert energy(tr[b - 1]) - energy(tr[a]) == pytest.approx(w, abs=1e-6 * (abs(w) + 1.0))
+
+
+def _multipliers(sm, x, u, eps=1e-6):
+    """|eigenvalues| of the step map's Jacobian at x (central differences), largest first."""
+    J = np.empty((len(x), len(x)))
+    for i in range(len(x)):
+        d = np.zeros(len(x))
+        d[i] = eps
+        J[:, i] = (sm.step(x + d, u, sm.zero_disturbance())[0] - sm.step(x - d, u, sm.zero_disturbance())[0]) / (2 * eps)
+    return np.sort(np.abs(np.linalg.eigvals(J)))[::-1]
+
+
+def test_the_ball_toe_gives_double_support_the_studys_two_degrees_of_freedom(gait, walker):
+    """trailing_toe=ball (a variant): the trailing toe rolls as well as pitching and yawing, so double
+    support has 2 DOF instead of 1. Every step passes through double support, so the 6-state step map
+    keeps one direction more: 2 near-zero multipliers instead of 3. The toe point holds, the toe line
+    tilts, energy balances, and the gait meets the same targets."""
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    ball = Walker3d(Walker3d.Params(trailing_toe="ball"))
+    assert len(ball.constraints[0]) == 3 and len(robot.constraints[0]) == 4
+    bsm = make_step_map(ball, "compiled", tolerance=TOL)
+    from pipeline.walker_stages import find_gait
+
+    xb, ub, ib, *_ = find_gait(bsm, ball.x_guess(), ball.u_guess(), ball.targets, 1e-9)
+    assert ib.ok and ib.speed == pytest.approx(1.25, rel=1e-6) and ib.step_length == pytest.approx(0.70, rel=1e-6)
+    assert np.sum(_multipliers(sm, x, u) < 1e-3) == 3 and np.sum(_multipliers(bsm, xb, ub) < 1e-3) == 2
+    trb, _, ib_t, pb = bsm.trace(xb, ub, bsm.zero_disturbance())
+    kin, kctx = _drake(ball, True)
+    target = pb[robot_slot("I_TOE"):robot_slot("I_TOE") + 3]
+    ds = np.flatnonzero(trb[:, 1] == 0)
+    P = [_positions(kin, kctx, trb[row, 2:10], ball.points[:3]) for row in ds]
+    assert len(ds) > 5 and max(np.max(np.abs(Pr[0] - target)) for Pr in P) < 1e-8
+    assert max(abs(Pr[1, 2] - Pr[2, 2]) for Pr in P) > 1e-4  # the toe line rolls off level
+    _check_energy_balance(ball, trb, ib_t)
 
 
 def test_the_gait_is_a_fixed_point_of_the_mirrored_map(gait, walker):
