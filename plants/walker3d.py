@@ -47,7 +47,7 @@ DS, SS1, SS2 = 0, 1, 2
 
 # p = [constants (N_CONST), u (5), w (2), scratch]
 N_CONST = 16
-I_PUSH_AT_TOE_OFF = 15  # constant: 1.0 = the lateral impulse acts at toe-off, 0.0 = at the strike
+I_PUSH_AT_TOE_OFF = 15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
 I_U = N_CONST
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
@@ -102,10 +102,12 @@ class Walker3dParams:
     swing_clearance: float = param(0.005, "m", Interval(0, None),
                                    "chosen: past that point the swing sole must rise this far above the ground patch before it "
                                    "can strike (without it, a sole grazing the ground there strikes or not by 1e-6 rad)")
-    lateral_impulse_at: str = param("toe_off", "", Options(("strike", "toe_off")),
+    lateral_impulse_at: str = param("toe_off", "", Options(("strike", "toe_off", "before_strike")),
                                     "chosen: when the lateral_impulse disturbance acts. The study: at heel strike; in our double "
                                     "support (1 DOF) the two feet take nearly all of it (100 N s a strike does not topple the "
-                                    "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later)")
+                                    "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later); "
+                                    "before_strike: in single support an instant before the impact, so the strike section's state "
+                                    "(and a decision there, as the study's just after heel strike) includes it (compiled engine only)")
     trailing_toe: str = param("hinge", "", Options(("hinge", "ball")),
                               "the trailing foot's toe in double support: hinge, pitch and yaw about the toe line (the "
                               "spec's joints: double support then has 1 DOF); ball, pitch, yaw and roll about the toe's "
@@ -370,7 +372,7 @@ class Walker3d(WalkingRobot):
         return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
                          p.roll_rest_angle or 0.0, p.roll_rest_rate or 0.0, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
                          0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance,
-                         1.0 if p.lateral_impulse_at == "toe_off" else 0.0])
+                         {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at]])
 
     kernel_scratch = N_SCRATCH
 

@@ -401,6 +401,34 @@ def at_strike(gait, walker):
     return rs, make_step_map(rs, "compiled", tolerance=TOL), strike_state(sm, gait[0], gait[1])
 
 
+def test_an_impulse_just_before_the_strike_is_in_the_strike_state(gait, walker, at_strike):
+    """lateral_impulse_at=before_strike pushes an instant before the impact, in single support: the strike
+    section's state (what a decision there reads) carries it, in its rates only; the whole step from
+    mid-stance is its two halves; and it is nearly the push at the strike (the stance toe takes a little)."""
+    robot, sm = walker
+    x, u = gait[0], gait[1]
+    rs, ss, z = at_strike
+    imp = np.array([0.0, 3.0])
+    before = Walker3d(type(robot.params)(section="strike", lateral_impulse_at="before_strike"))
+    sb = make_step_map(before, "compiled", tolerance=TOL)
+    z0, _ = sb.step(z, u, np.zeros(2))
+    z1, info = sb.step(z, u, imp)
+    n = sum(not name.endswith("_rate") for name in rs.strike_state_names)  # angles, then rates
+    assert info.ok and np.max(np.abs(z1[:n] - z0[:n])) < 1e-12 and np.max(np.abs(z1[n:] - z0[n:])) > 0.01
+    zs, _ = ss.step(z, u, imp)  # at the strike: inside this step's impact, so the state at the next strike moves too
+    assert np.max(np.abs(zs[:n] - z0[:n])) > 1e-3
+    mid = make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="before_strike")), "compiled", tolerance=TOL)
+    x_whole, _ = mid.step(x, u, imp)
+    z_half, _ = mid.half_step(x, u, imp)
+    x_halves, _ = mid.half_step(z_half, u, np.zeros(2))
+    assert np.max(np.abs(x_whole - x_halves)) < 1e-9
+    x0, _ = sm.step(x, u, np.zeros(2))
+    x_strike, _ = make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="strike")), "compiled", tolerance=TOL).step(x, u, imp)
+    assert np.linalg.norm(x_whole - x_strike) < 0.1 * np.linalg.norm(x_strike - x0)
+    with pytest.raises(ValueError, match="before_strike"):
+        make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="before_strike")), "drake")
+
+
 def test_the_strike_section_walks_the_same_gait(gait, walker, at_strike):
     """The state just before the impact is a fixed point of the strike section's map, whose step has the
     mid-stance step's period, speed, length and work; the two sections' Floquet multipliers agree (the

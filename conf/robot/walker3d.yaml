@@ -41,9 +41,11 @@ params:
                              # ankle (straight legs bring the swing sole to the ground's height under the hip)
   swing_clearance: 0.005     # m; chosen: from there the sole must rise this far above the ground patch before it can
                              # strike (a sole grazing the ground there would strike or not by a 1e-6 rad change)
-  lateral_impulse_at: toe_off   # strike | toe_off; chosen: the study's lateral impulse comes at heel strike, but our
-                                # double support (1 DOF) takes nearly all of an impulse there (100 N s a strike does not
-                                # topple the uncontrolled gait), so it acts at toe-off, the end of double support (~0.08 s on)
+  lateral_impulse_at: toe_off   # strike | toe_off | before_strike; chosen: the study's lateral impulse comes at heel
+                                # strike, but our double support (1 DOF) takes nearly all of an impulse there (100 N s a
+                                # strike does not topple the uncontrolled gait), so it acts at toe-off, the end of double
+                                # support (~0.08 s on); before_strike: in single support an instant before the impact, so a
+                                # decision at the strike section sees it (compiled engine only)
   trailing_toe: hinge        # hinge | ball; the trailing toe in double support: hinge = pitch and yaw about the toe
                              # line (the spec's joints; double support then has 1 DOF); ball = pitch, yaw and roll about
                              # the toe's middle (a measured variant, not the spec's joints: 2 DOF, the study's count)

@@ -285,6 +285,9 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
         if section != "midstance":
             raise ValueError(f"{robot.name}: the Drake engine's step runs from mid-stance to mid-stance; section "
                              f"{section!r} is built in the compiled engine only (engine=compiled)")
+        if getattr(robot.params, "lateral_impulse_at", "toe_off") == "before_strike":
+            raise ValueError(f"{robot.name}: lateral_impulse_at='before_strike' is built in the compiled engine only "
+                             "(engine=compiled); the Drake engine has 'strike' and 'toe_off'")
         self.robot = robot
         self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
         self.model = ModalPlantModel(robot)
@@ -377,7 +380,7 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
                     mode = SS1
                     y[nq + self.model.wm.C1] = 0.0
                     y[nq + self.model.wm.C2] = 0.0
-                    if p[I_PUSH_AT_TOE_OFF] != 0.0 and p[I_IMPULSE] != 0.0:
+                    if p[I_PUSH_AT_TOE_OFF] == 1.0 and p[I_IMPULSE] != 0.0:
                         y = np.concatenate([model.lateral_push(y, p[I_IMPULSE]), y[2 * nq:]])
                 elif act == A_HEEL_DOWN:
                     mode = SS1

@@ -362,15 +362,15 @@ def _add_lateral_impulse(imp, Pd, Jd, pm):
 
 
 @njit(**_JIT)
-def _lateral_push(y, imp, ws):
-    """The lateral impulse imp (N s) on the pelvis in single support (foot flat) at state y: v jumps to the
-    constrained impact's solution for M v + J_pelvis^T imp e."""
+def _lateral_push(y, imp, ws, mode):
+    """The lateral impulse imp (N s) on the pelvis in single support (phase ``mode``: foot flat or on the
+    toe) at state y: v jumps to the constrained impact's solution for M v + J_pelvis^T imp e."""
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
     pm = _momentum(y, qb, vb)
     dyn_points_into(qb[:NVD], Pd)
     mass_point_jacobians_into(qb[:NVD], Jd)
     _add_lateral_impulse(imp, Pd, Jd, pm)
-    return _foot_flat_impulse(y, pm, W)
+    return _velocity_jump(y, pm, W, mode)
 
 
 @njit(**_JIT)
@@ -393,9 +393,15 @@ def _momentum(y, qb, vb):
 @njit(**_JIT)
 def _foot_flat_impulse(y, pm, W):
     """v of y <- the foot-flat phase's (SS1) constrained impact for the generalized momentum pm."""
+    return _velocity_jump(y, pm, W, _PHASE[SS1])
+
+
+@njit(**_JIT)
+def _velocity_jump(y, pm, W, mode):
+    """v of y <- phase ``mode``'s constrained impact for the generalized momentum pm."""
     qn = y[:NQ].copy()
     vn = np.empty(NQ)
-    ok = _impulse(_PHASE[SS1], qn, pm, W, vn)
+    ok = _impulse(mode, qn, pm, W, vn)
     for i in range(NQ):
         y[NQ + i] = vn[i]
     return ok
@@ -614,6 +620,12 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
         t_enter = t
         if act == A_FALL:
             return FALL, first, steps
+        if act == A_STRIKE and p[I_PUSH_AT_TOE_OFF] == 2.0 and p[I_IMPULSE] != 0.0:
+            # the lateral impulse an instant before the impact (in single support): the strike
+            # section's state, and so a decision there, includes it. This tree's pelvis axis is the
+            # next one's mirrored, so -imp here is the push imp at the strike or at toe-off would be.
+            if not _lateral_push(y, -p[I_IMPULSE], ws, mode):
+                return SOLVER_FAILURE, R_SINGULAR, steps
         if act == A_END and at_strike and not half:  # mid-stance within the step: the swing hip's abduction is set
             y[5] = p[I_U + 1]
             struck = False
@@ -673,8 +685,8 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             mode = _PHASE[SS1]
             y[NQ + C1_INDEX] = 0.0
             y[NQ + C2_INDEX] = 0.0
-            if p[I_PUSH_AT_TOE_OFF] != 0.0 and p[I_IMPULSE] != 0.0:
-                if not _lateral_push(y, p[I_IMPULSE], ws):
+            if p[I_PUSH_AT_TOE_OFF] == 1.0 and p[I_IMPULSE] != 0.0:
+                if not _lateral_push(y, p[I_IMPULSE], ws, mode):
                     return SOLVER_FAILURE, R_SINGULAR, steps
         elif act == A_HEEL_DOWN:
             mode = _PHASE[SS1]
