@@ -314,6 +314,9 @@ def validate(cfg: Any) -> StudyConfig:
                               f"not engine={study.engine.name} (or a family decided at mid-stance)")
         study.robot.params = {**study.robot.params, "section": c.section}
         study.robot_params.section = c.section
+    if getattr(study.robot_params, "lateral_impulse_at", None) == "before_strike" and study.engine.name != "compiled":
+        raise ConfigError(f"robot.params.lateral_impulse_at=before_strike is built in the compiled engine only: use "
+                          f"engine=compiled, not engine={study.engine.name} (or lateral_impulse_at=strike|toe_off)")
     if c.sensors and "step_period" in c.sensors and hasattr(study.robot_params, "period_in_state"):
         if c.section != "strike":
             raise ConfigError(f"'controller.sensors' names step_period, which the walker measures at the strike: "

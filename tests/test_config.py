@@ -171,6 +171,8 @@ def test_every_yaml_is_listed_in_the_conf_tree():
     (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
      "must name section states"),
     (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down"),
+    (["robot=walker3d", "controller=foot_placement", "engine=drake", "robot.params.lateral_impulse_at=before_strike"],
+     "before_strike is built in the compiled engine only"),
 ])
 def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
     with pytest.raises(ConfigError, match=message):
