@@ -61,7 +61,7 @@ stages:
           cache: false
   walker3d_table2:
     # the study's ground-height table at the normal speed: five families, LQR then CMA-ES (population 30,
-    # up to 300 generations); hours on 2 cores
+    # up to 300 generations); 1 h 23 min on 2 cores (README, 2026-12-16)
     cmd: python -m pipeline -m +experiment=walker3d_table2 store=results/walker3d_table2/artifacts hydra.sweep.dir=results/walker3d_table2/runs
     deps:
       - conf
