@@ -53,6 +53,8 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     (["controller.nominal=null"], "takes u\\* from the controller"),
     (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),
     (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),
+    (["robot=walker3d", "controller=foot_placement", "engine=drake", "robot.params.lateral_impulse_at=before_strike"],
+     "before_strike is built in the compiled engine only"),
 ])
 def test_walker_controller_errors_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
@@ -171,8 +173,6 @@ def test_every_yaml_is_listed_in_the_conf_tree():
     (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
      "must name section states"),
     (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down"),
-    (["robot=walker3d", "controller=foot_placement", "engine=drake", "robot.params.lateral_impulse_at=before_strike"],
-     "before_strike is built in the compiled engine only"),
 ])
 def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
     with pytest.raises(ConfigError, match=message):

@@ -215,16 +215,6 @@ def _check_energy_balance(robot, tr, info):
         assert energy(tr[b - 1]) - energy(tr[a]) == pytest.approx(w, abs=1e-6 * (abs(w) + 1.0))
 
 
-def _multipliers(sm, x, u, eps=1e-6):
-    """|eigenvalues| of the step map's Jacobian at x (central differences), largest first."""
-    J = np.empty((len(x), len(x)))
-    for i in range(len(x)):
-        d = np.zeros(len(x))
-        d[i] = eps
-        J[:, i] = (sm.step(x + d, u, sm.zero_disturbance())[0] - sm.step(x - d, u, sm.zero_disturbance())[0]) / (2 * eps)
-    return np.sort(np.abs(np.linalg.eigvals(J)))[::-1]
-
-
 def test_the_ball_toe_gives_double_support_the_studys_two_degrees_of_freedom(gait, walker):
     """trailing_toe=ball (a variant): the trailing toe rolls as well as pitching and yawing, so double
     support has 2 DOF instead of 1. Every step passes through double support, so the 6-state step map
@@ -235,11 +225,11 @@ def test_the_ball_toe_gives_double_support_the_studys_two_degrees_of_freedom(gai
     ball = Walker3d(Walker3d.Params(trailing_toe="ball"))
     assert len(ball.constraints[0]) == 3 and len(robot.constraints[0]) == 4
     bsm = make_step_map(ball, "compiled", tolerance=TOL)
-    from pipeline.walker_stages import find_gait
+    from pipeline.walker_stages import find_gait, floquet
 
     xb, ub, ib, *_ = find_gait(bsm, ball.x_guess(), ball.u_guess(), ball.targets, 1e-9)
     assert ib.ok and ib.speed == pytest.approx(1.25, rel=1e-6) and ib.step_length == pytest.approx(0.70, rel=1e-6)
-    assert np.sum(_multipliers(sm, x, u) < 1e-3) == 3 and np.sum(_multipliers(bsm, xb, ub) < 1e-3) == 2
+    assert np.sum(floquet(sm, x, u, 1e-6) < 1e-3) == 3 and np.sum(floquet(bsm, xb, ub, 1e-6) < 1e-3) == 2
     trb, _, ib_t, pb = bsm.trace(xb, ub, bsm.zero_disturbance())
     kin, kctx = _drake(ball, True)
     target = pb[robot_slot("I_TOE"):robot_slot("I_TOE") + 3]

@@ -391,12 +391,6 @@ def _momentum(y, qb, vb):
 
 
 @njit(**_JIT)
-def _foot_flat_impulse(y, pm, W):
-    """v of y <- the foot-flat phase's (SS1) constrained impact for the generalized momentum pm."""
-    return _velocity_jump(y, pm, W, _PHASE[SS1])
-
-
-@njit(**_JIT)
 def _velocity_jump(y, pm, W, mode):
     """v of y <- phase ``mode``'s constrained impact for the generalized momentum pm."""
     qn = y[:NQ].copy()
@@ -456,7 +450,7 @@ def _heel_down(y, ws):
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
     pm = _momentum(y, qb, vb)
     y[0] = 0.0
-    return _foot_flat_impulse(y, pm, W)
+    return _velocity_jump(y, pm, W, _PHASE[SS1])  # into foot flat (SS1)
 
 
 @njit(**_JIT)
