@@ -46,8 +46,9 @@ ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
 DS, SS1, SS2 = 0, 1, 2
 
 # p = [constants (N_CONST), u (5), w (2), scratch]
-N_CONST = 16
+N_CONST = 17
 I_PUSH_AT_TOE_OFF = 15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
+I_FOOT_COLLISION = 16  # constant: 1.0 if the swing foot passing through the stance foot is a fall (params.foot_collision)
 I_U = N_CONST
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
@@ -84,7 +85,8 @@ class Walker3dParams:
     heel_to_toe: float = param(0.25, "m", Interval(0, None, "neither"), "")
     ankle_to_toe: float = param(0.19, "m", Interval(0, None, "neither"), "horizontal")
     sole_to_ankle: float = param(0.09, "m", Interval(0, None, "neither"), "")
-    foot_width: float = param(0.10, "m", Interval(0, None, "neither"), "for the centre-of-pressure check only")
+    foot_width: float = param(0.10, "m", Interval(0, None, "neither"),
+                              "for the centre-of-pressure check (and foot_collision's, when on)")
     gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "")
     hip_kp: float = param(150.0, "N m/rad", Interval(0, None), "chosen: hip flexion PD toward phi_hf, the high-gain law")
     hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen")
@@ -108,6 +110,12 @@ class Walker3dParams:
                                     "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later); "
                                     "before_strike: in single support an instant before the impact, so the strike section's state "
                                     "(and a decision there, as the study's just after heel strike) includes it (compiled engine only)")
+    foot_collision: bool = param(False, "", None,
+                                 "a fall when the swing foot passes through the stance foot (boxes heel_to_toe x foot_width "
+                                 "from sole to ankle, plan-view overlap with the swing sole below the stance ankle; see "
+                                 "the guard feet_collide), checked over single support and where the swing abduction is set at "
+                                 "mid-stance. Not in the spec's list of falls (its foot width serves the centre-of-pressure "
+                                 "check only), so off by default: a measured variant")
     trailing_toe: str = param("hinge", "", Options(("hinge", "ball")),
                               "the trailing foot's toe in double support: hinge, pitch and yaw about the toe line (the "
                               "spec's joints: double support then has 1 DOF); ball, pitch, yaw and roll about the toe's "
@@ -175,6 +183,17 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[11]
     g[10] = v[4]  # the swing leg stops advancing (active only while its foot has not cleared the ground)
     g[11] = p[I_D] + p[14] - (P[3, 2] - p[9])  # the swing sole rises swing_clearance above the ground patch
+    # > 0 while the swing foot is clear of the stance foot, <= 0 inside it (params.foot_collision; else 1). Each
+    # foot is a box heel_to_toe long, foot_width wide, centred sideways on its ankle, from its sole up to its
+    # ankle's height, both along the walking direction (their yaw, a few hundredths of a radian, is ignored).
+    # With the ankle at the same place in both feet the boxes overlap fore and aft while the ankles are less
+    # than heel_to_toe apart; sideways while the swing ankle is less than foot_width to its own side (+y of this
+    # tree) of the stance ankle, which takes in every place on the stance leg's side (legs crossed); in height
+    # while the swing sole is below the stance ankle. Inside all three is a collision: the largest margin.
+    if p[I_FOOT_COLLISION] == 0.0:
+        g[12] = 1.0
+    else:
+        g[12] = max(abs(P[3, 0] - P[1, 0]) - p[7], P[3, 1] - P[1, 1] - 2.0 * p[10], P[3, 2] - p[9] - P[1, 2])
 
 
 def start_state(x, p, y):
@@ -267,7 +286,11 @@ class Walker3d(WalkingRobot):
         Guard("pelvis_low", "fall", "pelvis or a leg reached the ground"),
         Guard("swing_not_clear", "fall", "swing foot did not clear the ground"),
         Guard("swing_clears", "phase"),
+        Guard("feet_collide", "fall", "swing foot struck the stance foot"),
     )
+    # fall guards already <= 0 where the swing leg's abduction is set (mid-stance): a fall there, since
+    # that jump is instantaneous and would otherwise start the guard inside its region, disarmed
+    swing_start_falls = ("feet_collide",)
     # when a guard is active besides its phases: after the strike, once the swing foot has cleared
     # the ground (before the strike), before / after the swing ankle passed (and before it cleared)
     activation = {"midstance": "after_strike", "strike": "cleared", "swing_passed": "before_passed",
@@ -286,9 +309,9 @@ class Walker3d(WalkingRobot):
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active
     active = (
-        (False, False, False, True, False, False, False, False, False, True, False, False),
-        (True, True, True, False, False, True, True, True, True, True, True, True),
-        (True, True, False, False, True, True, False, True, True, True, True, True),
+        (False, False, False, True, False, False, False, False, False, True, False, False, False),
+        (True, True, True, False, False, True, True, True, True, True, True, True, True),
+        (True, True, False, False, True, True, False, True, True, True, True, True, True),
     )
     free = ((AP, AI, HF, C1, C2), (AP, AI, HF), (TP, AP, AI, HF))
     heel_guard = 2
@@ -372,7 +395,8 @@ class Walker3d(WalkingRobot):
         return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
                          p.roll_rest_angle or 0.0, p.roll_rest_rate or 0.0, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
                          0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance,
-                         {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at]])
+                         {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at],
+                         1.0 if p.foot_collision else 0.0])
 
     kernel_scratch = N_SCRATCH
 

@@ -258,6 +258,46 @@ def test_a_step_too_high_for_the_swing_foot_is_a_clearance_fall(gait, walker):
     assert i.outcome is Outcome.FALL and i.reason == "swing foot did not clear the ground"
 
 
+def test_the_swing_foot_through_the_stance_foot_is_a_fall_of_the_variant_only(gait, walker):
+    """robot.params.foot_collision: the swing ankle passes the stance ankle 0.142 m to its side at mid-stance,
+    where the swing abduction is set (1 m of leg: 1 m of sideways travel per radian), so an inward jump of more
+    than 0.0416 rad starts the swing foot inside the stance foot's 0.10 m (a fall there), and one a little less
+    enters it during the step (the guard, located; the sideways gap narrows by about 1 mm as the swing foot moves
+    on); off by default (the spec's falls), and the nominal step is the same either way. The Drake engine agrees."""
+    robot, sm = walker
+    x, u = gait[0], gait[1]
+    on = Walker3d(type(robot.params)(foot_collision=True))
+    sm_on = make_step_map(on, "compiled", tolerance=TOL)
+    x_off, _ = sm.step(x, u, np.zeros(2))
+    x_on, info = sm_on.step(x, u, np.zeros(2))
+    assert info.ok and np.array_equal(x_on, x_off)
+    reason = "swing foot struck the stance foot"
+    drake_on = make_step_map(on, "drake", accuracy=1e-10)
+    for jump, falls_on in ((-0.041, False), (-0.0413, True), (-0.043, True), (-0.30, True), (+0.06, False)):
+        uu = u.copy()
+        uu[robot.input_names.index("hip_abduction")] += jump
+        _, i_off = sm.step(x, uu, np.zeros(2))
+        _, i_on = sm_on.step(x, uu, np.zeros(2))
+        assert i_off.ok or i_off.reason != reason, jump
+        assert (i_on.outcome is Outcome.FALL and i_on.reason == reason) == falls_on, (jump, i_on)
+        if falls_on and jump > -0.3:
+            assert i_off.ok, jump  # without the check the narrow step is walked
+    for jump, t_fall in ((-0.0413, (0.02, 0.05)), (-0.043, (0.0, 0.0))):
+        uu = u.copy()
+        uu[robot.input_names.index("hip_abduction")] += jump
+        _, i_d = drake_on.step(x, uu, np.zeros(2))
+        assert i_d.reason == reason and t_fall[0] <= i_d.time <= t_fall[1], (jump, i_d)
+    # on the strike section the abduction is set at the mid-stance within the step: the same check there
+    from pipeline.walker_stages import strike_state
+
+    rs = Walker3d(type(robot.params)(section="strike", foot_collision=True))
+    xs = strike_state(sm, x, u)
+    uu = u.copy()
+    uu[robot.input_names.index("hip_abduction")] -= 0.043
+    _, i_s = make_step_map(rs, "compiled", tolerance=TOL).step(xs, uu, np.zeros(2))
+    assert i_s.outcome is Outcome.FALL and i_s.reason == reason
+
+
 @pytest.mark.parametrize("w", [[0.08, 0.0], [0.05, 0.0], [-0.08, 0.0]])  # steps up and down at every footfall
 def test_large_disturbances_fall_with_a_reason(gait, walker, w):
     robot, sm = walker

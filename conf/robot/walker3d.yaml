@@ -22,7 +22,7 @@ params:
   heel_to_toe: 0.25          # m
   ankle_to_toe: 0.19         # m, horizontal
   sole_to_ankle: 0.09        # m
-  foot_width: 0.10           # m, for the centre-of-pressure check only
+  foot_width: 0.10           # m, for the centre-of-pressure check (and foot_collision's, when on)
   gravity: 9.81              # m/s^2
   hip_kp: 150.0              # N m/rad; chosen: hip flexion PD toward phi_hf (the "high-gain" law; with 300 N m/rad
   hip_kd: 20.0               # N m s/rad   the normal gait needed a negative push-off offset: the hip put in the energy)
@@ -49,6 +49,10 @@ params:
   trailing_toe: hinge        # hinge | ball; the trailing toe in double support: hinge = pitch and yaw about the toe
                              # line (the spec's joints; double support then has 1 DOF); ball = pitch, yaw and roll about
                              # the toe's middle (a measured variant, not the spec's joints: 2 DOF, the study's count)
+  foot_collision: false      # a measured variant, not one of the spec's falls: true makes the swing foot passing
+                             # through the stance foot a fall (boxes heel_to_toe x foot_width from sole to ankle; the
+                             # swing foot passes at mid-stance, where the abduction is set, 0.142 m to the side, so an
+                             # inward jump of over 0.042 rad is a fall)
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets

@@ -332,6 +332,9 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
             flags["passed"], p[I_PASSED] = True, 1.0
             if g[names.index("swing_clears")] <= 0.0:
                 flags["cleared"], p[I_CLEARED] = True, 1.0
+        for k, gd in enumerate(robot.guards_spec):  # as the compiled loop's _swing_start_fall
+            if gd.name in robot.swing_start_falls and model.active[mode, k] and g[k] <= 0.0:
+                return x, StepInfo(Outcome.FALL, gd.reason, time=t)
         t_mode, t_enter = np.zeros(3), 0.0
         heel_rose, ds = float(mode == SS2), 0.0
         length = width = loss = float("nan")

@@ -12,6 +12,7 @@ that defines, for one robot,
     NCONS, CONS_A, CONS_B         per phase: constraint rows of the constraint points' stacked
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
+    SWING_START_FALL              fall guards that are falls already <= 0 where the swing abduction is set
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
     REACTION_IN_MODE              per phase: whether an active guard reads the stance foot's ground reaction
                                   (else it is not computed after an accepted step)
@@ -484,6 +485,16 @@ def _swing_start(g, p):
 
 
 @njit(**_JIT)
+def _swing_start_fall(g, mode):
+    """The first SWING_START_FALL guard active in this phase and <= 0 at the swing's start (g), else -1: the
+    abduction is set by a jump, which can land a guard inside its region, where it would not fire."""
+    for k in range(NG):
+        if SWING_START_FALL[k] and ACTIVE[mode, k] and g[k] <= 0.0:
+            return k
+    return -1
+
+
+@njit(**_JIT)
 def _step(x, p, settings, record, x_next, wsall, tracing, half):
     """One step from the section state x to the next; returns (status, reason, steps).
 
@@ -543,6 +554,9 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
     if not at_strike:
         passed, cleared = _swing_start(g0, p)
+        fall = _swing_start_fall(g0, mode)
+        if fall >= 0:
+            return FALL, fall, 0
     for k in range(NG):
         armed[k] = g0[k] > 0.0
     _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
@@ -627,6 +641,9 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
                 return SOLVER_FAILURE, R_SINGULAR, steps
             passed, cleared = _swing_start(g0, p)
+            fall = _swing_start_fall(g0, mode)
+            if fall >= 0:
+                return FALL, fall, steps
         elif act == A_END or (act == A_STRIKE and (at_strike or half)):  # the next section: the step ends
             if act == A_END and mode != SS1:
                 return FALL, NG + N_STRIKE_CHECKS, steps  # mid-stance on the toe: no section state
