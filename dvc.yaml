@@ -71,3 +71,15 @@ stages:
     outs:
       - results/walker3d_table2:
           cache: false
+  walker3d_lqr_study_like:
+    # the same LQR grid under the three model variants with which our LQR ranks the single families as the
+    # study does (conf/experiment/walker3d_study_like.yaml; README, "3-D walker"); about a minute
+    cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_study_like]" store=results/walker3d_lqr_study_like/artifacts hydra.sweep.dir=results/walker3d_lqr_study_like/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_lqr_study_like:
+          cache: false

@@ -20,7 +20,8 @@ by the toe-off guard (at once if the toe's force is not positive). Scuffing of t
 is ignored until its ankle is min_strike_distance ahead of the stance ankle (straight legs);
 the sole must then rise swing_clearance above the ground patch before the strike guard is
 active, and a swing leg that stops advancing before that is the fall "swing foot did not
-clear the ground".
+clear the ground". With params.foot_collision (a variant) the swing foot passing through the
+stance foot is a fall too (guard feet_collide).
 
 Section state ``x = [ankle roll ai, hip flexion hf, stance hip abduction j1, ankle pitch
 rate, ankle roll rate, hip flexion rate]`` (ankle pitch is 0 there by definition; the foot is
