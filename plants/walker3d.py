@@ -186,7 +186,8 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     g[11] = p[I_D] + p[14] - (P[3, 2] - p[9])  # the swing sole rises swing_clearance above the ground patch
     # > 0 while the swing foot is clear of the stance foot, <= 0 inside it (params.foot_collision; else 1). Each
     # foot is a box heel_to_toe long, foot_width wide, centred sideways on its ankle, from its sole up to its
-    # ankle's height, both along the walking direction (their yaw, a few hundredths of a radian, is ignored).
+    # ankle's height, both along the walking direction (their relative yaw, under 0.007 rad on the gait, is
+    # ignored).
     # With the ankle at the same place in both feet the boxes overlap fore and aft while the ankles are less
     # than heel_to_toe apart; sideways while the swing ankle is less than foot_width to its own side (+y of this
     # tree) of the stance ankle, which takes in every place on the stance leg's side (legs crossed); in height

@@ -102,7 +102,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
                                     for act in robot.active], "np.bool_"),
         _array("ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"),
         # fall guards checked where the swing leg's abduction is set (robot.swing_start_falls; see _swing_start_fall)
-        _array("SWING_START_FALL", [g.name in getattr(robot, "swing_start_falls", ()) for g in robot.guards_spec], "np.bool_"),
+        _array("SWING_START_FALL", [g.name in robot.swing_start_falls for g in robot.guards_spec], "np.bool_"),
         f"HEEL_GUARD = {robot.heel_guard}\n",
         f"PASSED_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
         f"CLEARS_GUARD = {[g.name for g in robot.guards_spec].index('swing_clears')}\n",
