@@ -19,6 +19,7 @@ class GroundHeight:
     name: str = "ground_height"
     channel: str = "ground_height"
     unit: str = "m"
+    random: bool = True  # patterns differ by index (a held-out pattern is a new draw)
 
     def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
         # PCG64 from a fixed seed sequence: the same numbers on every machine and engine.
@@ -44,6 +45,7 @@ class LateralImpulse:
     name: str = "lateral_impulse"
     channel: str = "lateral_impulse"
     unit: str = "N s"
+    random: bool = True
 
     def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
         rng = np.random.default_rng([seed, pattern, 1])  # 1: a stream apart from ground_height's
@@ -73,6 +75,7 @@ class Probe:
     unit: str
     profile: tuple[float, ...]
     repeat: bool = False
+    random: bool = False  # every pattern is the same profile
 
     def unit_pattern(self, seed: int, pattern: int, n_steps: int) -> np.ndarray:
         if self.repeat:

@@ -107,6 +107,20 @@ def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[Toler
     return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in range(cfg.patterns)]
 
 
+def held_out_patterns(disturbance, cfg) -> list[int]:
+    """The pattern indices a design never sees: the ``cfg.holdout_patterns`` after the evaluation's own
+    (CMA-ES and the evaluate stage use ``0 .. cfg.patterns - 1``); none for a deterministic probe."""
+    if not getattr(disturbance, "random", False):
+        return []
+    return list(range(cfg.patterns, cfg.patterns + getattr(cfg, "holdout_patterns", 0)))
+
+
+def held_out_tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[ToleranceResult]:
+    """The maximum tolerable disturbance on the held-out patterns (``held_out_patterns``): what a gain tuned on
+    the evaluation's own patterns tolerates on random draws it was not tuned on."""
+    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in held_out_patterns(disturbance, cfg)]
+
+
 def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
     """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop: a single step down of ``step_down``
     (m) at the first footfall, the step period as the gait indicator, sqrt(sum_k ((T_k - T*) / step_down)^2)

@@ -156,6 +156,10 @@ class EvaluationConfig:
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
+    holdout_patterns: int = param(0, "", Interval(0, None), "the evaluate stage also finds the tolerance on this many "
+                                  "patterns no design saw (indices patterns .. patterns + n - 1 of the same seed; random "
+                                  "disturbances only): CMA-ES tunes its gain on the evaluation's own patterns, and these say "
+                                  "how much of its figure is those patterns' (0: none)")
     convergence_steps: list[int] = param([], "steps", None, "the convergence stage: the tolerance search repeated with "
                                          "each of these bout lengths (the study's 1 to 500; empty: no such stage)")
     convergence_patterns: int = param(5, "", Interval(1, None), "random patterns per bout length in the convergence stage")

@@ -20,7 +20,8 @@ from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
-from .evaluation import Policy, floquet_multipliers, gait_sensitivity_norm, run_bout, tolerance
+from .evaluation import (Policy, floquet_multipliers, gait_sensitivity_norm, held_out_patterns, held_out_tolerance, run_bout,
+                         tolerance)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
@@ -376,9 +377,31 @@ def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr
     return table, summary
 
 
-def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) -> tuple[pd.DataFrame, dict]:
+def _gain(art: Artifact) -> np.ndarray:
+    return matrix(art, "K") if art.stage in ("lqr", "regression") else np.asarray(art.summary["K"])
+
+
+def _held_out(ctx: _Context, lc: Artifact, K: np.ndarray) -> dict:
+    """h of gain K on the evaluation's held-out patterns: mean, spread, per pattern, and how each first failure ended."""
     s = ctx.study
-    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    results = held_out_tolerance(ctx.eval_step_map, policy(s, lc, K), DISTURBANCES[s.disturbance.name], s.evaluation)
+    h = [r.magnitude for r in results]
+
+    def ended(r):
+        failed = [b for m, b in r.trials if not b.survived and m == r.first_failure]
+        return f"{failed[0].reason}, in step {failed[0].steps + 1}" if failed else "-"
+
+    return {"patterns": [r.pattern for r in results], "h_mean": float(np.mean(h)), "h_std": float(np.std(h)),
+            "h_per_pattern": h, "fall_beyond": [ended(r) for r in results]}
+
+
+def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
+                   seed: Artifact | None = None) -> tuple[pd.DataFrame, dict]:
+    """The tolerance of the design's gains on the evaluation's patterns, bout by bout; with
+    ``evaluation.holdout_patterns``, also on patterns no design saw, for these gains and for the gains CMA-ES
+    started from (``seed``: the LQR or regression artifact)."""
+    s = ctx.study
+    K = _gain(gains)
     law = policy(s, lc, K)
     results = tolerance(ctx.eval_step_map, law, DISTURBANCES[s.disturbance.name], s.evaluation)
     gsn = gait_sensitivity_norm(ctx.step_map, law)
@@ -400,6 +423,14 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact) 
                "closed_loop_max_multiplier": float(np.abs(eig[0])), "positive_work_at_h_J": work,
                "gait_sensitivity_norm": gsn,
                "bouts": len(rows), "n_steps": s.evaluation.n_steps}
+    if held_out_patterns(DISTURBANCES[s.disturbance.name], s.evaluation):
+        summary["held_out"] = _held_out(ctx, lc, K)
+        if seed is not None:
+            summary["held_out_seed"] = {"gains_from": seed.stage, **_held_out(ctx, lc, _gain(seed))}
+        log.info("evaluate: on %d held-out patterns, %s gains %.4g +- %.2g %s%s", len(summary["held_out"]["patterns"]),
+                 gains.stage, summary["held_out"]["h_mean"], summary["held_out"]["h_std"], summary["unit"],
+                 "" if seed is None else f"; {seed.stage} gains {summary['held_out_seed']['h_mean']:.4g} "
+                 f"+- {summary['held_out_seed']['h_std']:.2g}")
     log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
              gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
     return table, summary
@@ -410,7 +441,7 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
     0 to the tolerance h (the study's Fig. 7), on the evaluation's patterns; one bout per level and pattern."""
     s = ctx.study
     sm = ctx.eval_step_map
-    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    K = _gain(gains)
     law = policy(s, lc, K)
     dist = DISTURBANCES[s.disturbance.name]
     h = ev.summary["h_mean"]
@@ -452,7 +483,7 @@ def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.
     from types import SimpleNamespace
 
     s = ctx.study
-    K = matrix(gains, "K") if gains.stage in ("lqr", "regression") else np.asarray(gains.summary["K"])
+    K = _gain(gains)
     law = policy(s, lc, K)
     rows = []
     for n in s.evaluation.convergence_steps:
@@ -488,8 +519,12 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items()
-                                 if k not in ("name", "energy_levels", "convergence_steps", "convergence_patterns")},
+                                 if k not in ("name", "energy_levels", "convergence_steps", "convergence_patterns",
+                                              "holdout_patterns")},
                   "disturbance": s.disturbance.name, "limits": s.input_limits}
+    # the held-out patterns enter the evaluate stage's key only (no design sees them), and only when asked
+    # for, so the artifacts stored before the field existed keep their keys
+    evaluate = evaluation if not s.evaluation.holdout_patterns else {**evaluation, "holdout_patterns": s.evaluation.holdout_patterns}
     return {
         "limit_cycle": {**model, "limit_cycle": asdict(s.limit_cycle)},
         "linearize": {"linearize": asdict(s.linearize), "inputs": s.controller.inputs, "input_scale": s.controller.input_scale},
@@ -498,7 +533,7 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
                        "sensors": s.controller.sensors, "disturbance": s.disturbance.name, "limits": s.input_limits,
                        "engine_settings": s.evaluation.engine_settings},
         "cmaes": {"cmaes": _cmaes_key_config(s), **evaluation},
-        "evaluate": evaluation,
+        "evaluate": evaluate,
         "energy": {"energy_levels": s.evaluation.energy_levels},
         "linear_analysis": {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE},  # inputs and scales: in linearize's key
         "convergence": {"convergence_steps": s.evaluation.convergence_steps, "convergence_patterns": s.evaluation.convergence_patterns},
@@ -568,10 +603,11 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
     if "regression" in design.stages:
         full = gains
         gains = stage("regression", {"lqr": full, "limit_cycle": lc}, lambda k: stage_regression(ctx, lc, full))
+    seed = None
     if "cmaes" in design.stages:
-        lqr = gains
+        seed = lqr = gains
         gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr))
-    ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains))
+    ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains, seed))
     if study.evaluation.energy_levels > 0:
         stage("energy", {"evaluate": ev}, lambda k: stage_energy(ctx, lc, gains, ev))
     if study.evaluation.convergence_steps:

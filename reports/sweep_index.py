@@ -105,6 +105,10 @@ def run_results(run) -> dict[str, Any]:
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
             "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
+            # on the evaluation's held-out patterns (none if evaluation.holdout_patterns = 0): the final gains, and
+            # the LQR gains CMA-ES started from
+            "held_out": _held_out(ev.get("held_out")),
+            "held_out_lqr": _held_out(ev.get("held_out_seed") if "cmaes" in arts else ev.get("held_out")),
         }
     return {**extra,
         "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
@@ -114,6 +118,10 @@ def run_results(run) -> dict[str, Any]:
         "period_s": lc["period_s"], "speed_mps": lc["speed_mps"], "n_steps": ev["n_steps"],
         "artifacts": {name: art.key for name, art in arts.items()},
     }
+
+
+def _held_out(h: dict | None) -> dict | None:
+    return None if not h else {"mean": h["h_mean"], "std": h["h_std"], "n": len(h["patterns"])}
 
 
 def fall_beyond_tolerance(bouts) -> list[str]:

@@ -161,6 +161,7 @@ def _study_comparison(run, table) -> str:
     row = {"family": s.controller.name, "model": which, "disturbance": s.disturbance.name, "gains": design,
            f"ours ({unit})": e["h_mean"] * scale, f"study ({unit})": "-" if theirs is None else theirs * scale,
            "ours / study": "-" if not theirs else f"{e['h_mean'] / theirs:.2f}",
+           "ours, held-out patterns": _held_out_cell(e.get("held_out"), scale),
            "closed-loop max |Floquet| ours": e["closed_loop_max_multiplier"],
            "gait sensitivity norm ours": e.get("gait_sensitivity_norm", float("nan"))}
     if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
@@ -173,6 +174,15 @@ def _study_comparison(run, table) -> str:
             "after heel strike, the others at mid-stance); the model's unstated parameters are ours "
             "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case.</p>")
     return "<h2 id='study'>Beside the study</h2>" + table([row], f"evaluate artifact {arts['evaluate'].key}") + note
+
+
+def _held_out_cell(h: dict | None, scale: float) -> str:
+    """mean +- sd (n) of the tolerance on the held-out patterns, or '-' when none were run (``h``: the evaluate
+    summary's held_out entry, or the sweep summary's mean/std/n)."""
+    if not h:
+        return "-"
+    mean, std, n = (h["h_mean"], h["h_std"], len(h["patterns"])) if "h_mean" in h else (h["mean"], h["std"], h["n"])
+    return f"{mean * scale:.2f} ± {std * scale:.2f} ({n})"
 
 
 def sweep_tables(jobs: list[dict]) -> str:
@@ -198,6 +208,8 @@ def sweep_tables(jobs: list[dict]) -> str:
             "LQR ours / study": "-" if not lqr_t else f"{w['h_lqr'] / lqr_t:.2f}",
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
             "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
+            "LQR held-out": _held_out_cell(w.get("held_out_lqr"), scale),
+            "CMA-ES held-out": "-" if cma is None else _held_out_cell(w.get("held_out"), scale),
             "CMA-ES generations": w["generations"] or "-",
             "fall just beyond ours": "; ".join(w.get("fall_beyond") or []) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
@@ -238,7 +250,9 @@ def sweep_tables(jobs: list[dict]) -> str:
               "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
               "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; 'swing "
               "foot did not clear the ground': the swing leg ended its swing before its sole rose above the landing patch "
-              "(the study's push-off controller failed this way at its largest disturbances).</p>")
+              "(the study's push-off controller failed this way at its largest disturbances). Held-out: the same "
+              "gains on random patterns no design saw (evaluation.holdout_patterns; mean ± sd over n patterns): CMA-ES "
+              "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's.</p>")
 
 
 def _energy_section(art, table, figure, source) -> str:

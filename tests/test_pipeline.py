@@ -95,6 +95,35 @@ def test_common_random_numbers_give_the_same_tolerance(cmaes_run):
     assert a.magnitude == b.magnitude and [m for m, _ in a.trials] == [m for m, _ in b.trials]
 
 
+def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_run):
+    """evaluation.holdout_patterns: the evaluate stage alone reruns (CMA-ES never sees those patterns, so its
+    artifact keeps its key) and reports h of the CMA-ES and the LQR gains on patterns after the evaluation's own."""
+    from conftest import step_map as cached_step_map
+
+    s, first, store = cmaes_run
+    s2 = study(["design=cmaes", "evaluation.holdout_patterns=3"], store)
+    run = run_study(s2, ArtifactStore(store))
+    assert {k: a.cached for k, a in run.artifacts.items()} == {
+        "limit_cycle": True, "linearize": True, "lqr": True, "cmaes": True, "evaluate": False}
+    ev = run.artifacts["evaluate"].summary
+    assert ev["h_per_pattern"] == first.artifacts["evaluate"].summary["h_per_pattern"]  # the tuned pattern: as before
+    held, seed = ev["held_out"], ev["held_out_seed"]
+    assert held["patterns"] == seed["patterns"] == [1, 2, 3] and seed["gains_from"] == "lqr"  # quick: patterns = 1
+    dist = DISTURBANCES["ground_height"]
+    units = [dist.unit_pattern(s2.evaluation.seed, k, s2.evaluation.n_steps) for k in range(4)]
+    assert all(not np.allclose(units[0], u) for u in units[1:])
+    sm = cached_step_map("compiled", **s2.engine.settings)
+    lc = run.artifacts["limit_cycle"]
+    for gains, summary in ((run.artifacts["cmaes"].summary["K"], held), (matrix(run.artifacts["lqr"], "K"), seed)):
+        law = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), np.asarray(gains), tuple(s2.controller.limits), np.array([0]))
+        alone = [max_tolerable_disturbance(sm, law, dist, s2.evaluation, k).magnitude for k in (1, 2, 3)]
+        assert summary["h_per_pattern"] == pytest.approx(alone, rel=1e-12)
+        assert summary["h_mean"] == pytest.approx(np.mean(alone)) and len(summary["fall_beyond"]) == 3
+    # a deterministic probe has no other patterns to hold out
+    probe = run_study(study(["design=lqr", "disturbance=step_down", "evaluation.holdout_patterns=3"], store), ArtifactStore(store))
+    assert "held_out" not in probe.artifacts["evaluate"].summary
+
+
 def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     s = study(["design=cmaes", "design.cmaes.max_generations=3"], tmp_path / "a")
     full = run_study(s, ArtifactStore(tmp_path / "a")).artifacts["cmaes"].table

@@ -7,3 +7,4 @@ initial_magnitude: 0.002
 growth: 3.0
 bisection_tolerance: 0.25
 max_magnitude: 1.0
+holdout_patterns: 0

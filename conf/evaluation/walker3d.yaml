@@ -10,6 +10,7 @@ n_steps: 100              # the study's
 patterns: 1               # chosen: one random pattern per evaluation, as we read the study (a pattern per bout)
 initial_magnitude: 0.004  # m (or N s); chosen: the study's tolerances are 0.1-8 % of the leg length
 bisection_tolerance: 0.05
+holdout_patterns: 20      # chosen: the evaluate stage's second figure, h on 20 patterns no design saw (7 s a gain)
 energy_levels: 6          # the energy stage: bouts at 6 magnitudes from 0 to h (the study's Fig. 7)
 max_magnitude: 100.0      # m or N s (a cap only: the growth stops at the first fall)
 engine_settings:           # the bouts' engine, per engine name (engine=drake keeps its own settings)
