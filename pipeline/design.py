@@ -18,7 +18,7 @@ import numpy as np
 from plants import make_robot
 from plants.engines import make_step_map
 
-from .evaluation import Policy, tolerance
+from .evaluation import Policy, generation_patterns, tolerance
 from .registry import DISTURBANCES
 from .store import atomic_write_bytes
 
@@ -61,18 +61,25 @@ def _step_map_for(spec: EvaluationSpec):
     return _WORKER_CACHE[key]
 
 
-def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray) -> dict:
-    """Maximum tolerable disturbance (mean over the patterns) of the closed loop with gain K."""
+def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] | None = None) -> dict:
+    """Maximum tolerable disturbance (mean over the patterns) of the closed loop with gain K: on the
+    evaluation's own patterns, or on ``patterns`` (indices) when given."""
     from types import SimpleNamespace
 
     step_map = _step_map_for(spec)
     nu = len(spec.u_star)
     policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
                     spec.limits, np.array(spec.input_index), None if spec.u_base is None else np.array(spec.u_base))
-    results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation))
+    results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation), patterns)
     h = float(np.mean([r.magnitude for r in results]))
     return {"h": h, "per_pattern": [r.magnitude for r in results], "bouts": sum(len(r.trials) for r in results),
             "steps": sum(t.steps for r in results for _, t in r.trials)}
+
+
+def evaluate_gain_on(spec: EvaluationSpec, task: tuple) -> dict:
+    """``evaluate_gain`` of a (K_flat, pattern indices) task: an executor's function for CMA-ES's per-generation draws."""
+    K_flat, patterns = task
+    return evaluate_gain(spec, K_flat, list(patterns))
 
 
 def cost(h: float) -> float:
@@ -165,11 +172,11 @@ class DaskExecutor(LocalExecutor):
             self._cluster.close()
 
 
-def make_executor(spec: EvaluationSpec, cfg) -> LocalExecutor:
-    """The executor named by the ``executor`` config group."""
+def make_executor(spec: EvaluationSpec, cfg, fn: Callable = None) -> LocalExecutor:
+    """The executor named by the ``executor`` config group, mapping ``fn`` (default ``evaluate_gain``)."""
     if cfg.name == "dask":
-        return DaskExecutor(spec, cfg.address, cfg.n_workers, cfg.threads_per_worker, cfg.retries)
-    return LocalExecutor(spec, cfg.workers, cfg.retries)
+        return DaskExecutor(spec, cfg.address, cfg.n_workers, cfg.threads_per_worker, cfg.retries, fn=fn)
+    return LocalExecutor(spec, cfg.workers, cfg.retries, fn=fn)
 
 
 def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndarray | float:
@@ -197,6 +204,9 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     ``mask`` (K's shape, bool): the gains searched (a reduced-order law's sensors); the others stay 0.
     Returns the history (one dict per generation) and the best gain found (the seed K0
     counts as a candidate, so the result is never worse than the seed on these patterns).
+    With ``cfg.patterns = per_generation`` every generation scores its candidates on a new draw of
+    patterns (``generation_patterns``), and the result is the search distribution's mean at the end,
+    scored on the evaluation's own patterns (it can then be worse than the seed there).
     """
     import cma
 
@@ -214,7 +224,16 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + floor
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
-    with make_executor(spec, executor_cfg) as executor:
+    per_generation = getattr(cfg, "patterns", "fixed") == "per_generation"
+    n_patterns = spec.evaluation["patterns"]
+
+    def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw
+        if not per_generation:
+            return K_flat
+        indices = range(n_patterns) if generation is None else generation_patterns(generation, n_patterns)
+        return K_flat, tuple(indices)
+
+    with make_executor(spec, executor_cfg, evaluate_gain_on if per_generation else None) as executor:
         if os.path.exists(checkpoint):
             with open(checkpoint, "rb") as fh:
                 state = pickle.load(fh)
@@ -223,7 +242,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             progress(f"resuming CMA-ES after generation {len(history) - 1} ({checkpoint})")
         else:
             t0 = time.perf_counter()
-            seed_eval = executor.map([full(k0)])[0]
+            seed_eval = executor.map([task(full(k0))])[0]
             best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "evaluations": 1,
@@ -236,19 +255,27 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         while not es.stop() and len(history) <= cfg.max_generations:
             t0 = time.perf_counter()
             thetas = es.ask()
-            evals = executor.map([full(t * scale) for t in thetas])
+            evals = executor.map([task(full(t * scale), len(history)) for t in thetas])
             fs = [cost(e["h"]) for e in evals]
             es.tell(thetas, fs)
             i = int(np.argmin(fs))
-            if fs[i] < best["f"]:
+            if fs[i] < best["f"] and not per_generation:  # scores on other draws do not compare across generations
                 best = {"K": full(thetas[i] * scale), "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
             history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
-                            "h_best": evals[i]["h"], "h_best_so_far": best["h"], "sigma": float(es.sigma),
+                            "h_best": evals[i]["h"], "h_best_so_far": np.nan if per_generation else best["h"],
+                            "sigma": float(es.sigma),
                             "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
             atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
                                                          "numpy_random": np.random.get_state()}))
-            progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}, "
-                     f"best so far {best['h']:.4g}, sigma {es.sigma:.3g}, {history[-1]['wall_time_s']:.1f} s")
+            progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
+                     + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
+                        else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g}, {history[-1]['wall_time_s']:.1f} s")
+        if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
+            K_mean = full(np.asarray(es.result.xfavorite) * scale)
+            h_mean = executor.map([task(K_mean)])[0]["h"]
+            best = {"K": K_mean, "h": h_mean, "f": cost(h_mean), "generation": len(history) - 1}
+            progress(f"CMA-ES result, the search's mean after generation {len(history) - 1}: h = {h_mean:.4g} on the "
+                     f"evaluation's patterns")
     stop = {k: (float(v) if isinstance(v, (int, float)) else str(v)) for k, v in es.stop().items()}
     return {"history": history, "best": best, "stop": stop}

@@ -103,8 +103,20 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
     return ToleranceResult(pattern, lo, hi, False, trials)
 
 
-def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[ToleranceResult]:
-    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in range(cfg.patterns)]
+def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg, patterns=None) -> list[ToleranceResult]:
+    """One search per pattern: the evaluation's own (``0 .. cfg.patterns - 1``) unless ``patterns`` names others."""
+    indices = range(cfg.patterns) if patterns is None else patterns
+    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in indices]
+
+
+# CMA-ES with design.cmaes.patterns = per_generation draws generation g's patterns from here on, far past any
+# evaluation's or held-out index (a config with patterns + holdout_patterns this large is refused)
+GENERATION_PATTERN_BASE = 1_000_000
+
+
+def generation_patterns(generation: int, n: int) -> list[int]:
+    """The pattern indices of one CMA-ES generation's new draw (common to its candidates)."""
+    return [GENERATION_PATTERN_BASE + generation * n + k for k in range(n)]
 
 
 def held_out_patterns(disturbance, cfg) -> list[int]:

@@ -72,6 +72,13 @@ class CmaesConfig:
     tolflatfitness: int = param(10, "", Interval(1, None), "generations tolerated with a flat cost (h is quantized by the bisection)")
     tolfunhist: float = param(1e-12, "", Interval(0, None), "stop when the best cost of the last 10+ generations spans less "
                               "(pycma's default 1e-12; 0: never; with a quantized h a flat history is common)")
+    patterns: str = param("fixed", "", Options(("fixed", "per_generation")),
+                          "the random patterns the candidates are scored on: fixed, the evaluation's own (0 .. "
+                          "evaluation.patterns - 1) for every generation (the gain that wins is partly that pattern's); "
+                          "per_generation, a new draw each generation, the same for all its candidates (so they are "
+                          "ranked on common random numbers), never one of the evaluation's or its held-out patterns: the "
+                          "result is then the search distribution's mean after the last generation, not the best single "
+                          "score, which on changing patterns would be the luckiest draw's")
 
 
 @dataclass
@@ -380,6 +387,12 @@ def validate(cfg: Any) -> StudyConfig:
         raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
     if study.design.cmaes is not None and study.design.cmaes.scale_floor == "auto":
         study.design.cmaes.scale_floor = "row_column" if c.section == "split" else "mean"
+    ev = study.evaluation
+    from .evaluation import GENERATION_PATTERN_BASE
+
+    if ev.patterns + ev.holdout_patterns >= GENERATION_PATTERN_BASE:
+        raise ConfigError(f"'evaluation.patterns' + 'evaluation.holdout_patterns' must stay below {GENERATION_PATTERN_BASE} "
+                          f"(the patterns of CMA-ES's per-generation draws start there), got {ev.patterns + ev.holdout_patterns}")
     if DESIGNS[study.design.name].gait:
         if study.design.gait is None:
             raise ConfigError(f"design '{study.design.name}' needs a 'design.gait' section (see conf/design/hzd_nominal.yaml)")

@@ -503,13 +503,15 @@ def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.
 
 # ---- orchestration -------------------------------------------------------------------------------
 def _cmaes_key_config(s: StudyConfig) -> dict | None:
-    """design.cmaes as the cmaes stage's key hashes it: a field added after artifacts were stored (scale_floor)
-    enters only when set off its default, so those artifacts keep their keys."""
+    """design.cmaes as the cmaes stage's key hashes it: a field added after artifacts were stored (scale_floor,
+    patterns) enters only when set off its default, so those artifacts keep their keys."""
     if not s.design.cmaes:
         return None
     c = asdict(s.design.cmaes)
     if c.get("scale_floor") == "mean":
         del c["scale_floor"]
+    if c.get("patterns") == "fixed":
+        del c["patterns"]
     return c
 
 

@@ -15,6 +15,7 @@ from pipeline import design as design_module
 from pipeline.evaluation import Policy, max_tolerable_disturbance
 from pipeline.registry import DISTURBANCES
 from pipeline.schema import validate
+from plants import ConfigError
 from pipeline.stages import matrix, run_study
 from pipeline.store import ArtifactStore
 from reports import write_report
@@ -122,6 +123,33 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
     # a deterministic probe has no other patterns to hold out
     probe = run_study(study(["design=lqr", "disturbance=step_down", "evaluation.holdout_patterns=3"], store), ArtifactStore(store))
     assert "held_out" not in probe.artifacts["evaluate"].summary
+
+
+def test_cmaes_on_a_new_draw_each_generation(cmaes_run, monkeypatch):
+    """design.cmaes.patterns=per_generation: each generation's candidates share one new draw, never the evaluation's
+    pattern nor a held-out one; the result is the search's mean, scored on the evaluation's pattern like any gain."""
+    from pipeline.evaluation import GENERATION_PATTERN_BASE
+
+    s, first, store = cmaes_run
+    seen = []
+    real = design_module.evaluate_gain_on
+    monkeypatch.setattr(design_module, "evaluate_gain_on", lambda spec, task: seen.append(task[1]) or real(spec, task))
+    over = ["design=cmaes", "design.cmaes.patterns=per_generation", "evaluation.holdout_patterns=2"]
+    run = run_study(study(over, store), ArtifactStore(store))
+    cmaes = run.artifacts["cmaes"]
+    assert not cmaes.cached and cmaes.key != first.artifacts["cmaes"].key
+    pop = s.design.cmaes.population
+    assert seen[0] == (0,) and seen[-1] == (0,)  # the seed and the result: on the evaluation's pattern
+    by_generation = [set(seen[1 + g * pop: 1 + (g + 1) * pop]) for g in range(2)]
+    assert by_generation == [{(GENERATION_PATTERN_BASE + 1,)}, {(GENERATION_PATTERN_BASE + 2,)}]  # generations 1, 2
+    assert len(seen) == 2 + 2 * pop
+    hist = cmaes.table
+    assert list(hist["generation"]) == [0, 1, 2] and hist["h_best_so_far"].iloc[1:].isna().all()
+    ev = run.artifacts["evaluate"].summary
+    assert ev["h_mean"] == pytest.approx(cmaes.summary["h_best"]) and cmaes.summary["best_generation"] == 2
+    assert ev["held_out"]["patterns"] == [1, 2]
+    with pytest.raises(ConfigError, match="must stay below 1000000"):
+        study(["evaluation.holdout_patterns=999999"], store)
 
 
 def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):

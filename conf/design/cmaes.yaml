@@ -17,3 +17,5 @@ cmaes:
   tolfun: 0.0             # 0: no stop on a small cost range (h is quantized, equal costs are common)
   tolflatfitness: 10      # generations with all costs equal before stopping (h is quantized by the bisection)
   tolfunhist: 1.0e-12     # stop when the best cost of the last 10+ generations spans less (pycma's default; 0: never)
+  patterns: fixed         # fixed: every generation on the evaluation's own patterns; per_generation: a new draw
+                          # each generation (common to its candidates), the result the search's mean at the end
