@@ -165,6 +165,8 @@ def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
         assert page.locator("#energy").count() == 1 and page.locator("#linear").count() == 1
         assert "ours / target" in page.locator("h2#gait + table").inner_text()
         assert "ours / study" in page.locator("h2#study + table").inner_text()
+        assert "ours, held-out patterns" in page.locator("h2#study + table").inner_text()
+        assert "(20)" in page.locator("h2#study + table").inner_text()  # conf/evaluation/walker3d.yaml's 20 patterns
         assert "decides its inputs at heel strike" in page.content()  # the push-off family's section, said beside the study
         assert page.locator("#provenance").count() == 1
         page.evaluate("window.scrollTo(0, 0)")

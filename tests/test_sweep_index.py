@@ -8,6 +8,7 @@ from __future__ import annotations
 import html.parser
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -204,3 +205,26 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     page = sweep_tables([job("none", 0.0, 3.1, 28.4), *jobs[1:]])
     assert check_row(page, "step", "mean steps, S_4cm / Nominal")[::2] == ["-", "- (Nominal took no step)"]
     assert "finding, checked" not in sweep_tables([*jobs, job("none", 2.0, 2.0, 30.0)])
+
+
+def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
+    """The 3-D walker's sweep table: LQR and CMA-ES on the evaluation's pattern, then both on the held-out patterns
+    (mean ± sd, n), in % of the leg for ground height; '-' where none were run."""
+    from reports.walker_report import sweep_tables
+
+    def job(family, held):
+        return {"walker_control": {
+            "family": family, "variant": "normal", "section": "midstance", "gait": "normal", "disturbance": "ground_height",
+            "h": 0.068, "unit": "m", "gains_from": "cmaes", "max_floquet": 1.19, "gsn": 6.7, "h_lqr": 0.02,
+            "generations": 80, "wall_s": {"linearize": 9.4, "lqr": 0.0, "cmaes": 653.9, "evaluate": 0.4},
+            "fall_beyond": ["centre of pressure left the foot, in step 10"],
+            **({"held_out": {"mean": 0.04315, "std": 0.0096, "n": 20},
+                "held_out_lqr": {"mean": 0.0203, "std": 0.002, "n": 20}} if held else {})}, "artifacts": {"evaluate": "k"}}
+
+    page = sweep_tables([job("foot_placement", True), job("step_width", False)])
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    head = rows[0]
+    fp, sw = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "step_width"))
+    assert fp["CMA-ES held-out"] == "3.96 ± 0.88 (20)" and fp["LQR held-out"] == "1.86 ± 0.18 (20)"
+    assert sw["CMA-ES held-out"] == sw["LQR held-out"] == "-"

@@ -763,6 +763,10 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     # neither gain lets an input read the other section's state
     assert np.all(K0[outside] == 0.0) and np.all(K[outside] == 0.0) and a["cmaes"].summary["generations"] == 1
     assert a["evaluate"].summary["h_mean"] > 0.0 and np.isfinite(a["evaluate"].summary["gait_sensitivity_norm"])
+    # conf/evaluation/walker3d.yaml: the CMA-ES gain and the LQR gain it started from on 20 patterns no design saw
+    held, seed = a["evaluate"].summary["held_out"], a["evaluate"].summary["held_out_seed"]
+    assert held["patterns"] == seed["patterns"] == list(range(1, 21)) and seed["gains_from"] == "lqr"
+    assert min(held["h_per_pattern"]) > 0.0 and min(seed["h_per_pattern"]) > 0.0
     assert "each at its own time" in build_html(run, [])
 
 
