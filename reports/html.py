@@ -84,14 +84,20 @@ def _cmaes_figure(art) -> str:
     import matplotlib.pyplot as plt
 
     t = art.table
+    per_generation = (art.config.get("cmaes") or {}).get("patterns") == "per_generation"
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.plot(t["generation"], t["h_best"], "o-", label="best of generation")
-    ax.plot(t["generation"], t["h_best_so_far"], "s--", label="best so far")
+    if per_generation:  # each generation on its own draw: no best so far; the result is the search's mean
+        ax.axhline(art.summary["h_best"], color="tab:green", ls="--", label="result: the search's mean, on the evaluation's patterns")
+    else:
+        ax.plot(t["generation"], t["h_best_so_far"], "s--", label="best so far")
     ax.set_xlabel("generation (0 = LQR seed)")
     ax.set_ylabel("max. tolerable disturbance h")
     ax.grid(alpha=0.3)
     ax.legend()
-    return _figure(fig, f"CMA-ES convergence: cost 1/h. Source: {_source(art)}")
+    how = (" Each generation scored on a new draw of patterns (design.cmaes.patterns=per_generation); generation 0 on the "
+           "evaluation's own." if per_generation else "")
+    return _figure(fig, f"CMA-ES convergence: cost 1/h.{how} Source: {_source(art)}")
 
 
 def _bouts_figure(art, unit: str) -> str:
@@ -142,7 +148,9 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                           "artifact": ev.key}], _source(ev)))
     if "lqr" in arts and run.gains_stage == "cmaes":
         parts.append(f"<p class='note'>Seed gain's tolerance (LQR, or the regression for a reduced law) on the same patterns (CMA-ES generation 0): "
-                     f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES best: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}.</p>")
+                     f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES result: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}"
+                     + (f"; on {len(e['held_out']['patterns'])} held-out patterns {e['held_out_seed']['h_mean']:.6g} (seed) and "
+                        f"{e['held_out']['h_mean']:.6g} {e['unit']} (CMA-ES)" if "held_out_seed" in e else "") + ".</p>")
 
     head, parts = parts, []
     parts.append("<h2 id='linearization'>Step-to-step linearization</h2>")

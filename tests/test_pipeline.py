@@ -148,6 +148,10 @@ def test_cmaes_on_a_new_draw_each_generation(cmaes_run, monkeypatch):
     ev = run.artifacts["evaluate"].summary
     assert ev["h_mean"] == pytest.approx(cmaes.summary["h_best"]) and cmaes.summary["best_generation"] == 2
     assert ev["held_out"]["patterns"] == [1, 2]
+    from reports.html import build_html
+
+    page = build_html(run, [])
+    assert "new draw of patterns" in page and "held-out patterns" in page
     with pytest.raises(ConfigError, match="must stay below 1000000"):
         study(["evaluation.holdout_patterns=999999"], store)
 
