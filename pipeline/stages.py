@@ -389,7 +389,7 @@ def _held_out(ctx: _Context, lc: Artifact, K: np.ndarray) -> dict:
 
     def ended(r):
         failed = [b for m, b in r.trials if not b.survived and m == r.first_failure]
-        return f"{failed[0].reason}, in step {failed[0].steps + 1}" if failed else "-"
+        return f"{failed[0].reason or failed[0].outcome.value}, in step {failed[0].steps + 1}" if failed else "-"
 
     return {"patterns": [r.pattern for r in results], "h_mean": float(np.mean(h)), "h_std": float(np.std(h)),
             "h_per_pattern": h, "fall_beyond": [ended(r) for r in results]}
