@@ -224,7 +224,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + floor
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
-    per_generation = getattr(cfg, "patterns", "fixed") == "per_generation"
+    per_generation = cfg.patterns == "per_generation"
     n_patterns = spec.evaluation["patterns"]
 
     def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw

@@ -41,6 +41,11 @@ class BoutResult:
         return self.outcome is Outcome.STEP
 
 
+def how_it_ended(reason: str, outcome: str, steps: int) -> str:
+    """A failed bout in a few words: its fall's reason (else its outcome) and the step it ended in."""
+    return f"{reason or outcome}, in step {int(steps) + 1}"
+
+
 def _index(step_map: StepMap, policy: Policy) -> np.ndarray:
     return policy.input_index if policy.input_index is not None else np.arange(step_map.nu)
 
@@ -120,17 +125,9 @@ def generation_patterns(generation: int, n: int) -> list[int]:
 
 
 def held_out_patterns(disturbance, cfg) -> list[int]:
-    """The pattern indices a design never sees: the ``cfg.holdout_patterns`` after the evaluation's own
-    (CMA-ES and the evaluate stage use ``0 .. cfg.patterns - 1``); none for a deterministic probe."""
-    if not getattr(disturbance, "random", False):
-        return []
-    return list(range(cfg.patterns, cfg.patterns + getattr(cfg, "holdout_patterns", 0)))
-
-
-def held_out_tolerance(step_map: StepMap, policy: Policy, disturbance, cfg) -> list[ToleranceResult]:
-    """The maximum tolerable disturbance on the held-out patterns (``held_out_patterns``): what a gain tuned on
-    the evaluation's own patterns tolerates on random draws it was not tuned on."""
-    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in held_out_patterns(disturbance, cfg)]
+    """The pattern indices a design never sees (for ``tolerance``): the ``cfg.holdout_patterns`` after the
+    evaluation's own (CMA-ES and the evaluate stage use ``0 .. cfg.patterns - 1``); none for a deterministic probe."""
+    return list(range(cfg.patterns, cfg.patterns + cfg.holdout_patterns)) if disturbance.random else []
 
 
 def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:

@@ -16,6 +16,7 @@ from plants import ROBOTS, ConfigError
 from plants.engines import ENGINES
 from plants.params import Interval, Options, from_mapping, param
 
+from .evaluation import GENERATION_PATTERN_BASE
 from .registry import DESIGNS, DISTURBANCES  # importing the registry registers the disturbances
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -388,8 +389,6 @@ def validate(cfg: Any) -> StudyConfig:
     if study.design.cmaes is not None and study.design.cmaes.scale_floor == "auto":
         study.design.cmaes.scale_floor = "row_column" if c.section == "split" else "mean"
     ev = study.evaluation
-    from .evaluation import GENERATION_PATTERN_BASE
-
     if ev.patterns + ev.holdout_patterns >= GENERATION_PATTERN_BASE:
         raise ConfigError(f"'evaluation.patterns' + 'evaluation.holdout_patterns' must stay below {GENERATION_PATTERN_BASE} "
                           f"(the patterns of CMA-ES's per-generation draws start there), got {ev.patterns + ev.holdout_patterns}")

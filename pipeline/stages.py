@@ -20,7 +20,7 @@ from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
-from .evaluation import (Policy, floquet_multipliers, gait_sensitivity_norm, held_out_patterns, held_out_tolerance, run_bout,
+from .evaluation import (Policy, floquet_multipliers, gait_sensitivity_norm, held_out_patterns, how_it_ended, run_bout,
                          tolerance)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
@@ -384,12 +384,13 @@ def _gain(art: Artifact) -> np.ndarray:
 def _held_out(ctx: _Context, lc: Artifact, K: np.ndarray) -> dict:
     """h of gain K on the evaluation's held-out patterns: mean, spread, per pattern, and how each first failure ended."""
     s = ctx.study
-    results = held_out_tolerance(ctx.eval_step_map, policy(s, lc, K), DISTURBANCES[s.disturbance.name], s.evaluation)
+    dist = DISTURBANCES[s.disturbance.name]
+    results = tolerance(ctx.eval_step_map, policy(s, lc, K), dist, s.evaluation, held_out_patterns(dist, s.evaluation))
     h = [r.magnitude for r in results]
 
     def ended(r):
         failed = [b for m, b in r.trials if not b.survived and m == r.first_failure]
-        return f"{failed[0].reason or failed[0].outcome.value}, in step {failed[0].steps + 1}" if failed else "-"
+        return how_it_ended(failed[0].reason, failed[0].outcome.value, failed[0].steps) if failed else "-"
 
     return {"patterns": [r.pattern for r in results], "h_mean": float(np.mean(h)), "h_std": float(np.std(h)),
             "h_per_pattern": h, "fall_beyond": [ended(r) for r in results]}

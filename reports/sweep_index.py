@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from pipeline.evaluation import how_it_ended
 from pipeline.store import atomic_write_bytes
 
 from .html import CSS
@@ -131,7 +132,7 @@ def fall_beyond_tolerance(bouts) -> list[str]:
     out = []
     for pattern, g in failed.groupby("pattern", sort=True):
         r = g.sort_values("magnitude").iloc[0]
-        out.append(f"{r['reason'] or r['outcome']}, in step {int(r['steps']) + 1}")
+        out.append(how_it_ended(r["reason"], r["outcome"], r["steps"]))
     return out
 
 
