@@ -229,7 +229,7 @@ def strike_coordinates(q, P, p, qn, T):
     the map T of old-world vectors into the new (mirrored) world, and the trailing toe's place."""
     ex0, ex1, ex2 = P[4, 0] - P[3, 0], P[4, 1] - P[3, 1], P[4, 2] - P[3, 2]
     ey0, ey1, ey2 = P[5, 0] - P[3, 0], P[5, 1] - P[3, 1], P[5, 2] - P[3, 2]
-    ez1, ez2 = ex2 * ey0 - ex0 * ey2, ex0 * ey1 - ex1 * ey0
+    ez2 = ex0 * ey1 - ex1 * ey0  # the z component of ez = ex x ey (the only one phi needs)
     # R = [ex ey ez] = Rz(psi) Ry(theta) Rx(phi)
     psi = math.atan2(ex1, ex0)
     theta = math.asin(min(1.0, max(-1.0, -ex2)))

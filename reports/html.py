@@ -220,7 +220,7 @@ def build_html(run, overrides: list[str] | None = None) -> str:
 
         return build_gait_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
     s, arts = run.study, run.artifacts
-    lc, lin, ev = arts["limit_cycle"], arts["linearize"], arts["evaluate"]
+    lc = arts["limit_cycle"]
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
              f"<style>{CSS}</style></head><body>"]
     parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")
