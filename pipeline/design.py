@@ -245,7 +245,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             seed_eval = executor.map([task(full(k0))])[0]
             best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
-                        "h_best_so_far": best["h"], "sigma": cfg.sigma0, "evaluations": 1,
+                        "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
+                        "spread_max": cfg.sigma0, "evaluations": 1,
                         "steps": seed_eval["steps"], "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
@@ -263,14 +264,18 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                 best = {"K": full(thetas[i] * scale), "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
             history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
                             "h_best": evals[i]["h"], "h_best_so_far": np.nan if per_generation else best["h"],
-                            "sigma": float(es.sigma),
+                            # sigma alone says little: pycma's C can shrink as sigma grows. The spread is each
+                            # searched gain's standard deviation in the search distribution, in units of its scale.
+                            "sigma": float(es.sigma), "spread_min": float(np.min(es.result.stds)),
+                            "spread_max": float(np.max(es.result.stds)),
                             "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
             atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
                                                          "numpy_random": np.random.get_state()}))
             progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
                      + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
-                        else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g}, {history[-1]['wall_time_s']:.1f} s")
+                        else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g} (per-gain spread "
+                     f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s")
         if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
             K_mean = full(np.asarray(es.result.xfavorite) * scale)
             h_mean = executor.map([task(K_mean)])[0]["h"]

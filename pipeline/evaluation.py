@@ -174,3 +174,19 @@ def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarr
     """Eigenvalues of the closed-loop step-to-step linear map A - B K, largest modulus first."""
     eig = np.linalg.eigvals(A - B @ K)
     return eig[np.argsort(-np.abs(eig))]
+
+
+def inert_states(A: np.ndarray, B: np.ndarray, W: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """Which section states never leave their fixed-point value in a bout that starts on the cycle: no input of
+    the law, no disturbance and no state that does move feeds them (their rows of B and W are zero, and so are
+    their entries of A in the columns of moving states). A gain on such a state does nothing, so a search over the
+    gains finds no cost along it (CMA-ES's spread there is a random walk). Entries below ``rtol`` times the largest
+    of [A B W] count as zero (finite differences leave round-off where the map has none)."""
+    A, B, W = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, W))
+    zero = rtol * max(np.abs(A).max(initial=0.0), np.abs(B).max(initial=0.0), np.abs(W).max(initial=0.0))
+    moving = (np.abs(B) > zero).any(axis=1) | (np.abs(W) > zero).any(axis=1)
+    while True:  # a state moves if a moving state feeds it; at most n passes
+        fed = moving | (np.abs(A[:, moving]) > zero).any(axis=1)
+        if (fed == moving).all():
+            return ~moving
+        moving = fed

@@ -133,6 +133,31 @@ def _provenance(arts) -> str:
     return "\n".join(parts)
 
 
+def _inert_note(lin, study) -> str:
+    """Names the section states whose gains CMA-ES searched and which do nothing (``pipeline.evaluation.inert_states``),
+    if any."""
+    from pipeline.evaluation import inert_states
+    from pipeline.stages import matrix, sensor_mask
+
+    A, B, W = (matrix(lin, m) for m in ("A", "B", "W"))
+    states = list(dict.fromkeys(lin.table[lin.table["matrix"] == "A"]["row"]))
+    if A.shape != (len(states), len(states)) or B.shape[0] != A.shape[0] or W.shape[0] != A.shape[0]:
+        return ""  # not one square map (a law decided at two sections keeps its halves apart)
+    mask = sensor_mask(study)  # None: every gain searched
+    if mask is not None and mask.shape[1] != len(states):
+        return ""
+    searched = [mask is None or bool(mask[:, j].any()) for j in range(len(states))]
+    inert = [n for n, z, m in zip(states, inert_states(A, B, W), searched) if z and m]
+    if not inert:
+        return ""
+    return (f"<p class='note'>CMA-ES searched gains on states that never leave their fixed-point value at this section "
+            f"(their rows of B and W are zero, and A feeds them only from states that do not move either): "
+            f"{html.escape(', '.join(inert))}. Those gains do nothing: the cost is flat along them, selection does not "
+            f"hold the search's spread there in check, and sigma is no measure of its convergence (the table's "
+            f"spread_min and spread_max are each searched gain's standard deviation, sigma sqrt(diag C), in units of "
+            f"its scale).</p>")
+
+
 def controller_sections(run) -> tuple[list[str], list[str]]:
     """The once-per-step controller's sections of a run that has them: (tolerance, [linearization, gains, bouts])."""
     s, arts = run.study, run.artifacts
@@ -175,6 +200,7 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
         parts.append(_cmaes_figure(c))
         parts.append(_table(c.table.to_dict("records"), _source(c)))
         parts.append(f"<p class='note'>Stopped by: {_fmt(c.summary['stop'])}.</p>")
+        parts.append(_inert_note(lin, s))
 
     parts.append("<h2 id='evaluation'>Evaluation bouts</h2>")
     parts.append(_bouts_figure(ev, e["unit"]))

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import html.parser
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -55,6 +56,20 @@ def test_all_stages_run_and_agree(cmaes_run):
     ev = arts["evaluate"].summary
     assert ev["gains_from"] == "cmaes" and ev["h_mean"] == pytest.approx(arts["cmaes"].summary["h_best"])
     assert ev["h_mean"] > 0 and ev["closed_loop_max_multiplier"] > 0
+
+
+def test_inert_states_are_those_nothing_moves():
+    """A state no input, disturbance or moving state feeds stays on the cycle; one fed only by such a state too;
+    one an input feeds moves, and so does every state it feeds."""
+    from pipeline.evaluation import inert_states
+
+    A = np.array([[0.5, 0.0, 0.0, 0.3], [0.1, 0.2, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    B, W = np.array([[0.0], [1.0], [0.0], [0.0]]), np.array([[1.0], [0.0], [0.0], [0.0]])
+    assert inert_states(A, B, W).tolist() == [False, False, True, True]  # x3 is fed only by x2, which nothing moves
+    B[2, 0] = 1.0
+    assert not inert_states(A, B, W).any()
+    A[3, 2], B[2, 0] = 1e-14, 0.0  # finite-difference round-off counts as zero
+    assert inert_states(A, B, W).tolist() == [False, False, True, True]
 
 
 def test_second_identical_run_recomputes_nothing(cmaes_run, caplog):
@@ -185,6 +200,14 @@ def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     assert len(evaluations) == (len(full) - 2) * s2.design.cmaes.population
     np.testing.assert_array_equal(resumed["f_best"].to_numpy(), full["f_best"].to_numpy())
     np.testing.assert_array_equal(resumed["sigma"].to_numpy(), full["sigma"].to_numpy())
+    np.testing.assert_array_equal(resumed["spread_max"].to_numpy(), full["spread_max"].to_numpy())
+    # The per-gain spread is each gain's standard deviation in the search distribution, sigma sqrt(diag C), not sigma.
+    with open(next((tmp_path / "a" / "cmaes").glob("*.ckpt.pkl")), "rb") as fh:
+        es = pickle.load(fh)["es"]
+    stds = es.sigma * np.sqrt(np.diag(es.C))
+    assert full["spread_max"].iloc[-1] == pytest.approx(stds.max(), rel=1e-9)
+    assert full["spread_min"].iloc[-1] == pytest.approx(stds.min(), rel=1e-9)
+    assert full["spread_min"].iloc[0] == full["spread_max"].iloc[0] == full["sigma"].iloc[0]  # the seed: sigma0
 
 
 class _Parser(html.parser.HTMLParser):

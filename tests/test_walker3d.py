@@ -571,6 +571,7 @@ def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
     10-state map stabilizes it, the nonlinear closed loop's multipliers are eig(A - B K), and the compiled
     bout takes the generic loop's steps."""
     from pipeline.design import lqr_gain
+    from pipeline.evaluation import inert_states
     from pipeline.limit_cycle import jacobian, linearize
     from plants.hybrid import StepMap
 
@@ -586,6 +587,11 @@ def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
         assert rho < 1.0, (fam, rho)
     cols = [names.index("pushoff_torque")]
     K = lqr_gain(lin.A, lin.B[:, cols], np.eye(10), np.diag(1.0 / scale[cols] ** 2))
+    # Neither push-off nor a disturbance moves the abduction angles (set at mid-stance, by step width only): their
+    # gains are inert. With every input the law can move them.
+    inert = {n for n, z in zip(rs.state_names, inert_states(lin.A, lin.B[:, cols], lin.W)) if z}
+    assert inert == {"stance_abduction", "swing_abduction"}
+    assert not inert_states(lin.A, lin.B, lin.W).any()
 
     def closed(z):
         uu = u.copy()
@@ -817,6 +823,13 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     energy = a["energy"].table
     assert sorted(energy["level"].unique()) == [0, 1, 2] and energy["magnitude"].max() == pytest.approx(ev["h_mean"])
     assert (energy["work_total_J"] > 0).all() and energy["survived"].all()
+    # The report names searched gains that do nothing: the full-state push-off law's on the abduction angles, which
+    # neither push-off nor the disturbance moves; the reduced law searches its sensor's gain only.
+    from reports.html import _inert_note
+
+    full_state = validate(compose(["robot=walker3d", "controller=pushoff", "design=cmaes"]))
+    assert "stance_abduction, swing_abduction" in _inert_note(a["linearize"], full_state)
+    assert _inert_note(a["linearize"], study) == ""
 
 
 def test_probes_are_deterministic_and_scaled():
