@@ -104,6 +104,7 @@ def run_results(run) -> dict[str, Any]:
             "gsn": ev.get("gait_sensitivity_norm"),
             "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
+            "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
             "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
             # on the evaluation's held-out patterns (none if evaluation.holdout_patterns = 0): the final gains, and
@@ -261,7 +262,9 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
                      f"<tbody>{body}</tbody></table></div>")
         from .gait_report import sweep_tables
 
-        done = [s.get("results") or {} for _, s in jobs if s.get("status") == "completed"]
+        # each job's overrides go with its results: the walker's findings compare jobs that differ in these alone
+        done = [{**(s.get("results") or {}), "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []]}
+                for _, s in jobs if s.get("status") == "completed"]
         parts.append(sweep_tables(done))
         from .walker_report import sweep_tables as walker_tables
 

@@ -211,6 +211,7 @@ def sweep_tables(jobs: list[dict]) -> str:
             "LQR held-out": _held_out_cell(w.get("held_out_lqr"), scale),
             "CMA-ES held-out": "-" if cma is None else _held_out_cell(w.get("held_out"), scale),
             "CMA-ES generations": w["generations"] or "-",
+            "CMA-ES seed": "-" if w.get("cmaes_seed") is None else w["cmaes_seed"],
             "fall just beyond ours": "; ".join(w.get("fall_beyond") or []) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
@@ -218,6 +219,9 @@ def sweep_tables(jobs: list[dict]) -> str:
             "artifacts": res.get("artifacts", {}).get("evaluate", "-")})
     if not rows:
         return ""
+    if len({r["CMA-ES seed"] for r in rows}) < 2:  # the column tells replicate jobs apart; else it is noise
+        for r in rows:
+            del r["CMA-ES seed"]
     order = {f: i for i, f in enumerate(FAMILIES)}
     rows.sort(key=lambda r: (r["model"], r["disturbance"], order.get(r["family"], 99)))
 
@@ -252,7 +256,130 @@ def sweep_tables(jobs: list[dict]) -> str:
               "foot did not clear the ground': the swing leg ended its swing before its sole rose above the landing patch "
               "(the study's push-off controller failed this way at its largest disturbances). Held-out: the same "
               "gains on random patterns no design saw (evaluation.holdout_patterns; mean ± sd over n patterns): CMA-ES "
-              "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's.</p>")
+              "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's.</p>"
+            + finding_checks(jobs))
+
+
+SINGLE_FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff")
+REPLICATE_OVERRIDES = ("controller=", "design.cmaes.seed=")  # jobs differing in these alone are compared / averaged
+
+
+def _figures(w: dict) -> dict[tuple[str, str], float]:
+    """One walker job's tolerances by (gains, scored on): LQR and CMA-ES, on the design's own pattern(s) and on
+    the held-out patterns (their mean), where the job has them."""
+    out = {("LQR", "the design's pattern"): w["h_lqr"]}
+    if w.get("held_out_lqr"):
+        out["LQR", "held-out patterns"] = w["held_out_lqr"]["mean"]
+    if w["gains_from"] == "cmaes":
+        out["CMA-ES", "the design's pattern"] = w["h"]
+        if w.get("held_out"):
+            out["CMA-ES", "held-out patterns"] = w["held_out"]["mean"]
+    return out
+
+
+def _ratio(x: float) -> str:
+    return f"{x:.2f}" if np.isfinite(x) else "inf"
+
+
+def _ranking_verdict(ratio: float, other: str) -> str:
+    if ratio >= 2.0:
+        return "yes (at least 2x)"
+    if ratio > 1.0:
+        return "push-off first, below 2x"
+    return f"no: {other} ahead"
+
+
+def finding_checks(jobs: list[dict]) -> str:
+    """The study's findings, ours beside theirs, per model variant and disturbance (spec walker3d.md section 7, the
+    issue's figures to reach): push-off the best single family, by at least 2x over foot placement and over the next
+    best, with LQR and with CMA-ES; CMA-ES above LQR for every family. Judged on each figure the jobs have: the
+    tolerance on the design's own pattern and on the held-out patterns. Jobs that repeat a family in a group (a
+    sweep over ``design.cmaes.seed``, say) count by their mean, with the spread over them shown."""
+    from .html import _table
+    from .walker_study import published
+
+    walker = [res for res in jobs if res.get("walker_control")]
+    # the overrides a group's jobs share beyond the family and the CMA-ES seed (a sweep over anything else, the
+    # speed or CMA-ES's budget say, makes groups of its own); shown as the group's setting, less what all share
+    setting = {id(res): tuple(o for o in res.get("job_overrides") or [] if not o.startswith(REPLICATE_OVERRIDES))
+               for res in walker}
+    shared = set.intersection(*(set(v) for v in setting.values())) if walker else set()
+    groups: dict[tuple, dict[str, list[dict]]] = {}
+    for res in walker:
+        w = res["walker_control"]
+        own = " ".join(o for o in setting[id(res)] if o not in shared) or "-"
+        groups.setdefault((w["variant"], w["disturbance"], own), {}).setdefault(w["family"], []).append(w)
+    checks = []
+    for (model, dist, own), families in sorted(groups.items()):
+        scale = 100.0 / LEG_M if dist == "ground_height" else 1.0
+        per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
+        figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
+                               ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
+                   if any(k in d for ds in per.values() for d in ds)]
+
+        def value(family, key):
+            """mean over the family's jobs that have this figure, and how many (None if none)"""
+            vs = [d[key] for d in per.get(family, []) if key in d]
+            return (float(np.mean(vs)), vs) if vs else (None, [])
+
+        def study(family, gains):
+            return published(family, dist, "lqr" if gains == "LQR" else "cmaes", model)
+
+        def runs(*vss):
+            n = [len(vs) for vs in vss]
+            if max(n) <= 1:
+                return "1"
+            spread = "; ".join(f"{min(vs) * scale:.3g}-{max(vs) * scale:.3g}" for vs in vss if len(vs) > 1)
+            return f"{'/'.join(map(str, n))} (range {spread})"
+
+        for gains, scored in figures:
+            key = (gains, scored)
+            vals = {f: value(f, key) for f in SINGLE_FAMILIES}
+            have = {f: v for f, (v, _) in vals.items() if v is not None}
+            row = {"model": model, "disturbance": dist, "setting": own, "gains": gains, "scored on": scored}
+            if "pushoff" in have and len(have) >= 2:
+                best = max(have, key=have.get)
+                theirs = {f: study(f, gains) for f in have}
+                study_best = (max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
+                              if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
+                checks.append({**row, "quantity": f"best single family (of {len(have)})", "ours": best,
+                               "study": study_best, "holds?": "yes" if best == "pushoff" else "no",
+                               "runs": runs(*(vals[f][1] for f in have))})
+                second = max((f for f in have if f != "pushoff"), key=have.get)
+                pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
+                if second != "foot_placement":
+                    pairs.append((second, f"push-off / the next best ({second})"))
+                for other, what in pairs:
+                    ratio = have["pushoff"] / have[other] if have[other] > 0 else np.inf
+                    t_po, t_o = study("pushoff", gains), study(other, gains)
+                    checks.append({**row, "quantity": what, "ours": _ratio(ratio),
+                                   "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
+                                   "holds?": _ranking_verdict(ratio, other),
+                                   "runs": runs(vals["pushoff"][1], vals[other][1])})
+        for scored in ("the design's pattern", "held-out patterns"):
+            for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
+                                 if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
+                (lqr, lv), (cma, cv) = value(family, ("LQR", scored)), value(family, ("CMA-ES", scored))
+                if lqr is None or cma is None:
+                    continue
+                t_l, t_c = study(family, "LQR"), study(family, "CMA-ES")
+                checks.append({"model": model, "disturbance": dist, "setting": own, "gains": "CMA-ES / LQR", "scored on": scored,
+                               "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
+                               "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
+                               "holds?": "yes" if cma > lqr else "no", "runs": runs(lv, cv)})
+    if not checks:
+        return ""
+    return ("<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>" + _table(checks)
+            + "<p class='note'>Computed from the table above. The study's findings (spec walker3d.md section 7; the "
+              "issue's figures to reach): push-off is the best single-input family for both disturbances at both speeds, "
+              "with LQR and with CMA-ES, tolerating at least twice what foot placement does (the spec: at least 2x the "
+              "others), and CMA-ES improves on LQR for every family. Study: its ratio where it gives both figures ('-' "
+              "where not; its best single family where it gives two or more). Scored on the design's pattern: the "
+              "tolerance on the pattern(s) the design was scored on (CMA-ES tunes its gains to them); on held-out "
+              "patterns: the mean over patterns no design saw (evaluation.holdout_patterns). Runs: how many jobs each "
+              "figure averages (jobs differing in the CMA-ES seed alone), with their range where more than one; setting: "
+              "the overrides that set a group apart from the sweep's other jobs. Rows marked 'no' or 'below 2x' "
+              "are where ours and the study's differ.</p>")
 
 
 def _energy_section(art, table, figure, source) -> str:

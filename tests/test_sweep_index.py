@@ -228,3 +228,51 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     fp, sw = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "step_width"))
     assert fp["CMA-ES held-out"] == "3.96 ± 0.88 (20)" and fp["LQR held-out"] == "1.86 ± 0.18 (20)"
     assert sw["CMA-ES held-out"] == sw["LQR held-out"] == "-"
+
+
+def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds():
+    """No simulation: walker jobs by hand. Push-off's lead over foot placement is judged against 2x per figure (LQR,
+    CMA-ES; held-out only where run), jobs differing in the CMA-ES seed alone count by their mean with their range, a
+    family whose CMA-ES falls below its LQR is a 'no', and a sweep over another setting (the speed) is checked apart."""
+    from reports.walker_report import sweep_tables
+
+    def job(family, h_lqr, h=None, seed=1, extra=()):
+        return {"walker_control": {
+            "family": family, "variant": "slow" if "robot.params.gait=slow" in extra else "normal", "section": "midstance",
+            "gait": "normal", "disturbance": "ground_height", "h": h_lqr if h is None else h, "unit": "m",
+            "gains_from": "lqr" if h is None else "cmaes", "max_floquet": 0.5, "gsn": 0.1, "h_lqr": h_lqr,
+            "generations": 0 if h is None else 80, "cmaes_seed": None if h is None else seed,
+            "wall_s": {}, "fall_beyond": []},
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", "+experiment=walker3d_table2", *extra]
+                             + ([] if h is None else [f"design.cmaes.seed={seed}"])}
+
+    jobs = [job("pushoff", 0.05, 0.06, seed=1), job("pushoff", 0.05, 0.08, seed=2), job("foot_placement", 0.02, 0.05),
+            job("step_width", 0.025, 0.01),
+            job("pushoff", 0.03, extra=("robot.params.gait=slow",)), job("foot_placement", 0.04, extra=("robot.params.gait=slow",))]
+    page = sweep_tables(jobs)
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
+            for r in re.findall(r"<tr>(.*?)</tr>", page.split("findings, checked")[1], re.S)]
+    head, body = rows[0], [dict(zip(rows[0], r)) for r in rows[1:]]
+    assert head == ["model", "disturbance", "setting", "gains", "scored on", "quantity", "ours", "study", "holds?", "runs"]
+
+    def check(setting, gains, quantity):
+        return next(r for r in body if (r["setting"], r["gains"], r["quantity"]) == (setting, gains, quantity))
+
+    po_fp = check("-", "CMA-ES", "push-off / foot placement")
+    assert po_fp["ours"] == "1.40" and po_fp["study"] == "5.20" and po_fp["holds?"] == "push-off first, below 2x"
+    assert po_fp["runs"] == f"2/1 (range {0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})"
+    assert check("-", "LQR", "push-off / foot placement")["holds?"] == "yes (at least 2x)"
+    assert check("-", "LQR", "best single family (of 3)")["ours"] == "pushoff"
+    # with LQR step width comes second (0.025 against foot placement's 0.02): push-off's lead over it, too
+    assert check("-", "LQR", "push-off / the next best (step_width)")["ours"] == "2.00"
+    assert not any(r["quantity"].startswith("push-off / the next") for r in body if r["gains"] == "CMA-ES")
+    assert check("-", "CMA-ES / LQR", "step_width")["holds?"] == "no"
+    assert check("-", "CMA-ES / LQR", "pushoff")["ours"] == "1.40"
+    slow = check("robot.params.gait=slow", "LQR", "best single family (of 2)")
+    assert (slow["model"], slow["ours"], slow["holds?"]) == ("slow", "foot_placement", "no")
+    assert check("robot.params.gait=slow", "LQR", "push-off / foot placement")["holds?"] == "no: foot_placement ahead"
+    assert not any(r["scored on"] == "held-out patterns" for r in body)  # none were run
+    # the walker table tells the replicate jobs apart by their seed
+    assert "CMA-ES seed" in page.split("findings, checked")[0]
