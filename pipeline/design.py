@@ -66,6 +66,7 @@ def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] 
     evaluation's own patterns, or on ``patterns`` (indices) when given."""
     from types import SimpleNamespace
 
+    t0 = time.perf_counter()
     step_map = _step_map_for(spec)
     nu = len(spec.u_star)
     policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
@@ -73,7 +74,8 @@ def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] 
     results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation), patterns)
     h = float(np.mean([r.magnitude for r in results]))
     return {"h": h, "per_pattern": [r.magnitude for r in results], "bouts": sum(len(r.trials) for r in results),
-            "steps": sum(t.steps for r in results for _, t in r.trials)}
+            "steps": sum(t.steps for r in results for _, t in r.trials),
+            "seconds": time.perf_counter() - t0}  # the evaluation's own time, where it ran (a worker's step map built once)
 
 
 def evaluate_gain_on(spec: EvaluationSpec, task: tuple) -> dict:
@@ -247,7 +249,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
                         "spread_max": cfg.sigma0, "evaluations": 1,
-                        "steps": seed_eval["steps"], "wall_time_s": time.perf_counter() - t0}]
+                        "steps": seed_eval["steps"], "evaluation_s": seed_eval["seconds"],
+                        "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
                 "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
@@ -269,13 +272,17 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                             "sigma": float(es.sigma), "spread_min": float(np.min(es.result.stds)),
                             "spread_max": float(np.max(es.result.stds)),
                             "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
+                            # the evaluations' time summed over the workers: over the wall time, how many cores'
+                            # worth the generation kept busy (the rest: waiting for its slowest evaluation, and CMA-ES)
+                            "evaluation_s": float(sum(e["seconds"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
             atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
                                                          "numpy_random": np.random.get_state()}))
             progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
                      + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
                         else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g} (per-gain spread "
-                     f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s")
+                     f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s "
+                     f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)")
         if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
             K_mean = full(np.asarray(es.result.xfavorite) * scale)
             h_mean = executor.map([task(K_mean)])[0]["h"]

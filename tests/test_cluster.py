@@ -31,13 +31,19 @@ def spec_and_gains(tmp_path_factory):
     return spec, [K * (1 + 0.3 * rng.standard_normal(K.shape)) for _ in range(4)]
 
 
+def _results(evaluations):
+    """The evaluations less their timing (each records the seconds it took where it ran)."""
+    assert all(e["seconds"] > 0 for e in evaluations)
+    return [{k: v for k, v in e.items() if k != "seconds"} for e in evaluations]
+
+
 def test_dask_local_cluster_matches_the_local_executor(spec_and_gains):
     spec, gains = spec_and_gains
     with LocalExecutor(spec, workers=1) as local:
         expected = local.map(gains)
     with DaskExecutor(spec, n_workers=2) as dask:
         got = dask.map(gains)
-    assert got == expected
+    assert _results(got) == _results(expected)
 
 
 @pytest.mark.parametrize("make", [
@@ -53,7 +59,7 @@ def test_a_dead_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path
         expected = local.map(gains)
     with make(spec, die_once_then_evaluate) as executor:
         got = executor.map(gains)
-    assert (tmp_path / "died").exists() and got == expected
+    assert (tmp_path / "died").exists() and _results(got) == _results(expected)
 
 
 def test_submitit_sweep_shares_one_upstream_artifact(tmp_path):
