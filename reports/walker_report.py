@@ -307,10 +307,12 @@ def finding_checks(jobs: list[dict]) -> str:
     groups: dict[tuple, dict[str, list[dict]]] = {}
     for res in walker:
         w = res["walker_control"]
-        own = " ".join(o for o in setting[id(res)] if o not in shared) or "-"
+        own = tuple(o for o in setting[id(res)] if o not in shared)
         groups.setdefault((w["variant"], w["disturbance"], own), {}).setdefault(w["family"], []).append(w)
     checks = []
     for (model, dist, own), families in sorted(groups.items()):
+        # the model and disturbance columns say these already
+        own = " ".join(o for o in own if not o.startswith(("disturbance=", "robot.params.gait="))) or "-"
         scale = 100.0 / LEG_M if dist == "ground_height" else 1.0
         per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
         figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),

@@ -233,7 +233,8 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
 def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds():
     """No simulation: walker jobs by hand. Push-off's lead over foot placement is judged against 2x per figure (LQR,
     CMA-ES; held-out only where run), jobs differing in the CMA-ES seed alone count by their mean with their range, a
-    family whose CMA-ES falls below its LQR is a 'no', and a sweep over another setting (the speed) is checked apart."""
+    family whose CMA-ES falls below its LQR is a 'no', and a sweep over another setting (the speed, the bout length) is
+    checked apart."""
     from reports.walker_report import sweep_tables
 
     def job(family, h_lqr, h=None, seed=1, extra=()):
@@ -249,7 +250,8 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
 
     jobs = [job("pushoff", 0.05, 0.06, seed=1), job("pushoff", 0.05, 0.08, seed=2), job("foot_placement", 0.02, 0.05),
             job("step_width", 0.025, 0.01),
-            job("pushoff", 0.03, extra=("robot.params.gait=slow",)), job("foot_placement", 0.04, extra=("robot.params.gait=slow",))]
+            job("pushoff", 0.03, extra=("robot.params.gait=slow",)), job("foot_placement", 0.04, extra=("robot.params.gait=slow",)),
+            job("pushoff", 0.09, extra=("evaluation.n_steps=50",)), job("foot_placement", 0.03, extra=("evaluation.n_steps=50",))]
     page = sweep_tables(jobs)
     text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
     rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
@@ -257,8 +259,8 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
     head, body = rows[0], [dict(zip(rows[0], r)) for r in rows[1:]]
     assert head == ["model", "disturbance", "setting", "gains", "scored on", "quantity", "ours", "study", "holds?", "runs"]
 
-    def check(setting, gains, quantity):
-        return next(r for r in body if (r["setting"], r["gains"], r["quantity"]) == (setting, gains, quantity))
+    def check(setting, gains, quantity, model="normal"):
+        return next(r for r in body if (r["model"], r["setting"], r["gains"], r["quantity"]) == (model, setting, gains, quantity))
 
     po_fp = check("-", "CMA-ES", "push-off / foot placement")
     assert po_fp["ours"] == "1.40" and po_fp["study"] == "5.20" and po_fp["holds?"] == "push-off first, below 2x"
@@ -270,9 +272,11 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
     assert not any(r["quantity"].startswith("push-off / the next") for r in body if r["gains"] == "CMA-ES")
     assert check("-", "CMA-ES / LQR", "step_width")["holds?"] == "no"
     assert check("-", "CMA-ES / LQR", "pushoff")["ours"] == "1.40"
-    slow = check("robot.params.gait=slow", "LQR", "best single family (of 2)")
-    assert (slow["model"], slow["ours"], slow["holds?"]) == ("slow", "foot_placement", "no")
-    assert check("robot.params.gait=slow", "LQR", "push-off / foot placement")["holds?"] == "no: foot_placement ahead"
+    # the speed is the model column's (not repeated as a setting); the bout length is a setting of its own
+    slow = check("-", "LQR", "best single family (of 2)", "slow")
+    assert (slow["ours"], slow["holds?"]) == ("foot_placement", "no")
+    assert check("-", "LQR", "push-off / foot placement", "slow")["holds?"] == "no: foot_placement ahead"
+    assert check("evaluation.n_steps=50", "LQR", "push-off / foot placement")["ours"] == "3.00"
     assert not any(r["scored on"] == "held-out patterns" for r in body)  # none were run
     # the walker table tells the replicate jobs apart by their seed
     assert "CMA-ES seed" in page.split("findings, checked")[0]
