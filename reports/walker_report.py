@@ -327,12 +327,10 @@ def finding_checks(jobs: list[dict]) -> str:
         def study(family, gains):
             return published(family, dist, "lqr" if gains == "LQR" else "cmaes", model)
 
-        def runs(*vss):
-            n = [len(vs) for vs in vss]
-            if max(n) <= 1:
-                return "1"
-            spread = "; ".join(f"{min(vs) * scale:.3g}-{max(vs) * scale:.3g}" for vs in vss if len(vs) > 1)
-            return f"{'/'.join(map(str, n))} (range {spread})"
+        def runs(**values):
+            """'1', or each figure averaged over several jobs: its name, how many, their range"""
+            many = [f"{name}: {len(vs)} ({min(vs) * scale:.3g}-{max(vs) * scale:.3g})" for name, vs in values.items() if len(vs) > 1]
+            return "; ".join(many) or "1"
 
         for gains, scored in figures:
             key = (gains, scored)
@@ -346,7 +344,7 @@ def finding_checks(jobs: list[dict]) -> str:
                               if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
                 checks.append({**row, "quantity": f"best single family (of {len(have)})", "ours": best,
                                "study": study_best, "holds?": "yes" if best == "pushoff" else "no",
-                               "runs": runs(*(vals[f][1] for f in have))})
+                               "runs": runs(**{f: vals[f][1] for f in have})})
                 second = max((f for f in have if f != "pushoff"), key=have.get)
                 pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
                 if second != "foot_placement":
@@ -357,7 +355,7 @@ def finding_checks(jobs: list[dict]) -> str:
                     checks.append({**row, "quantity": what, "ours": _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
                                    "holds?": _ranking_verdict(ratio, other),
-                                   "runs": runs(vals["pushoff"][1], vals[other][1])})
+                                   "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
                                  if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
@@ -368,7 +366,7 @@ def finding_checks(jobs: list[dict]) -> str:
                 checks.append({"model": model, "disturbance": dist, "setting": own, "gains": "CMA-ES / LQR", "scored on": scored,
                                "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": "yes" if cma > lqr else "no", "runs": runs(lv, cv)})
+                               "holds?": "yes" if cma > lqr else "no", "runs": runs(LQR=lv, **{"CMA-ES": cv})})
     if not checks:
         return ""
     return ("<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>" + _table(checks)

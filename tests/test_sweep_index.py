@@ -264,7 +264,9 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
 
     po_fp = check("-", "CMA-ES", "push-off / foot placement")
     assert po_fp["ours"] == "1.40" and po_fp["study"] == "5.20" and po_fp["holds?"] == "push-off first, below 2x"
-    assert po_fp["runs"] == f"2/1 (range {0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})"
+    assert po_fp["runs"] == f"pushoff: 2 ({0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})"
+    assert check("-", "CMA-ES / LQR", "pushoff")["runs"] == (f"LQR: 2 ({0.05 * 100 / 1.09:.3g}-{0.05 * 100 / 1.09:.3g}); "
+                                                            f"CMA-ES: 2 ({0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})")
     assert check("-", "LQR", "push-off / foot placement")["holds?"] == "yes (at least 2x)"
     assert check("-", "LQR", "best single family (of 3)")["ours"] == "pushoff"
     # with LQR step width comes second (0.025 against foot placement's 0.02): push-off's lead over it, too
