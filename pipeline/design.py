@@ -200,10 +200,13 @@ def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndar
 
 
 def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike, executor_cfg,
-              progress: Callable[[str], None] = log.info, mask: np.ndarray | None = None) -> dict:
+              progress: Callable[[str], None] = log.info, mask: np.ndarray | None = None,
+              admissible: Callable[[np.ndarray], bool] | None = None) -> dict:
     """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
 
     ``mask`` (K's shape, bool): the gains searched (a reduced-order law's sensors); the others stay 0.
+    ``admissible(K_flat)`` (design.cmaes.stable_only): a candidate it refuses scores as a fall undisturbed (h = 0,
+    the cost of 1e9) without being simulated; the count per generation is the history's ``refused``.
     Returns the history (one dict per generation) and the best gain found (the seed K0
     counts as a candidate, so the result is never worse than the seed on these patterns).
     With ``cfg.patterns = per_generation`` every generation scores its candidates on a new draw of
@@ -248,7 +251,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
-                        "spread_max": cfg.sigma0, "evaluations": 1,
+                        "spread_max": cfg.sigma0, "evaluations": 1, "refused": 0,
                         "steps": seed_eval["steps"], "evaluation_s": seed_eval["seconds"],
                         "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
@@ -259,7 +262,10 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         while not es.stop() and len(history) <= cfg.max_generations:
             t0 = time.perf_counter()
             thetas = es.ask()
-            evals = executor.map([task(full(t * scale), len(history)) for t in thetas])
+            gains = [full(t * scale) for t in thetas]
+            ok = [admissible is None or admissible(K) for K in gains]
+            done = iter(executor.map([task(K, len(history)) for K, a in zip(gains, ok) if a]) if any(ok) else [])
+            evals = [next(done) if a else {"h": 0.0, "steps": 0, "seconds": 0.0} for a in ok]
             fs = [cost(e["h"]) for e in evals]
             es.tell(thetas, fs)
             i = int(np.argmin(fs))
@@ -271,7 +277,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                             # searched gain's standard deviation in the search distribution, in units of its scale.
                             "sigma": float(es.sigma), "spread_min": float(np.min(es.result.stds)),
                             "spread_max": float(np.max(es.result.stds)),
-                            "evaluations": len(fs), "steps": int(sum(e["steps"] for e in evals)),
+                            "evaluations": int(sum(ok)), "refused": len(ok) - int(sum(ok)),
+                            "steps": int(sum(e["steps"] for e in evals)),
                             # the evaluations' time summed over the workers: over the wall time, how many cores'
                             # worth the generation kept busy (the rest: waiting for its slowest evaluation, and CMA-ES)
                             "evaluation_s": float(sum(e["seconds"] for e in evals)),
@@ -282,7 +289,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                      + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
                         else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g} (per-gain spread "
                      f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s "
-                     f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)")
+                     f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)"
+                     + (f", {history[-1]['refused']} of {len(ok)} refused unsimulated (design.cmaes.stable_only)" if history[-1]["refused"] else ""))
         if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
             K_mean = full(np.asarray(es.result.xfavorite) * scale)
             h_mean = executor.map([task(K_mean)])[0]["h"]

@@ -80,6 +80,11 @@ class CmaesConfig:
                           "ranked on common random numbers), never one of the evaluation's or its held-out patterns: the "
                           "result is then the search distribution's mean after the last generation, not the best single "
                           "score, which on changing patterns would be the luckiest draw's")
+    stable_only: bool = param(False, "", None,
+                              "true: a candidate gain under which the designed gait is not linearly stable (a closed-loop "
+                              "Floquet multiplier of modulus 1 or more on the linearized step map) scores as a fall without "
+                              "being simulated; its tolerance would be that of another gait the closed loop settles into "
+                              "(foot placement's CMA-ES gains walk a period-2 gait). false: any gain that survives counts")
 
 
 @dataclass

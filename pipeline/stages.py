@@ -363,11 +363,17 @@ def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.Dat
     return table, summary
 
 
-def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact) -> tuple[pd.DataFrame, dict]:
+def stage_cmaes(ctx: _Context, store: ArtifactStore, key: str, lc: Artifact, lqr: Artifact,
+                lin: Artifact) -> tuple[pd.DataFrame, dict]:
+    """``lin``: the linearization the LQR gain came from (in the stage's key through lqr's), for stable_only."""
     s = ctx.study
     K0 = matrix(lqr, "K")
+
+    def stable(K_flat):  # the designed gait linearly stable under u = u* - K (x - x*)
+        return float(np.max(np.abs(closed_loop_eigenvalues(s, lin, np.reshape(K_flat, K0.shape))))) < 1.0
+
     result = run_cmaes(_evaluation_spec(ctx, lc), K0, s.design.cmaes, store.path("cmaes", key, ".ckpt.pkl"), s.executor, log.info,
-                       sensor_mask(s))
+                       sensor_mask(s), admissible=stable if s.design.cmaes.stable_only else None)
     table = pd.DataFrame(result["history"])
     best = result["best"]
     K = np.asarray(best["K"]).reshape(K0.shape)
@@ -513,6 +519,8 @@ def _cmaes_key_config(s: StudyConfig) -> dict | None:
         del c["scale_floor"]
     if c.get("patterns") == "fixed":
         del c["patterns"]
+    if not c.get("stable_only"):
+        c.pop("stable_only", None)
     return c
 
 
@@ -609,7 +617,7 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
     seed = None
     if "cmaes" in design.stages:
         seed = lqr = gains
-        gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr))
+        gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr, lin))
     ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains, seed))
     if study.evaluation.energy_levels > 0:
         stage("energy", {"evaluate": ev}, lambda k: stage_energy(ctx, lc, gains, ev))

@@ -171,6 +171,33 @@ def test_cmaes_on_a_new_draw_each_generation(cmaes_run, monkeypatch):
         study(["evaluation.holdout_patterns=999999"], store)
 
 
+def test_cmaes_stable_only_refuses_gains_that_destabilize_the_gait_unsimulated(cmaes_run, monkeypatch):
+    """design.cmaes.stable_only: a candidate under which the linearized closed loop has a Floquet multiplier of modulus
+    1 or more scores as a fall (h = 0) and is never simulated; every simulated candidate is linearly stable. Off (the
+    default), the key is the one artifacts were stored under before the field existed."""
+    from pipeline.stages import closed_loop_eigenvalues, stage_configs
+
+    s, first, store = cmaes_run
+    simulated = []
+    real = design_module.evaluate_gain
+    monkeypatch.setattr(design_module, "evaluate_gain", lambda spec, k: simulated.append(np.array(k)) or real(spec, k))
+    # a wide first step, so that some candidates leave the stable region
+    over = ["design=cmaes", "design.cmaes.stable_only=true", "design.cmaes.sigma0=3.0", "design.cmaes.population=8"]
+    s2 = study(over, store)
+    run = run_study(s2, ArtifactStore(store))
+    hist, lin = run.artifacts["cmaes"].table, run.artifacts["linearize"]
+    assert run.artifacts["lqr"].cached  # the same LQR seed, and so the same linearization
+    radius = [float(np.max(np.abs(closed_loop_eigenvalues(s2, lin, np.reshape(k, (1, -1)))))) for k in simulated]
+    assert all(r < 1.0 for r in radius)
+    refused = int(hist["refused"].sum())
+    assert refused > 0, "the test needs a search that proposed an unstable gain"
+    assert len(simulated) == 1 + int(hist["evaluations"].iloc[1:].sum())  # the seed, then the admitted candidates
+    assert int(hist["evaluations"].iloc[1:].sum()) + refused == s2.design.cmaes.population * (len(hist) - 1)
+    # off, the field is not hashed: the keys of artifacts stored before it existed stand
+    assert "stable_only" not in stage_configs(study([over[0], *over[2:]], store))["cmaes"]["cmaes"]
+    assert stage_configs(s2)["cmaes"]["cmaes"]["stable_only"] is True
+
+
 def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     s = study(["design=cmaes", "design.cmaes.max_generations=3"], tmp_path / "a")
     full = run_study(s, ArtifactStore(tmp_path / "a")).artifacts["cmaes"].table

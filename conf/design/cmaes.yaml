@@ -19,3 +19,5 @@ cmaes:
   tolfunhist: 1.0e-12     # stop when the best cost of the last 10+ generations spans less (pycma's default; 0: never)
   patterns: fixed         # fixed: every generation on the evaluation's own patterns; per_generation: a new draw
                           # each generation (common to its candidates), the result the search's mean at the end
+  stable_only: false      # true: a gain under which the designed gait is not linearly stable (a closed-loop Floquet
+                          # multiplier of modulus >= 1) scores as a fall, unsimulated; false: any gain that survives
