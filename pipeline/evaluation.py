@@ -130,23 +130,15 @@ def held_out_patterns(disturbance, cfg) -> list[int]:
     return list(range(cfg.patterns, cfg.patterns + cfg.holdout_patterns)) if disturbance.random else []
 
 
-def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
-    """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop: a single step down of ``step_down``
-    (m) at the first footfall, the step period as the gait indicator, sqrt(sum_k ((T_k - T*) / step_down)^2)
-    over ``n_steps`` steps (the study's: 20 steps after 0.001 m). NaN if the robot has no ground-height
-    channel or a step fails."""
-    names = step_map.robot.disturbance_names
-    if "ground_height" not in names:
-        return float("nan")
-    if hasattr(step_map, "bout_records"):  # the engine's own closed loop (the only one a split law has)
-        W = np.zeros((n_steps, len(names)))
+def closed_loop_periods(step_map: StepMap, policy: Policy, W: np.ndarray) -> tuple[np.ndarray, float]:
+    """Step periods (s) of the closed loop from x* over the disturbance rows ``W`` (one per step), as far as it
+    walked, and the period of one undisturbed step from x* (NaN if even that fails). In the engine's own loop where
+    it has one (the only one a split law has), else step by step."""
+    if hasattr(step_map, "bout_records"):
         args = (policy.x_star, policy.x_star, policy.u_star, policy.K, policy.limits, _index(step_map, policy))
-        steps, _, _, nominal = step_map.bout_records(*args, W[:1], policy.u_base)
-        W[0, names.index("ground_height")] = -step_down
+        steps, _, _, nominal = step_map.bout_records(*args, np.zeros((1, W.shape[1])), policy.u_base)
         n, _, _, rec = step_map.bout_records(*args, W, policy.u_base)
-        if steps < 1 or n < n_steps:
-            return float("nan")
-        return float(np.sqrt(np.sum(((rec[:, 0] - nominal[0, 0]) / step_down) ** 2)))
+        return rec[:n, 0], (float(nominal[0, 0]) if steps else float("nan"))
     index = _index(step_map, policy)
     lo, hi = input_limits(policy.limits, len(index))
     base = step_map.zero_input() if policy.u_base is None else policy.u_base
@@ -155,19 +147,63 @@ def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, 
         return closed_loop_input(x, policy.x_star, policy.u_star, policy.K, lo, hi, index, base)
 
     x = np.asarray(policy.x_star, float)
-    _, nominal = step_map.step(x, inputs(x), step_map.zero_disturbance())
-    if not nominal.ok:
-        return float("nan")
-    total = 0.0
-    for k in range(n_steps):
-        w = step_map.zero_disturbance()
-        if k == 0:
-            w[names.index("ground_height")] = -step_down
-        x, info = step_map.step(x, inputs(x), w)
+    _, first = step_map.step(x, inputs(x), step_map.zero_disturbance())
+    periods = []
+    for w in W:
+        x, info = step_map.step(x, inputs(x), np.asarray(w, float))
         if not info.ok:
-            return float("nan")
-        total += ((info.period - nominal.period) / step_down) ** 2
-    return float(np.sqrt(total))
+            break
+        periods.append(info.period)
+    return np.asarray(periods, float), (float(first.period) if first.ok else float("nan"))
+
+
+def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
+    """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop: a single step down of ``step_down``
+    (m) at the first footfall, the step period as the gait indicator, sqrt(sum_k ((T_k - T*) / step_down)^2)
+    over ``n_steps`` steps (the study's: 20 steps after 0.001 m). NaN if the robot has no ground-height
+    channel or a step fails."""
+    names = step_map.robot.disturbance_names
+    if "ground_height" not in names:
+        return float("nan")
+    W = np.zeros((n_steps, len(names)))
+    W[0, names.index("ground_height")] = -step_down
+    periods, nominal = closed_loop_periods(step_map, policy, W)
+    if len(periods) < n_steps or not np.isfinite(nominal):
+        return float("nan")
+    return float(np.sqrt(np.sum(((periods - nominal) / step_down) ** 2)))
+
+
+# an undisturbed closed loop whose step period strays further than this from the designed gait's has left it
+# (integration error alone moves it by about 1e-6 s in our engines' bout settings)
+LEFT_GAIT_S = 1e-4
+
+
+def undisturbed_departure(step_map: StepMap, policy: Policy, n_steps: int) -> dict:
+    """Whether the closed loop, undisturbed from x* for ``n_steps`` steps (the bout length), stays on the gait it was
+    designed around: the largest change of the step period from the designed gait's, and at the end that between one
+    step and the next (a period-2 gait, a limp, when the loop left the gait through a multiplier near -1). A loop that
+    is not linearly stable leaves the gait from integration error alone, and what its tolerance measures is then the
+    other gait's."""
+    periods, nominal = closed_loop_periods(step_map, policy, np.zeros((n_steps, len(step_map.robot.disturbance_names))))
+    walked = len(periods) > 0 and np.isfinite(nominal)
+    change = float(np.max(np.abs(periods - nominal))) if walked else float("nan")
+    return {"steps": int(len(periods)), "n_steps": int(n_steps), "max_period_change_s": change,
+            "alternation_s": float(abs(periods[-1] - periods[-2])) if len(periods) > 1 else float("nan"),
+            "left_gait": bool(not walked or change > LEFT_GAIT_S or len(periods) < n_steps)}
+
+
+def departure_text(d: dict | None) -> str:
+    """``undisturbed_departure``'s finding in words ('-' for an artifact computed before it was recorded)."""
+    if not d:
+        return "-"
+    fell = f", falls in step {d['steps'] + 1}" if d["steps"] < d["n_steps"] else ""
+    if not np.isfinite(d["max_period_change_s"]):
+        return f"falls undisturbed, in step {d['steps'] + 1}"
+    if not d["left_gait"]:
+        return f"keeps the designed gait over {d['n_steps']} steps (step period within {d['max_period_change_s']:.1e} s)"
+    limp = (f", successive steps {d['alternation_s']:.3g} s apart at the end (a period-2 gait)"
+            if np.isfinite(d["alternation_s"]) and d["alternation_s"] > LEFT_GAIT_S else "")
+    return f"leaves the designed gait (step period up to {d['max_period_change_s']:.3g} s off over {d['steps']} steps){limp}{fell}"
 
 
 def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -20,8 +20,8 @@ from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
-from .evaluation import (Policy, floquet_multipliers, gait_sensitivity_norm, held_out_patterns, how_it_ended, run_bout,
-                         tolerance)
+from .evaluation import (Policy, departure_text, floquet_multipliers, gait_sensitivity_norm, held_out_patterns,
+                         how_it_ended, run_bout, tolerance, undisturbed_departure)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
@@ -429,6 +429,8 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
                "unit": DISTURBANCES[s.disturbance.name].unit, "gains_from": gains.stage, "K": K.tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0])), "positive_work_at_h_J": work,
                "gait_sensitivity_norm": gsn,
+               # undisturbed from x* over the bout length on the bouts' engine: does the loop keep the designed gait?
+               "undisturbed": undisturbed_departure(ctx.eval_step_map, law, s.evaluation.n_steps),
                "bouts": len(rows), "n_steps": s.evaluation.n_steps}
     if held_out_patterns(DISTURBANCES[s.disturbance.name], s.evaluation):
         summary["held_out"] = _held_out(ctx, lc, K)
@@ -440,6 +442,9 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
                  f"+- {summary['held_out_seed']['h_std']:.2g}")
     log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
              gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
+    if summary["undisturbed"]["left_gait"]:
+        log.warning("evaluate: undisturbed, the closed loop leaves the designed gait (%s); its tolerance is another "
+                    "gait's", departure_text(summary["undisturbed"]))
     return table, summary
 
 

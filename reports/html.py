@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.evaluation import departure_text
 from pipeline.store import atomic_write_bytes
 
 CSS = """
@@ -169,6 +170,7 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                           f"max. tolerable {s.disturbance.name} ({e['unit']})": e["h_mean"], "std over patterns": e["h_std"],
                           "per pattern": e["h_per_pattern"], "closed-loop max |Floquet|": e["closed_loop_max_multiplier"],
                           "gait sensitivity norm (20 steps after a 1 mm step down; step period)": e.get("gait_sensitivity_norm", "-"),
+                          "undisturbed from x* over the bout length": departure_text(e.get("undisturbed")),
                           "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
                           "artifact": ev.key}], _source(ev)))
     if "lqr" in arts and run.gains_stage == "cmaes":

@@ -102,6 +102,7 @@ def run_results(run) -> dict[str, Any]:
             "gait": lc["gait"], "disturbance": run.study.disturbance.name, "h": ev["h_mean"], "unit": ev["unit"],
             "gains_from": ev["gains_from"], "max_floquet": ev["closed_loop_max_multiplier"],
             "gsn": ev.get("gait_sensitivity_norm"),
+            "undisturbed": ev.get("undisturbed"),  # None: an artifact from before it was recorded
             "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,

@@ -176,6 +176,19 @@ def _study_comparison(run, table) -> str:
     return "<h2 id='study'>Beside the study</h2>" + table([row], f"evaluate artifact {arts['evaluate'].key}") + note
 
 
+def _kept_gait(d: dict | None) -> str:
+    """The sweep table's word on ``undisturbed_departure``: keeps the designed gait, leaves it (period-2), falls."""
+    from pipeline.evaluation import LEFT_GAIT_S
+
+    if not d:
+        return "-"
+    if d["steps"] < d["n_steps"]:
+        return f"falls in step {d['steps'] + 1}"
+    if not d["left_gait"]:
+        return "keeps the gait"
+    return "leaves the gait" + (" (period-2)" if d["alternation_s"] > LEFT_GAIT_S else "")
+
+
 def _held_out_cell(h: dict | None, scale: float) -> str:
     """mean +- sd (n) of the tolerance on the held-out patterns, or '-' when none were run (``h``: the evaluate
     summary's held_out entry, or the sweep summary's mean/std/n)."""
@@ -214,6 +227,7 @@ def sweep_tables(jobs: list[dict]) -> str:
             "CMA-ES seed": "-" if w.get("cmaes_seed") is None else w["cmaes_seed"],
             "fall just beyond ours": "; ".join(w.get("fall_beyond") or []) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
+            "undisturbed": _kept_gait(w.get("undisturbed")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
                 f"{w['wall_s'][k]:.1f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
             "artifacts": res.get("artifacts", {}).get("evaluate", "-")})
@@ -254,7 +268,10 @@ def sweep_tables(jobs: list[dict]) -> str:
               "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
               "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; 'swing "
               "foot did not clear the ground': the swing leg ended its swing before its sole rose above the landing patch "
-              "(the study's push-off controller failed this way at its largest disturbances). Held-out: the same "
+              "(the study's push-off controller failed this way at its largest disturbances). Undisturbed: from x* over "
+              "the bout length, whether the closed loop keeps the gait it was designed around (its step period within "
+              "0.1 ms of the gait's) or leaves it for another (period-2: a limp); a gain that is not linearly stable "
+              "leaves it from integration error alone, and its tolerance is then the other gait's. Held-out: the same "
               "gains on random patterns no design saw (evaluation.holdout_patterns; mean ± sd over n patterns): CMA-ES "
               "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's.</p>"
             + finding_checks(jobs))

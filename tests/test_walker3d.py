@@ -880,3 +880,42 @@ def test_the_studys_percent_of_leg_is_of_the_hip_to_sole_leg():
     assert published("foot_placement", "ground_height", "lqr", "normal") == pytest.approx(0.016, abs=5e-4)
     assert percent_of_leg(0.085) == pytest.approx(7.8, abs=0.01)
     assert published("pushoff", "lateral_impulse", "cmaes", "normal") == 6.3  # N s, as given
+
+
+def test_an_undisturbed_loop_that_is_not_linearly_stable_leaves_the_designed_gait(controlled, walker):
+    """undisturbed_departure: the LQR gain keeps the gait (period within 1e-4 s over the bout), and so does the same
+    loop stepped from Python (closed_loop_periods' two paths agree); foot placement's gain scaled up so that a multiplier
+    past 1 leaves it from integration error alone, as the evaluate stage reports."""
+    from pipeline.evaluation import Policy, closed_loop_periods, departure_text, undisturbed_departure
+
+    robot, sm = walker
+    x, u, lin, gains = controlled
+    cols, K = gains["foot_placement"]
+    law = Policy(x, u[cols], K, [(-0.40, 0.25), (0.20, 1.30)], np.array(cols), u)
+    kept = undisturbed_departure(sm, law, 60)
+    assert not kept["left_gait"] and kept["steps"] == 60 and kept["max_period_change_s"] < 1e-5, kept
+    assert departure_text(kept).startswith("keeps the designed gait")
+
+    class Stepped:  # the step map without its compiled closed loop: closed_loop_periods steps it from Python
+        def __init__(self, inner):
+            self.inner, self.robot = inner, inner.robot
+
+        def __getattr__(self, name):
+            if name == "bout_records":
+                raise AttributeError(name)
+            return getattr(self.inner, name)
+
+    W = np.zeros((5, sm.nw))
+    W[0, robot.disturbance_names.index("ground_height")] = -0.001
+    (p_bout, t_bout), (p_py, t_py) = closed_loop_periods(sm, law, W), closed_loop_periods(Stepped(sm), law, W)
+    np.testing.assert_allclose(p_py, p_bout, atol=1e-9)
+    assert t_py == pytest.approx(t_bout, abs=1e-9)
+
+    # scaled up 15-fold, foot placement's gain has a multiplier of about 1.2; from x* only the engine's residual
+    # (about 1e-11 here, the fixed point being this engine's) excites it, so it takes a longer bout to show
+    c = 15.0
+    eig = np.linalg.eigvals(lin.A - lin.B[:, cols] @ (c * K))
+    assert np.max(np.abs(eig)) > 1.1
+    left = undisturbed_departure(sm, Policy(x, u[cols], c * K, law.limits, law.input_index, u), 200)
+    assert left["left_gait"], left
+    assert departure_text(left).startswith(("leaves the designed gait", "falls undisturbed"))
