@@ -443,8 +443,8 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
     log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
              gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
     if summary["undisturbed"]["left_gait"]:
-        log.warning("evaluate: undisturbed, the closed loop leaves the designed gait (%s); its tolerance is another "
-                    "gait's", departure_text(summary["undisturbed"]))
+        log.warning("evaluate: undisturbed from x*, the closed loop %s: its tolerance is not the designed gait's",
+                    departure_text(summary["undisturbed"]))
     return table, summary
 
 
