@@ -218,6 +218,8 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
             "h": 0.068, "unit": "m", "gains_from": "cmaes", "max_floquet": 1.19, "gsn": 6.7, "h_lqr": 0.02,
             "generations": 80, "wall_s": {"linearize": 9.4, "lqr": 0.0, "cmaes": 653.9, "evaluate": 0.4},
             "fall_beyond": ["centre of pressure left the foot, in step 10"],
+            **({"undisturbed": {"steps": 100, "n_steps": 100, "max_period_change_s": 0.0234, "alternation_s": 0.0043,
+                                "left_gait": True}} if held else {}),
             **({"held_out": {"mean": 0.04315, "std": 0.0096, "n": 20},
                 "held_out_lqr": {"mean": 0.0203, "std": 0.002, "n": 20}} if held else {})}, "artifacts": {"evaluate": "k"}}
 
@@ -228,6 +230,8 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     fp, sw = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "step_width"))
     assert fp["CMA-ES held-out"] == "3.96 ± 0.88 (20)" and fp["LQR held-out"] == "1.86 ± 0.18 (20)"
     assert sw["CMA-ES held-out"] == sw["LQR held-out"] == "-"
+    # foot placement's gain walks a period-2 gait undisturbed; step width's artifact predates the check
+    assert fp["undisturbed"] == "leaves the gait (period-2)" and sw["undisturbed"] == "-"
 
 
 def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds():
