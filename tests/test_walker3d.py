@@ -883,9 +883,10 @@ def test_the_studys_percent_of_leg_is_of_the_hip_to_sole_leg():
 
 
 def test_an_undisturbed_loop_that_is_not_linearly_stable_leaves_the_designed_gait(controlled, walker):
-    """undisturbed_departure: the LQR gain keeps the gait (period within 1e-4 s over the bout), and so does the same
-    loop stepped from Python (closed_loop_periods' two paths agree); foot placement's gain scaled up so that a multiplier
-    past 1 leaves it from integration error alone, as the evaluate stage reports."""
+    """undisturbed_departure: the LQR gain keeps the gait (period within 1e-4 s over the bout); the closed loop's step
+    periods after a step down are the same in the compiled bout and stepped from Python (closed_loop_periods' two
+    paths); foot placement's gain scaled up so that a multiplier passes 1 leaves the gait from integration error alone,
+    as the evaluate stage reports."""
     from pipeline.evaluation import Policy, closed_loop_periods, departure_text, undisturbed_departure
 
     robot, sm = walker
