@@ -235,8 +235,9 @@ def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     assert full["spread_max"].iloc[-1] == pytest.approx(stds.max(), rel=1e-9)
     assert full["spread_min"].iloc[-1] == pytest.approx(stds.min(), rel=1e-9)
     assert full["spread_min"].iloc[0] == full["spread_max"].iloc[0] == full["sigma"].iloc[0]  # the seed: sigma0
-    # in process (one worker) the evaluations' own time is part of each generation's wall time, and most of it
-    assert ((full["evaluation_s"] > 0.5 * full["wall_time_s"]) & (full["evaluation_s"] <= full["wall_time_s"])).all()
+    # in process (one worker) the evaluations' own time is measured, once, within each generation's wall time (a
+    # share of it, 0.83-0.88 here on generations of 8 ms, would be a timing test on a busy machine)
+    assert ((full["evaluation_s"] > 0) & (full["evaluation_s"] <= full["wall_time_s"])).all()
 
 
 class _Parser(html.parser.HTMLParser):
