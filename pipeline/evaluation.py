@@ -192,24 +192,30 @@ def undisturbed_departure(step_map: StepMap, policy: Policy, n_steps: int) -> di
             "left_gait": bool(not walked or change > LEFT_GAIT_S or len(periods) < n_steps)}
 
 
-def departure_text(d: dict | None) -> str:
-    """``undisturbed_departure``'s finding in words ('-' for an artifact computed before it was recorded)."""
+def departure_kind(d: dict | None) -> str:
+    """``undisturbed_departure``'s finding in one word: 'keeps', 'leaves', 'period-2' (left for an alternating gait),
+    'falls', or '-' for an artifact computed before it was recorded."""
     if not d:
         return "-"
-    fell = f", falls in step {d['steps'] + 1}" if d["steps"] < d["n_steps"] else ""
+    if d["steps"] < d["n_steps"] or not np.isfinite(d["max_period_change_s"]):
+        return "falls"
+    if not d["left_gait"]:
+        return "keeps"
+    return "period-2" if d["alternation_s"] > LEFT_GAIT_S else "leaves"
+
+
+def departure_text(d: dict | None) -> str:
+    """``undisturbed_departure``'s finding in words."""
+    kind = departure_kind(d)
+    if kind == "-":
+        return kind
+    if kind == "keeps":
+        return f"keeps the designed gait over {d['n_steps']} steps (step period within {d['max_period_change_s']:.1e} s)"
     if not np.isfinite(d["max_period_change_s"]):
         return f"falls undisturbed, in step {d['steps'] + 1}"
-    if not d["left_gait"]:
-        return f"keeps the designed gait over {d['n_steps']} steps (step period within {d['max_period_change_s']:.1e} s)"
-    limp = (f", successive steps {d['alternation_s']:.3g} s apart at the end (a period-2 gait)"
-            if np.isfinite(d["alternation_s"]) and d["alternation_s"] > LEFT_GAIT_S else "")
+    limp = f", successive steps {d['alternation_s']:.3g} s apart at the end (a period-2 gait)" if kind == "period-2" else ""
+    fell = f", falls in step {d['steps'] + 1}" if kind == "falls" else ""
     return f"leaves the designed gait (step period up to {d['max_period_change_s']:.3g} s off over {d['steps']} steps){limp}{fell}"
-
-
-def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Eigenvalues of the closed-loop step-to-step linear map A - B K, largest modulus first."""
-    eig = np.linalg.eigvals(A - B @ K)
-    return eig[np.argsort(-np.abs(eig))]
 
 
 def inert_states(A: np.ndarray, B: np.ndarray, W: np.ndarray, rtol: float = 1e-9) -> np.ndarray:

@@ -178,15 +178,10 @@ def _study_comparison(run, table) -> str:
 
 def _kept_gait(d: dict | None) -> str:
     """The sweep table's word on ``undisturbed_departure``: keeps the designed gait, leaves it (period-2), falls."""
-    from pipeline.evaluation import LEFT_GAIT_S
+    from pipeline.evaluation import departure_kind
 
-    if not d:
-        return "-"
-    if d["steps"] < d["n_steps"]:
-        return f"falls in step {d['steps'] + 1}"
-    if not d["left_gait"]:
-        return "keeps the gait"
-    return "leaves the gait" + (" (period-2)" if d["alternation_s"] > LEFT_GAIT_S else "")
+    return {"-": "-", "keeps": "keeps the gait", "leaves": "leaves the gait", "period-2": "leaves the gait (period-2)",
+            "falls": f"falls in step {d['steps'] + 1}" if d else "-"}[departure_kind(d)]
 
 
 def _held_out_cell(h: dict | None, scale: float) -> str:
