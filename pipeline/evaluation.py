@@ -218,6 +218,12 @@ def departure_text(d: dict | None) -> str:
     return f"leaves the designed gait (step period up to {d['max_period_change_s']:.3g} s off over {d['steps']} steps){limp}{fell}"
 
 
+def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the closed-loop step-to-step linear map A - B K, largest modulus first."""
+    eig = np.linalg.eigvals(A - B @ K)
+    return eig[np.argsort(-np.abs(eig))]
+
+
 def inert_states(A: np.ndarray, B: np.ndarray, W: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
     """Which section states never leave their fixed-point value in a bout that starts on the cycle: no input of
     the law, no disturbance and no state that does move feeds them (their rows of B and W are zero, and so are
