@@ -35,9 +35,11 @@ def app(cfg: DictConfig) -> float | None:
         _fail(err)
     from reports import write_report
 
+    from .design import exit_with_parent
     from .stages import run_study
     from .store import ArtifactStore
 
+    exit_with_parent()  # a job in a launcher's worker process ends with the launcher
     hc = HydraConfig.get()
     store = ArtifactStore(study.store)
     run = run_study(study, store)
@@ -80,7 +82,12 @@ def main() -> None:
     except ConfigError as err:
         _fail(err)
     signal.signal(signal.SIGTERM, _terminated)
-    app()
+    try:
+        app()
+    except KeyboardInterrupt:  # Ctrl-C: the same clean-up as SIGTERM's, and a word instead of a traceback
+        print("interrupted: the stages finished so far are in the store (CMA-ES up to its last whole generation); "
+              "the same command resumes from them", file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

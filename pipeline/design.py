@@ -9,6 +9,8 @@ from __future__ import annotations
 import logging
 import os
 import pickle
+import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -89,6 +91,29 @@ def cost(h: float) -> float:
     return 1.0 / h if h > 0 else 1e9
 
 
+def exit_with_parent(poll_s: float = 1.0) -> bool:
+    """In a process started by a process pool (``multiprocessing.parent_process()`` is set: loky's CMA-ES workers,
+    a Hydra joblib launcher's jobs), end this process when its parent dies: a parent killed outright (SIGKILL, the
+    out-of-memory killer, a scheduler's last resort) runs no clean-up, and its pool's workers would otherwise wait
+    for work forever (about 350 MB each for the walker). A daemon thread polls the parent's pid; between bouts it
+    gets the GIL within ``poll_s`` plus one bout. Returns whether it is watching (not in a top-level process, whose
+    parent, a shell, may end on purpose, as under ``nohup``)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:
+        return False
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        print(f"legsim: process {os.getpid()}'s parent {parent} has gone; exiting", file=sys.stderr, flush=True)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    return True
+
+
 class LocalExecutor:
     """Maps ``evaluate_gain`` over a generation: in process (workers = 1) or in worker processes.
 
@@ -107,7 +132,7 @@ class LocalExecutor:
         # context cannot start children. Each worker builds one step map and keeps it.
         from joblib.externals.loky import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=exit_with_parent)
 
     def map(self, candidates: list[np.ndarray]) -> list[dict]:
         if self.workers == 1:

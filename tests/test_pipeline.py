@@ -289,18 +289,25 @@ def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
     assert (again.stderr + again.stdout).count("cached artifact") == 4
 
 
-def test_a_terminated_run_takes_its_worker_processes_with_it(tmp_path):
-    """SIGTERM (a scheduler's kill) ends a run like Ctrl-C: the CMA-ES worker pool shuts down with it."""
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL"])
+def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
+    """SIGTERM (a scheduler's kill) ends a run like Ctrl-C (SIGINT): the CMA-ES worker pool shuts down with it, and
+    Ctrl-C says how to resume. SIGKILL (the out-of-memory killer, kill -9) runs no clean-up: the workers see their
+    parent gone and exit (``exit_with_parent``) instead of waiting for work forever."""
     import signal
     import time
 
     import psutil
 
+    sig = getattr(signal, how)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "pipeline", *TINY, "design=cmaes", "executor.workers=2", "design.cmaes.population=4",
            "design.cmaes.max_generations=100000", "design.cmaes.tolflatfitness=100000", "design.cmaes.tolfunhist=0",
            f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # SIGINT at its default (a shell's background job would start with it ignored)
+    err = open(tmp_path / "stderr", "w")  # a file, not a pipe a long log could fill
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 300
         while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
@@ -308,8 +315,13 @@ def test_a_terminated_run_takes_its_worker_processes_with_it(tmp_path):
             workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
         assert len(workers) == 2, "the run did not start its two CMA-ES workers"
         time.sleep(2.0)  # within a generation
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 128 + signal.SIGTERM
+        proc.send_signal(sig)
+        assert proc.wait(timeout=120) == {"SIGTERM": 128 + sig, "SIGINT": 130, "SIGKILL": -sig}[how]
+        err.close()
+        stderr = (tmp_path / "stderr").read_text()
+        if how == "SIGINT":
+            assert "interrupted: the stages finished so far are in the store" in stderr
+            assert "Traceback" not in stderr
         gone, alive = psutil.wait_procs(workers, timeout=30)
         assert not alive, f"workers outlived the run: {[p.pid for p in alive]}"
     finally:
