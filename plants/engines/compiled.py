@@ -72,8 +72,9 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
     L = ["", _array("RK_C", C),
          "# Stage bounds are passed as elements of this array, not as literals: numba compiles a",
          "# function once per distinct literal argument, and _stages inlines the whole dynamics.",
+         "# Without numba's reference counting (_nrt=False; see modal_loop.py's _HOT): it allocates nothing.",
          "_ROWS = np.arange(32, dtype=np.int64)", "",
-         "@njit(cache=True, error_model='numpy', nogil=True)",
+         "@njit(cache=True, error_model='numpy', nogil=True, _nrt=False)",
          "def _stages(t, y, h, p, K, first, last, ytmp, y1, D, tau, qb, vb):",
          "    m = y.shape[0]",
          "    for s in range(first, last):",
@@ -95,13 +96,13 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
 # aliases EXPO and FSAL). modal_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
 # which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
 _STEP_CONTROL = '''
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, _nrt=False)
 def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
     """One step of size h from (t, y) with K[0] = f(t, y): fills y1 and K[1..FSAL]."""
     _stages(t, y, h, p, K, _ROWS[1], _ROWS[FSAL + 1], ytmp, y1, D, tau, qb, vb)
 
 
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', nogil=True, _nrt=False)
 def _rk_attempt(t, y, h, h_min, tol, p, K, ytmp, y1, D, tau, qb, vb):
     """Try a step of size h: (code, error norm, h). Code 0: accepted (h unchanged); 1: rejected,
     retry with the smaller h returned; R_NONFINITE or R_MIN_STEP (< 0): the step size fell below h_min."""

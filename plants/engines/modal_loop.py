@@ -58,9 +58,15 @@ NMASS = MASSES.shape[0]
 KKT_MAX = 12
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+# The functions of the right-hand side and the guards run without numba's reference counting (its private but
+# long-standing ``_nrt`` option): they allocate nothing, and with it every call and inlined call increfs and decrefs
+# each array argument (the scratch tuple's nine each time) with atomic instructions, calls between them keep
+# numba's pruning pass from removing the pairs, and that was half the walker's time (perf and gdb on a bout,
+# 2026-12-18); the bouts' steps per second rose 1.8x with the same numbers bit for bit.
+_HOT = {**_JIT, "_nrt": False}
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _gauss_solve(A, n):
     """A[:n, n] <- A[:n, :n]^-1 A[:n, n] by Gaussian elimination with partial pivoting; False if singular."""
     for c in range(n):
@@ -95,7 +101,7 @@ def _workspace_dyn():
             np.empty((KKT_MAX, KKT_MAX + 1)), np.empty(NQ), np.empty(NQ + 4), np.empty(NQ), np.empty((NPK, 3)))
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _kkt(mode, q, v, Mf, Jk, bk, A, f, stab, target, Pk):
     """Fill A with the phase's constrained system (free coordinates, then constraint rows); its size."""
     nf, nc = NFREE[mode], NCONS[mode]
@@ -131,7 +137,7 @@ def _kkt(mode, q, v, Mf, Jk, bk, A, f, stab, target, Pk):
     return nf + nc
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _accel(t, y, p, mode, W, tau, qb, vb):
     """Accelerations (W[5]), multipliers then the generalized force holding each locked
     coordinate (W[6]: [lambda (NCONS), Q over coordinates 0..NQ-1 from index 4]), efforts tau.
@@ -171,7 +177,7 @@ def _accel(t, y, p, mode, W, tau, qb, vb):
     return True
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **_HOT)
 def rhs_into(t, y, p, out, r, W, tau, qb, vb):
     """out[r] <- dy/dt in the phase p[I_MODE] (inlined into _stages)."""
     mode = int(p[I_MODE])
@@ -189,7 +195,7 @@ def rhs_into(t, y, p, out, r, W, tau, qb, vb):
         out[r, 2 * NQ + NA + a] = pw
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
     """Everything the guards read at state y: accelerations and multipliers (in W), points Pd,
     and F = [ground reaction on the robot, total (3)]; False if singular."""
@@ -199,7 +205,7 @@ def _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
     return True
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _reaction(W, qb, vb, Pd, Jd, bd, F):
     """Points Pd and the ground reaction F at [qb, vb] with the accelerations already in W[5]."""
     acc = W[5]
@@ -217,7 +223,7 @@ def _reaction(W, qb, vb, Pd, Jd, bd, F):
     F[2] += TOTAL_MASS * GRAVITY
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g):
     if not _forces(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F):
         for k in range(NG):
@@ -227,7 +233,7 @@ def _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g):
     return True
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _kinematic_guard_values(y, p, mode, W, tau, qb, vb, Pd, F, g):
     """The guards at state y from positions and velocities alone: right for the guards that do not
     read forces (FORCE_GUARD false); the others' values are stale."""
@@ -238,7 +244,7 @@ def _kinematic_guard_values(y, p, mode, W, tau, qb, vb, Pd, F, g):
     guards(mode, qb, vb, Pd, W[6], F, tau, p, g)
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _is_active(mode, k, struck, passed, cleared):
     """Guard k in its phase, and by ACTIVATION: 0 always, 1 after the strike, 2 once the swing foot
     cleared the ground (before the strike), 3 before the swing ankle passed, 4 after it passed
@@ -257,7 +263,7 @@ def _is_active(mode, k, struck, passed, cleared):
     return True
 
 
-@njit(**_JIT)
+@njit(**_HOT)
 def _locate(t, R, h, ga, gb, p, mode, k, tol_th, ys, ws):
     """theta in (0, 1] where guard k reaches zero on the step's dense output (Illinois)."""
     W, tau, qb, vb, Pd, Jd, bd, F, gs = ws
