@@ -91,18 +91,24 @@ def cost(h: float) -> float:
     return 1.0 / h if h > 0 else 1e9
 
 
+_WATCHING_PARENT: list[int] = []  # the parent pid this process watches (one watcher, however often it is asked)
+
+
 def exit_with_parent(poll_s: float = 1.0) -> bool:
     """In a process started by a process pool (``multiprocessing.parent_process()`` is set: loky's CMA-ES workers,
     a Hydra joblib launcher's jobs), end this process when its parent dies: a parent killed outright (SIGKILL, the
     out-of-memory killer, a scheduler's last resort) runs no clean-up, and its pool's workers would otherwise wait
-    for work forever (about 350 MB each for the walker). A daemon thread polls the parent's pid; between bouts it
-    gets the GIL within ``poll_s`` plus one bout. Returns whether it is watching (not in a top-level process, whose
-    parent, a shell, may end on purpose, as under ``nohup``)."""
+    for work forever (348 MB each for the walker). A daemon thread polls the parent's pid every ``poll_s`` (the
+    compiled bouts release the GIL). Returns whether it is watching (not in a top-level process, whose parent, a
+    shell, may end on purpose, as under ``nohup``). A launcher worker that runs several jobs starts one watcher."""
     import multiprocessing
 
     if multiprocessing.parent_process() is None:
         return False
+    if _WATCHING_PARENT:
+        return True
     parent = os.getppid()
+    _WATCHING_PARENT.append(parent)
 
     def watch():
         while os.getppid() == parent:

@@ -180,8 +180,10 @@ def _kept_gait(d: dict | None) -> str:
     """The sweep table's word on ``undisturbed_departure``: keeps the designed gait, leaves it (period-2), falls."""
     from pipeline.evaluation import departure_kind
 
-    return {"-": "-", "keeps": "keeps the gait", "leaves": "leaves the gait", "period-2": "leaves the gait (period-2)",
-            "falls": f"falls in step {d['steps'] + 1}" if d else "-"}[departure_kind(d)]
+    kind = departure_kind(d)
+    if kind == "falls":
+        return f"falls in step {d['steps'] + 1}"
+    return {"-": "-", "keeps": "keeps the gait", "leaves": "leaves the gait", "period-2": "leaves the gait (period-2)"}[kind]
 
 
 def _held_out_cell(h: dict | None, scale: float) -> str:

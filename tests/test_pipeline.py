@@ -304,10 +304,11 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
     cmd = [sys.executable, "-m", "pipeline", *TINY, "design=cmaes", "executor.workers=2", "design.cmaes.population=4",
            "design.cmaes.max_generations=100000", "design.cmaes.tolflatfitness=100000", "design.cmaes.tolfunhist=0",
            f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
-    # SIGINT at its default (a shell's background job would start with it ignored)
-    err = open(tmp_path / "stderr", "w")  # a file, not a pipe a long log could fill
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # SIGINT at its default (a shell's background job would start with it ignored); stderr to a file, not a pipe a
+    # long log could fill
+    with open(tmp_path / "stderr", "w") as err:
+        proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 300
         while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
@@ -317,7 +318,6 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
         time.sleep(2.0)  # within a generation
         proc.send_signal(sig)
         assert proc.wait(timeout=120) == {"SIGTERM": 128 + sig, "SIGINT": 130, "SIGKILL": -sig}[how]
-        err.close()
         stderr = (tmp_path / "stderr").read_text()
         if how == "SIGINT":
             assert "interrupted: the stages finished so far are in the store" in stderr
