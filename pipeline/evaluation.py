@@ -70,22 +70,26 @@ class ToleranceResult:
     trials: list[tuple[float, BoutResult]]
 
 
-def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int) -> ToleranceResult:
+def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int,
+                              undisturbed: BoutResult | None = None) -> ToleranceResult:
     """Grow the magnitude by ``cfg.growth`` until a bout fails, then bisect the bracket.
 
     Survival need not be monotonic in the magnitude; the result is the largest magnitude
-    survived below the first failure found, which is how the study defines it.
+    survived below the first failure found, which is how the study defines it. ``undisturbed``:
+    this policy's bout at magnitude 0 from another pattern's search, used instead of walking it
+    again when this pattern at magnitude 0 is no disturbance either (as every random one is).
     """
     unit = disturbance.unit_pattern(cfg.seed, pattern, cfg.n_steps)
     channels = step_map.robot.disturbance_names
     trials: list[tuple[float, BoutResult]] = []
 
-    def survives(m: float) -> bool:
-        result = run_bout(step_map, policy, disturbance_matrix(disturbance, channels, unit, m))
+    def survives(m: float, known: BoutResult | None = None) -> bool:
+        W = disturbance_matrix(disturbance, channels, unit, m)
+        result = known if known is not None and not W.any() else run_bout(step_map, policy, W)
         trials.append((m, result))
         return result.survived
 
-    if not survives(0.0):
+    if not survives(0.0, undisturbed):
         return ToleranceResult(pattern, 0.0, 0.0, False, trials)
     lo, hi, m = 0.0, np.inf, cfg.initial_magnitude
     while m <= cfg.max_magnitude:
@@ -111,7 +115,11 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
 def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg, patterns=None) -> list[ToleranceResult]:
     """One search per pattern: the evaluation's own (``0 .. cfg.patterns - 1``) unless ``patterns`` names others."""
     indices = range(cfg.patterns) if patterns is None else patterns
-    return [max_tolerable_disturbance(step_map, policy, disturbance, cfg, k) for k in indices]
+    results: list[ToleranceResult] = []
+    for k in indices:  # the undisturbed bout is walked once, not once per pattern
+        results.append(max_tolerable_disturbance(step_map, policy, disturbance, cfg, k,
+                                                 results[0].trials[0][1] if results else None))
+    return results
 
 
 # CMA-ES with design.cmaes.patterns = per_generation draws generation g's patterns from here on, far past any

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import ROOT, compose
 from pipeline import design as design_module
-from pipeline.evaluation import Policy, max_tolerable_disturbance
+from pipeline.evaluation import Policy, max_tolerable_disturbance, tolerance
 from pipeline.registry import DISTURBANCES
 from pipeline.schema import validate
 from plants import ConfigError
@@ -135,6 +135,10 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
         alone = [max_tolerable_disturbance(sm, law, dist, s2.evaluation, k).magnitude for k in (1, 2, 3)]
         assert summary["h_per_pattern"] == pytest.approx(alone, rel=1e-12)
         assert summary["h_mean"] == pytest.approx(np.mean(alone)) and len(summary["fall_beyond"]) == 3
+        # those searches, together, walk the undisturbed bout once: its result is every pattern's first trial
+        together = tolerance(sm, law, dist, s2.evaluation, [1, 2, 3])
+        assert [r.magnitude for r in together] == alone and all(r.trials[0][0] == 0.0 for r in together)
+        assert together[1].trials[0][1] is together[0].trials[0][1] is together[2].trials[0][1]
     # a deterministic probe has no other patterns to hold out
     probe = run_study(study(["design=lqr", "disturbance=step_down", "evaluation.holdout_patterns=3"], store), ArtifactStore(store))
     assert "held_out" not in probe.artifacts["evaluate"].summary
