@@ -178,6 +178,9 @@ class EvaluationConfig:
     convergence_patterns: int = param(5, "", Interval(1, None), "random patterns per bout length in the convergence stage")
     energy_levels: int = param(0, "", Interval(0, None), "the energy stage: bouts at this many magnitudes from 0 to the "
                                "tolerance h, work per step by joint, speed, steps without heel rise (0: no such stage)")
+    energy_magnitudes: list[float] = param([], "", Interval(0, None), "the energy stage: bouts at these magnitudes too (the "
+                                           "disturbance's unit, m or N s; a bout may fall there), e.g. the study's work per "
+                                           "step at 2.9 % of the 1.09 m leg: [0.0316]")
     engine_settings: dict = param({}, "", None, "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "
                                   "e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}: the limit cycle and linearization keep "
                                   "engine.settings; an engine not named uses engine.settings")

@@ -450,7 +450,9 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
 
 def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> tuple[pd.DataFrame, dict]:
     """Positive work per step by joint, speed and the share of steps without heel rise at magnitudes from
-    0 to the tolerance h (the study's Fig. 7), on the evaluation's patterns; one bout per level and pattern."""
+    0 to the tolerance h (the study's Fig. 7) and at ``evaluation.energy_magnitudes``, on the evaluation's
+    patterns; one bout per level and pattern (levels in order of magnitude). Work per step is over the steps
+    a bout walked: beyond h a bout may fall (``survived``)."""
     s = ctx.study
     sm = ctx.eval_step_map
     K = _gain(gains)
@@ -459,7 +461,9 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
     h = ev.summary["h_mean"]
     channels = sm.robot.disturbance_names
     rows = []
-    for level, m in enumerate(np.linspace(0.0, h, s.evaluation.energy_levels)):
+    magnitudes = sorted({float(m) for m in np.linspace(0.0, h, s.evaluation.energy_levels)}
+                        | {float(m) for m in s.evaluation.energy_magnitudes})
+    for level, m in enumerate(magnitudes):
         for pattern in range(s.evaluation.patterns):
             W = disturbance_matrix(dist, channels, dist.unit_pattern(s.evaluation.seed, pattern, s.evaluation.n_steps), m)
             row = {"level": level, "magnitude": float(m), "pattern": pattern}
@@ -480,11 +484,13 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
     work_cols = [c for c in table.columns if c.startswith("work_")]
     table["work_total_J"] = table[work_cols].sum(axis=1)
     by_level = table.groupby("level").mean(numeric_only=True)
-    summary = {"levels": s.evaluation.energy_levels, "h": h, "unit": dist.unit,
+    summary = {"levels": len(magnitudes), "h": h, "unit": dist.unit,
                "total_work_J": by_level["work_total_J"].tolist(), "speed_mps": by_level["speed_mps"].tolist(),
+               "survived": table.groupby("level")["survived"].mean().tolist(),
                "no_heel_rise": by_level["no_heel_rise"].tolist(), "magnitudes": by_level["magnitude"].tolist()}
-    log.info("energy: positive work per step %.1f J undisturbed, %.1f J at h; speed %.3f -> %.3f m/s",
-             summary["total_work_J"][0], summary["total_work_J"][-1], summary["speed_mps"][0], summary["speed_mps"][-1])
+    log.info("energy: positive work per step %.1f J undisturbed, %.1f J at %.4g %s (h = %.4g); speed %.3f -> %.3f m/s",
+             summary["total_work_J"][0], summary["total_work_J"][-1], magnitudes[-1], dist.unit, h,
+             summary["speed_mps"][0], summary["speed_mps"][-1])
     return table, summary
 
 
@@ -535,8 +541,8 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
     evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items()
-                                 if k not in ("name", "energy_levels", "convergence_steps", "convergence_patterns",
-                                              "holdout_patterns")},
+                                 if k not in ("name", "energy_levels", "energy_magnitudes", "convergence_steps",
+                                              "convergence_patterns", "holdout_patterns")},
                   "disturbance": s.disturbance.name, "limits": s.input_limits}
     # the held-out patterns enter the evaluate stage's key only (no design sees them), and only when asked
     # for, so the artifacts stored before the field existed keep their keys
@@ -550,7 +556,9 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
                        "engine_settings": s.evaluation.engine_settings},
         "cmaes": {"cmaes": _cmaes_key_config(s), **evaluation},
         "evaluate": evaluate,
-        "energy": {"energy_levels": s.evaluation.energy_levels},
+        # magnitudes beyond the levels enter the key only when asked for (the earlier artifacts keep theirs)
+        "energy": {"energy_levels": s.evaluation.energy_levels,
+                   **({"energy_magnitudes": s.evaluation.energy_magnitudes} if s.evaluation.energy_magnitudes else {})},
         "linear_analysis": {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE},  # inputs and scales: in linearize's key
         "convergence": {"convergence_steps": s.evaluation.convergence_steps, "convergence_patterns": s.evaluation.convergence_patterns},
     }
@@ -624,7 +632,7 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         seed = lqr = gains
         gains = stage("cmaes", {"lqr": lqr, "limit_cycle": lc}, lambda k: stage_cmaes(ctx, store, k, lc, lqr, lin))
     ev = stage("evaluate", {"gains": gains, "linearize": lin}, lambda k: stage_evaluate(ctx, lc, lin, gains, seed))
-    if study.evaluation.energy_levels > 0:
+    if study.evaluation.energy_levels > 0 or study.evaluation.energy_magnitudes:
         stage("energy", {"evaluate": ev}, lambda k: stage_energy(ctx, lc, gains, ev))
     if study.evaluation.convergence_steps:
         stage("convergence", {"evaluate": ev}, lambda k: stage_convergence(ctx, lc, gains))

@@ -138,7 +138,7 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     if controller:
         parts += controller[1]
         if "energy" in arts:
-            parts.append(_energy_section(arts["energy"], table, figure, source))
+            parts.append(_energy_section(arts["energy"], table, figure, source, s))
         if "linear_analysis" in arts:
             parts.append(_linear_section(arts["linear_analysis"], table, source))
     parts.append(provenance(arts))
@@ -396,7 +396,31 @@ def finding_checks(jobs: list[dict]) -> str:
               "are where ours and the study's differ.</p>")
 
 
-def _energy_section(art, table, figure, source) -> str:
+def _study_work_note(art, s) -> str:
+    """Our push-off law's work per step beside the study's at its 2.9 % of the leg, where the study gives one."""
+    from dataclasses import asdict
+
+    from .walker_study import PUSHOFF_WORK_AT, variant
+
+    which = variant(asdict(s.robot_params))
+    if s.controller.name != "pushoff" or s.disturbance.name != "ground_height" or which not in PUSHOFF_WORK_AT:
+        return ""
+    m = PUSHOFF_WORK_AT["percent"] / 100.0 * LEG_M
+    t = art.table
+    at = t[np.isclose(t["magnitude"], m, rtol=0.01)]
+    theirs = (f"The study's push-off law (LQR) used {PUSHOFF_WORK_AT[which]:g} J of positive work per step at "
+              f"{PUSHOFF_WORK_AT['percent']:g} % of the leg ({m:.4f} m)")
+    if at.empty:
+        return (f"<p class='note'>{theirs}; this run has no bout at that magnitude (<code>evaluation.energy_magnitudes="
+                f"[{m:.4f}]</code> adds one).</p>")
+    walked = ("walked every step" if at["survived"].all() else
+              f"fell (steps walked: {', '.join(str(int(n)) for n in at['steps'])})")
+    return (f"<p class='note'>{theirs}; ours ({s.design.name}) {at['work_total_J'].mean():.1f} J there, "
+            f"{at['work_total_J'].mean() / PUSHOFF_WORK_AT[which]:.2f}x the study's (work per step over the steps walked; "
+            f"the bout {walked}).</p>")
+
+
+def _energy_section(art, table, figure, source, s) -> str:
     """Positive work per step (hip, ankle, total), speed and steps without heel rise against the
     disturbance magnitude, from none to the tolerance (like the study's Fig. 7)."""
     import matplotlib
@@ -424,12 +448,14 @@ def _energy_section(art, table, figure, source) -> str:
     b2.set_ylabel("steps without heel rise (%)", color="tab:purple")
     a2.grid(alpha=0.3)
     rows = [{"magnitude": r.magnitude, "positive work per step (J)": r.work_total_J, "hip (J)": h, "ankles (J)": a,
-             "speed (m/s)": r.speed_mps, "steps without heel rise": r.no_heel_rise, "steps survived (mean)": r.steps}
+             "speed (m/s)": r.speed_mps, "steps without heel rise": r.no_heel_rise, "steps survived (mean)": r.steps,
+             "bouts that walked every step": f"{float(r.survived):.0%}"}
             for (_, r), h, a in zip(g.iterrows(), hip, ankle)]
     return ("<h2 id='energy'>Energy against the disturbance</h2>"
             + figure(fig, f"Work per step, speed and steps without heel rise from no disturbance to the tolerance (like "
-                          f"the study's Fig. 7). Source: {source(art)}")
-            + table(rows, source(art)))
+                          f"the study's Fig. 7) and at the magnitudes evaluation.energy_magnitudes names; work per step "
+                          f"is over the steps a bout walked (beyond the tolerance a bout may fall). Source: {source(art)}")
+            + table(rows, source(art)) + _study_work_note(art, s))
 
 
 def _linear_section(art, table, source) -> str:

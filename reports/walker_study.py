@@ -24,6 +24,10 @@ LATERAL_IMPULSE = {"normal": {"pushoff": (None, 6.3), "foot_placement": (None, 2
 # largest Floquet multiplier and gait sensitivity norm with the LQR gains (normal speed)
 FLOQUET_GSN_LQR = {"step_width": (0.513, 0.093), "foot_placement": (0.381, 0.073), "ankle_roll": (0.533, 0.114),
                    "pushoff": (0.533, 0.235), "all_inputs": (0.532, 0.308)}
+# positive work per step (J) with push-off control (LQR) under random ground height of 2.9 % of the leg, by model (spec
+# section 7: "at 2.9 % disturbance they used 188.8 and 182.8 J per step", after "wider steps: 4.3 % vs 2.9 % at 0.15 m";
+# we read the two in that sentence's order, wide steps first)
+PUSHOFF_WORK_AT = {"percent": 2.9, "normal": 182.8, "wide": 188.8}
 FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs")
 
 

@@ -809,7 +809,8 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
         "robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "disturbance=step_down",
         "design.cmaes.max_generations=1", "design.cmaes.population=4", "executor.workers=1",
         "design.regression.n_steps=20", "design.regression.patterns=2", "evaluation.n_steps=10",
-        "~evaluation.engine_settings.compiled", "evaluation.energy_levels=3", f"store={store}"]))
+        "~evaluation.engine_settings.compiled", "evaluation.energy_levels=3", "evaluation.energy_magnitudes=[0.5]",
+        f"store={store}"]))
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
     states = list(study.state_names)  # the section state at pushoff_reduced's section (heel strike)
@@ -821,8 +822,12 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     ev = a["evaluate"].summary
     assert ev["unit"] == "m" and ev["h_mean"] > 0.0 and np.isfinite(ev["gait_sensitivity_norm"])
     energy = a["energy"].table
-    assert sorted(energy["level"].unique()) == [0, 1, 2] and energy["magnitude"].max() == pytest.approx(ev["h_mean"])
-    assert (energy["work_total_J"] > 0).all() and energy["survived"].all()
+    # three levels from 0 to h, then the magnitude asked for beyond them (a 0.5 m step down: a fall)
+    assert sorted(energy["level"].unique()) == [0, 1, 2, 3] and energy["magnitude"].is_monotonic_increasing
+    assert energy["magnitude"].iloc[2] == pytest.approx(ev["h_mean"]) and energy["magnitude"].iloc[3] == 0.5
+    walked = energy[energy["level"] < 3]
+    assert (walked["work_total_J"] > 0).all() and walked["survived"].all() and not energy["survived"].iloc[3]
+    assert a["energy"].summary["survived"] == [1.0, 1.0, 1.0, 0.0]
     # The report names searched gains that do nothing: the full-state push-off law's on the abduction angles, which
     # neither push-off nor the disturbance moves; the reduced law searches its sensor's gain only.
     from reports.html import _inert_note
@@ -830,6 +835,33 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     full_state = validate(compose(["robot=walker3d", "controller=pushoff", "design=cmaes"]))
     assert "stance_abduction, swing_abduction" in _inert_note(a["linearize"], full_state)
     assert _inert_note(a["linearize"], study) == ""
+
+
+def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
+    """The study's 182.8 J (0.15 m steps) and 188.8 J (0.20 m) per step at 2.9 % of the leg: the push-off job's
+    energy section sets its own bout at that magnitude beside them, says when it fell, and how to add one."""
+    from types import SimpleNamespace
+
+    import pandas as pd
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from reports.walker_report import _study_work_note
+
+    m = 0.029 * 1.09
+    art = SimpleNamespace(table=pd.DataFrame({"magnitude": [0.0, m], "work_total_J": [80.0, 91.4],
+                                              "survived": [True, False], "steps": [100, 20]}))
+    normal = validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr"]))
+    note = _study_work_note(art, normal)
+    assert "182.8 J" in note and "91.4 J" in note and "0.50x" in note and "fell (steps walked: 20)" in note
+    wide = validate(compose(["robot=walker3d", "+experiment=walker3d_wide", "controller=pushoff", "design=lqr"]))
+    assert "188.8 J" in _study_work_note(art, wide)
+    art.table = art.table.iloc[:1]
+    assert "evaluation.energy_magnitudes=[0.0316]" in _study_work_note(art, normal)
+    # the study gives that figure for push-off under ground height only
+    assert _study_work_note(art, validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr"]))) == ""
+    assert _study_work_note(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr",
+                                                   "disturbance=lateral_impulse"]))) == ""
 
 
 def test_probes_are_deterministic_and_scaled():
