@@ -125,6 +125,25 @@ def u_star(study: StudyConfig, lc: Artifact) -> np.ndarray:
     return u_full(lc)[_input_index(study)]
 
 
+def check_nominal_within_limits(study: StudyConfig, lc: Artifact) -> None:
+    """u* of every controlled input inside ``controller.limits``, else a ConfigError naming the input and limits that
+    would hold it: a law clipped below its own nominal cannot hold the gait it is designed around (the limit cycle
+    stays in the store)."""
+    from plants import ConfigError
+
+    u, limits = u_star(study, lc), [tuple(map(float, p)) for p in study.input_limits]
+    bad = [i for i, (v, (lo, hi)) in enumerate(zip(u, limits)) if not lo <= v <= hi]
+    if not bad:
+        return
+    fixed = [(v - 0.5 * (hi - lo), v + 0.5 * (hi - lo)) if i in bad else (lo, hi)
+             for i, (v, (lo, hi)) in enumerate(zip(u, limits))]
+    names = study.controller.inputs
+    raise ConfigError("controller.limits: the gait's " + "; ".join(
+        f"{names[i]} u* = {u[i]:.6g} lies outside [{limits[i][0]:g}, {limits[i][1]:g}]" for i in bad)
+        + ", so the law could not hold the gait it is designed around. Limits of the same width about u* would be "
+        "controller.limits=[" + ",".join(f"[{lo:.4g},{hi:.4g}]" for lo, hi in fixed) + "]")
+
+
 def _input_scale(study: StudyConfig) -> np.ndarray:
     c = study.controller
     return np.ones(len(c.inputs)) if c.input_scale is None else np.asarray(c.input_scale, float)
@@ -619,7 +638,7 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
     else:
         stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
         lc = stage("limit_cycle", {}, lambda k: stage_limit_cycle(ctx))
-
+    check_nominal_within_limits(study, lc)
     lin = stage("linearize", {"limit_cycle": lc}, lambda k: stage_linearize(ctx, lc))
     if getattr(ROBOTS[study.robot.name], "com_states", None):
         stage("linear_analysis", {"linearize": lin}, lambda k: stage_linear_analysis(ctx, lc, lin))

@@ -837,6 +837,25 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     assert _inert_note(a["linearize"], study) == ""
 
 
+def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_the_gait(tmp_path):
+    """The gait's u* comes out of the limit cycle: limits that exclude it (the law clipped below its own nominal)
+    stop the run with the input, its u* and limits of the same width about it, before any design; the gait stays."""
+    from conftest import compose
+
+    from plants import ConfigError
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+
+    store = tmp_path / "store"
+    study = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr",
+                              "controller.limits=[[-0.4,0.25],[0.8,1.3]]", f"store={store}"]))
+    with pytest.raises(ConfigError, match=r"hip_flexion_target u\* = 0.72\d* lies outside \[0.8, 1.3\].*"
+                                          r"controller.limits=\[\[-0.4,0.25\],\[0.4709,0.9709\]\]"):
+        run_study(study, ArtifactStore(store))
+    assert sorted(p.name for p in store.iterdir()) == ["gait_trace", "limit_cycle"]
+
+
 def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     """The study's 182.8 J (0.15 m steps) and 188.8 J (0.20 m) per step at 2.9 % of the leg: the push-off job's
     energy section sets its own bout at that magnitude beside them, says when it fell, and how to add one."""
