@@ -151,7 +151,12 @@ class LocalExecutor:
             if self._pool is None:
                 self._start()
             try:
-                return list(self._pool.map(self.fn, [self.spec] * len(candidates), candidates))
+                # submit and wait, not Executor.map: map cancels the pending futures when the wait is interrupted
+                # (Ctrl-C, SIGTERM's SystemExit), and loky 4's shutdown(kill_workers=True) then dies setting an
+                # exception on a cancelled future (InvalidStateError) before it kills the workers, so the exiting
+                # run hung joining them (seen 2026-12-18)
+                futures = [self._pool.submit(self.fn, self.spec, c) for c in candidates]
+                return [f.result() for f in futures]
             except (TerminatedWorkerError, BrokenProcessPool) as err:
                 log.warning("a CMA-ES worker died (%s); re-running the generation's evaluations", type(err).__name__)
                 self._pool.shutdown(wait=False, kill_workers=True)

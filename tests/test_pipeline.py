@@ -333,6 +333,52 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
             proc.kill()
 
 
+def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tmp_path):
+    """SIGTERM's SystemExit (or Ctrl-C) while a generation waits on its workers, with work still queued: the process
+    exits within seconds and its workers with it. With Executor.map the queued futures were cancelled, loky's
+    shutdown(kill_workers=True) died setting an exception on one (InvalidStateError) before killing the workers, and
+    the exiting process hung joining them: in 5 of 5 runs of this script before the fix."""
+    import textwrap
+    import time
+
+    import psutil
+
+    script = tmp_path / "interrupted.py"
+    script.write_text(textwrap.dedent("""
+        import os, signal, threading, time
+        from pipeline.design import LocalExecutor
+
+        def slow(spec, candidate):
+            time.sleep(1.0)
+            return {"h": float(candidate)}
+
+        def terminated(signum, frame):
+            raise SystemExit(128 + signum)
+
+        if __name__ == "__main__":
+            signal.signal(signal.SIGTERM, terminated)
+            threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGTERM)).start()
+            with LocalExecutor(None, workers=2, fn=slow) as executor:
+                executor.map(list(range(30)))  # 15 s of work on two workers
+    """))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with open(tmp_path / "stderr", "w") as err:
+        proc = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 60
+        while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+            workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
+        assert len(workers) == 2, "the script did not start its two workers"
+        assert proc.wait(timeout=30) == 143  # before the fix: still joining its workers here
+        assert "InvalidStateError" not in (tmp_path / "stderr").read_text()
+        gone, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, f"workers outlived the process: {[p.pid for p in alive]}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_cli_bad_config_fails_before_simulating(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for bad, says in [("robot=compas_gait", "Did you mean 'compass_gait'"),
