@@ -856,6 +856,30 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
     assert sorted(p.name for p in store.iterdir()) == ["gait_trace", "limit_cycle"]
 
 
+def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_guess(capsys):
+    """python -m pipeline.walker_continuation: each step's gait search starts from the last gait; each step prints
+    its work per step and the x_guess / u_guess a config needs; a path no search can follow ends with its error."""
+    import re
+
+    from pipeline.walker_continuation import main, parse_path
+
+    assert parse_path(["hip_kp=150,200", "hip_kd=20,25"]) == [{"hip_kp": 150.0, "hip_kd": 20.0}, {"hip_kp": 200.0, "hip_kd": 25.0}]
+    for bad, says in ((["hip_kp=1,2", "hip_kd=3"], "as many values"), (["hip_kp"], "name=v1,v2"), (["hip_kp=a"], "numbers")):
+        with pytest.raises(SystemExit, match=says):
+            parse_path(bad)
+    assert main(["--set", "hip_kp=150,200", "--set", "hip_kd=20,20"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("positive work per step") == 2 and "hip_kp=200 hip_kd=20:" in out
+    # the first step is the default gait (150 / 20: 75.4 J, README); its printed guess is that gait's
+    assert "hip_kp=150 hip_kd=20: positive work per step 75.4 J" in out
+    x = [float(v) for v in re.findall(r"robot.params.x_guess=\[([^\]]*)\]", out)[0].split(",")]
+    assert x == pytest.approx([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], abs=2e-6)
+    with pytest.raises(SystemExit, match="not a walker3d robot parameter"):
+        main(["--set", "hip_kq=1"])
+    assert main(["--set", "hip_kp=150,5000", "--set", "hip_kd=20,20"]) == 1
+    assert "hip_kp=5000 hip_kd=20: no gait" in capsys.readouterr().out
+
+
 def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     """The study's 182.8 J (0.15 m steps) and 188.8 J (0.20 m) per step at 2.9 % of the leg: the push-off job's
     energy section sets its own bout at that magnitude beside them, says when it fell, and how to add one."""
