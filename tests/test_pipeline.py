@@ -337,7 +337,9 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
     """SIGTERM's SystemExit (or Ctrl-C) while a generation waits on its workers, with work still queued: the process
     exits within seconds and its workers with it. With Executor.map the queued futures were cancelled, loky's
     shutdown(kill_workers=True) died setting an exception on one (InvalidStateError) before killing the workers, and
-    the exiting process hung joining them: in 5 of 5 runs of this script before the fix."""
+    the exiting process could hang joining them (5 of 5 runs of a version of this script that signalled itself after
+    3 s); before the fix this test fails on that error, or on the timeout when the process hangs."""
+    import signal
     import textwrap
     import time
 
@@ -345,7 +347,7 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
 
     script = tmp_path / "interrupted.py"
     script.write_text(textwrap.dedent("""
-        import os, signal, threading, time
+        import signal, time
         from pipeline.design import LocalExecutor
 
         def slow(spec, candidate):
@@ -357,7 +359,6 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
 
         if __name__ == "__main__":
             signal.signal(signal.SIGTERM, terminated)
-            threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGTERM)).start()
             with LocalExecutor(None, workers=2, fn=slow) as executor:
                 executor.map(list(range(30)))  # 15 s of work on two workers
     """))
@@ -370,6 +371,8 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
             time.sleep(0.2)
             workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
         assert len(workers) == 2, "the script did not start its two workers"
+        time.sleep(1.5)  # a generation under way, most of its work queued
+        proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 143  # before the fix: still joining its workers here
         assert "InvalidStateError" not in (tmp_path / "stderr").read_text()
         gone, alive = psutil.wait_procs(workers, timeout=10)
