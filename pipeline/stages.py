@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from plants import ROBOTS, make_robot
+from plants import ROBOTS, ConfigError, make_robot
 from plants.engines import make_step_map
 from plants.hybrid import closed_loop_input
 
@@ -129,8 +129,6 @@ def check_nominal_within_limits(study: StudyConfig, lc: Artifact) -> None:
     """u* of every controlled input inside ``controller.limits``, else a ConfigError naming the input and limits that
     would hold it: a law clipped below its own nominal cannot hold the gait it is designed around (the limit cycle
     stays in the store)."""
-    from plants import ConfigError
-
     u, limits = u_star(study, lc), [tuple(map(float, p)) for p in study.input_limits]
     bad = [i for i, (v, (lo, hi)) in enumerate(zip(u, limits)) if not lo <= v <= hi]
     if not bad:

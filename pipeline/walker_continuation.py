@@ -14,15 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
-
-
-def _compose(overrides: list[str]):
-    from hydra import compose, initialize_config_dir
-
-    conf = Path(__file__).resolve().parent.parent / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        return compose("config", overrides=["robot=walker3d", "design=lqr", *overrides])
 
 
 def parse_path(sets: list[str]) -> list[dict[str, float]]:
@@ -51,11 +42,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv[:i])
     path = parse_path(args.set)
 
-    from .schema import validate
+    from plants import ConfigError
+
+    from .schema import _compose, check_overrides, validate
     from .stages import _Context
     from .walker_stages import _midstance_step_map, find_gait
 
-    study = validate(_compose(argv[i + 1:]))
+    overrides = ["robot=walker3d", "design=lqr", *argv[i + 1:]]
+    try:  # the same checks and messages as python -m pipeline's
+        check_overrides(overrides)
+        study = validate(_compose(overrides))
+    except ConfigError as err:
+        raise SystemExit(f"error: {err}") from None
     robot_params = type(study.robot_params)
     for name in path[0]:
         if name not in robot_params.__dataclass_fields__:

@@ -293,6 +293,19 @@ def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
     assert (again.stderr + again.stdout).count("cached artifact") == 4
 
 
+def _loky_workers(proc, n: int, timeout: float) -> list:
+    """The ``n`` loky worker processes ``proc`` starts (waits up to ``timeout`` s for them; fewer if it exits first)."""
+    import time
+
+    import psutil
+
+    main, workers, deadline = psutil.Process(proc.pid), [], time.time() + timeout
+    while len(workers) < n and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
+    return workers
+
+
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL"])
 def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
     """SIGTERM (a scheduler's kill) ends a run like Ctrl-C (SIGINT): the CMA-ES worker pool shuts down with it, and
@@ -314,10 +327,7 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
         proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err,
                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 300
-        while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
-            time.sleep(0.5)
-            workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
+        workers = _loky_workers(proc, 2, timeout=300)
         assert len(workers) == 2, "the run did not start its two CMA-ES workers"
         time.sleep(2.0)  # within a generation
         proc.send_signal(sig)
@@ -338,7 +348,7 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
     exits within seconds and its workers with it. With Executor.map the queued futures were cancelled, loky's
     shutdown(kill_workers=True) died setting an exception on one (InvalidStateError) before killing the workers, and
     the exiting process could hang joining them (5 of 5 runs of a version of this script that signalled itself after
-    3 s); before the fix this test fails on that error, or on the timeout when the process hangs."""
+    2.5 s); before the fix this test fails on that error, or on the timeout when the process hangs."""
     import signal
     import textwrap
     import time
@@ -366,10 +376,7 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
     with open(tmp_path / "stderr", "w") as err:
         proc = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
     try:
-        main, workers, deadline = psutil.Process(proc.pid), [], time.time() + 60
-        while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
-            time.sleep(0.2)
-            workers = [c for c in main.children(recursive=True) if "LokyProcess" in " ".join(c.cmdline())]
+        workers = _loky_workers(proc, 2, timeout=60)
         assert len(workers) == 2, "the script did not start its two workers"
         time.sleep(1.5)  # a generation under way, most of its work queued
         proc.send_signal(signal.SIGTERM)

@@ -876,6 +876,8 @@ def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_gues
     assert x == pytest.approx([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], abs=2e-6)
     with pytest.raises(SystemExit, match="not a walker3d robot parameter"):
         main(["--set", "hip_kq=1"])
+    with pytest.raises(SystemExit, match="Did you mean 'walker3d_study_like'"):  # the overrides checked as the CLI does
+        main(["--set", "hip_kp=150", "--", "+experiment=walker3d_study_lik"])
     assert main(["--set", "hip_kp=150,5000", "--set", "hip_kd=20,20"]) == 1
     assert "hip_kp=5000 hip_kd=20: no gait" in capsys.readouterr().out
 
