@@ -36,6 +36,9 @@ class ControllerConfig:
     nominal: list[float] | None = param([], "", None, "u*, one per input (input units); null: the limit cycle's (a robot whose "
                                         "gait search sets its inputs, walker3d)")
     limits: list = param([-1e9, 1e9], "", None, "[low, high] clip of every commanded input, or one [low, high] per input")
+    limits_about: str = param("absolute", "", Options(("absolute", "nominal")),
+                              "what controller.limits are measured from: absolute, the input's own values; nominal, "
+                              "offsets from the gait's u* (a gait whose u* the limit cycle moves keeps its margins)")
     input_scale: list[float] | None = param(None, "", Interval(0, None, "neither"),
                                             "typical size of each input (input units): LQR's R is divided by its square "
                                             "(null: 1 for every input)")
@@ -289,7 +292,7 @@ def validate(cfg: Any) -> StudyConfig:
     except Exception as err:  # interpolation errors and the like
         raise ConfigError(f"config does not resolve: {err}") from err
     data.pop("hydra", None)
-    study = from_mapping(StudyConfig, data, "config")
+    study = from_mapping(StudyConfig, data, "")
     _check_name("robot", study.robot.name, ROBOTS)
     robot_cls = ROBOTS[study.robot.name]
     study.robot_params = from_mapping(robot_cls.Params, study.robot.params, "robot.params")
@@ -368,6 +371,12 @@ def validate(cfg: Any) -> StudyConfig:
     if c.nominal is not None and len(c.nominal) != len(c.inputs):
         raise ConfigError(f"'controller.nominal' needs {len(c.inputs)} values (one per input), got {c.nominal}")
     study.input_limits = _input_limits(c.limits, c.inputs)
+    if c.limits_about == "nominal":
+        off = [(n, lo, hi) for n, (lo, hi) in zip(c.inputs, study.input_limits) if not lo <= 0.0 <= hi]
+        if off:
+            raise ConfigError("'controller.limits' with controller.limits_about=nominal are offsets from u*, so each "
+                              "[low, high] must hold 0 (u* itself); " + "; ".join(
+                                  f"'{n}' has [{lo:g}, {hi:g}]" for n, lo, hi in off))
     if c.input_scale is not None and len(c.input_scale) != len(c.inputs):
         raise ConfigError(f"'controller.input_scale' needs {len(c.inputs)} values (one per input), got {c.input_scale}")
     n_x = len(robot.state_names)

@@ -125,11 +125,20 @@ def u_star(study: StudyConfig, lc: Artifact) -> np.ndarray:
     return u_full(lc)[_input_index(study)]
 
 
+def input_limits(study: StudyConfig, lc: Artifact) -> list[tuple[float, float]]:
+    """The clip (low, high) of each controlled input in its own units: ``controller.limits`` as written, or, with
+    ``controller.limits_about: nominal``, those offsets added to this gait's u*."""
+    limits = [tuple(map(float, p)) for p in study.input_limits]
+    if study.controller.limits_about == "absolute":
+        return limits
+    return [(float(v) + lo, float(v) + hi) for v, (lo, hi) in zip(u_star(study, lc), limits)]
+
+
 def check_nominal_within_limits(study: StudyConfig, lc: Artifact) -> None:
     """u* of every controlled input inside ``controller.limits``, else a ConfigError naming the input and limits that
     would hold it: a law clipped below its own nominal cannot hold the gait it is designed around (the limit cycle
-    stays in the store)."""
-    u, limits = u_star(study, lc), [tuple(map(float, p)) for p in study.input_limits]
+    stays in the store). Limits about u* (``limits_about: nominal``) hold it by construction (the schema checks)."""
+    u, limits = u_star(study, lc), input_limits(study, lc)
     bad = [i for i, (v, (lo, hi)) in enumerate(zip(u, limits)) if not lo <= v <= hi]
     if not bad:
         return
@@ -139,7 +148,8 @@ def check_nominal_within_limits(study: StudyConfig, lc: Artifact) -> None:
     raise ConfigError("controller.limits: the gait's " + "; ".join(
         f"{names[i]} u* = {u[i]:.6g} lies outside [{limits[i][0]:g}, {limits[i][1]:g}]" for i in bad)
         + ", so the law could not hold the gait it is designed around. Limits of the same width about u* would be "
-        "controller.limits=[" + ",".join(f"[{lo:.4g},{hi:.4g}]" for lo, hi in fixed) + "]")
+        "controller.limits=[" + ",".join(f"[{lo:.4g},{hi:.4g}]" for lo, hi in fixed) + "], or keep the limits as "
+        "offsets from u* with controller.limits_about=nominal")
 
 
 def _input_scale(study: StudyConfig) -> np.ndarray:
@@ -260,12 +270,13 @@ def _evaluation_spec(ctx: _Context, lc: Artifact) -> EvaluationSpec:
         robot=s.robot.name, robot_params=ctx.robot_params(), engine=s.engine.name,
         engine_settings=ctx.eval_engine_settings(), disturbance=s.disturbance.name,
         evaluation=asdict(s.evaluation), x_star=tuple(fixed_state(lc)), u_star=tuple(u_star(s, lc)),
-        input_index=tuple(_input_index(s)), limits=tuple(s.input_limits), u_base=tuple(u_full(lc)))
+        input_index=tuple(_input_index(s)), limits=tuple(input_limits(s, lc)), u_base=tuple(u_full(lc)))
 
 
 def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
     """The once-per-step law u = clip(u* - K (x - x*)) of this study around its limit cycle."""
-    return Policy(fixed_state(lc), u_star(study, lc), K, tuple(study.input_limits), np.array(_input_index(study)), u_full(lc))
+    return Policy(fixed_state(lc), u_star(study, lc), K, tuple(input_limits(study, lc)), np.array(_input_index(study)),
+                  u_full(lc))
 
 
 LINEAR_RANGE_TOLERANCE = 0.1  # the study's: B within 10 % of the small-perturbation B
@@ -354,7 +365,7 @@ def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.Dat
     states = list(s.state_names)
     cols = [states.index(n) for n in s.controller.sensors]
     dist = DISTURBANCES[s.disturbance.name]
-    lo, hi = np.array(s.input_limits).T
+    lo, hi = np.array(input_limits(s, lc)).T
     X, U = [], []
     for pattern in range(r.patterns):
         W = disturbance_matrix(dist, sm.robot.disturbance_names, dist.unit_pattern(r.seed, pattern, r.n_steps), r.magnitude)
@@ -557,10 +568,13 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     model = {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
              "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
              "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
+    # limits about u* enter the keys only when asked for (the artifacts stored before the field keep theirs); u* itself
+    # enters through the limit cycle's key upstream
+    limits_about = {"limits_about": "nominal"} if s.controller.limits_about == "nominal" else {}
     evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items()
                                  if k not in ("name", "energy_levels", "energy_magnitudes", "convergence_steps",
                                               "convergence_patterns", "holdout_patterns")},
-                  "disturbance": s.disturbance.name, "limits": s.input_limits}
+                  "disturbance": s.disturbance.name, "limits": s.input_limits, **limits_about}
     # the held-out patterns enter the evaluate stage's key only (no design sees them), and only when asked
     # for, so the artifacts stored before the field existed keep their keys
     evaluate = evaluation if not s.evaluation.holdout_patterns else {**evaluation, "holdout_patterns": s.evaluation.holdout_patterns}
@@ -570,6 +584,7 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
         "lqr": {"lqr": asdict(s.design.lqr)},
         "regression": {"regression": asdict(s.design.regression) if s.design.regression else None,
                        "sensors": s.controller.sensors, "disturbance": s.disturbance.name, "limits": s.input_limits,
+                       **limits_about,
                        "engine_settings": s.evaluation.engine_settings},
         "cmaes": {"cmaes": _cmaes_key_config(s), **evaluation},
         "evaluate": evaluate,

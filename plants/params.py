@@ -111,22 +111,26 @@ def _type_name(tp: Any) -> str:
 
 
 def from_mapping(cls: type, data: Mapping[str, Any], path: str) -> Any:
-    """Build dataclass ``cls`` from ``data``; ``path`` names the config node in errors."""
+    """Build dataclass ``cls`` from ``data``; ``path`` names the config node in errors as an override would write it
+    ("" for the root: its keys are named bare, 'evaluation.n_steps')."""
+    def dotted(name):
+        return f"{path}.{name}" if path else str(name)
+
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{path} must be a mapping of {cls.__name__} fields, got {data!r}")
+        raise ConfigError(f"{path or 'the config'} must be a mapping of {cls.__name__} fields, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in fields:
             near = difflib.get_close_matches(str(key), list(fields), n=1)
-            hint = f" Did you mean '{path}.{near[0]}'?" if near else ""
+            hint = f" Did you mean '{dotted(near[0])}'?" if near else ""
             raise ConfigError(
-                f"Unknown key '{path}.{key}' (value {data[key]!r}). "
-                f"Allowed keys of {path}: {', '.join(fields)}.{hint}"
+                f"Unknown key '{dotted(key)}' (value {data[key]!r}). "
+                f"Allowed keys of {path or 'the config'}: {', '.join(fields)}.{hint}"
             )
     kwargs = {}
     for name, f in fields.items():
-        key = f"{path}.{name}"
+        key = dotted(name)
         if name not in data:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise ConfigError(f"Missing key '{key}': {f.metadata.get('doc') or _type_name(hints[name])}")

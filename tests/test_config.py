@@ -43,6 +43,9 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
 @pytest.mark.parametrize("overrides, message", [
     (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
     (["robot=walker3d", "controller.limits=[[1.0,0.0]]"], "for 'pushoff_torque' must be \\[low, high\\] with low < high"),
+    (["robot=walker3d", "controller.limits_about=nominal", "controller.limits=[[10.0,150.0]]"],
+     "offsets from u\\*, so each \\[low, high\\] must hold 0 .*'pushoff_torque' has \\[10, 150\\]"),
+    (["robot=walker3d", "controller.limits_about=relative"], "'controller.limits_about' must be one of 'absolute', 'nominal'"),
     (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, split"),
     (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
     (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
@@ -122,14 +125,14 @@ def test_conf_options_and_registries_agree(group, registry):
 @pytest.mark.parametrize("override, expected", [
     (["robot.params.mass_hip=-1"], "'robot.params.mass_hip' must be a number in (0, inf) kg, got -1"),
     (["+robot.params.mass_hipp=3"], "Did you mean 'robot.params.mass_hip'?"),
-    (["evaluation.n_steps=0"], "'config.evaluation.n_steps' must be a number in [1, inf) steps, got 0"),
-    (["evaluation.n_steps=ten"], "'config.evaluation.n_steps' must be int, got 'ten'"),
+    (["evaluation.n_steps=0"], "'evaluation.n_steps' must be a number in [1, inf) steps, got 0"),
+    (["evaluation.n_steps=ten"], "'evaluation.n_steps' must be int, got 'ten'"),
     (["engine.settings.integrator=rk4"], "must be one of 'runge_kutta3', 'runge_kutta5'"),
     (["controller.inputs=[hip_torq]"], "Did you mean 'hip_torque'?"),
     (["controller.nominal=[0.0,1.0]"], "'controller.nominal' needs 1 values"),
     (["design.lqr.Q=[1.0,2.0]"], "'design.lqr.Q' must have 4 entries"),
-    (["+design.cmaes.populaton=3"], "Did you mean 'config.design.cmaes.population'?"),
-    (["design.cmaes.sigma0=0"], "'config.design.cmaes.sigma0' must be a number in (0, inf)"),
+    (["+design.cmaes.populaton=3"], "Did you mean 'design.cmaes.population'?"),
+    (["design.cmaes.sigma0=0"], "'design.cmaes.sigma0' must be a number in (0, inf)"),
 ])
 def test_bad_values_name_key_value_and_allowed(override, expected):
     if "engine.settings.integrator" in override[0]:

@@ -10,4 +10,5 @@ section: split
 inputs: [hip_abduction, hip_flexion_target, ankle_roll_kp, ankle_roll_kd, pushoff_torque]
 nominal: null
 limits: [[-0.40, 0.25], [0.20, 1.30], [-300.0, 300.0], [-30.0, 30.0], [-150.0, 150.0]]   # chosen, as in the one-family files
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
 input_scale: [0.02, 0.05, 50.0, 5.0, 5.0]

@@ -6,4 +6,5 @@ section: midstance
 inputs: [hip_abduction, hip_flexion_target]
 nominal: null
 limits: [[-0.40, 0.25], [0.20, 1.30]]   # rad; chosen (the gait's phi_hf is 0.72 at 1.25 m/s)
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
 input_scale: [0.02, 0.05]               # rad; chosen

@@ -5,3 +5,4 @@ robot: compass_gait
 inputs: [hip_torque]      # names from the robot's input_names
 nominal: [0.0]            # u* (N m): the passive gait
 limits: [-5.0, 5.0]       # N m; a commanded input is clipped to this range (chosen)
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*

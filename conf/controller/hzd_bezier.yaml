@@ -14,3 +14,4 @@ nominal: [-0.106, 0.006, 0.118, 0.230,      # LA_st (rad)
           1.300, 1.300, 0.420, 0.420,       # KA_sw
           -0.28, 0.28]                      # theta_min, theta_max (rad)
 limits: [-3.2, 3.2]       # rad: a commanded coefficient is clipped to this range
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*

@@ -9,4 +9,5 @@ section: strike
 inputs: [pushoff_torque]
 nominal: null
 limits: [[-150.0, 150.0]]   # N m; chosen (the gait's offset is a few N m; the study gives no bound)
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
 input_scale: [5.0]          # N m; chosen: LQR's R is divided by its square, finite differences scale with it

@@ -11,4 +11,5 @@ inputs: [pushoff_torque]
 sensors: [ankle_roll_rate]
 nominal: null
 limits: [[-150.0, 150.0]]
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
 input_scale: [5.0]

@@ -8,7 +8,8 @@
 # model does not (0.042 rad off at the strike). Measured 2026-12-18, README "3-D walker".
 #   python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_study_like,walker3d_stiff_hip]" controller=step_width,foot_placement,ankle_roll
 # The gait's push-off offset tau_p* is -178.8 N m, outside the push-off family's +-150 N m: push-off and all inputs
-# need limits about it (the run says which; push-off: "controller.limits=[[-328.76,-28.76]]").
+# need limits about it (the run says which; push-off: "controller.limits=[[-328.76,-28.76]]", the README's runs),
+# or controller.limits_about=nominal, which reads each family's limits as offsets from u* (exact to u*'s digits).
 defaults:
   - override /robot: walker3d
 robot:
