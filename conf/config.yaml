@@ -26,6 +26,8 @@ report_name: report.html
 
 hydra:
   callbacks:
+    validate_sweep:   # a multirun checks every job's config before the first job starts
+      _target_: pipeline.callbacks.ValidateSweep
     sweep_index:   # every job writes summary.json; a multirun writes <sweep dir>/index.html
       _target_: pipeline.callbacks.SweepIndex
   job:

@@ -10,7 +10,10 @@ Registered in ``conf/config.yaml`` under ``hydra.callbacks``. ``SweepIndex``
   when a failed job stops Hydra before ``on_multirun_end``;
 - on multirun end writes the index once more and prints ``sweep index: <path>``.
 
-A problem in a callback is logged and never fails the job or the sweep.
+A problem in a callback is logged and never fails the job or the sweep. ``ValidateSweep`` is the
+exception: on multirun start it composes every job's config as the launcher will and validates each, so a
+sweep with one bad job exits (status 2, naming the job and the key) before any job runs, instead of after
+the jobs before it (hours, for the walker's tables).
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ from typing import Any
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from pipeline.store import ArtifactStore, atomic_write_bytes
 
@@ -185,3 +188,53 @@ class SweepIndex(Callback):
             log.warning("could not write the sweep index", exc_info=True)
             return
         print(f"sweep index: {path.resolve()}")
+
+
+BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]]:
+    """The overrides of each job of the multirun ``config`` (the master config, with its hydra node), expanded as
+    Hydra's basic sweeper expands them: its ``hydra.sweeper.params`` (an experiment preset's), then the command
+    line's, a later value of a key replacing an earlier one."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    given = _sel(config, "hydra.sweeper.params")
+    params = [f"{k}={v}" for k, v in (OmegaConf.to_container(given) if given is not None else {}).items()]
+    task = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
+    parser = OverridesParser.create(config_loader=GlobalHydra.instance().config_loader())
+    return [job for batch in BasicSweeper.split_arguments(parser.parse_overrides(params + list(task)), None) for job in batch]
+
+
+class ValidateSweep(Callback):
+    """Before a multirun's first job: every job's config, composed as its launcher will compose it, validated by
+    ``pipeline.schema.validate``; the first bad one ends the sweep with its job number, overrides and the
+    schema's message (exit status 2, as a single run's bad config does). Another sweeper than Hydra's basic one
+    (which expands its jobs as it goes) is left to check each job as it starts."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        import sys
+
+        from hydra.core.global_hydra import GlobalHydra
+
+        from pipeline.schema import validate
+        from plants import ConfigError
+
+        if _sel(config, "hydra.sweeper._target_") != BASIC_SWEEPER:
+            return
+        t0 = time.perf_counter()
+        loader = GlobalHydra.instance().config_loader()
+        jobs = sweep_jobs(config)
+        for num, overrides in enumerate(jobs):
+            cfg = loader.load_sweep_config(master_config=config, sweep_overrides=list(overrides))
+            with open_dict(cfg):
+                cfg.pop("hydra", None)
+            try:
+                validate(cfg)
+            except ConfigError as err:
+                print(f"config error in sweep job {num} ({' '.join(overrides)}): {err}\n"
+                      f"no job was run (the {len(jobs)} jobs' configs are checked before the first starts)", file=sys.stderr)
+                raise SystemExit(2) from None  # not an Exception: Hydra's callback runner lets it end the sweep
+        log.info("checked the configs of the sweep's %d jobs in %.1f s", len(jobs), time.perf_counter() - t0)

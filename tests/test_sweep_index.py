@@ -155,6 +155,23 @@ def test_a_failed_job_is_listed_with_its_error(sweep):
     assert s["results"] is None and s["report"] is None
 
 
+def test_a_sweep_with_one_bad_job_fails_before_any_job_runs(tmp_path):
+    """Every job's config is validated before the first job starts: job 0 is good, job 2 is not (a bad value from
+    the sweep's own params), and nothing is simulated, stored or left in the sweep folder; the message names the
+    job, its overrides and the key."""
+    out = multirun(tmp_path, tmp_path / "sweep", "design=lqr", "+experiment=smoke", "evaluation.n_steps=5,4,0")
+    assert out.returncode == 2, out.stdout[-2000:] + out.stderr[-3000:]
+    assert "config error in sweep job 2 (design=lqr +experiment=smoke evaluation.n_steps=0 " in out.stderr
+    assert "'evaluation.n_steps' must be a number in [1, inf) steps, got 0" in out.stderr
+    assert "no job was run (the 3 jobs' configs are checked" in out.stderr
+    assert not (tmp_path / "store").exists() and not (tmp_path / "sweep").exists()
+    # a preset's sweep params are expanded as Hydra's sweeper expands them (walker3d_lqr: 20 jobs), the command
+    # line's value of a key replacing the preset's
+    out = multirun(tmp_path, tmp_path / "sweep", "+experiment=walker3d_lqr", "controller=pushoff", "robot.params.gait=fast")
+    assert out.returncode == 2 and "config error in sweep job 0 (controller=pushoff" in out.stderr
+    assert "'robot.params.gait' must be one of 'slow', 'normal', got 'fast'" in out.stderr and "the 2 jobs'" in out.stderr
+
+
 def test_index_escapes_text_and_shows_unfinished_jobs(tmp_path):
     """No simulation: summaries written by hand, as a job still running and a job with hostile text."""
     job = {"num": 0, "overrides": ["design=lqr", "robot.params.slope=<b>0.05</b>"]}
