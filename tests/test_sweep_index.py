@@ -156,8 +156,8 @@ def test_a_failed_job_is_listed_with_its_error(sweep):
 
 
 def test_a_sweep_with_one_bad_job_fails_before_any_job_runs(tmp_path):
-    """Every job's config is validated before the first job starts: job 0 is good, job 2 is not (a bad value from
-    the sweep's own params), and nothing is simulated, stored or left in the sweep folder; the message names the
+    """Every job's config is validated before the first job starts: job 0 is good, job 2 is not (the last value
+    the sweep gives a key), and nothing is simulated, stored or left in the sweep folder; the message names the
     job, its overrides and the key."""
     out = multirun(tmp_path, tmp_path / "sweep", "design=lqr", "+experiment=smoke", "evaluation.n_steps=5,4,0")
     assert out.returncode == 2, out.stdout[-2000:] + out.stderr[-3000:]

@@ -9,6 +9,6 @@ section: strike
 inputs: [ankle_roll_kp, ankle_roll_kd]
 nominal: null
 limits: [[-300.0, 300.0], [-30.0, 30.0]]   # N m/rad, N m s/rad; chosen. Negative gains are allowed: the nominal is 0
-limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
                                            # and a linear law needs both signs (the study does not say it clipped at 0)
+limits_about: absolute      # absolute: limits in the input's units; nominal: offsets from u*
 input_scale: [50.0, 5.0]                   # chosen
