@@ -152,9 +152,9 @@ class LocalExecutor:
                 self._start()
             try:
                 # submit and wait, not Executor.map: map cancels the pending futures when the wait is interrupted
-                # (Ctrl-C, SIGTERM's SystemExit), and loky 4's shutdown(kill_workers=True) then dies setting an
-                # exception on a cancelled future (InvalidStateError) before it kills the workers, so the exiting
-                # run hung joining them (seen 2026-12-18)
+                # (Ctrl-C, SIGTERM's SystemExit), and loky's (3.6.0, in joblib 1.6.0) shutdown(kill_workers=True)
+                # then dies setting an exception on a cancelled future (InvalidStateError) before it kills the
+                # workers, so the exiting run hung joining them (seen 2026-12-18)
                 futures = [self._pool.submit(self.fn, self.spec, c) for c in candidates]
                 return [f.result() for f in futures]
             except (TerminatedWorkerError, BrokenProcessPool) as err:

@@ -125,7 +125,7 @@ def u_star(study: StudyConfig, lc: Artifact) -> np.ndarray:
     return u_full(lc)[_input_index(study)]
 
 
-def input_limits(study: StudyConfig, lc: Artifact) -> list[tuple[float, float]]:
+def law_limits(study: StudyConfig, lc: Artifact) -> list[tuple[float, float]]:
     """The clip (low, high) of each controlled input in its own units: ``controller.limits`` as written, or, with
     ``controller.limits_about: nominal``, those offsets added to this gait's u*."""
     limits = [tuple(map(float, p)) for p in study.input_limits]
@@ -138,7 +138,7 @@ def check_nominal_within_limits(study: StudyConfig, lc: Artifact) -> None:
     """u* of every controlled input inside ``controller.limits``, else a ConfigError naming the input and limits that
     would hold it: a law clipped below its own nominal cannot hold the gait it is designed around (the limit cycle
     stays in the store). Limits about u* (``limits_about: nominal``) hold it by construction (the schema checks)."""
-    u, limits = u_star(study, lc), input_limits(study, lc)
+    u, limits = u_star(study, lc), law_limits(study, lc)
     bad = [i for i, (v, (lo, hi)) in enumerate(zip(u, limits)) if not lo <= v <= hi]
     if not bad:
         return
@@ -270,12 +270,12 @@ def _evaluation_spec(ctx: _Context, lc: Artifact) -> EvaluationSpec:
         robot=s.robot.name, robot_params=ctx.robot_params(), engine=s.engine.name,
         engine_settings=ctx.eval_engine_settings(), disturbance=s.disturbance.name,
         evaluation=asdict(s.evaluation), x_star=tuple(fixed_state(lc)), u_star=tuple(u_star(s, lc)),
-        input_index=tuple(_input_index(s)), limits=tuple(input_limits(s, lc)), u_base=tuple(u_full(lc)))
+        input_index=tuple(_input_index(s)), limits=tuple(law_limits(s, lc)), u_base=tuple(u_full(lc)))
 
 
 def policy(study: StudyConfig, lc: Artifact, K: np.ndarray) -> Policy:
     """The once-per-step law u = clip(u* - K (x - x*)) of this study around its limit cycle."""
-    return Policy(fixed_state(lc), u_star(study, lc), K, tuple(input_limits(study, lc)), np.array(_input_index(study)),
+    return Policy(fixed_state(lc), u_star(study, lc), K, tuple(law_limits(study, lc)), np.array(_input_index(study)),
                   u_full(lc))
 
 
@@ -365,7 +365,7 @@ def stage_regression(ctx: _Context, lc: Artifact, lqr: Artifact) -> tuple[pd.Dat
     states = list(s.state_names)
     cols = [states.index(n) for n in s.controller.sensors]
     dist = DISTURBANCES[s.disturbance.name]
-    lo, hi = np.array(input_limits(s, lc)).T
+    lo, hi = np.array(law_limits(s, lc)).T
     X, U = [], []
     for pattern in range(r.patterns):
         W = disturbance_matrix(dist, sm.robot.disturbance_names, dist.unit_pattern(r.seed, pattern, r.n_steps), r.magnitude)

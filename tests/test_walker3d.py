@@ -854,21 +854,19 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
                                           r"controller.limits=\[\[-0.4,0.25\],\[0.4709,0.9709\]\]"):
         run_study(study, ArtifactStore(store))
     assert sorted(p.name for p in store.iterdir()) == ["gait_trace", "limit_cycle"]
-    # The same limits as offsets from u* (limits_about: nominal) follow the gait: the law's clip is u* + offsets, as
-    # the limits written out in absolute terms would give it, and the keys of the stages the limits change differ
-    from pipeline.stages import input_limits, policy, stage_configs
+    # The same limits as offsets from u* (limits_about: nominal) follow the gait: the law's clip is u* + offsets,
+    # u* = 0.7209 rad for hip_flexion_target (the message above: 0.4709 + 0.25), -0.0792 rad for hip_abduction (the
+    # gait's 0.15 m step width), and the policy clips there
+    from pipeline.stages import law_limits, policy, stage_configs
     from pipeline.store import stage_key
 
     [lc_path] = (store / "limit_cycle").glob("*.parquet")
     lc = ArtifactStore(store).read("limit_cycle", lc_path.name.removesuffix(".parquet"))
     about = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr", "controller.limits_about=nominal",
                               "controller.limits=[[-0.1,0.2],[-0.25,0.25]]", f"store={store}"]))
-    u = policy(about, lc, np.zeros((2, len(about.state_names)))).u_star
-    assert np.allclose(input_limits(about, lc), [(u[0] - 0.1, u[0] + 0.2), (u[1] - 0.25, u[1] + 0.25)], rtol=0, atol=1e-12)
-    assert policy(about, lc, np.zeros((2, len(about.state_names)))).limits == tuple(input_limits(about, lc))
-    written = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr", f"store={store}",
-                                "controller.limits=[" + ",".join(f"[{lo!r},{hi!r}]" for lo, hi in input_limits(about, lc)) + "]"]))
-    assert input_limits(written, lc) == input_limits(about, lc)
+    (lo0, hi0), (lo1, hi1) = law_limits(about, lc)
+    assert (lo0, hi0) == pytest.approx((-0.1792, 0.1208), abs=1e-4) and (lo1, hi1) == pytest.approx((0.4709, 0.9709), abs=1e-4)
+    assert policy(about, lc, np.zeros((2, len(about.state_names)))).limits == ((lo0, hi0), (lo1, hi1))
     # the same numbers read as absolute limits are another law: the mode enters the keys of the stages that clip
     same_numbers = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr", f"store={store}",
                                      "controller.limits=[[-0.1,0.2],[-0.25,0.25]]"]))
