@@ -29,6 +29,9 @@ def _fail(err: Exception) -> None:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def app(cfg: DictConfig) -> float | None:
+    from .callbacks import run_checked_config
+
+    run_checked_config(cfg)  # a sweep's job runs its config as checked at the sweep's start
     try:
         study = validate(cfg)
     except ConfigError as err:

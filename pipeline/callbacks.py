@@ -13,13 +13,17 @@ Registered in ``conf/config.yaml`` under ``hydra.callbacks``. ``SweepIndex``
 A problem in a callback is logged and never fails the job or the sweep. ``ValidateSweep`` is the
 exception: on multirun start it composes every job's config as the launcher will and validates each, so a
 sweep with one bad job exits (status 2, naming the job and the key) before any job runs, instead of after
-the jobs before it (hours, for the walker's tables).
+the jobs before it (hours, for the walker's tables). It then keeps each job's checked config in the sweep
+folder (``<sweep dir>/.legsim/jobs/<num>.yaml``), and each job runs that config
+(``run_checked_config``): Hydra composes a job from ``conf/`` only when the job starts, so without it a
+YAML edited while a sweep runs would reach the later jobs, unchecked.
 """
 from __future__ import annotations
 
 import json
 import logging
 import math
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -210,10 +214,12 @@ def sweep_jobs(config: DictConfig, loader) -> list[list[str]]:
 class ValidateSweep(Callback):
     """Before a multirun's first job: every job's config, composed as its launcher will compose it, validated by
     ``pipeline.schema.validate``; the first bad one ends the sweep with its job number, overrides and the
-    schema's message (exit status 2, as a single run's bad config does). Another sweeper than Hydra's basic one
-    (which expands its jobs as it goes) is left to check each job as it starts. Hydra's basic sweeper composes each
-    job once more before launching it (``validate_batch_is_legal``, without our schema), so each job is composed twice
-    (this check: 2.3 s for the 20 jobs of walker3d_lqr)."""
+    schema's message (exit status 2, as a single run's bad config does). When all are good, each is written to
+    ``<sweep dir>/.legsim/jobs/<num>.yaml`` with its overrides, for the job to run (``run_checked_config``).
+    Another sweeper than Hydra's basic one (which expands its jobs as it goes) is left to check each job as it
+    starts, and its jobs compose from ``conf/`` as Hydra does. Hydra's basic sweeper composes each job once more
+    before launching it (``validate_batch_is_legal``, without our schema), so each job is composed twice (this
+    check: 2.3 s for the 20 jobs of walker3d_lqr)."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         import sys
@@ -223,11 +229,15 @@ class ValidateSweep(Callback):
         from pipeline.schema import validate
         from plants import ConfigError
 
+        checked_dir = Path(str(config.hydra.sweep.dir)) / CHECKED_DIR
+        if checked_dir.exists():  # an earlier sweep's, in a sweep folder given again
+            shutil.rmtree(checked_dir)
         if _sel(config, "hydra.sweeper._target_") != BASIC_SWEEPER:
             return
         t0 = time.perf_counter()
         loader = GlobalHydra.instance().config_loader()
         jobs = sweep_jobs(config, loader)
+        checked = []
         for num, overrides in enumerate(jobs):
             cfg = loader.load_sweep_config(master_config=config, sweep_overrides=list(overrides))
             with open_dict(cfg):
@@ -238,4 +248,59 @@ class ValidateSweep(Callback):
                 print(f"config error in sweep job {num} ({' '.join(overrides)}): {err}\n"
                       f"no job was run (the {len(jobs)} jobs' configs are checked before the first starts)", file=sys.stderr)
                 raise SystemExit(2) from None  # not an Exception: Hydra's callback runner lets it end the sweep
+            checked.append((list(overrides), cfg))
+        for num, (overrides, cfg) in enumerate(checked):  # only once all are good: a bad sweep leaves no folder
+            record = OmegaConf.create({"overrides": overrides, "config": OmegaConf.to_container(cfg, resolve=False)})
+            atomic_write_bytes(checked_dir / f"{num}.yaml", OmegaConf.to_yaml(record).encode("utf-8"))
         log.info("checked the configs of the sweep's %d jobs in %.1f s", len(jobs), time.perf_counter() - t0)
+
+
+CHECKED_DIR = Path(".legsim") / "jobs"   # under the sweep folder: each job's config as ValidateSweep checked it
+_ABSENT = object()
+
+
+def _leaves(node: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested container's leaves by dotted key (lists are leaves)."""
+    if isinstance(node, dict) and node:
+        return {k: v for key, sub in node.items() for k, v in _leaves(sub, f"{prefix}{key}.").items()}
+    return {prefix[:-1]: node}
+
+
+def run_checked_config(cfg: DictConfig) -> list[str]:
+    """In a sweep's job, make ``cfg`` (the task config, in place, so Hydra's job record holds it too) the config
+    ``ValidateSweep`` checked for this job when the sweep started; returns the dotted keys where the config
+    composed now differed (``conf/`` edited since), empty when it did not or when there is no checked config (a
+    single run, another sweeper). A checked config whose overrides are not this job's (another sweep has since
+    used the same sweep folder) is not used, and a warning says so."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return []
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN or hc.job.get("num") is None:
+        return []
+    path = Path(str(hc.sweep.dir)) / CHECKED_DIR / f"{hc.job.num}.yaml"
+    if not path.is_file():
+        return []
+    record = OmegaConf.load(path)
+    overrides = [str(o) for o in hc.overrides.task]
+    if [str(o) for o in record.overrides] != overrides:
+        log.warning("job %s: %s was checked for the overrides %s, not this job's %s; running the config composed "
+                    "now", hc.job.num, path, list(record.overrides), overrides)
+        return []
+    now = _leaves(OmegaConf.to_container(cfg, resolve=False))
+    then = _leaves(OmegaConf.to_container(record.config, resolve=False))
+    changed = sorted(k for k in now.keys() | then.keys() if now.get(k, _ABSENT) != then.get(k, _ABSENT))
+    if not changed:
+        return []
+    with open_dict(cfg):
+        for key in list(cfg.keys()):
+            cfg.pop(key)
+        for key, value in record.config.items():
+            cfg[key] = value
+    log.warning("job %s: conf/ has changed since the sweep started (%s); this job runs the config checked then "
+                "(%s)", hc.job.num, ", ".join(changed), path)
+    if hc.output_subdir is not None:  # Hydra's record of the job's config: what it ran
+        atomic_write_bytes(Path(hc.runtime.output_dir) / str(hc.output_subdir) / "config.yaml",
+                           OmegaConf.to_yaml(cfg).encode("utf-8"))
+    return changed

@@ -172,6 +172,51 @@ def test_a_sweep_with_one_bad_job_fails_before_any_job_runs(tmp_path):
     assert "'robot.params.gait' must be one of 'slow', 'normal', got 'fast'" in out.stderr and "the 2 jobs'" in out.stderr
 
 
+EDIT_CONF = """
+import shutil
+from hydra.experimental.callback import Callback
+
+class EditConfAfterJob0(Callback):  # what a user does when editing conf/ while a sweep runs
+    def __init__(self, src, dst):
+        self.src, self.dst = src, dst
+
+    def on_job_end(self, config, job_return, **kwargs):
+        if config.hydra.job.num == 0:
+            shutil.copyfile(self.src, self.dst)
+"""
+
+
+def test_a_sweep_runs_the_configs_it_checked_when_conf_changes_under_it(tmp_path):
+    """A config group file edited after job 0 (to a value the schema refuses) does not reach job 1: it runs the
+    config checked at the sweep's start, the same study as job 0 (same artifact keys), and its log names the keys
+    that changed. Jobs run one after another (Hydra's basic launcher), so the edit lands between them."""
+    probe = tmp_path / "extra" / "probe"
+    probe.mkdir(parents=True)
+    (probe / "tol.yaml").write_text("# @package _global_\nevaluation:\n  bisection_tolerance: 0.3\n")
+    (tmp_path / "edited.yaml").write_text("# @package _global_\nevaluation:\n  growth: 1.0\n")
+    (tmp_path / "edit_conf.py").write_text(EDIT_CONF)
+    sweep_dir = tmp_path / "sweep"
+    out = multirun(tmp_path, sweep_dir, "design=lqr", "+experiment=smoke", "+probe=tol", "report_name=a.html,b.html",
+                   "hydra/launcher=basic", f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
+                   "+hydra.callbacks.edit._target_=edit_conf.EditConfAfterJob0",
+                   f"+hydra.callbacks.edit.src={tmp_path / 'edited.yaml'}", f"+hydra.callbacks.edit.dst={probe / 'tol.yaml'}")
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    assert "growth: 1.0" in (probe / "tol.yaml").read_text()  # the edit did land between the jobs
+    s0, s1 = (json.loads((sweep_dir / str(j) / "summary.json").read_text()) for j in (0, 1))
+    assert s0["status"] == s1["status"] == "completed"
+    assert s0["results"]["artifacts"] == s1["results"]["artifacts"]
+    ran = (sweep_dir / "1" / ".hydra" / "config.yaml").read_text()
+    assert "bisection_tolerance: 0.3" in ran and "growth: 3.0" in ran
+    log1 = (sweep_dir / "1" / "__main__.log").read_text()
+    assert ("job 1: conf/ has changed since the sweep started (evaluation.bisection_tolerance, evaluation.growth); "
+            "this job runs the config checked then") in log1
+    assert "conf/ has changed" not in (sweep_dir / "0" / "__main__.log").read_text()
+    # Without the checked configs, job 1 composes from conf/ as edited, and its own check refuses it.
+    out = multirun(tmp_path, tmp_path / "again", "design=lqr", "+experiment=smoke", "+probe=tol",
+                   "hydra/launcher=basic", f"hydra.searchpath=[file://{tmp_path / 'extra'}]")
+    assert out.returncode == 2 and "'evaluation.growth' must be" in out.stderr
+
+
 def test_index_escapes_text_and_shows_unfinished_jobs(tmp_path):
     """No simulation: summaries written by hand, as a job still running and a job with hostile text."""
     job = {"num": 0, "overrides": ["design=lqr", "robot.params.slope=<b>0.05</b>"]}
