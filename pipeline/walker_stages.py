@@ -1,6 +1,6 @@
 """The 3-D walker's stages: its gait (limit cycle at the target speed, step length and width) and a
-traced step of it. ``python -m pipeline robot=walker3d`` runs these and stops there until the
-walker has a once-per-step controller family.
+traced step of it. ``python -m pipeline robot=walker3d`` runs these, then the controller family's stages
+(``pipeline.stages.run_study``; push-off by default).
 
 The spec's nested search (a Newton search for the fixed point inside an outer search over the
 hip flexion target phi_hf and the push-off offset tau_p that meets speed and step length) is

@@ -2,7 +2,7 @@
 # (../shared/spec/walker3d.md section 1) where it gives values; "chosen" marks ours, with the reason.
 #   python -m pipeline robot=walker3d                       # the normal gait (1.25 m/s, 0.70 m steps)
 #   python -m pipeline robot=walker3d robot.params.gait=slow   # 1.00 m/s, 0.63 m steps
-#   python -m pipeline robot=walker3d_wide | robot=walker3d_spring_hip   # the variants
+#   python -m pipeline +experiment=walker3d_wide | +experiment=walker3d_spring_hip   # the variants
 defaults:
   - override /controller@_global_.controller: pushoff   # the walker's default family and evaluation (the command line's
   - override /evaluation@_global_.evaluation: walker3d  #   controller=... and evaluation=... win)
