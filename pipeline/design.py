@@ -86,6 +86,10 @@ def evaluate_gain_on(spec: EvaluationSpec, task: tuple) -> dict:
     return evaluate_gain(spec, K_flat, list(patterns))
 
 
+class CMAESError(RuntimeError):
+    """CMA-ES cannot return a gain that meets its config (design.cmaes.stable_only and no stable gain found)."""
+
+
 def cost(h: float) -> float:
     """The study's cost 1/h; h = 0 (falls undisturbed) costs 1e9 rather than inf, which CMA-ES cannot rank."""
     return 1.0 / h if h > 0 else 1e9
@@ -242,12 +246,14 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
 
     ``mask`` (K's shape, bool): the gains searched (a reduced-order law's sensors); the others stay 0.
     ``admissible(K_flat)`` (design.cmaes.stable_only): a candidate it refuses scores as a fall undisturbed (h = 0,
-    the cost of 1e9) without being simulated; the count per generation is the history's ``refused``.
+    the cost of 1e9) without being simulated; the count per generation is the history's ``refused``. The seed is
+    a candidate like the others (a regression seed need not be stable), and the result is always admissible.
     Returns the history (one dict per generation) and the best gain found (the seed K0
     counts as a candidate, so the result is never worse than the seed on these patterns).
     With ``cfg.patterns = per_generation`` every generation scores its candidates on a new draw of
     patterns (``generation_patterns``), and the result is the search distribution's mean at the end,
-    scored on the evaluation's own patterns (it can then be worse than the seed there).
+    scored on the evaluation's own patterns (it can then be worse than the seed there); when ``admissible``
+    refuses the mean, the result is the last generation's best admissible candidate instead.
     """
     import cma
 
@@ -279,22 +285,27 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             with open(checkpoint, "rb") as fh:
                 state = pickle.load(fh)
             es, history, best = state["es"], state["history"], state["best"]
+            last_admissible = state.get("last_admissible")
             np.random.set_state(state["numpy_random"])  # pycma samples from NumPy's global generator
             progress(f"resuming CMA-ES after generation {len(history) - 1} ({checkpoint})")
         else:
             t0 = time.perf_counter()
-            seed_eval = executor.map([task(full(k0))])[0]
+            seed_ok = admissible is None or admissible(full(k0))
+            seed_eval = executor.map([task(full(k0))])[0] if seed_ok else {"h": 0.0, "steps": 0, "seconds": 0.0}
             best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
+            last_admissible = full(k0) if seed_ok else None
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
-                        "spread_max": cfg.sigma0, "evaluations": 1, "refused": 0,
+                        "spread_max": cfg.sigma0, "evaluations": int(seed_ok), "refused": int(not seed_ok),
                         "steps": seed_eval["steps"], "evaluation_s": seed_eval["seconds"],
                         "wall_time_s": time.perf_counter() - t0}]
             es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
                 "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
             })
-            progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}")
+            progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}" if seed_ok else
+                     "CMA-ES seed (the LQR or regression gain): refused unsimulated (design.cmaes.stable_only: the "
+                     "designed gait is not linearly stable under it), scored as a fall")
         while not es.stop() and len(history) <= cfg.max_generations:
             t0 = time.perf_counter()
             thetas = es.ask()
@@ -305,7 +316,9 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             fs = [cost(e["h"]) for e in evals]
             es.tell(thetas, fs)
             i = int(np.argmin(fs))
-            if fs[i] < best["f"] and not per_generation:  # scores on other draws do not compare across generations
+            if any(ok):
+                last_admissible = gains[min((j for j, a in enumerate(ok) if a), key=lambda j: fs[j])]
+            if fs[i] < best["f"] and ok[i] and not per_generation:  # scores on other draws do not compare across generations
                 best = {"K": full(thetas[i] * scale), "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
             history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
                             "h_best": evals[i]["h"], "h_best_so_far": np.nan if per_generation else best["h"],
@@ -320,6 +333,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                             "evaluation_s": float(sum(e["seconds"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
             atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
+                                                         "last_admissible": last_admissible,
                                                          "numpy_random": np.random.get_state()}))
             progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
                      + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
@@ -328,10 +342,18 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                      f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)"
                      + (f", {history[-1]['refused']} of {len(ok)} refused unsimulated (design.cmaes.stable_only)" if history[-1]["refused"] else ""))
         if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
-            K_mean = full(np.asarray(es.result.xfavorite) * scale)
-            h_mean = executor.map([task(K_mean)])[0]["h"]
-            best = {"K": K_mean, "h": h_mean, "f": cost(h_mean), "generation": len(history) - 1}
-            progress(f"CMA-ES result, the search's mean after generation {len(history) - 1}: h = {h_mean:.4g} on the "
-                     f"evaluation's patterns")
+            K_mean, what = full(np.asarray(es.result.xfavorite) * scale), "the search's mean"
+            if admissible is not None and not admissible(K_mean):
+                K_mean, what = last_admissible, ("the last generation's best linearly stable candidate (the search's "
+                                                 "mean is not: design.cmaes.stable_only)")
+            if K_mean is not None:
+                h_mean = executor.map([task(K_mean)])[0]["h"]
+                best = {"K": K_mean, "h": h_mean, "f": cost(h_mean), "generation": len(history) - 1}
+                progress(f"CMA-ES result, {what} after generation {len(history) - 1}: h = {h_mean:.4g} on the "
+                         f"evaluation's patterns")
+        if admissible is not None and not admissible(best["K"]):  # the refused seed, and nothing admissible better
+            raise CMAESError("design.cmaes.stable_only: no gain the search scored, the seed included, keeps the designed "
+                             f"gait linearly stable and tolerates any disturbance (checkpoint {checkpoint}); widen the "
+                             "search (design.cmaes.sigma0) or seed it with a stable gain")
     stop = {k: (float(v) if isinstance(v, (int, float)) else str(v)) for k, v in es.stop().items()}
     return {"history": history, "best": best, "stop": stop}

@@ -81,7 +81,8 @@ class Linearization:
 
 
 def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float, input_scale=None) -> Linearization:
-    """x_{n+1} - x* = A (x_n - x*) + B (u_n - u*) + W w_n by central differences (step h and h/2).
+    """x_{n+1} - x* = A (x_n - x*) + B (u_n - u*) + W w_n by central differences (step h and h/2; the h/2 ones are
+    returned, with their largest relative change from the h ones).
 
     The step of input j is h * input_scale[j] (default 1), of disturbance k h times the robot's
     ``disturbance_scale[k]`` (default 1): inputs in N m and rad, or impulses and heights, need

@@ -31,7 +31,7 @@ from .store import Artifact, ArtifactStore, stage_key
 log = logging.getLogger("pipeline")
 
 # Bump a stage's version when its computation or its artifact's layout changes.
-STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "regression": 1, "cmaes": 2, "evaluate": 3, "energy": 1, "convergence": 1, "linear_analysis": 1}
+STAGE_VERSIONS = {"limit_cycle": 2, "linearize": 2, "lqr": 2, "regression": 1, "cmaes": 2, "evaluate": 3, "energy": 2, "convergence": 1, "linear_analysis": 1}
 
 
 @dataclass
@@ -99,8 +99,9 @@ class _Context:
             s = self.study
             t0 = time.perf_counter()
             self._step_map = make_step_map(make_robot(s.robot.name, self.robot_params()), s.engine.name, **s.engine.settings)
-            self.build_seconds = time.perf_counter() - t0
-            log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, self.build_seconds)
+            built = time.perf_counter() - t0
+            self.build_seconds += built  # += : the bouts' step map may have been built first, in the same stage
+            log.info("built %s on the %s engine in %.1f s", s.robot.name, s.engine.name, built)
         return self._step_map
 
 
@@ -510,15 +511,15 @@ def stage_energy(ctx: _Context, lc: Artifact, gains: Artifact, ev: Artifact) -> 
             rows.append(row)
     table = pd.DataFrame(rows)
     work_cols = [c for c in table.columns if c.startswith("work_")]
-    table["work_total_J"] = table[work_cols].sum(axis=1)
+    table["work_total_J"] = table[work_cols].sum(axis=1, min_count=1)  # a bout that walked no step has no work: NaN
     by_level = table.groupby("level").mean(numeric_only=True)
     summary = {"levels": len(magnitudes), "h": h, "unit": dist.unit,
                "total_work_J": by_level["work_total_J"].tolist(), "speed_mps": by_level["speed_mps"].tolist(),
                "survived": table.groupby("level")["survived"].mean().tolist(),
                "no_heel_rise": by_level["no_heel_rise"].tolist(), "magnitudes": by_level["magnitude"].tolist()}
-    log.info("energy: positive work per step %.1f J undisturbed, %.1f J at %.4g %s (h = %.4g); speed %.3f -> %.3f m/s",
-             summary["total_work_J"][0], summary["total_work_J"][-1], magnitudes[-1], dist.unit, h,
-             summary["speed_mps"][0], summary["speed_mps"][-1])
+    log.info("energy: positive work per step %.1f J at %.4g %s, %.1f J at %.4g %s (h = %.4g); speed %.3f -> %.3f m/s",
+             summary["total_work_J"][0], magnitudes[0], dist.unit, summary["total_work_J"][-1], magnitudes[-1],
+             dist.unit, h, summary["speed_mps"][0], summary["speed_mps"][-1])
     return table, summary
 
 

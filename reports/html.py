@@ -182,8 +182,10 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
     head, parts = parts, []
     parts.append("<h2 id='linearization'>Step-to-step linearization</h2>")
     parts.append(f"<p class='note'>x<sub>n+1</sub> - x* = A (x<sub>n</sub> - x*) + B (u<sub>n</sub> - u*) + W w<sub>n</sub>; "
-                 f"central differences with step {lin.summary['fd_step']:g}; halving the step changed [A B W] by "
-                 f"{lin.summary['halving_change']:.2e} (relative).</p>")
+                 f"central differences with step {lin.summary['fd_step'] / 2:g} (linearize.fd_step = "
+                 f"{lin.summary['fd_step']:g}, halved; times each input's and disturbance's scale); the step "
+                 f"{lin.summary['fd_step']:g} gave [A B W] within {lin.summary['halving_change']:.2e} (relative) of "
+                 f"these.</p>")
     for name in ("A", "B", "W"):
         parts.append(f"<h3>{name}</h3>" + _table(_matrix_rows(lin, name), _source(lin)))
     parts.append(_table([{"open-loop |Floquet multipliers|": lin.summary["open_loop_multipliers_abs"]}], _source(lin)))

@@ -83,10 +83,12 @@ def run_results(run) -> dict[str, Any]:
         lc = arts["limit_cycle"].summary
         return {
             "robot": run.study.robot.name, "design": "-", "engine": run.study.engine.name, "disturbance": "-",
-            "h": None, "unit": None, "gains_from": "-", "closed_loop_max_multiplier": lc["max_floquet"],
+            # no once-per-step law ran: the gait's multiplier is the uncontrolled step map's, not a closed loop's
+            "h": None, "unit": None, "gains_from": "-", "closed_loop_max_multiplier": None,
             "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
-            "walker_gait": {k: lc[k] for k in ("gait", "targets", "step_length_m", "step_width_m", "phase_durations_s",
-                                               "positive_work_by_joint_J", "u_star")},
+            "walker_gait": {**{k: lc[k] for k in ("gait", "targets", "step_length_m", "step_width_m", "phase_durations_s",
+                                                  "positive_work_by_joint_J", "u_star")},
+                            "max_floquet_uncontrolled": lc["max_floquet"]},
             "artifacts": {name: art.key for name, art in arts.items()},
         }
     ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
@@ -103,13 +105,16 @@ def run_results(run) -> dict[str, Any]:
             "gains_from": ev["gains_from"], "max_floquet": ev["closed_loop_max_multiplier"],
             "gsn": ev.get("gait_sensitivity_norm"),
             "undisturbed": ev.get("undisturbed"),  # None: an artifact from before it was recorded
+            # CMA-ES's seed (its generation 0), or the gains evaluated when CMA-ES did not run: the LQR gain, or for a
+            # reduced-order law (design=regression_cmaes) the regression's
+            "seed_from": "regression" if "regression" in arts else "lqr",
             "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
             "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
             # on the evaluation's held-out patterns (none if evaluation.holdout_patterns = 0): the final gains, and
-            # the LQR gains CMA-ES started from
+            # the gains CMA-ES started from (LQR's or the regression's: seed_from)
             "held_out": _held_out(ev.get("held_out")),
             "held_out_lqr": _held_out(ev.get("held_out_seed") if "cmaes" in arts else ev.get("held_out")),
         }
@@ -138,17 +143,44 @@ def fall_beyond_tolerance(bouts) -> list[str]:
     return out
 
 
+def checked_jobs(sweep_dir: str | os.PathLike) -> dict[int, list[str]] | None:
+    """The sweep's jobs as its check at the start saw them (``pipeline.callbacks.ValidateSweep``): job number ->
+    overrides; None for a sweep without that record (another sweeper, or one from before it)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.callbacks import CHECKED_DIR
+
+    folder = Path(sweep_dir) / CHECKED_DIR
+    if not folder.is_dir():
+        return None
+    jobs = {}
+    for path in folder.glob("*.yaml"):
+        try:
+            jobs[int(path.stem)] = [str(o) for o in OmegaConf.load(path).overrides]
+        except Exception:  # an unreadable record must not cost the index
+            continue
+    return jobs
+
+
 def read_summaries(sweep_dir: str | os.PathLike) -> list[tuple[Path, dict]]:
-    """Every job summary under ``sweep_dir`` as (run folder, summary), in job order."""
+    """Every job summary under ``sweep_dir`` as (run folder, summary), in job order. In a sweep folder given again
+    to a later sweep, the earlier sweep's summaries of jobs the later one does not have (or has with other
+    overrides) are not its jobs and are left out."""
     found = []
+    current = checked_jobs(sweep_dir)
     for path in Path(sweep_dir).rglob(SUMMARY_NAME):
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError) as err:
             data = {"schema": SUMMARY_SCHEMA, "status": "unreadable", "job": {"num": None, "overrides": []},
                     "error": {"type": type(err).__name__, "message": f"{path}: {err}", "traceback": ""}}
-        if isinstance(data, dict) and data.get("schema") == SUMMARY_SCHEMA:
-            found.append((path.parent, data))
+        if not (isinstance(data, dict) and data.get("schema") == SUMMARY_SCHEMA):
+            continue
+        job = data.get("job") or {}
+        if current is not None and job.get("num") is not None and (
+                current.get(job["num"]) != [str(o) for o in job.get("overrides") or []]):
+            continue
+        found.append((path.parent, data))
 
     def order(item):
         num = (item[1].get("job") or {}).get("num")

@@ -211,14 +211,19 @@ def sweep_tables(jobs: list[dict]) -> str:
         lqr_t = published(w["family"], w["disturbance"], "lqr", w["variant"])
         cma_t = published(w["family"], w["disturbance"], "cmaes", w["variant"])
         cma = w["h"] if w["gains_from"] == "cmaes" else None
+        regression = w.get("seed_from") == "regression"  # a reduced-order law: its seed is the regression, not LQR
+        if regression:
+            lqr_t = None
         rows.append({
             "family": w["family"], "decided at": w.get("section", "-"), "model": w["variant"],
             "disturbance": f"{w['disturbance']} ({unit})",
-            "LQR ours": w["h_lqr"] * scale, "LQR study": "-" if lqr_t is None else lqr_t * scale,
+            "LQR ours": "-" if regression else w["h_lqr"] * scale, "LQR study": "-" if lqr_t is None else lqr_t * scale,
             "LQR ours / study": "-" if not lqr_t else f"{w['h_lqr'] / lqr_t:.2f}",
+            "regression ours": w["h_lqr"] * scale if regression else "-",
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
             "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
-            "LQR held-out": _held_out_cell(w.get("held_out_lqr"), scale),
+            "LQR held-out": "-" if regression else _held_out_cell(w.get("held_out_lqr"), scale),
+            "regression held-out": _held_out_cell(w.get("held_out_lqr"), scale) if regression else "-",
             "CMA-ES held-out": "-" if cma is None else _held_out_cell(w.get("held_out"), scale),
             "CMA-ES generations": w["generations"] or "-",
             "CMA-ES seed": "-" if w.get("cmaes_seed") is None else w["cmaes_seed"],
@@ -233,6 +238,9 @@ def sweep_tables(jobs: list[dict]) -> str:
     if len({r["CMA-ES seed"] for r in rows}) < 2:  # the column tells replicate jobs apart; else it is noise
         for r in rows:
             del r["CMA-ES seed"]
+    if all(r["regression ours"] == "-" for r in rows):  # no reduced-order law among the jobs
+        for r in rows:
+            del r["regression ours"], r["regression held-out"]
     order = {f: i for i, f in enumerate(FAMILIES)}
     rows.sort(key=lambda r: (r["model"], r["disturbance"], order.get(r["family"], 99)))
 
@@ -260,7 +268,8 @@ def sweep_tables(jobs: list[dict]) -> str:
             + _figure(fig, "Tolerance per family, ours beside the study's (like its Fig. 6); a missing bar: no figure.")
             + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the "
               f"{LEG_M} m leg, hip to sole (the range of the patch heights). LQR ours: the LQR gain's tolerance on the same "
-              "random pattern (CMA-ES generation 0 when CMA-ES ran). Decided at: the Poincare section the inputs are "
+              "random pattern (CMA-ES generation 0 when CMA-ES ran); for a reduced-order law the seed is the regression's "
+              "gain instead, in the regression columns. Decided at: the Poincare section the inputs are "
               "decided at (strike: just before the heel strike's impact; split: each input at its own time); the study decides push-off and ankle roll just "
               "after heel strike, the others at mid-stance. Fall just beyond ours: how the bout at the smallest magnitude "
               "found to fail ended, per pattern (of the gains evaluated: CMA-ES's when it ran), and at which step; 'swing "
@@ -281,9 +290,10 @@ REPLICATE_OVERRIDES = ("controller=", "design.cmaes.seed=")  # jobs differing in
 def _figures(w: dict) -> dict[tuple[str, str], float]:
     """One walker job's tolerances by (gains, scored on): LQR and CMA-ES, on the design's own pattern(s) and on
     the held-out patterns (their mean), where the job has them."""
-    out = {("LQR", "the design's pattern"): w["h_lqr"]}
+    seed = "regression" if w.get("seed_from") == "regression" else "LQR"  # a reduced-order law's seed: the regression
+    out = {(seed, "the design's pattern"): w["h_lqr"]}
     if w.get("held_out_lqr"):
-        out["LQR", "held-out patterns"] = w["held_out_lqr"]["mean"]
+        out[seed, "held-out patterns"] = w["held_out_lqr"]["mean"]
     if w["gains_from"] == "cmaes":
         out["CMA-ES", "the design's pattern"] = w["h"]
         if w.get("held_out"):
@@ -373,14 +383,15 @@ def finding_checks(jobs: list[dict]) -> str:
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
                                  if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
-                (lqr, lv), (cma, cv) = value(family, ("LQR", scored)), value(family, ("CMA-ES", scored))
+                seed = "LQR" if value(family, ("LQR", scored))[0] is not None else "regression"
+                (lqr, lv), (cma, cv) = value(family, (seed, scored)), value(family, ("CMA-ES", scored))
                 if lqr is None or cma is None:
                     continue
-                t_l, t_c = study(family, "LQR"), study(family, "CMA-ES")
-                checks.append({"model": model, "disturbance": dist, "setting": own, "gains": "CMA-ES / LQR", "scored on": scored,
+                t_l, t_c = (study(family, "LQR"), study(family, "CMA-ES")) if seed == "LQR" else (None, None)
+                checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
                                "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": "yes" if cma > lqr else "no", "runs": runs(LQR=lv, **{"CMA-ES": cv})})
+                               "holds?": "yes" if cma > lqr else "no", "runs": runs(**{seed: lv, "CMA-ES": cv})})
     if not checks:
         return ""
     return ("<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>" + _table(checks)
@@ -431,7 +442,7 @@ def _energy_section(art, table, figure, source, s) -> str:
     t = art.table
     g = t.groupby("level").mean(numeric_only=True)
     hip = g["work_hip_J"]
-    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1)
+    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1, min_count=1)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.2))
     a1.plot(g["magnitude"], g["work_total_J"], "o-", label="total")
     a1.plot(g["magnitude"], hip, "s--", label="hip")

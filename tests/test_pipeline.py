@@ -202,6 +202,78 @@ def test_cmaes_stable_only_refuses_gains_that_destabilize_the_gait_unsimulated(c
     assert stage_configs(s2)["cmaes"]["cmaes"]["stable_only"] is True
 
 
+class _ScoredExecutor:
+    """A stand-in for the workers: the seed (every gain 1) tolerates 1.0, a gain with first entry above 1.5 tolerates
+    0.7, any other 0.5; it records every gain it was asked to simulate."""
+
+    def __init__(self):
+        self.simulated = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def map(self, tasks):
+        out = []
+        for t in tasks:
+            K = np.asarray(t[0] if isinstance(t, tuple) else t)
+            self.simulated.append(K.copy())
+            h = 1.0 if np.allclose(K, 1.0) else 0.7 if K[0] > 1.5 else 0.5
+            out.append({"h": h, "steps": 1, "seconds": 0.0})
+        return out
+
+
+@pytest.mark.parametrize("patterns", ["fixed", "per_generation"])
+def test_cmaes_stable_only_holds_for_the_seed_and_the_result(tmp_path, monkeypatch, patterns):
+    """design.cmaes.stable_only refuses the seed too (a regression seed need not be stable): it is never simulated
+    and cannot be the result, though it scores best; under per-generation draws a refused search mean gives way to
+    the last generation's best admissible candidate; when nothing admissible is found the run says so."""
+    from types import SimpleNamespace
+
+    ex = _ScoredExecutor()
+    monkeypatch.setattr(design_module, "make_executor", lambda *a, **k: ex)
+    cfg = SimpleNamespace(population=6, sigma0=0.5, scale=None, scale_floor="mean", max_generations=4, seed=1,
+                          tolfun=0.0, tolflatfitness=10, tolfunhist=0.0, patterns=patterns, stable_only=True)
+    spec = SimpleNamespace(evaluation={"patterns": 1})
+
+    def run(name, admissible):
+        ex.simulated.clear()
+        return design_module.run_cmaes(spec, np.ones((1, 2)), cfg, tmp_path / name, None, lambda m: None,
+                                       admissible=admissible)
+
+    r = run("a.pkl", lambda K: not np.allclose(K, 1.0))  # the seed is "unstable"
+    assert not any(np.allclose(K, 1.0) for K in ex.simulated)
+    assert not np.allclose(r["best"]["K"], 1.0) and r["best"]["h"] in (0.5, 0.7)
+    assert r["history"][0]["refused"] == 1 and r["history"][0]["evaluations"] == 0
+    if patterns == "per_generation":
+        # refuse that run's result too, the search's mean (never a candidate, so the search itself runs the same)
+        mean = r["best"]["K"]
+        r2 = run("b.pkl", lambda K: not (np.allclose(K, 1.0) or np.allclose(K, mean)))
+        last = ex.simulated[-1 - cfg.population:-1]  # the last generation's candidates, then the result's rescoring
+        assert np.array_equal(ex.simulated[-1], r2["best"]["K"]) and not np.allclose(r2["best"]["K"], mean)
+        assert any(np.array_equal(K, r2["best"]["K"]) for K in last)
+        assert r2["best"]["K"][0] > 1.5 or all(K[0] <= 1.5 for K in last)  # the best of them (0.7 over 0.5)
+    # nothing admissible at all: an error naming the option, not an unstable gain
+    with pytest.raises(design_module.CMAESError, match="design.cmaes.stable_only: no gain"):
+        run("c.pkl", lambda K: False)
+
+
+def test_engine_build_time_is_counted_whichever_step_map_is_built_first(tmp_path, monkeypatch):
+    """A stage's wall time leaves out building the engine (ctx.build_seconds): with the bouts' own engine settings,
+    building the bouts' step map first and then the study's must count both builds, not only the last."""
+    import time as time_module
+
+    from pipeline import stages
+
+    monkeypatch.setattr(stages, "make_step_map", lambda *a, **k: time_module.sleep(0.2) or object())
+    ctx = stages._Context(study(["+evaluation.engine_settings.compiled.tolerance=1e-8"], tmp_path))
+    ctx.eval_step_map
+    ctx.step_map
+    assert ctx.build_seconds >= 0.4
+
+
 def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     s = study(["design=cmaes", "design.cmaes.max_generations=3"], tmp_path / "a")
     full = run_study(s, ArtifactStore(tmp_path / "a")).artifacts["cmaes"].table

@@ -236,6 +236,26 @@ def test_index_escapes_text_and_shows_unfinished_jobs(tmp_path):
     assert "(multirun.yaml not found)" in text and "2 job(s): 1 failed, 1 running" in text
 
 
+def test_a_sweep_folder_given_again_indexes_the_later_sweep_only(tmp_path):
+    """A later sweep into the same folder (hydra.sweep.dir given again) lists its own jobs, not the earlier sweep's
+    summaries its jobs have not yet replaced, nor those of job numbers it does not have. No simulation: the
+    summaries and the check's record written by hand."""
+    from omegaconf import OmegaConf
+
+    for num, seed in enumerate((0, 1)):  # the earlier sweep: two completed jobs
+        write_summary(tmp_path / str(num), {"status": "completed", "job": {"num": num, "overrides": [f"evaluation.seed={seed}"]},
+                                            "results": None, "error": None, "report": None})
+    assert [s["job"]["num"] for _, s in read_summaries(tmp_path)] == [0, 1]  # no record of the check: all listed
+    checked = tmp_path / ".legsim" / "jobs"
+    checked.mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"overrides": ["evaluation.seed=5"], "config": {}}), checked / "0.yaml")
+    assert read_summaries(tmp_path) == []  # the later sweep's job 0 has not started: neither old job is its
+    write_summary(tmp_path / "0", {"status": "running", "job": {"num": 0, "overrides": ["evaluation.seed=5"]},
+                                   "results": None, "error": None, "report": None})
+    assert [(s["job"]["num"], s["job"]["overrides"]) for _, s in read_summaries(tmp_path)] == [(0, ["evaluation.seed=5"])]
+    assert "1 job(s): 1 running" in write_index(tmp_path).read_text()
+
+
 def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     """No simulation: three gait jobs by hand (this session's figures, rounded). The ratios come from the rows,
     S_4cm's 10x is judged per terrain type, the flat-ground ranking from the efficiency table; a sweep that holds
@@ -294,6 +314,20 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     assert sw["CMA-ES held-out"] == sw["LQR held-out"] == "-"
     # foot placement's gain walks a period-2 gait undisturbed; step width's artifact predates the check
     assert fp["undisturbed"] == "leaves the gait (period-2)" and sw["undisturbed"] == "-"
+    assert "regression ours" not in head  # no reduced-order law among these jobs
+    # a reduced-order law (design=regression_cmaes): CMA-ES's seed is the regression's gain, not LQR's, in the
+    # table and in the findings
+    reduced = job("pushoff_reduced", True)
+    reduced["walker_control"]["seed_from"] = "regression"
+    page = sweep_tables([job("foot_placement", True), reduced])
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    head = rows[0]
+    fp, red = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "pushoff_reduced"))
+    assert red["LQR ours"] == red["LQR held-out"] == "-" and red["regression held-out"] == "1.86 ± 0.18 (20)"
+    assert red["regression ours"] == fp["LQR ours"] != "-" and fp["regression ours"] == "-"
+    checks = [[text(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    assert any("CMA-ES / regression" in r and "pushoff_reduced" in r for r in checks)
+    assert not any("CMA-ES / LQR" in r and "pushoff_reduced" in r for r in checks)
 
 
 def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds():

@@ -828,6 +828,8 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     walked = energy[energy["level"] < 3]
     assert (walked["work_total_J"] > 0).all() and walked["survived"].all() and not energy["survived"].iloc[3]
     assert a["energy"].summary["survived"] == [1.0, 1.0, 1.0, 0.0]
+    fell = energy.iloc[3]  # 0.5 m: a bout with no step has no work per step (NaN), not 0 J
+    assert int(fell["steps"]) == 0 and np.isnan(fell["work_total_J"]) and np.isnan(a["energy"].summary["total_work_J"][3])
     # The report names searched gains that do nothing: the full-state push-off law's on the abduction angles, which
     # neither push-off nor the disturbance moves; the reduced law searches its sensor's gain only.
     from reports.html import _inert_note
