@@ -229,7 +229,10 @@ def seeded_terrains(kind: str, n_terrains: int, seed: int, **kwargs: Any) -> lis
 
     Terrain ``i`` draws from ``np.random.default_rng(np.random.SeedSequence(seed).spawn(n)[i])``,
     so it is the same whatever ``n_terrains`` is. ``kwargs`` are those of :func:`step_terrain`
-    or :func:`sloped_terrain` without ``rng``.
+    or :func:`sloped_terrain` without ``rng``. The stream does not depend on ``kind``: step terrain ``i``
+    and sloped terrain ``i`` of a seed share their draws (the sloped one's height changes are the step one's
+    changes 1, 3, 5, ..., counting from 0), so the two kinds' results are paired, not independent; every stored figure was
+    drawn so (a kind-dependent stream would change the terrains, and the ``terrain_evaluation`` version).
     """
     makers = {"step": step_terrain, "sloped": sloped_terrain}
     if kind not in makers:

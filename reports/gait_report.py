@@ -232,8 +232,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                          "phase range theta_min, theta_max (rad)": g["u"][-2:],
                          "solver": g["solver"]}], source(gd)))
     parts.append("<h3>Constraints at the solution</h3>")
-    parts.append("<p class='note'>Path constraints are imposed at tau = 0 and at the midpoints of equal phase cells "
-                 "(design.gait.constraint_points); the peak motor torque above is over every trace sample, so it can "
+    parts.append("<p class='note'>Path constraints are imposed at the midpoints of equal phase cells "
+                 "(design.gait.constraint_points; not at tau = 0 or 1, pipeline/gait_design.py); the peak motor torque above is over every trace sample, so it can "
                  "exceed the limit between grid points.</p>")
     parts.append(table(gd.table.to_dict("records"), source(gd)))
     beta = g["u"][:-2]  # u = [beta, theta_min, theta_max]
@@ -260,31 +260,34 @@ def sweep_tables(jobs: list[dict]) -> str:
     from .html import _table
 
     rows, eff, gaits = [], {}, []
-    for res in jobs:
-        g = res.get("gait")
-        if not g:
-            continue
-        name = gait_name(g)
-        gaits.append(name)
+    named = [(res, gait_name(res["gait"])) for res in jobs if res.get("gait")]
+    for res, name in named:
+        g = res["gait"]
+        # jobs of the same gait (a sweep over friction or the law, say) are told apart by the overrides they differ in
+        same = [set(r.get("job_overrides") or []) for r, n in named if n == name]
+        own = [o for o in res.get("job_overrides") or [] if not all(o in other for other in same)]
+        label = name if len(same) == 1 else f"{name} ({' '.join(own) or 'same overrides'})"
+        gaits.append(label)
         for kind, st in g["statistics"].items():
             theirs = STUDY_STEPS.get((kind, name))
-            row = {"terrain": kind, "gait": name, "design": res["design"]}
+            row = {"terrain": kind, "gait": label, "design": res["design"]}
             for i, k in enumerate(STAT_KEYS):
                 row[f"{k} (ours)"] = st[k]
                 row[f"{k} (study)"] = theirs[i] if theirs else "-"
             row["trials"] = st["trials"]
             rows.append(row)
         for e in g["efficiency"]:
-            eff.setdefault(round(e["step_change_m"], 3), {})[name] = e["J0_J_per_m"] if e["stable"] else None
+            eff.setdefault(round(e["step_change_m"], 3), {})[label] = e["J0_J_per_m"] if e["stable"] else None
     if not rows:
         return ""
     erows = []
+    study_name = {label: name for label, (_, name) in zip(gaits, named)}
     for change, ours in eff.items():
         row = {"step change (m)": change}
-        for name in gaits:
-            o, t = ours.get(name, "-"), STUDY_EFFICIENCY.get(change, {}).get(name, "-")
-            row[f"{name} (ours)"] = "unstable" if o is None else o
-            row[f"{name} (study)"] = "unstable" if t is None else t
+        for label in gaits:
+            o, t = ours.get(label, "-"), STUDY_EFFICIENCY.get(change, {}).get(study_name[label], "-")
+            row[f"{label} (ours)"] = "unstable" if o is None else o
+            row[f"{label} (study)"] = "unstable" if t is None else t
         erows.append(row)
     return ("<h2>Gait study: steps before falling</h2>" + _table(rows)
             + "<h2>Gait study: periodic efficiency J0 (J/m)</h2>" + _table(erows)
@@ -306,7 +309,8 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
 
     checks = []
     for kind in dict.fromkeys(r["terrain"] for r in rows):
-        if not all((kind, n) in mean for n in names):
+        # a replayed course has no study figures to compare with
+        if not all((kind, n) in mean and (kind, n) in STUDY_STEPS for n in names):
             continue
         for a, b in (("S_4cm", "Nominal"), ("S_4cm", "NS_4cm"), ("NS_4cm", "Nominal")):
             theirs = STUDY_STEPS[kind, a][0] / STUDY_STEPS[kind, b][0]

@@ -22,7 +22,7 @@ def _shade(ax, t, phase):
             start = i
 
 
-def _trace_figures(tr, art, figure, source) -> str:
+def _trace_figures(tr, art, figure, source, start: str = "mid-stance") -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,15 +49,15 @@ def _trace_figures(tr, art, figure, source) -> str:
     ax[2].plot(t, tr["heel_fz"], label="stance heel (foot flat)")
     ax[2].plot(t, tr["trailing_toe_fz"], label="trailing toe (double support)")
     ax[2].set_ylabel("force (N)")
-    ax[2].set_xlabel("time from mid-stance (s)")
+    ax[2].set_xlabel(f"time from {start} (s)")
     ax[2].legend(fontsize=7)
     fig.tight_layout()
-    return figure(fig, "One step of the gait, mid-stance to mid-stance (the strike swaps the legs: angles are those of "
+    return figure(fig, f"One step of the gait, {start} to {start} (the strike swaps the legs: angles are those of "
                        "the leg in each role), shaded by phase. Torques are the low-level laws' (spec section 2); forces "
                        f"come from the constrained dynamics. Source: {source(art)}")
 
 
-def _timeline(tr, art, figure, source) -> str:
+def _timeline(tr, art, figure, source, start: str = "mid-stance") -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,7 +74,7 @@ def _timeline(tr, art, figure, source) -> str:
             ax.text(0.5 * (t[start] + end), 0, name, ha="center", va="center", fontsize=8)
             start = i
     ax.set_yticks([])
-    ax.set_xlabel("time from mid-stance (s)")
+    ax.set_xlabel(f"time from {start} (s)")
     fig.tight_layout()
     return figure(fig, f"Phase timeline of one step. Source: {source(art)}")
 
@@ -133,8 +133,10 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
                  "differs from the study's positive push-off offset.</p>")
     tr = gt.table
     parts.append("<h2 id='trace'>One step</h2>")
-    parts.append(_timeline(tr, gt, figure, source))
-    parts.append(_trace_figures(tr, gt, figure, source))
+    # the traced step runs from the controller's section: the strike's (just after the impact) or mid-stance
+    start = "heel strike" if L.get("section") == "strike" else "mid-stance"
+    parts.append(_timeline(tr, gt, figure, source, start))
+    parts.append(_trace_figures(tr, gt, figure, source, start))
     if controller:
         parts += controller[1]
         if "energy" in arts:
@@ -150,14 +152,14 @@ def _study_comparison(run, table) -> str:
     """Our tolerance beside the study's for this run's family, disturbance, design and model variant."""
     from dataclasses import asdict
 
-    from .walker_study import FLOQUET_GSN_LQR, published, variant
+    from .walker_study import FLOQUET_GSN_LQR, REDUCED_RMS_ERROR, published, variant
 
     s, arts = run.study, run.artifacts
     e = arts["evaluate"].summary
     which = variant(asdict(s.robot_params))
     design = "lqr" if e["gains_from"] == "lqr" else "cmaes"
     theirs = published(s.controller.name, s.disturbance.name, design, which)
-    scale, unit = (100.0 / LEG_M, "% leg length") if s.disturbance.name == "ground_height" else (1.0, "N s")
+    scale, unit = (100.0 / LEG_M, "% leg length") if e["unit"] == "m" else (1.0, e["unit"])  # heights and steps down in % leg
     row = {"family": s.controller.name, "model": which, "disturbance": s.disturbance.name, "gains": design,
            f"ours ({unit})": e["h_mean"] * scale, f"study ({unit})": "-" if theirs is None else theirs * scale,
            "ours / study": "-" if not theirs else f"{e['h_mean'] / theirs:.2f}",
@@ -166,13 +168,19 @@ def _study_comparison(run, table) -> str:
            "gait sensitivity norm ours": e.get("gait_sensitivity_norm", float("nan"))}
     if design == "lqr" and which == "normal" and s.controller.name in FLOQUET_GSN_LQR:
         row["max |Floquet| study (LQR)"], row["gait sensitivity norm study (LQR)"] = FLOQUET_GSN_LQR[s.controller.name]
+    if "regression" in arts:  # the reduced-order law: its regression's error beside the study's
+        row["regression RMS error ours"] = f"{100 * arts['regression'].summary['rms_error_relative']:.1f} %"
+        row["regression RMS error study"] = f"about {100 * REDUCED_RMS_ERROR:.1f} %"
+        row["sensors"] = ", ".join(arts["regression"].summary["sensors"])
     where = {"strike": "at heel strike (the state just before the impact)", "midstance": "at mid-stance",
              "split": "each at its own time (push-off and the roll law at heel strike, the others at mid-stance)"
              }[s.controller.section]
     note = ("<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7; ground height in % of the "
             f"{LEG_M} m leg (hip to sole). This run decides its inputs {where} (the study: push-off and ankle roll just "
             "after heel strike, the others at mid-stance); the model's unstated parameters are ours "
-            "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case.</p>")
+            "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case. The study's reduced-order "
+            "push-off is its one-gain law on the eversion rate at heel strike (our default sensor); with other sensors "
+            "ours is a different law.</p>")
     return "<h2 id='study'>Beside the study</h2>" + table([row], f"evaluate artifact {arts['evaluate'].key}") + note
 
 
@@ -207,7 +215,7 @@ def sweep_tables(jobs: list[dict]) -> str:
         w = res.get("walker_control")
         if not w:
             continue
-        scale, unit = (100.0 / LEG_M, "% leg") if w["disturbance"] == "ground_height" else (1.0, "N s")
+        scale, unit = (100.0 / LEG_M, "% leg") if w["unit"] == "m" else (1.0, w["unit"])  # heights and steps down in % leg
         lqr_t = published(w["family"], w["disturbance"], "lqr", w["variant"])
         cma_t = published(w["family"], w["disturbance"], "cmaes", w["variant"])
         cma = w["h"] if w["gains_from"] == "cmaes" else None
@@ -337,7 +345,7 @@ def finding_checks(jobs: list[dict]) -> str:
     for (model, dist, own), families in sorted(groups.items()):
         # the model and disturbance columns say these already
         own = " ".join(o for o in own if not o.startswith(("disturbance=", "robot.params.gait="))) or "-"
-        scale = 100.0 / LEG_M if dist == "ground_height" else 1.0
+        scale = 100.0 / LEG_M if next(iter(families.values()))[0]["unit"] == "m" else 1.0
         per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
         figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
                                ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
@@ -459,7 +467,7 @@ def _energy_section(art, table, figure, source, s) -> str:
     b2.set_ylabel("steps without heel rise (%)", color="tab:purple")
     a2.grid(alpha=0.3)
     rows = [{"magnitude": r.magnitude, "positive work per step (J)": r.work_total_J, "hip (J)": h, "ankles (J)": a,
-             "speed (m/s)": r.speed_mps, "steps without heel rise": r.no_heel_rise, "steps survived (mean)": r.steps,
+             "speed (m/s)": r.speed_mps, "steps without heel rise (%)": 100 * r.no_heel_rise, "steps survived (mean)": r.steps,
              "bouts that walked every step": f"{float(r.survived):.0%}"}
             for (_, r), h, a in zip(g.iterrows(), hip, ankle)]
     return ("<h2 id='energy'>Energy against the disturbance</h2>"

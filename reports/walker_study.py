@@ -14,7 +14,10 @@ def percent_of_leg(h_m: float) -> float:
 # maximum tolerable random ground-height disturbance, % leg length (of LEG_M)
 GROUND_HEIGHT = {  # variant -> family -> (LQR, CMA-ES)
     "normal": {"step_width": (0.96, 1.10), "foot_placement": (1.50, 1.50), "ankle_roll": (0.12, 0.78),
-               "pushoff": (2.94, 7.80), "all_inputs": (3.21, 7.98)},
+               "pushoff": (2.94, 7.80), "all_inputs": (3.21, 7.98),
+               # the reduced-order push-off, the study's one-gain law on the eversion rate: after CMA-ES only (its
+               # regression's figure is not given; its RMS error about 19.5 %, REDUCED_RMS_ERROR)
+               "pushoff_reduced": (None, 1.8)},
     "spring_hip": {"step_width": (0.04, 0.13), "foot_placement": (0.04, 0.13), "ankle_roll": (0.17, 0.28),
                    "pushoff": (0.41, 0.66), "all_inputs": (0.44, 0.81)},
     "wide": {"pushoff": (4.3, None)},
@@ -27,6 +30,7 @@ FLOQUET_GSN_LQR = {"step_width": (0.513, 0.093), "foot_placement": (0.381, 0.073
 # positive work per step (J) with push-off control (LQR) under random ground height of 2.9 % of the leg, by model (spec
 # section 7: "at 2.9 % disturbance they used 188.8 and 182.8 J per step", after "wider steps: 4.3 % vs 2.9 % at 0.15 m";
 # we read the two in that sentence's order, wide steps first)
+REDUCED_RMS_ERROR = 0.195  # the reduced-order law's regression on the full-state push-off law, RMS error / command
 PUSHOFF_WORK_AT = {"percent": 2.9, "normal": 182.8, "wide": 188.8}
 FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs")
 
@@ -43,7 +47,7 @@ def variant(robot_params) -> str:
 def published(family: str, disturbance: str, design: str, which: str) -> float | None:
     """The study's tolerance for this family, disturbance, design (lqr / cmaes) and variant, in our units
     (m of ground height, N s of impulse), or None where it gives none."""
-    table = GROUND_HEIGHT if disturbance == "ground_height" else LATERAL_IMPULSE
+    table = {"ground_height": GROUND_HEIGHT, "lateral_impulse": LATERAL_IMPULSE}.get(disturbance, {})  # probes: none
     pair = table.get(which, {}).get(family)
     if pair is None:
         return None

@@ -287,6 +287,21 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     page = sweep_tables([job("none", 0.0, 3.1, 28.4), *jobs[1:]])
     assert check_row(page, "step", "mean steps, S_4cm / Nominal")[::2] == ["-", "- (Nominal took no step)"]
     assert "finding, checked" not in sweep_tables([*jobs, job("none", 2.0, 2.0, 30.0)])
+    # two Nominal jobs (a sweep over friction) keep a column each in the efficiency table, named by the override
+    # they differ in, both beside the study's Nominal
+    a, b = job("none", 2.8, 3.1, 28.4), job("none", 2.0, 2.0, 99.0)
+    a["job_overrides"] = ["+experiment=planar_biped_gaits", "robot.params.ground_friction=0"]
+    b["job_overrides"] = ["+experiment=planar_biped_gaits", "robot.params.ground_friction=0.8"]
+    page = sweep_tables([a, b])
+    eff = page.split("periodic efficiency")[1]
+    assert "Nominal (robot.params.ground_friction=0) (ours)" in eff and "Nominal (robot.params.ground_friction=0.8) (ours)" in eff
+    assert ">28.4<" in eff and ">99<" in eff
+    # a replayed lab course has no study figures: the check leaves it out instead of failing on it
+    replayed = [dict(j, gait={**j["gait"], "statistics": {**j["gait"]["statistics"],
+                                                          "replay": j["gait"]["statistics"]["step"]}}) for j in jobs]
+    page = sweep_tables(replayed)
+    assert check_row(page, "step", "mean steps, S_4cm / Nominal")[2] == "yes (at least 10x)"
+    assert "replay" not in page.split("finding, checked")[1] and "replay" in page.split("finding, checked")[0]
 
 
 def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():

@@ -837,6 +837,24 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     full_state = validate(compose(["robot=walker3d", "controller=pushoff", "design=cmaes"]))
     assert "stance_abduction, swing_abduction" in _inert_note(a["linearize"], full_state)
     assert _inert_note(a["linearize"], study) == ""
+    # Beside the study: a probe (one step down, in m: % of the leg) has no published figure, not the lateral
+    # impulse's N s; the regression's error stands beside the study's 19.5 %; the study's reduced law under random
+    # ground height is its 1.8 % after CMA-ES
+    import html
+    import re
+
+    from reports.html import _table
+    from reports.walker_report import _study_comparison
+    from reports.walker_study import LEG_M, published
+
+    page = _study_comparison(run, _table)
+    cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", page, re.S)]
+    row = dict(zip(cells[:len(cells) // 2], cells[len(cells) // 2:]))
+    assert row["study (% leg length)"] == "-" and row["ours (% leg length)"] == f"{ev['h_mean'] * 100 / LEG_M:.6g}"
+    assert row["regression RMS error ours"] == f"{100 * a['regression'].summary['rms_error_relative']:.1f} %"
+    assert row["regression RMS error study"] == "about 19.5 %" and row["sensors"] == "ankle_roll_rate"
+    assert published("pushoff", "step_down", "cmaes", "normal") is None
+    assert published("pushoff_reduced", "ground_height", "cmaes", "normal") == pytest.approx(0.018 * LEG_M)
 
 
 def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_the_gait(tmp_path):
