@@ -165,9 +165,31 @@ def test_every_experiment_preset_validates(experiment):
         check_overrides([f"+experiment={experiment}x"])
 
 
-def test_every_yaml_is_listed_in_the_conf_tree():
-    groups = sorted(p.name for p in CONF.iterdir() if p.is_dir())
-    assert {"robot", "controller", "disturbance", "design", "evaluation", "engine"} <= set(groups)
+CHECKED_GROUPS = ("robot", "controller", "disturbance", "design", "evaluation", "engine", "executor", "experiment")
+
+
+def test_every_yaml_in_conf_is_one_a_test_composes():
+    """Every YAML under conf/ is the root config, an option of a group the tests above validate one by one, or a
+    launcher, and every launcher composes into Hydra's config with its plugin's target (none is a stray file no
+    test reads)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    from pipeline.schema import group_options
+
+    stray = [str(p.relative_to(CONF)) for p in CONF.rglob("*.yaml")
+             if p.relative_to(CONF).as_posix() != "config.yaml"
+             and p.parent.relative_to(CONF).as_posix() not in (*CHECKED_GROUPS, "hydra/launcher")]
+    assert not stray, f"YAML files no test composes: {stray}"
+    launchers = group_options("hydra/launcher")
+    assert set(launchers) == {"parallel", "local_cluster", "slurm"}
+    targets = {}
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        for name in launchers:
+            cfg = hydra_compose("config", overrides=[f"hydra/launcher={name}"], return_hydra_config=True)
+            targets[name] = cfg.hydra.launcher._target_
+    assert targets["parallel"].endswith("JoblibLauncher") and targets["parallel"].startswith("hydra_plugins.")
+    assert targets["local_cluster"].endswith("LocalLauncher") and targets["slurm"].endswith("SlurmLauncher")
 
 
 @pytest.mark.parametrize("overrides, message", [

@@ -1,6 +1,7 @@
 """The planar biped's virtual constraints: the Bezier reset, the orbit, the leg swap."""
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -18,6 +19,19 @@ MODEL = PlantModel(ROBOT)
 ROBOT_DESIGNED = make_robot("planar_biped", vars(replace(ROBOT.params, phase_start="designed")))
 
 
+def _basis(M, s):
+    """The Bernstein basis of degree M at s, from its definition (not the kernel's ``bernstein``, which the reset
+    itself uses: outputs built from it would vanish whatever it computed)."""
+    return np.array([math.comb(M, k) * s ** k * (1.0 - s) ** (M - k) for k in range(M + 1)])
+
+
+def _basis_rate(M, s):
+    """d/ds of ``_basis``, differentiated term by term."""
+    return np.array([math.comb(M, k) * ((k * s ** (k - 1) * (1.0 - s) ** (M - k) if k else 0.0)
+                                        - ((M - k) * s ** k * (1.0 - s) ** (M - k - 1) if k < M else 0.0))
+                     for k in range(M + 1)])
+
+
 def outputs(x, p):
     """(y, ydot) of the virtual constraints at state x with parameters p (after step_start)."""
     q, v = x[:5], x[5:]
@@ -26,11 +40,22 @@ def outputs(x, p):
     th_min, th_max = p[I_U + N_OUT * (M - 1):I_U + N_OUT * (M - 1) + 2]
     dth = th_max - th_min
     s = (PHASE @ q - th_min) / dth
-    b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
-    bernstein(M, s, b0, b1, b2)
+    b0, b1 = _basis(M, s), _basis_rate(M, s)
     alpha = np.column_stack([p[I_ALPHA0:I_ALPHA0 + N_OUT], p[I_ALPHA1:I_ALPHA1 + N_OUT],
                              np.asarray(p[I_U:I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
     return H0 @ q - alpha @ b0, H0 @ v - (alpha @ b1) * (PHASE @ v) / dth
+
+
+def test_the_kernel_bernstein_basis_is_the_definitions():
+    M = ROBOT.params.bezier_degree
+    for s in (0.0, 0.3, 1.0, -0.1):
+        b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
+        bernstein(M, s, b0, b1, b2)
+        e = 1e-5
+        np.testing.assert_allclose(b0, _basis(M, s), atol=1e-14)
+        np.testing.assert_allclose(b1, _basis_rate(M, s), atol=1e-12)
+        np.testing.assert_allclose(b1, (_basis(M, s + e) - _basis(M, s - e)) / (2 * e), atol=1e-8)
+        np.testing.assert_allclose(b2, (_basis_rate(M, s + e) - _basis_rate(M, s - e)) / (2 * e), atol=1e-6)
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +147,7 @@ def test_the_designed_gait_is_a_stable_periodic_orbit(step_map):
     assert 0.7 < fp.info.speed < 1.0 and 0.4 < fp.info.step_length < 0.5
     A = jacobian(lambda z: step_map.step(z, U_GAIT, np.zeros(1))[0], fp.x, 1e-6)
     assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
-    # knees bent, torque within the 125 N m joint limit (the law clips at it)
+    # knees bent (the torque's limit is the law's clip: checked on the traced step below)
     assert -fp.x[1] > 0.384 and fp.x[4] > 0.384
 
 
@@ -168,3 +193,4 @@ def test_trace_follows_the_step_and_its_ground_reaction_obeys_newton():
     np.testing.assert_allclose(tr.grf[1:-2], expected, rtol=0, atol=2e-3 * mass * ROBOT.params.gravity)
     # the torques are the law's: within the joint limit, and nonzero
     assert np.all(np.abs(tr.torque) <= ROBOT.params.motor_torque_limit * ROBOT.params.gear_ratio + 1e-9)
+    assert np.abs(tr.torque).max() > 1.0

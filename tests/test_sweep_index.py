@@ -150,6 +150,9 @@ def test_a_failed_job_is_listed_with_its_error(sweep):
     assert "Traceback (most recent call last):" in bad["report / error"] and "limit_cycle.py" in bad["report / error"]
     assert bad["_links"] == ["0/__main__.log"] and (sweep_dir / bad["_links"][0]).is_file()
     assert good["status"] == "completed" and good["_links"][0] == "1/report.html"
+    # the good job is the first sweep's LQR job (max_iterations=20 is the default): read from the store, not recomputed
+    log = (sweep_dir / "1" / "__main__.log").read_text()
+    assert "computed artifact" not in log and log.count("cached artifact") == 4  # limit_cycle, linearize, lqr, evaluate
     s = json.loads((sweep_dir / "0" / "summary.json").read_text())
     assert s["status"] == "failed" and s["error"]["type"] == "LimitCycleError" and "Traceback" in s["error"]["traceback"]
     assert s["results"] is None and s["report"] is None

@@ -324,8 +324,12 @@ def test_slow_gait_and_wide_steps(walker):
         sm.robot = robot  # same model (the targets differ only)
         try:
             x, u, info, r, n, _ = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
+            # a gait: the whole section state comes back after a step (the targets above hold by the search's own
+            # residual), stance abduction included (not one of the search's unknowns)
+            x_next, again = sm.step(x, u, sm.zero_disturbance())
         finally:
             sm.robot = sm_robot
+        assert again.ok and np.max(np.abs(x_next - x)) < 1e-8
         v, L, W = robot.targets
         assert info.speed == pytest.approx(v, rel=1e-6) and info.step_length == pytest.approx(L, rel=1e-6)
         assert info.step_width == pytest.approx(width, rel=1e-6)
@@ -818,7 +822,7 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     assert np.count_nonzero(K_reg) == 1 and K_reg[0, states.index("ankle_roll_rate")] != 0.0
     assert 0.0 < a["regression"].summary["rms_error_relative"] < 1.0 and a["regression"].summary["samples"] >= 20
     K = np.asarray(a["cmaes"].summary["K"])
-    assert np.count_nonzero(K) <= 1 and all(K[0, i] == 0.0 for i in range(6) if states[i] != "ankle_roll_rate")
+    assert np.flatnonzero(K[0]).tolist() == [states.index("ankle_roll_rate")] and K.shape[0] == 1
     ev = a["evaluate"].summary
     assert ev["unit"] == "m" and ev["h_mean"] > 0.0 and np.isfinite(ev["gait_sensitivity_norm"])
     energy = a["energy"].table
@@ -979,6 +983,21 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
                                     for d in ("ground_height", "lateral_impulse")}
     assert all(0.0 <= v <= 1.0 + 1e-12 for v in la["alignment"].values())
     assert 1.0 <= la["controllability_condition"] < np.inf
+    # the figures from the stored linear model, by name: B's and W's columns on the centre-of-mass rows (angles
+    # weighted 13.5 against rates), and [B, AB, A^2 B] on those rows
+    from pipeline.stages import matrix
+
+    t = a["linearize"].table
+    names = {m: list(dict.fromkeys(t[t["matrix"] == m]["col"])) for m in ("B", "W")}
+    A, B, W = (matrix(a["linearize"], m) for m in ("A", "B", "W"))
+    rows = [list(study.state_names).index(n) for n in ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")]
+    wt = np.array([13.5, 1.0, 1.0])[:, None]
+    for key, value in la["alignment"].items():
+        i, d = key.split("|")
+        b, w = wt[:, 0] * B[rows, names["B"].index(i)], wt[:, 0] * W[rows, names["W"].index(d)]
+        assert value == pytest.approx(abs(b @ w) / (np.linalg.norm(b) * np.linalg.norm(w)), rel=1e-9)
+    C = wt * np.hstack([B, A @ B, A @ A @ B])[rows]
+    assert la["controllability_condition"] == pytest.approx(np.linalg.cond(C), rel=1e-9)
     assert all(0.0 < v < 1.0 for v in la["linear_range"].values())  # rad: beyond a hundredth of the scale, below a radian
     conv = a["convergence"].table
     assert sorted(set(zip(conv["n_steps"], conv["pattern"]))) == [(1, 0), (1, 1), (5, 0), (5, 1)]
