@@ -117,6 +117,7 @@ class WalkingRobot(ABC):
     guards_spec: tuple[Guard, ...]
     strike_fall_reasons: tuple[str, ...] = ()  # falls that ``strike_check`` can report at a strike
     swing_start_falls: tuple[str, ...] = ()  # modal robots: fall guards that are falls already <= 0 where the swing starts
+    phase_start_fall_guards: tuple[str, ...] = ()  # modal robots: the same where any phase starts (if the robot asks)
     control_uses_dynamics: bool = False  # control reads D; if False an engine may pass D unfilled
     max_step_time: float  # s; no strike by then is a stall
 

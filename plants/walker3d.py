@@ -47,9 +47,10 @@ ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
 DS, SS1, SS2 = 0, 1, 2
 
 # p = [constants (N_CONST), u (5), w (2), scratch]
-N_CONST = 17
+N_CONST = 18
 I_PUSH_AT_TOE_OFF = 15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
 I_FOOT_COLLISION = 16  # constant: 1.0 if the swing foot passing through the stance foot is a fall (params.foot_collision)
+I_PHASE_START_FALLS = 17  # constant: 1.0 if a fall guard already <= 0 where a phase starts is a fall (params.phase_start_falls)
 I_U = N_CONST
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
@@ -121,6 +122,14 @@ class Walker3dParams:
                               "the trailing foot's toe in double support: hinge, pitch and yaw about the toe line (the "
                               "spec's joints: double support then has 1 DOF); ball, pitch, yaw and roll about the toe's "
                               "middle (a measured variant, not the spec's joints: 2 DOF, the study's count)")
+    phase_start_falls: bool = param(False, "", None,
+                                    "a fall when a fall guard (centre of pressure, the stance foot tipping back or lifting "
+                                    "off, the pelvis low) is already inside its region where a phase starts (the step's "
+                                    "start, the strike, toe-off, heel rise or the heel landing, the swing's events): a "
+                                    "guard fires only on crossing into its region, so without this a centre of pressure "
+                                    "already off the foot at toe-off (ankle roll gains Kp >= 150 N m/rad on the normal "
+                                    "gait) was not a fall. The spec's reading; off by default so that the stored figures "
+                                    "stand (README, 3-D walker: found 2026-12-18)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
@@ -293,6 +302,9 @@ class Walker3d(WalkingRobot):
     # fall guards already <= 0 where the swing leg's abduction is set (mid-stance): a fall there, since
     # that jump is instantaneous and would otherwise start the guard inside its region, disarmed
     swing_start_falls = ("feet_collide",)
+    # fall guards that are falls already <= 0 where a phase starts, with params.phase_start_falls (a guard fires only
+    # on crossing into its region)
+    phase_start_fall_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot", "pelvis_low")
     # when a guard is active besides its phases: after the strike, once the swing foot has cleared
     # the ground (before the strike), before / after the swing ankle passed (and before it cleared)
     activation = {"midstance": "after_strike", "strike": "cleared", "swing_passed": "before_passed",
@@ -398,7 +410,7 @@ class Walker3d(WalkingRobot):
                          p.roll_rest_angle or 0.0, p.roll_rest_rate or 0.0, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
                          0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance,
                          {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at],
-                         1.0 if p.foot_collision else 0.0])
+                         1.0 if p.foot_collision else 0.0, 1.0 if p.phase_start_falls else 0.0])
 
     kernel_scratch = N_SCRATCH
 

@@ -298,6 +298,43 @@ def test_the_swing_foot_through_the_stance_foot_is_a_fall_of_the_variant_only(ga
     assert i_s.outcome is Outcome.FALL and i_s.reason == reason
 
 
+def test_a_centre_of_pressure_already_off_the_foot_where_a_phase_starts_is_a_fall_with_phase_start_falls(gait, walker):
+    """A guard fires only on crossing into its region. With ankle roll Kp = 150 N m/rad (mid-stance section: the roll
+    law acts over the whole step) the centre of pressure is already off the foot when single support starts at
+    toe-off and the step was walked; with Kp = 300 it is off at the step's start, and the step was walked too.
+    robot.params.phase_start_falls makes each a fall where that phase starts, on both engines; Kp = 100 walks
+    either way, and the nominal step is the same with it on."""
+    robot, sm = walker
+    x, u = gait[0], gait[1]
+    roll_kp = robot.input_names.index("ankle_roll_kp")
+    gains = {}
+    for kp in (100.0, 150.0, 300.0):
+        gains[kp] = u.copy()
+        gains[kp][roll_kp] = kp
+    cop = [gd.name for gd in robot.guards_spec].index("cop_outside_foot")
+    tr, _, walked, pt = sm.trace(x, gains[150.0], np.zeros(2))
+    assert walked.ok
+    g = sm.quantities(tr, pt)["guards"][:, cop]
+    phase = tr[:, 1].astype(int)
+    toe_off = np.flatnonzero((phase[:-1] == 0) & (phase[1:] == 1))[0] + 1
+    assert np.all(g[:np.flatnonzero(phase == 0)[0]] > 0.0) and g[toe_off] <= 0.0  # inside, then off at toe-off
+    tr300, _, walked300, pt300 = sm.trace(x, gains[300.0], np.zeros(2))
+    assert walked300.ok and sm.quantities(tr300, pt300)["guards"][0, cop] <= 0.0  # off at the step's start
+    on = Walker3d(type(robot.params)(phase_start_falls=True))
+    reason = "centre of pressure left the foot"
+    for engine, kw in (("compiled", {"tolerance": TOL}), ("drake", {"accuracy": 1e-10})):
+        sm_on = make_step_map(on, engine, **kw)
+        for kp, t_fall in ((150.0, tr[toe_off, 0]), (300.0, 0.0)):
+            _, i = sm_on.step(x, gains[kp], np.zeros(2))
+            assert i.outcome is Outcome.FALL and i.reason == reason, (engine, kp, i)
+            if engine == "drake":  # (the compiled bout records no time for a fall)
+                assert i.time == pytest.approx(t_fall, abs=1e-6), kp
+        assert sm_on.step(x, gains[100.0], np.zeros(2))[1].ok, engine
+    x_off, _ = sm.step(x, u, np.zeros(2))
+    x_on, i_on = make_step_map(on, "compiled", tolerance=TOL).step(x, u, np.zeros(2))
+    assert i_on.ok and np.array_equal(x_on, x_off)
+
+
 @pytest.mark.parametrize("w", [[0.08, 0.0], [0.05, 0.0], [-0.08, 0.0]])  # steps up and down at every footfall
 def test_large_disturbances_fall_with_a_reason(gait, walker, w):
     robot, sm = walker

@@ -53,6 +53,10 @@ params:
                              # through the stance foot a fall (boxes heel_to_toe x foot_width from sole to ankle; the
                              # swing foot passes at mid-stance, where the abduction is set, 0.142 m to the side, so an
                              # inward jump of over 0.042 rad is a fall)
+  phase_start_falls: false   # true: a fall guard already inside its region where a phase starts is a fall (a guard
+                             # fires only on crossing into it, so a centre of pressure already off the foot at toe-off
+                             # walked on: ankle roll Kp >= 150 N m/rad); the spec's reading, off so that the stored
+                             # figures stand (found 2026-12-18, README "3-D walker: the model")
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets

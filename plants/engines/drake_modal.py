@@ -312,7 +312,7 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
         return self._fired, ctx.get_time(), yy
 
     def step(self, x, u, w):
-        from ..walker3d import I_CLEARED, I_IMPULSE, I_MODE, I_PASSED, I_PUSH_AT_TOE_OFF, I_STRUCK
+        from ..walker3d import I_CLEARED, I_IMPULSE, I_MODE, I_PASSED, I_PHASE_START_FALLS, I_PUSH_AT_TOE_OFF, I_STRUCK
 
         robot, model = self.robot, self.model
         nq, na = model.nq, model.na
@@ -335,6 +335,17 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
         for k, gd in enumerate(robot.guards_spec):  # as the compiled loop's _swing_start_fall
             if gd.name in robot.swing_start_falls and model.active[mode, k] and g[k] <= 0.0:
                 return x, StepInfo(Outcome.FALL, gd.reason, time=t)
+
+        def phase_start_fall(g):  # as the compiled loop's _phase_start_fall (those guards are active in any state)
+            if p[I_PHASE_START_FALLS] != 0.0:
+                for k, gd in enumerate(robot.guards_spec):
+                    if gd.name in robot.phase_start_fall_guards and model.active[mode, k] and g[k] <= 0.0:
+                        return StepInfo(Outcome.FALL, gd.reason, time=t)
+            return None
+
+        fell = phase_start_fall(model.guard_values(t, y, p, mode))
+        if fell is not None:
+            return x, fell
         t_mode, t_enter = np.zeros(3), 0.0
         heel_rose, ds = float(mode == SS2), 0.0
         length = width = loss = float("nan")
@@ -394,5 +405,8 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
                 if mode == SS1 and model.guard_values(t, y, p, mode)[robot.heel_guard] <= 0.0:
                     mode, heel_rose = SS2, 1.0
                     p[I_MODE] = mode
+                fell = phase_start_fall(model.guard_values(t, y, p, mode))
+                if fell is not None:
+                    return x, fell
         except (RuntimeError, np.linalg.LinAlgError) as err:
             return x, StepInfo(Outcome.SOLVER_FAILURE, f"drake: {str(err).splitlines()[0]}", time=t)

@@ -74,6 +74,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"from {kin.__name__} import points_into as kin_points_into, point_jacobians_into as kin_point_jacobians_into\n",
         f"from {kin.__name__} import point_bias_into as kin_point_bias_into\n",
         f"from {kernels_module.__name__} import I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U\n",
+        f"from {kernels_module.__name__} import I_PHASE_START_FALLS\n",
         # the control law is inlined into the right-hand side (its one call site, in the innermost
         # loop); the other kernels are called (compiled once each instead of at every call site)
         *(_kernel_import(robot, k, "always" if k == "control" else "never") for k in KERNELS),
@@ -103,6 +104,8 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         _array("ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"),
         # fall guards checked where the swing leg's abduction is set (robot.swing_start_falls; see _swing_start_fall)
         _array("SWING_START_FALL", [g.name in robot.swing_start_falls for g in robot.guards_spec], "np.bool_"),
+        # fall guards that are falls already <= 0 where any phase starts, when p[I_PHASE_START_FALLS] is set
+        _array("PHASE_START_FALL", [g.name in robot.phase_start_fall_guards for g in robot.guards_spec], "np.bool_"),
         f"HEEL_GUARD = {robot.heel_guard}\n",
         f"PASSED_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
         f"CLEARS_GUARD = {[g.name for g in robot.guards_spec].index('swing_clears')}\n",

@@ -13,6 +13,7 @@ that defines, for one robot,
                                   Jacobian (row CONS_A minus row CONS_B, -1 for none)
     NG, ACTIVE, ACTION, IS_FALL   guards: active per phase, what firing does (A_* below)
     SWING_START_FALL              fall guards that are falls already <= 0 where the swing abduction is set
+    PHASE_START_FALL              fall guards that are falls already <= 0 where any phase starts (if p[I_PHASE_START_FALLS])
     FORCE_GUARD                   guards that read contact forces (the others are located on positions alone)
     REACTION_IN_MODE              per phase: whether an active guard reads the stance foot's ground reaction
                                   (else it is not computed after an accepted step)
@@ -26,7 +27,7 @@ that defines, for one robot,
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
                                   the robot's kernels (plants/walker3d.py documents them)
-    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U
+    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U, I_PHASE_START_FALLS
                                   slots of the kernels' parameter vector p
     HEEL_GUARD, PASSED_GUARD, CLEARS_GUARD, STRIKE_GUARD          indices of those guards
 
@@ -501,6 +502,17 @@ def _swing_start_fall(g, mode):
 
 
 @njit(**_JIT)
+def _phase_start_fall(g, mode, struck, passed, cleared):
+    """The first PHASE_START_FALL guard active now and <= 0 where a phase starts (g), else -1: a guard that starts
+    inside its region never fires (it is armed only once positive), so a centre of pressure already off the foot
+    at toe-off would otherwise walk on."""
+    for k in range(NG):
+        if PHASE_START_FALL[k] and _is_active(mode, k, struck, passed, cleared) and g[k] <= 0.0:
+            return k
+    return -1
+
+
+@njit(**_JIT)
 def _step(x, p, settings, record, x_next, wsall, tracing, half):
     """One step from the section state x to the next; returns (status, reason, steps).
 
@@ -561,6 +573,10 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
     if not at_strike:
         passed, cleared = _swing_start(g0, p)
         fall = _swing_start_fall(g0, mode)
+        if fall >= 0:
+            return FALL, fall, 0
+    if p[I_PHASE_START_FALLS] != 0.0:
+        fall = _phase_start_fall(g0, mode, struck, passed, cleared)
         if fall >= 0:
             return FALL, fall, 0
     for k in range(NG):
@@ -722,6 +738,10 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             heel_rose = 1.0
             p[I_MODE] = mode
             _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
+        if p[I_PHASE_START_FALLS] != 0.0:
+            fall = _phase_start_fall(g0, mode, struck, passed, cleared)
+            if fall >= 0:
+                return FALL, fall, steps
         for k in range(NG):
             armed[k] = g0[k] > 0.0
         _stages(t, y, 0.0, p, K, _ROWS[0], _ROWS[1], ytmp, y1, W, tau, qb, vb)
