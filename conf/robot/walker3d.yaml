@@ -56,7 +56,9 @@ params:
   phase_start_falls: false   # true: a fall guard already inside its region where a phase starts is a fall (a guard
                              # fires only on crossing into it, so a centre of pressure already off the foot at toe-off
                              # walked on: ankle roll Kp >= 150 N m/rad); the spec's reading, off so that the stored
-                             # figures stand (found 2026-12-18, README "3-D walker: the model")
+                             # figures stand. With it on, the normal gait's bouts end at toe-off with the stance foot
+                             # tipping onto its heel, and the study-like model has no gait (found 2026-12-18, README
+                             # "3-D walker: the model and its gaits")
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
   gait: normal               # slow | normal: which targets the limit cycle meets
