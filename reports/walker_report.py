@@ -22,7 +22,7 @@ def _shade(ax, t, phase):
             start = i
 
 
-def _trace_figures(tr, art, figure, source, start: str = "mid-stance") -> str:
+def _trace_figures(tr, art, figure, source, origin: str = "mid-stance") -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,15 +49,15 @@ def _trace_figures(tr, art, figure, source, start: str = "mid-stance") -> str:
     ax[2].plot(t, tr["heel_fz"], label="stance heel (foot flat)")
     ax[2].plot(t, tr["trailing_toe_fz"], label="trailing toe (double support)")
     ax[2].set_ylabel("force (N)")
-    ax[2].set_xlabel(f"time from {start} (s)")
+    ax[2].set_xlabel(f"time from {origin} (s)")
     ax[2].legend(fontsize=7)
     fig.tight_layout()
-    return figure(fig, f"One step of the gait, {start} to {start} (the strike swaps the legs: angles are those of "
+    return figure(fig, f"One step of the gait, {origin} to {origin} (the strike swaps the legs: angles are those of "
                        "the leg in each role), shaded by phase. Torques are the low-level laws' (spec section 2); forces "
                        f"come from the constrained dynamics. Source: {source(art)}")
 
 
-def _timeline(tr, art, figure, source, start: str = "mid-stance") -> str:
+def _timeline(tr, art, figure, source, origin: str = "mid-stance") -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,7 +74,7 @@ def _timeline(tr, art, figure, source, start: str = "mid-stance") -> str:
             ax.text(0.5 * (t[start] + end), 0, name, ha="center", va="center", fontsize=8)
             start = i
     ax.set_yticks([])
-    ax.set_xlabel(f"time from {start} (s)")
+    ax.set_xlabel(f"time from {origin} (s)")
     fig.tight_layout()
     return figure(fig, f"Phase timeline of one step. Source: {source(art)}")
 
@@ -134,9 +134,9 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
     tr = gt.table
     parts.append("<h2 id='trace'>One step</h2>")
     # the traced step runs from the controller's section: the strike's (just after the impact) or mid-stance
-    start = "heel strike" if L.get("section") == "strike" else "mid-stance"
-    parts.append(_timeline(tr, gt, figure, source, start))
-    parts.append(_trace_figures(tr, gt, figure, source, start))
+    origin = "heel strike" if L.get("section") == "strike" else "mid-stance"
+    parts.append(_timeline(tr, gt, figure, source, origin))
+    parts.append(_trace_figures(tr, gt, figure, source, origin))
     if controller:
         parts += controller[1]
         if "energy" in arts:

@@ -895,6 +895,10 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     assert row["regression RMS error ours"] == f"{100 * a['regression'].summary['rms_error_relative']:.1f} %"
     assert row["regression RMS error study"] == "about 19.5 %" and row["sensors"] == "ankle_roll_rate"
     assert published("pushoff", "step_down", "cmaes", "normal") is None
+    # the traced step of a law decided at heel strike runs from the strike (the caption says so)
+    from reports.html import build_html
+
+    assert "One step of the gait, heel strike to heel strike" in build_html(run, [])
     assert published("pushoff_reduced", "ground_height", "cmaes", "normal") == pytest.approx(0.018 * LEG_M)
 
 
