@@ -168,16 +168,41 @@ class LocalExecutor:
                 if attempt == self.retries:
                     raise
 
-    def close(self):
-        if self._pool is not None:
+    def close(self, interrupted: bool = False):
+        """Shut the pool down and kill its workers. ``interrupted``: the run is ending on Ctrl-C or SIGTERM, and
+        loky's manager thread may then race the kill (loky 3.6.0: ``KeyError`` on a work item the shutdown has just
+        dropped, seen once in CI on 2026-12-18); its traceback is logged at debug level instead of printed, so an
+        interrupted run ends on the resume message alone."""
+        if self._pool is None:
+            return
+        hook = threading.excepthook
+        if interrupted:
+            threading.excepthook = _quiet_loky_manager(hook)
+        try:
             self._pool.shutdown(wait=True, kill_workers=True)
+        finally:
+            threading.excepthook = hook
             self._pool = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(interrupted=exc_type is not None and issubclass(exc_type, (KeyboardInterrupt, SystemExit)))
+
+
+def _quiet_loky_manager(hook):
+    """A ``threading.excepthook`` that logs, at debug level, an exception ending loky's executor manager thread and
+    passes any other thread's to ``hook``."""
+
+    def quiet(args):
+        if args.thread is not None and args.thread.name == "ExecutorManagerThread":
+            log.debug("loky's manager thread ended on %s during an interrupted shutdown", args.exc_type.__name__,
+                      exc_info=(args.exc_type, args.exc_value, args.exc_traceback))
+            return
+        hook(args)
+
+    return quiet
 
 
 class DaskExecutor(LocalExecutor):
@@ -208,7 +233,7 @@ class DaskExecutor(LocalExecutor):
                                   retries=self.retries, pure=False)
         return self.client.gather(futures)
 
-    def close(self):
+    def close(self, interrupted: bool = False):
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()

@@ -461,6 +461,35 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
             proc.kill()
 
 
+def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
+    """On Ctrl-C, loky's manager thread can race the pool's kill and end on a KeyError (seen once in CI, 2026-12-18,
+    as a traceback after the resume message). During an interrupted close its exception goes to the debug log;
+    another thread's still reaches the hook, and the hook in place before is restored."""
+    import threading
+
+    from pipeline.design import LocalExecutor, _quiet_loky_manager
+
+    seen = []
+    quiet = _quiet_loky_manager(lambda args: seen.append(args.thread.name))
+    for name in ("ExecutorManagerThread", "another"):
+        hook = threading.excepthook
+        threading.excepthook = quiet
+        try:
+            t = threading.Thread(target=lambda: {}[77], name=name)
+            t.start()
+            t.join()
+        finally:
+            threading.excepthook = hook
+    assert seen == ["another"]
+
+    before = threading.excepthook
+    with pytest.raises(KeyboardInterrupt):
+        with LocalExecutor(None, workers=2, fn=None) as executor:
+            executor._start()
+            raise KeyboardInterrupt
+    assert executor._pool is None and threading.excepthook is before
+
+
 def test_cli_bad_config_fails_before_simulating(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for bad, says in [("robot=compas_gait", "Did you mean 'compass_gait'"),

@@ -332,16 +332,18 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
             flags["passed"], p[I_PASSED] = True, 1.0
             if g[names.index("swing_clears")] <= 0.0:
                 flags["cleared"], p[I_CLEARED] = True, 1.0
-        for k, gd in enumerate(robot.guards_spec):  # as the compiled loop's _swing_start_fall
-            if gd.name in robot.swing_start_falls and model.active[mode, k] and g[k] <= 0.0:
-                return x, StepInfo(Outcome.FALL, gd.reason, time=t)
-
-        def phase_start_fall(g):  # as the compiled loop's _phase_start_fall (those guards are active in any state)
-            if p[I_PHASE_START_FALLS] != 0.0:
-                for k, gd in enumerate(robot.guards_spec):
-                    if gd.name in robot.phase_start_fall_guards and model.active[mode, k] and g[k] <= 0.0:
-                        return StepInfo(Outcome.FALL, gd.reason, time=t)
+        def start_fall(g, falls):  # as the compiled loop's _start_fall (those guards are active in any state)
+            for k, gd in enumerate(robot.guards_spec):
+                if gd.name in falls and model.active[mode, k] and g[k] <= 0.0:
+                    return StepInfo(Outcome.FALL, gd.reason, time=t)
             return None
+
+        def phase_start_fall(g):
+            return start_fall(g, robot.phase_start_fall_guards) if p[I_PHASE_START_FALLS] != 0.0 else None
+
+        fell = start_fall(g, robot.swing_start_falls)
+        if fell is not None:
+            return x, fell
 
         fell = phase_start_fall(model.guard_values(t, y, p, mode))
         if fell is not None:

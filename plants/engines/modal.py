@@ -102,7 +102,7 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         _array("REACTION_IN_MODE", [any(a and g.name in robot.reaction_guards for a, g in zip(act, robot.guards_spec))
                                     for act in robot.active], "np.bool_"),
         _array("ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"),
-        # fall guards checked where the swing leg's abduction is set (robot.swing_start_falls; see _swing_start_fall)
+        # fall guards checked where the swing leg's abduction is set (robot.swing_start_falls; see _start_fall)
         _array("SWING_START_FALL", [g.name in robot.swing_start_falls for g in robot.guards_spec], "np.bool_"),
         # fall guards that are falls already <= 0 where any phase starts, when p[I_PHASE_START_FALLS] is set
         _array("PHASE_START_FALL", [g.name in robot.phase_start_fall_guards for g in robot.guards_spec], "np.bool_"),

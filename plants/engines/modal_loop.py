@@ -492,22 +492,14 @@ def _swing_start(g, p):
 
 
 @njit(**_JIT)
-def _swing_start_fall(g, mode):
-    """The first SWING_START_FALL guard active in this phase and <= 0 at the swing's start (g), else -1: the
-    abduction is set by a jump, which can land a guard inside its region, where it would not fire."""
+def _start_fall(g, falls, mode, struck, passed, cleared):
+    """The first guard k with falls[k] (SWING_START_FALL, PHASE_START_FALL) active now and <= 0 (g), else -1.
+    A guard is armed only once positive, so one that starts inside its region would never fire: where the swing
+    leg's abduction is set (by a jump, which can land the swing foot inside the stance foot) and, with
+    p[I_PHASE_START_FALLS], where any phase starts (a centre of pressure already off the foot at toe-off would
+    otherwise walk on)."""
     for k in range(NG):
-        if SWING_START_FALL[k] and ACTIVE[mode, k] and g[k] <= 0.0:
-            return k
-    return -1
-
-
-@njit(**_JIT)
-def _phase_start_fall(g, mode, struck, passed, cleared):
-    """The first PHASE_START_FALL guard active now and <= 0 where a phase starts (g), else -1: a guard that starts
-    inside its region never fires (it is armed only once positive), so a centre of pressure already off the foot
-    at toe-off would otherwise walk on."""
-    for k in range(NG):
-        if PHASE_START_FALL[k] and _is_active(mode, k, struck, passed, cleared) and g[k] <= 0.0:
+        if falls[k] and _is_active(mode, k, struck, passed, cleared) and g[k] <= 0.0:
             return k
     return -1
 
@@ -572,11 +564,11 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
         _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
     if not at_strike:
         passed, cleared = _swing_start(g0, p)
-        fall = _swing_start_fall(g0, mode)
+        fall = _start_fall(g0, SWING_START_FALL, mode, struck, passed, cleared)
         if fall >= 0:
             return FALL, fall, 0
     if p[I_PHASE_START_FALLS] != 0.0:
-        fall = _phase_start_fall(g0, mode, struck, passed, cleared)
+        fall = _start_fall(g0, PHASE_START_FALL, mode, struck, passed, cleared)
         if fall >= 0:
             return FALL, fall, 0
     for k in range(NG):
@@ -663,7 +655,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
                 return SOLVER_FAILURE, R_SINGULAR, steps
             passed, cleared = _swing_start(g0, p)
-            fall = _swing_start_fall(g0, mode)
+            fall = _start_fall(g0, SWING_START_FALL, mode, struck, passed, cleared)
             if fall >= 0:
                 return FALL, fall, steps
         elif act == A_END or (act == A_STRIKE and (at_strike or half)):  # the next section: the step ends
@@ -739,7 +731,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             p[I_MODE] = mode
             _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0)
         if p[I_PHASE_START_FALLS] != 0.0:
-            fall = _phase_start_fall(g0, mode, struck, passed, cleared)
+            fall = _start_fall(g0, PHASE_START_FALL, mode, struck, passed, cleared)
             if fall >= 0:
                 return FALL, fall, steps
         for k in range(NG):
