@@ -71,9 +71,14 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
     xn, info = step_map.step(x, u, w)
     r = float(np.max(np.abs(residual(sol.x))))
     if not info.ok or r > tolerance:
+        # stopped on its own step tests just above the tolerance: the step map's integration noise, not the guess
+        # (on the slow gait with a 200 N m/rad ankle spring the noise at 1e-10 is about 1e-10: 2.7e-10 there)
+        noise = info.ok and sol.status in (2, 3, 4) and r < 100 * tolerance
+        hint = ("the search stalled near the tolerance, where the step map's own integration noise may lie: tighten "
+                "engine.settings.tolerance (1e-12 where 1e-10 stalls at 2.7e-10) or relax limit_cycle.tolerance"
+                if noise else "give a guess nearer the gait (robot.params.x_guess, u_guess)")
         raise LimitCycleError(f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
-                              f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); "
-                              f"give a guess nearer the gait (robot.params.x_guess, u_guess)")
+                              f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); {hint}")
     return x, u, info, r, n[0], seconds
 
 

@@ -372,6 +372,50 @@ def test_slow_gait_and_wide_steps(walker):
         assert info.step_width == pytest.approx(width, rel=1e-6)
 
 
+def test_the_toe_off_checked_slow_gait_is_found_at_the_presets_engine_tolerance():
+    """conf/experiment/walker3d_toe_off_checked.yaml integrates the gait search at 1e-12: with the ankle spring at
+    200 N m/rad the slow gait's search at 1e-10 stalled at 2.7e-10, the step map's own noise there (2026-12-21)."""
+    from pipeline.walker_stages import find_gait
+    from plants import Walker3dParams
+
+    robot = Walker3d(Walker3dParams(gait="slow", ankle_stiffness=200.0, phase_start_falls=True))
+    sm = make_step_map(robot, "compiled", tolerance=1e-12)
+    x, u, info, r, n, _ = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
+    assert r <= 1e-10 and info.speed == pytest.approx(1.00, rel=1e-9)
+    x_next, again = sm.step(x, u, sm.zero_disturbance())
+    assert again.ok and np.max(np.abs(x_next - x)) < 1e-10
+
+
+def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine():
+    """A step map whose output carries 1e-8 of noise cannot be solved to 1e-10: the error names the engine's
+    tolerance, not the guess; a step map with no gait near the guess (every step falls) names the guess."""
+    from types import SimpleNamespace
+
+    from pipeline.limit_cycle import LimitCycleError
+    from pipeline.walker_stages import find_gait
+
+    robot = Walker3d()
+    v, L, W = robot.targets
+
+    class Noisy:
+        def __init__(self, falls=False):
+            self.falls = falls
+
+        def zero_disturbance(self):
+            return np.zeros(2)
+
+        def step(self, x, u, w):
+            # deterministic, rough below 1e-9, and never below 5e-9 on all three targets at once
+            e = 1e-8 * np.sin(1e9 * (np.sum(x) + np.sum(u)) + np.arange(3))
+            info = SimpleNamespace(ok=not self.falls, speed=v + e[0], step_length=L + e[1], step_width=W + e[2])
+            return 0.5 * (x + robot.x_guess()), info  # contracts to the guess: a gait there, within the noise
+
+    with pytest.raises(LimitCycleError, match="tighten engine.settings.tolerance"):
+        find_gait(Noisy(), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
+    with pytest.raises(LimitCycleError, match="give a guess nearer the gait"):
+        find_gait(Noisy(falls=True), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
+
+
 # ---- once-per-step control (issue 5): families, LQR, bouts, disturbances --------------------------
 FAMILIES = {"step_width": ["hip_abduction"], "foot_placement": ["hip_abduction", "hip_flexion_target"],
             "ankle_roll": ["ankle_roll_kp", "ankle_roll_kd"], "pushoff": ["pushoff_torque"]}
