@@ -83,3 +83,28 @@ stages:
     outs:
       - results/walker3d_lqr_study_like:
           cache: false
+  walker3d_lqr_toe_off_checked:
+    # the LQR grid on the model with the spec's falls checked where every phase starts and the ankle spring at
+    # 200 N m/rad (conf/experiment/walker3d_toe_off_checked.yaml; README, "3-D walker on the toe-off-checked
+    # model"); 5 min 35 s on 2 cores (2026-12-21)
+    cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" store=results/walker3d_lqr_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_lqr_toe_off_checked/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_lqr_toe_off_checked:
+          cache: false
+  walker3d_table2_toe_off_checked:
+    # the study's ground-height table on that model: five families, LQR then CMA-ES scored on a new draw each
+    # generation and kept to stable gains, 80 generations; 26 min 53 s on 2 cores (2026-12-21)
+    cmd: python -m pipeline -m "+experiment=[walker3d_table2,walker3d_toe_off_checked]" design.cmaes.patterns=per_generation design.cmaes.max_generations=80 design.cmaes.stable_only=true store=results/walker3d_table2_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_table2_toe_off_checked/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_table2_toe_off_checked:
+          cache: false

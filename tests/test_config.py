@@ -226,3 +226,32 @@ def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
     assert a["gait_design"] == b["gait_design"]
     assert a["limit_cycle"] != b["limit_cycle"]
     assert b["limit_cycle"]["ground_friction"] == 0.8 and b["limit_cycle"]["law"] == "full"
+
+
+def _dvc_stage_overrides():
+    """Each dvc.yaml stage's overrides, one list per combination of its comma-separated sweep values (the store and
+    Hydra's own keys left out)."""
+    import itertools
+    import shlex
+
+    import yaml
+
+    from conftest import ROOT
+
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    for name, stage in stages.items():
+        words = shlex.split(stage["cmd"])
+        assert words[:3] == ["python", "-m", "pipeline"], name
+        kept = [w for w in words[3:] if w != "-m" and not w.startswith(("store=", "hydra."))]
+        choices = [[f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
+                   if "=" in w and "[" not in w else [w] for w in kept]
+        for combination in itertools.product(*choices):
+            yield name, list(combination)
+
+
+@pytest.mark.parametrize("stage, overrides", list(_dvc_stage_overrides()))
+def test_every_dvc_stage_command_validates(stage, overrides):
+    """A dvc.yaml stage whose overrides do not compose would fail only after `dvc repro` has run the stages before
+    it (the CMA-ES tables take 27 min to over an hour)."""
+    check_overrides(overrides)
+    validate(compose(overrides))
