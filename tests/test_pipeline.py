@@ -482,12 +482,30 @@ def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
             threading.excepthook = hook
     assert seen == ["another"]
 
-    before = threading.excepthook
-    with pytest.raises(KeyboardInterrupt):
-        with LocalExecutor(None, workers=2, fn=None) as executor:
-            executor._start()
-            raise KeyboardInterrupt
-    assert executor._pool is None and threading.excepthook is before
+    class RacingPool:  # its shutdown ends a thread named as loky's manager on a KeyError, as the race does
+        def shutdown(self, wait, kill_workers):
+            t = threading.Thread(target=lambda: {}[77], name="ExecutorManagerThread")
+            t.start()
+            t.join()
+
+    before, reached = threading.excepthook, []
+    threading.excepthook = lambda args: reached.append(args.exc_type)
+    try:
+        recording = threading.excepthook
+        for interrupt, expected in ((KeyboardInterrupt, []), (SystemExit, []), (None, [KeyError])):
+            reached.clear()
+            executor = LocalExecutor(None, workers=2)
+            executor._pool = RacingPool()
+            if interrupt is None:
+                with executor:
+                    pass  # a normal close: loky's thread's errors still show
+            else:
+                with pytest.raises(interrupt), executor:
+                    raise interrupt
+            assert reached == expected, interrupt
+            assert executor._pool is None and threading.excepthook is recording
+    finally:
+        threading.excepthook = before
 
 
 def test_cli_bad_config_fails_before_simulating(tmp_path):
