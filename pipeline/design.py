@@ -104,14 +104,20 @@ def exit_with_parent(poll_s: float = 1.0) -> bool:
     out-of-memory killer, a scheduler's last resort) runs no clean-up, and its pool's workers would otherwise wait
     for work forever (348 MB each for the walker). A daemon thread polls the parent's pid every ``poll_s`` (the
     compiled bouts release the GIL). Returns whether it is watching (not in a top-level process, whose parent, a
-    shell, may end on purpose, as under ``nohup``). A launcher worker that runs several jobs starts one watcher."""
+    shell, may end on purpose, as under ``nohup``). A launcher worker that runs several jobs starts one watcher.
+
+    The parent's pid is the one the pool gave this process when it started it, not ``os.getppid()`` now: a parent
+    killed while its worker is still starting up (importing, before the pool's initializer runs this) has already
+    left the worker to another parent (init, or a subreaper), and watching that one would keep the worker forever
+    (seen on a loaded machine, 2026-12-21)."""
     import multiprocessing
 
-    if multiprocessing.parent_process() is None:
+    started_by = multiprocessing.parent_process()
+    if started_by is None:
         return False
     if _WATCHING_PARENT:
         return True
-    parent = os.getppid()
+    parent = started_by.pid
     _WATCHING_PARENT.append(parent)
 
     def watch():

@@ -461,6 +461,50 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
             proc.kill()
 
 
+_DIES_WHILE_ITS_WORKER_STARTS = """
+import os, sys, time
+import psutil
+from joblib.externals.loky import ProcessPoolExecutor
+
+def slow_start():  # the pool's initializer, reached only after the parent has gone
+    time.sleep(2.0)
+    from pipeline.design import exit_with_parent
+    exit_with_parent(0.1)
+
+pool = ProcessPoolExecutor(max_workers=1, initializer=slow_start)
+pool.submit(int, 0)
+me, workers = psutil.Process(), []
+while not workers:
+    time.sleep(0.05)
+    workers = [c for c in me.children() if "LokyProcess" in " ".join(c.cmdline())]
+print(workers[0].pid, flush=True)
+os._exit(0)  # the parent gone at once, as under SIGKILL: no clean-up
+"""
+
+
+def test_a_worker_whose_parent_dies_while_it_starts_exits_too(tmp_path):
+    """A parent killed while its pool's worker is still starting up (before the initializer that starts the watch
+    runs): the worker, left to another parent by then, still sees its own parent gone. It used to watch
+    ``os.getppid()`` as it found it then, its new parent, and waited for work forever (seen 2026-12-21, the SIGKILL
+    test on a loaded machine)."""
+    import psutil
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # to files, not pipes: the worker inherits them, and a pipe would stay open as long as the worker lives
+    with open(tmp_path / "stdout", "w") as out, open(tmp_path / "stderr", "w") as err:
+        rc = subprocess.run([sys.executable, "-c", _DIES_WHILE_ITS_WORKER_STARTS], env=env, stdout=out, stderr=err,
+                            timeout=120).returncode
+    assert rc == 0, (tmp_path / "stderr").read_text()
+    worker = psutil.Process(int((tmp_path / "stdout").read_text().split()[0]))
+    try:
+        worker.wait(timeout=30)
+    except psutil.TimeoutExpired:
+        pytest.fail(f"worker {worker.pid} outlived its parent by 30 s")
+    finally:
+        if worker.is_running():
+            worker.kill()
+
+
 def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
     """On Ctrl-C, loky's manager thread can race the pool's kill and end on a KeyError (seen once in CI, 2026-12-18,
     as a traceback after the resume message). During an interrupted close its exception goes to the debug log;
