@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pipeline.disturbances import GroundHeight, disturbance_matrix
-from pipeline.limit_cycle import fixed_point, jacobian
+from pipeline.limit_cycle import fixed_point
 from plants import ROBOTS, Outcome, check_step_map, make_robot
 from plants.engines import make_step_map
 
@@ -64,17 +64,29 @@ def test_same_fixed_point(fixed_points):
     assert d.info.impact_loss == pytest.approx(c.info.impact_loss, rel=1e-8)
 
 
+def _forward_jacobian(f, z0: np.ndarray, h: float) -> np.ndarray:
+    """Forward differences: n + 1 steps, not central differences' 2 n. Both engines are differenced the same way
+    at the same points, so the scheme's truncation error is the same in both and cancels in their difference; what
+    is left is each engine's integration error over h, as with central differences (the Drake reference costs
+    seconds a step here)."""
+    f0 = f(z0)
+    cols = []
+    for i in range(len(z0)):
+        z = z0.copy()
+        z[i] += h
+        cols.append((f(z) - f0) / h)
+    return np.column_stack(cols)
+
+
 def test_same_step_map_jacobian(engines, fixed_points):
     robot, maps, u = engines
     x = fixed_points["drake"].x
     J = {}
     for name, sm in maps.items():
-        w = sm.zero_disturbance()
-        J[name] = np.hstack([
-            jacobian(lambda z: sm.step(z, u, w)[0], x, 1e-5),
-            jacobian(lambda du: sm.step(x, u + du, w)[0], np.zeros(sm.nu), 1e-5),
-            jacobian(lambda dw: sm.step(x, u, w + dw)[0], np.zeros(sm.nw), 1e-5),
-        ])
+        w = np.asarray(sm.zero_disturbance(), float)
+        z0 = np.concatenate([x, u, w])  # the step's state, inputs and disturbance in one vector
+        nx, nu = len(x), len(u)
+        J[name] = _forward_jacobian(lambda z: sm.step(z[:nx], z[nx:nx + nu], z[nx + nu:])[0], z0, 1e-5)
     scale = np.max(np.abs(J["drake"]))
     assert np.max(np.abs(J["drake"] - J["compiled"])) / scale < 1e-6
 
@@ -82,11 +94,13 @@ def test_same_step_map_jacobian(engines, fixed_points):
 def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
     robot, maps, u = engines
     x_star = fixed_points["drake"].x
-    # the large magnitude must end in a clear fall: at 0.1 m the planar biped's sixth step grazes (its swing
+    # the large magnitude must end in a clear fall: at 0.1 m the planar biped's sixth step grazed once (its swing
     # foot passes the stance foot 0.6 mm below the landing height for less than one of the compiled
     # engine's integrator steps: Drake's shorter steps see the scuff, ours do not; guards are checked at
-    # step ends in both engines), and there the engines need not agree
-    n, big = (6, 0.12) if _modal(robot) else (30, 0.09)
+    # step ends in both engines), and there the engines need not agree. So each is inside a range of magnitudes
+    # that fall in the same step the same way (planar biped: 0.13 and 0.14 m both scuff in step 5 on the compiled
+    # engine, 2026-12-21), and the bouts are short: the planar biped's Drake reference costs seconds a step here.
+    n, big = {"walker3d": (6, 0.12), "planar_biped": (12, 0.135)}.get(robot.name, (30, 0.09))
     unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=n)
     results = {}
     for magnitude in (0.0005, big):

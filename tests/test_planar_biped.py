@@ -140,13 +140,19 @@ def test_the_phase_range_is_an_input_of_the_gait():
 
 
 def test_the_designed_gait_is_a_stable_periodic_orbit(step_map):
+    """Found and linearized on the compiled engine; one step of the Drake reference from it comes back to it (the
+    search and the Jacobian on the reference cost about 40 of its steps, several seconds each: test_parity compares
+    the two engines' fixed points and Jacobians)."""
     from pipeline.limit_cycle import fixed_point, jacobian
 
-    fp = fixed_point(step_map, ROBOT.x_guess(), U_GAIT, np.zeros(1), tolerance=1e-9, max_iterations=10, fd_step=1e-6)
+    compiled = make_step_map(ROBOT, "compiled", tolerance=1e-12)
+    fp = fixed_point(compiled, ROBOT.x_guess(), U_GAIT, np.zeros(1), tolerance=1e-9, max_iterations=10, fd_step=1e-6)
     assert fp.residual < 1e-9
     assert 0.7 < fp.info.speed < 1.0 and 0.4 < fp.info.step_length < 0.5
-    A = jacobian(lambda z: step_map.step(z, U_GAIT, np.zeros(1))[0], fp.x, 1e-6)
+    A = jacobian(lambda z: compiled.step(z, U_GAIT, np.zeros(1))[0], fp.x, 1e-6)
     assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
+    x1, info = step_map.step(fp.x, U_GAIT, np.zeros(1))
+    assert info.ok and np.max(np.abs(x1 - fp.x)) < 1e-8
     # knees bent (the torque's limit is the law's clip: checked on the traced step below)
     assert -fp.x[1] > 0.384 and fp.x[4] > 0.384
 
