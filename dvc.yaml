@@ -96,6 +96,19 @@ stages:
     outs:
       - results/walker3d_lqr_toe_off_checked:
           cache: false
+  walker3d_lqr_weights_toe_off_checked:
+    # that LQR grid at two smaller input weights (design.lqr.R = 0.01, 0.001 against the default 1): how the
+    # LQR ranking depends on R, which the study does not give (README, "3-D walker on the toe-off-checked model");
+    # 40 jobs, 14 min 6 s on 2 cores beside other runs, limit cycles from the store (2026-12-21)
+    cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" design.lqr.R=0.01,0.001 store=results/walker3d_lqr_weights_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_lqr_weights_toe_off_checked/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_lqr_weights_toe_off_checked:
+          cache: false
   walker3d_table2_toe_off_checked:
     # the study's ground-height table on that model: five families, LQR then CMA-ES scored on a new draw each
     # generation and kept to stable gains, 80 generations; 26 min 53 s on 2 cores (2026-12-21)
