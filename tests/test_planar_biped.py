@@ -141,7 +141,7 @@ def test_the_phase_range_is_an_input_of_the_gait():
 
 def test_the_designed_gait_is_a_stable_periodic_orbit(step_map):
     """Found and linearized on the compiled engine; one step of the Drake reference from it comes back to it (the
-    search and the Jacobian on the reference cost about 40 of its steps, several seconds each: test_parity compares
+    search and the Jacobian on the reference cost tens of its steps, seconds each: test_parity compares
     the two engines' fixed points and Jacobians)."""
     from pipeline.limit_cycle import fixed_point, jacobian
 
