@@ -54,7 +54,15 @@ def step_map(engine: str = "compiled", **settings):
 
 @pytest.fixture(autouse=True, scope="session")
 def _codegen_cache(tmp_path_factory):
-    """Tests share one generated-code cache unless the developer set LEGSIM_CACHE."""
+    """Tests share one generated-code cache unless the developer set LEGSIM_CACHE. Under pytest-xdist every worker
+    process uses the same one (beside the workers' own temporary folders), so a robot compiles once per run, not once
+    per worker; the cache's writes are atomic, and a module two workers generate at once is generated twice, not
+    corrupted."""
     if "LEGSIM_CACHE" not in os.environ:
-        os.environ["LEGSIM_CACHE"] = str(tmp_path_factory.mktemp("codegen"))
+        if os.environ.get("PYTEST_XDIST_WORKER"):
+            shared = tmp_path_factory.getbasetemp().parent / "codegen"
+            shared.mkdir(exist_ok=True)
+            os.environ["LEGSIM_CACHE"] = str(shared)
+        else:
+            os.environ["LEGSIM_CACHE"] = str(tmp_path_factory.mktemp("codegen"))
     yield
