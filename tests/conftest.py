@@ -55,9 +55,10 @@ def step_map(engine: str = "compiled", **settings):
 @pytest.fixture(autouse=True, scope="session")
 def _codegen_cache(tmp_path_factory):
     """Tests share one generated-code cache unless the developer set LEGSIM_CACHE. Under pytest-xdist every worker
-    process uses the same one (beside the workers' own temporary folders), so a robot compiles once per run, not once
-    per worker; the cache's writes are atomic, and a module two workers generate at once is generated twice, not
-    corrupted."""
+    process uses the same one (beside the workers' own temporary folders), so a robot one worker has compiled the
+    other loads from it. Our generated source and numba's cache files are both written to a temporary file and
+    renamed into place, so two workers compiling one module at once do the work twice but never read a half-written
+    file."""
     if "LEGSIM_CACHE" not in os.environ:
         if os.environ.get("PYTEST_XDIST_WORKER"):
             shared = tmp_path_factory.getbasetemp().parent / "codegen"
