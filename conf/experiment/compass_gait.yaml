@@ -1,6 +1,7 @@
 # @package _global_
-# The compass-gait study behind dvc.yaml's `compass_gait` stage: the default study with the
-# study's 100-step bouts, three random patterns, and a larger CMA-ES budget.
+# The compass-gait study behind dvc.yaml's `compass_gait` stage: the default study (100-step
+# bouts, three random patterns: evaluation=default, restated here) with CMA-ES at population 8
+# for 10 generations (the default design's 12 less two).
 defaults:
   - override /design: cmaes
   - override /evaluation: default
