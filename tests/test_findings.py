@@ -1,0 +1,89 @@
+"""The published findings the README reports, re-measured through the pipeline (marked slow: `pytest -m slow`).
+
+These run the real studies on their real budgets (100-step bouts, 20 held-out patterns), so they take minutes and are
+not in the default run. Each asserts a finding of the study that our runs reproduce, with the figure we measured in the
+docstring; a change to the model, the engine or the design that loses the finding fails here.
+"""
+from __future__ import annotations
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+LEG = 1.09  # m: the walker's leg length (the study's tolerances are in % of it)
+
+
+@pytest.fixture(scope="module")
+def walker_store(tmp_path_factory):
+    """One store for the module, so the families share the gait search and its fixed point."""
+    return tmp_path_factory.mktemp("findings") / "artifacts"
+
+
+def _held_out_lqr(store, controller: str, *overrides: str) -> float:
+    """The LQR gain's maximum tolerable ground height on the 20 held-out patterns, in % of the leg."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+
+    study = validate(compose([
+        "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={controller}",
+        "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0", *overrides,
+        f"store={store}"]))
+    held = run_study(study, ArtifactStore(store)).artifacts["evaluate"].summary["held_out"]
+    assert held["patterns"] == list(range(1, 21))
+    return 100.0 * held["h_mean"] / LEG
+
+
+def test_walker3d_lqr_pushoff_is_the_best_single_family_at_r_001(walker_store):
+    """The study's LQR column (spec section 7): push-off 2.94 % of the leg, foot placement 1.50, step width 0.96,
+    ankle roll 0.12. On the toe-off-checked model with LQR's input weight at R = 0.01 (README, measured 2026-12-21)
+    we hold out 2.83, 1.50, 1.00 and 0.81: push-off first, 1.89x foot placement."""
+    h = {c: _held_out_lqr(walker_store, c, "design.lqr.R=0.01")
+         for c in ("pushoff", "foot_placement", "step_width", "ankle_roll")}
+    others = {c: v for c, v in h.items() if c != "pushoff"}
+    assert h["pushoff"] > 1.5 * max(others.values()), h
+    # near the study's LQR figures where ours are (README "3-D walker on the toe-off-checked model")
+    assert 2.3 < h["pushoff"] < 3.4 and 1.2 < h["foot_placement"] < 1.8, h
+
+
+def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
+    """CMA-ES improves on LQR (the study: push-off 2.94 to 7.80 % of the leg). The table's CMA-ES (population 30,
+    a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 6.04 % of the leg
+    held out against the seed's 2.83, 2.14x (2026-12-22)."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+
+    study = validate(compose([
+        "+experiment=[walker3d_table2,walker3d_toe_off_checked]", "controller=pushoff", "design.lqr.R=0.01",
+        "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true", "design.cmaes.max_generations=20",
+        "evaluation.energy_levels=0", f"store={walker_store}"]))
+    a = run_study(study, ArtifactStore(walker_store)).artifacts
+    assert a["cmaes"].summary["generations"] == 20
+    held, seed = a["evaluate"].summary["held_out"], a["evaluate"].summary["held_out_seed"]
+    assert seed["gains_from"] == "lqr" and held["patterns"] == seed["patterns"]
+    assert held["h_mean"] > 1.5 * seed["h_mean"], (held["h_mean"], seed["h_mean"])
+
+
+def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
+    """The planar biped study's finding (spec planar_biped.md): the gait designed for +-4 cm steps (S_4cm) survives
+    far longer on random terrain than the nominal gait. Ours (README "Planar biped: the gait study", the preset's
+    50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps; the study 24x and 9.4x."""
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore
+
+    store = tmp_path / "artifacts"
+    stats = {}
+    for design in ("hzd_nominal", "hzd_robust_scaled"):
+        study = validate(compose(["+experiment=planar_biped_gaits", f"design={design}", "executor.workers=2",
+                                  f"store={store}"]))
+        stats[design] = run_study(study, ArtifactStore(store)).artifacts["terrain_evaluation"].summary["statistics"]
+    for kind in ("step", "sloped"):
+        assert stats["hzd_robust_scaled"][kind]["mean"] > 5.0 * stats["hzd_nominal"][kind]["mean"], (kind, stats)
