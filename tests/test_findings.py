@@ -70,9 +70,11 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
 
 
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
-    """The planar biped study's finding (spec planar_biped.md): the gait designed for +-4 cm steps (S_4cm) survives
-    far longer on random terrain than the nominal gait. Ours (README "Planar biped: the gait study", the preset's
-    50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps; the study 24x and 9.4x."""
+    """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
+    +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait. Ours (README "Planar biped: the gait
+    study", the preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
+    9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1. The study's S_4cm survives thousands of
+    steps, ours about 53: only the ratio is the finding checked here."""
     from conftest import compose
 
     from pipeline.schema import validate
