@@ -19,19 +19,23 @@ def walker_store(tmp_path_factory):
     return tmp_path_factory.mktemp("findings") / "artifacts"
 
 
-def _held_out_lqr(store, controller: str, *overrides: str) -> float:
-    """The LQR gain's maximum tolerable ground height on the 20 held-out patterns, in % of the leg."""
+def _run(store, *overrides: str) -> dict:
+    """Compose, validate and run one study on ``store``; its artifacts by stage."""
     from conftest import compose
 
     from pipeline.schema import validate
     from pipeline.stages import run_study
     from pipeline.store import ArtifactStore
 
-    study = validate(compose([
-        "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={controller}",
-        "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0", *overrides,
-        f"store={store}"]))
-    held = run_study(study, ArtifactStore(store)).artifacts["evaluate"].summary["held_out"]
+    study = validate(compose([*overrides, f"store={store}"]))
+    return run_study(study, ArtifactStore(store)).artifacts
+
+
+def _held_out_lqr(store, controller: str, *overrides: str) -> float:
+    """The LQR gain's maximum tolerable ground height on the 20 held-out patterns, in % of the leg."""
+    held = _run(store, "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={controller}",
+                "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
+                *overrides)["evaluate"].summary["held_out"]
     assert held["patterns"] == list(range(1, 21))
     return 100.0 * held["h_mean"] / LEG
 
@@ -52,17 +56,9 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     """CMA-ES improves on LQR (the study: push-off 2.94 to 7.80 % of the leg). The table's CMA-ES (population 30,
     a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 6.04 % of the leg
     held out against the seed's 2.83, 2.14x (2026-12-22)."""
-    from conftest import compose
-
-    from pipeline.schema import validate
-    from pipeline.stages import run_study
-    from pipeline.store import ArtifactStore
-
-    study = validate(compose([
-        "+experiment=[walker3d_table2,walker3d_toe_off_checked]", "controller=pushoff", "design.lqr.R=0.01",
-        "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true", "design.cmaes.max_generations=20",
-        "evaluation.energy_levels=0", f"store={walker_store}"]))
-    a = run_study(study, ArtifactStore(walker_store)).artifacts
+    a = _run(walker_store, "+experiment=[walker3d_table2,walker3d_toe_off_checked]", "controller=pushoff",
+             "design.lqr.R=0.01", "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true",
+             "design.cmaes.max_generations=20", "evaluation.energy_levels=0")
     assert a["cmaes"].summary["generations"] == 20
     held, seed = a["evaluate"].summary["held_out"], a["evaluate"].summary["held_out_seed"]
     assert seed["gains_from"] == "lqr" and held["patterns"] == seed["patterns"]
@@ -75,17 +71,9 @@ def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     study", the preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
     9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1. The study's S_4cm survives thousands of
     steps, ours about 53: only the ratio is the finding checked here."""
-    from conftest import compose
-
-    from pipeline.schema import validate
-    from pipeline.stages import run_study
-    from pipeline.store import ArtifactStore
-
     store = tmp_path / "artifacts"
-    stats = {}
-    for design in ("hzd_nominal", "hzd_robust_scaled"):
-        study = validate(compose(["+experiment=planar_biped_gaits", f"design={design}", "executor.workers=2",
-                                  f"store={store}"]))
-        stats[design] = run_study(study, ArtifactStore(store)).artifacts["terrain_evaluation"].summary["statistics"]
+    stats = {design: _run(store, "+experiment=planar_biped_gaits", f"design={design}",
+                          "executor.workers=2")["terrain_evaluation"].summary["statistics"]
+             for design in ("hzd_nominal", "hzd_robust_scaled")}
     for kind in ("step", "sloped"):
         assert stats["hzd_robust_scaled"][kind]["mean"] > 5.0 * stats["hzd_nominal"][kind]["mean"], (kind, stats)
