@@ -54,14 +54,24 @@ def fixed_points(engines):
     return out
 
 
-def test_same_fixed_point(fixed_points):
+def test_same_fixed_point(engines, fixed_points):
     d, c = fixed_points["drake"], fixed_points["compiled"]
     assert np.max(np.abs(d.x - c.x)) < 1e-8
     assert abs(d.info.period - c.info.period) < 1e-8
     assert abs(d.info.step_length - c.info.step_length) < 1e-8
-    for j in d.info.positive_work:
-        assert d.info.positive_work[j] == pytest.approx(c.info.positive_work[j], abs=1e-8)
     assert d.info.impact_loss == pytest.approx(c.info.impact_loss, rel=1e-8)
+    work = d.info.positive_work
+    robot, _, u = engines
+    if _modal(robot):
+        # The work per step is an integral over the step, and the Drake reference's 1e-10 is not accurate to 1e-8 J
+        # in it: from the compiled fixed point the walker's hip work was 44.48606453457 J at accuracy 1e-10,
+        # 44.48606441136 at 1e-11 and 44.48606441079 at 1e-12 (the compiled engine 44.48606441210 at 1e-12 and
+        # 44.48606441082 at 1e-13; 2026-12-22). So the work is compared on one reference step at 1e-12 from there.
+        ref = make_step_map(robot, "drake", accuracy=1e-12)
+        _, info = ref.step(c.x, u, ref.zero_disturbance())
+        work = info.positive_work
+    for j in work:
+        assert work[j] == pytest.approx(c.info.positive_work[j], abs=1e-8), j
 
 
 def _forward_jacobian(f, z0: np.ndarray, h: float) -> np.ndarray:
