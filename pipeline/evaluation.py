@@ -70,12 +70,24 @@ class ToleranceResult:
     trials: list[tuple[float, BoutResult]]
 
 
+def initial_magnitude(cfg, disturbance) -> float:
+    """The tolerance search's first magnitude for this disturbance: ``cfg.initial_magnitude_by_disturbance``'s
+    entry for it, else ``cfg.initial_magnitude``."""
+    starts = getattr(cfg, "initial_magnitude_by_disturbance", None) or {}
+    return float(starts.get(disturbance.name, cfg.initial_magnitude))
+
+
 def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int,
                               undisturbed: BoutResult | None = None) -> ToleranceResult:
-    """Grow the magnitude by ``cfg.growth`` until a bout fails, then bisect the bracket.
+    """Grow the magnitude by ``cfg.growth`` from ``initial_magnitude(cfg, disturbance)`` until a bout fails, then
+    bisect the bracket ([0, start] when the first magnitude fails).
 
     Survival need not be monotonic in the magnitude; the result is the largest magnitude
-    survived below the first failure found, which is how the study defines it. ``undisturbed``:
+    survived below the first failure found, which is how the study defines it. A start of
+    ``cfg.initial_magnitude`` times a power of ``cfg.growth`` (2) tries the magnitudes the search from
+    ``cfg.initial_magnitude`` tries from its first failure on: where survival is monotonic on them the
+    result is the same, in fewer bouts (the smaller magnitudes are not walked; a start above the tolerance
+    halves its way down to it, each of those bouts a fall). ``undisturbed``:
     this policy's bout at magnitude 0 from another pattern's search, used instead of walking it
     again when this pattern at magnitude 0 is no disturbance either (as every random one is).
     """
@@ -91,7 +103,7 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
 
     if not survives(0.0, undisturbed):
         return ToleranceResult(pattern, 0.0, 0.0, False, trials)
-    lo, hi, m = 0.0, np.inf, cfg.initial_magnitude
+    lo, hi, m = 0.0, np.inf, initial_magnitude(cfg, disturbance)
     while m <= cfg.max_magnitude:
         if survives(m):
             lo, m = m, m * cfg.growth

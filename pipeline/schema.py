@@ -169,6 +169,10 @@ class EvaluationConfig:
     patterns: int = param(3, "", Interval(1, None), "random patterns (common random numbers); h is their mean")
     seed: int = param(0, "", Interval(0, None), "seed of the disturbance patterns")
     initial_magnitude: float = param(0.002, "", Interval(0, None, "neither"), "first magnitude tried")
+    initial_magnitude_by_disturbance: dict = param({}, "", None, "per disturbance name, the first magnitude tried in "
+                                                   "place of initial_magnitude (the disturbances' units differ: m, N s), "
+                                                   "e.g. {lateral_impulse: 0.512}; initial_magnitude times a power of "
+                                                   "growth keeps the search's magnitudes (pipeline/evaluation.py)")
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
@@ -281,6 +285,25 @@ def _input_limits(limits: list, inputs: list[str]) -> list[tuple[float, float]]:
                               f"({', '.join(inputs)}) or a single [low, high] for all")
         return [pair(v, f" for '{n}'") for v, n in zip(limits, inputs)]
     return [pair(limits, "")] * len(inputs)
+
+
+def _check_initial_magnitudes(ev: EvaluationConfig) -> None:
+    """Each disturbance's first magnitude: a known disturbance, a positive number, at most max_magnitude (a search
+    that starts above its cap tries nothing and would report no failure)."""
+    starts = ev.initial_magnitude_by_disturbance
+    if not isinstance(starts, dict):
+        raise ConfigError("'evaluation.initial_magnitude_by_disturbance' maps disturbance names to magnitudes, e.g. "
+                          f"{{lateral_impulse: 0.512}}; got {starts!r}")
+    bad = [k for k in starts if k not in DISTURBANCES]
+    if bad:
+        raise ConfigError(f"'evaluation.initial_magnitude_by_disturbance' is keyed by disturbance name "
+                          f"({', '.join(DISTURBANCES)}), got {', '.join(map(str, bad))}")
+    for where, m in [("initial_magnitude", ev.initial_magnitude),
+                     *((f"initial_magnitude_by_disturbance.{k}", v) for k, v in starts.items())]:
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 < m <= ev.max_magnitude:
+            raise ConfigError(f"'evaluation.{where}' must be a number in (0, evaluation.max_magnitude = "
+                              f"{ev.max_magnitude}], got {m!r}")
+    ev.initial_magnitude_by_disturbance = {k: float(v) for k, v in starts.items()}
 
 
 def validate(cfg: Any) -> StudyConfig:
@@ -406,6 +429,7 @@ def validate(cfg: Any) -> StudyConfig:
     if study.design.cmaes is not None and study.design.cmaes.scale_floor == "auto":
         study.design.cmaes.scale_floor = "row_column" if c.section == "split" else "mean"
     ev = study.evaluation
+    _check_initial_magnitudes(ev)
     if ev.patterns + ev.holdout_patterns >= GENERATION_PATTERN_BASE:
         raise ConfigError(f"'evaluation.patterns' + 'evaluation.holdout_patterns' must stay below {GENERATION_PATTERN_BASE} "
                           f"(the patterns of CMA-ES's per-generation draws start there), got {ev.patterns + ev.holdout_patterns}")

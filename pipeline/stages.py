@@ -21,7 +21,7 @@ from plants.hybrid import closed_loop_input
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
 from .evaluation import (Policy, departure_text, floquet_multipliers, gait_sensitivity_norm, held_out_patterns,
-                         how_it_ended, run_bout, tolerance, undisturbed_departure)
+                         how_it_ended, initial_magnitude, run_bout, tolerance, undisturbed_departure)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
@@ -572,9 +572,13 @@ def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     # limits about u* enter the keys only when asked for (the artifacts stored before the field keep theirs); u* itself
     # enters through the limit cycle's key upstream
     limits_about = {"limits_about": "nominal"} if s.controller.limits_about == "nominal" else {}
-    evaluation = {"evaluation": {k: v for k, v in asdict(s.evaluation).items()
-                                 if k not in ("name", "energy_levels", "energy_magnitudes", "convergence_steps",
-                                              "convergence_patterns", "holdout_patterns")},
+    # the search's first magnitude enters as the one this disturbance's search starts at, so a study whose
+    # initial_magnitude_by_disturbance does not name its disturbance keeps the key it had before the field
+    evaluation = {"evaluation": {**{k: v for k, v in asdict(s.evaluation).items()
+                                    if k not in ("name", "energy_levels", "energy_magnitudes", "convergence_steps",
+                                                 "convergence_patterns", "holdout_patterns",
+                                                 "initial_magnitude_by_disturbance")},
+                                 "initial_magnitude": initial_magnitude(s.evaluation, DISTURBANCES[s.disturbance.name])},
                   "disturbance": s.disturbance.name, "limits": s.input_limits, **limits_about}
     # the held-out patterns enter the evaluate stage's key only (no design sees them), and only when asked
     # for, so the artifacts stored before the field existed keep their keys

@@ -133,6 +133,13 @@ def test_conf_options_and_registries_agree(group, registry):
     (["design.lqr.Q=[1.0,2.0]"], "'design.lqr.Q' must have 4 entries"),
     (["+design.cmaes.populaton=3"], "Did you mean 'design.cmaes.population'?"),
     (["design.cmaes.sigma0=0"], "'design.cmaes.sigma0' must be a number in (0, inf)"),
+    (["+evaluation.initial_magnitude_by_disturbance.ground_hight=0.01"],
+     "'evaluation.initial_magnitude_by_disturbance' is keyed by disturbance name (ground_height, lateral_impulse"),
+    (["+evaluation.initial_magnitude_by_disturbance.ground_height=2.0"],
+     "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, evaluation.max_magnitude = 1.0], got 2.0"),
+    (["+evaluation.initial_magnitude_by_disturbance.ground_height=high"],
+     "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, evaluation.max_magnitude = 1.0], got 'high'"),
+    (["evaluation.initial_magnitude=1.5"], "'evaluation.initial_magnitude' must be a number in (0, evaluation.max_magnitude = 1.0], got 1.5"),
 ])
 def test_bad_values_name_key_value_and_allowed(override, expected):
     if "engine.settings.integrator" in override[0]:

@@ -29,6 +29,14 @@ def test_key_is_stable_and_ignores_unrelated_fields():
     assert a == _keys(["design.lqr.Q=[1.0,1.0,1.0,1.0]"])  # the same weights written out
 
 
+def test_a_disturbances_own_first_magnitude_keys_as_the_magnitude_its_search_starts_at():
+    """evaluation.initial_magnitude_by_disturbance enters a key as the first magnitude of this study's search (the
+    default study's disturbance is ground_height): naming another disturbance leaves the key as it was."""
+    assert _keys(["+evaluation.initial_magnitude_by_disturbance.ground_height=0.008"]) == \
+        _keys(["evaluation.initial_magnitude=0.008"]) != _keys([])
+    assert _keys(["+evaluation.initial_magnitude_by_disturbance.lateral_impulse=0.5"]) == _keys([])
+
+
 def test_key_changes_from_the_changed_stage_on():
     base = _keys([])
     lqr = _keys(["design.lqr.R=2.0"])

@@ -877,6 +877,22 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     by_m = {m: b for m, b in r.trials}
     assert by_m[r.magnitude].survived and not by_m[r.first_failure].survived and by_m[r.first_failure].reason
     assert r.first_failure - r.magnitude <= 0.1 * r.first_failure
+    # started higher on the grid 0.004 * 2^k (conf/evaluation/walker3d.yaml): the same magnitudes from the first fall
+    # on, the same result (survival is monotonic on this pattern), the small magnitudes not walked
+    walked = {m: b.steps for m, b in r.trials}
+    found = {}
+    for start in (0.016, 0.512):  # below the tolerance, and above it: halved down to it, each bout a fall
+        starts = SimpleNamespace(**vars(cfg), initial_magnitude_by_disturbance={"ground_height": start})
+        found[start] = s = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
+                                                     DISTURBANCES["ground_height"], starts, 0)
+        assert (s.magnitude, s.first_failure) == (r.magnitude, r.first_failure), start
+        assert s.trials[1][0] == start and all(walked[m] == b.steps for m, b in s.trials if m in walked)
+        skipped = set(walked) - {m for m, _ in s.trials}
+        assert skipped and max(skipped) < r.magnitude and min(skipped) == cfg.initial_magnitude
+    below, above = found[0.016], found[0.512]
+    assert [m for m, _ in below.trials] == [m for m, _ in r.trials if m == 0.0 or m >= 0.016]
+    assert sum(b.steps for _, b in below.trials) < sum(walked.values())
+    assert all(not b.survived and m > r.first_failure for m, b in above.trials if m not in walked)
 
 
 def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
