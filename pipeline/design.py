@@ -75,7 +75,9 @@ def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] 
                     spec.limits, np.array(spec.input_index), None if spec.u_base is None else np.array(spec.u_base))
     results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation), patterns)
     h = float(np.mean([r.magnitude for r in results]))
-    return {"h": h, "per_pattern": [r.magnitude for r in results], "bouts": sum(len(r.trials) for r in results),
+    h_graded = float(np.mean([r.graded(spec.evaluation["n_steps"]) for r in results]))
+    return {"h": h, "h_graded": h_graded, "per_pattern": [r.magnitude for r in results],
+            "bouts": sum(len(r.trials) for r in results),
             "steps": sum(t.steps for r in results for _, t in r.trials),
             "seconds": time.perf_counter() - t0}  # the evaluation's own time, where it ran (a worker's step map built once)
 
@@ -93,6 +95,16 @@ class CMAESError(RuntimeError):
 def cost(h: float) -> float:
     """The study's cost 1/h; h = 0 (falls undisturbed) costs 1e9 rather than inf, which CMA-ES cannot rank."""
     return 1.0 / h if h > 0 else 1e9
+
+
+def scored(evaluation: dict, kind: str = "h") -> float:
+    """The cost of one evaluation (``evaluate_gain``'s dict) under design.cmaes.cost: 1/h (``h``, the study's) or
+    1/h graded by how far each pattern's first failing bout got (``graded_h``, ``ToleranceResult.graded``)."""
+    if kind == "h":
+        return cost(evaluation["h"])
+    if kind == "graded_h":
+        return cost(evaluation.get("h_graded", evaluation["h"]))
+    raise ValueError(f"design.cmaes.cost must be 'h' or 'graded_h', got {kind!r}")
 
 
 _WATCHING_PARENT: list[int] = []  # the parent pid this process watches (one watcher, however often it is asked)
@@ -304,6 +316,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
     per_generation = cfg.patterns == "per_generation"
     n_patterns = spec.evaluation["patterns"]
+    kind = getattr(cfg, "cost", "h")
 
     def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw
         if not per_generation:
@@ -323,7 +336,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             t0 = time.perf_counter()
             seed_ok = admissible is None or admissible(full(k0))
             seed_eval = executor.map([task(full(k0))])[0] if seed_ok else {"h": 0.0, "steps": 0, "seconds": 0.0}
-            best = {"K": full(k0), "h": seed_eval["h"], "f": cost(seed_eval["h"]), "generation": 0}
+            best = {"K": full(k0), "h": seed_eval["h"], "f": scored(seed_eval, kind), "generation": 0}
             last_admissible = full(k0) if seed_ok else None
             history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
                         "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
@@ -344,7 +357,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             ok = [admissible is None or admissible(K) for K in gains]
             done = iter(executor.map([task(K, len(history)) for K, a in zip(gains, ok) if a]) if any(ok) else [])
             evals = [next(done) if a else {"h": 0.0, "steps": 0, "seconds": 0.0} for a in ok]
-            fs = [cost(e["h"]) for e in evals]
+            fs = [scored(e, kind) for e in evals]
             es.tell(thetas, fs)
             i = int(np.argmin(fs))
             if any(ok):
@@ -378,8 +391,9 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                 K_mean, what = last_admissible, ("the last generation's best linearly stable candidate (the search's "
                                                  "mean is not: design.cmaes.stable_only)")
             if K_mean is not None:
-                h_mean = executor.map([task(K_mean)])[0]["h"]
-                best = {"K": K_mean, "h": h_mean, "f": cost(h_mean), "generation": len(history) - 1}
+                mean_eval = executor.map([task(K_mean)])[0]
+                h_mean = mean_eval["h"]
+                best = {"K": K_mean, "h": h_mean, "f": scored(mean_eval, kind), "generation": len(history) - 1}
                 progress(f"CMA-ES result, {what} after generation {len(history) - 1}: h = {h_mean:.4g} on the "
                          f"evaluation's patterns")
         if admissible is not None and not admissible(best["K"]):  # the refused seed, and nothing admissible better

@@ -69,6 +69,18 @@ class ToleranceResult:
     capped: bool  # no failure up to max_magnitude
     trials: list[tuple[float, BoutResult]]
 
+    def graded(self, n_steps: int) -> float:
+        """``magnitude`` plus the bracket's width (``first_failure - magnitude``) times the fraction of ``n_steps``
+        the bout at ``first_failure`` lasted: a figure between the tolerance and the first failure that ranks two
+        searches ending on the same bracket by how far their falling bout got (design.cmaes.cost = graded_h). The
+        bisection quantizes ``magnitude`` (to ``bisection_tolerance``), so equal tolerances are common; this breaks
+        their ties and moves no figure by more than that resolution. ``magnitude`` when no bout failed (capped) or
+        the undisturbed bout did (a bracket of width 0)."""
+        if self.capped or not np.isfinite(self.first_failure) or self.first_failure <= self.magnitude:
+            return self.magnitude
+        steps = next(b.steps for m, b in reversed(self.trials) if m == self.first_failure and not b.survived)
+        return self.magnitude + (self.first_failure - self.magnitude) * min(steps, n_steps) / n_steps
+
 
 def initial_magnitude(cfg, disturbance) -> float:
     """The tolerance search's first magnitude for this disturbance: ``cfg.initial_magnitude_by_disturbance``'s

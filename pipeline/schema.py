@@ -83,6 +83,12 @@ class CmaesConfig:
                           "ranked on common random numbers), never one of the evaluation's or its held-out patterns: the "
                           "result is then the search distribution's mean after the last generation, not the best single "
                           "score, which on changing patterns would be the luckiest draw's")
+    cost: str = param("h", "", Options(("h", "graded_h")),
+                      "what the cost 1/x is of: h, the mean maximum tolerable disturbance over the patterns (the "
+                      "study's); graded_h, each pattern's h plus the bracket up to its first failing magnitude times the "
+                      "fraction of evaluation.n_steps its falling bout lasted (a tie-break below the bisection's "
+                      "resolution: h is quantized, and candidates of equal h give CMA-ES nothing to rank). Reported "
+                      "tolerances are h either way")
     stable_only: bool = param(False, "", None,
                               "true: a candidate gain under which the designed gait is not linearly stable (a closed-loop "
                               "Floquet multiplier of modulus 1 or more on the linearized step map) scores as a fall without "

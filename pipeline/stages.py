@@ -551,7 +551,7 @@ def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.
 # ---- orchestration -------------------------------------------------------------------------------
 def _cmaes_key_config(s: StudyConfig) -> dict | None:
     """design.cmaes as the cmaes stage's key hashes it: a field added after artifacts were stored (scale_floor,
-    patterns) enters only when set off its default, so those artifacts keep their keys."""
+    patterns, stable_only, cost) enters only when set off its default, so those artifacts keep their keys."""
     if not s.design.cmaes:
         return None
     c = asdict(s.design.cmaes)
@@ -561,6 +561,8 @@ def _cmaes_key_config(s: StudyConfig) -> dict | None:
         del c["patterns"]
     if not c.get("stable_only"):
         c.pop("stable_only", None)
+    if c.get("cost") == "h":
+        del c["cost"]
     return c
 
 

@@ -99,6 +99,37 @@ def test_tolerance_search_brackets_a_fall(cmaes_run):
     assert set(t[~t["survived"]]["outcome"]) <= {"fall", "solver_failure"}
 
 
+def test_graded_tolerance_lies_in_the_bracket_and_follows_the_falling_bout(cmaes_run):
+    """ToleranceResult.graded (design.cmaes.cost=graded_h): h plus the bracket's width times the share of the bout
+    the first failing magnitude lasted, so it lies in [h, first failure); h itself when nothing failed or the
+    undisturbed bout did."""
+    from conftest import step_map as cached_step_map
+    from pipeline.evaluation import BoutResult, ToleranceResult
+    from plants import Outcome
+
+    s, run, _ = cmaes_run
+    lc, K = run.artifacts["limit_cycle"], matrix(run.artifacts["lqr"], "K")
+    sm = cached_step_map("compiled", **s.engine.settings)
+    policy = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), K, tuple(s.controller.limits), np.array([0]))
+    n = s.evaluation.n_steps
+    r = max_tolerable_disturbance(sm, policy, DISTURBANCES["ground_height"], s.evaluation, 0)
+    fall = [b for m, b in r.trials if m == r.first_failure]
+    assert len(fall) == 1 and not fall[0].survived and 0 <= fall[0].steps < n
+    g = r.graded(n)
+    assert g == pytest.approx(r.magnitude + (r.first_failure - r.magnitude) * fall[0].steps / n, rel=1e-15)
+    assert r.magnitude <= g < r.first_failure
+    # the same bracket, the falling bout ending at its first step or its last: h, and up to the bracket's 1 - 1/n
+
+    def ending_in(steps):
+        trials = [(m, BoutResult(steps, Outcome.FALL) if m == r.first_failure else b) for m, b in r.trials]
+        return ToleranceResult(0, r.magnitude, r.first_failure, False, trials).graded(n)
+
+    assert ending_in(0) == r.magnitude <= g <= ending_in(n - 1) < r.first_failure
+    assert ending_in(n - 1) == pytest.approx(r.first_failure - (r.first_failure - r.magnitude) / n, rel=1e-15)
+    assert ToleranceResult(0, 0.5, np.inf, True, [(0.5, BoutResult(n, Outcome.STEP))]).graded(n) == 0.5
+    assert ToleranceResult(0, 0.0, 0.0, False, [(0.0, BoutResult(3, Outcome.FALL))]).graded(n) == 0.0
+
+
 def test_common_random_numbers_give_the_same_tolerance(cmaes_run):
     from conftest import step_map as cached_step_map
 
@@ -258,6 +289,62 @@ def test_cmaes_stable_only_holds_for_the_seed_and_the_result(tmp_path, monkeypat
     # nothing admissible at all: an error naming the option, not an unstable gain
     with pytest.raises(design_module.CMAESError, match="design.cmaes.stable_only: no gain"):
         run("c.pkl", lambda K: False)
+
+
+class _TiedExecutor(_ScoredExecutor):
+    """Every gain tolerates 0.5, a tie the study's cost cannot break; the graded figure rises with the first gain."""
+
+    def map(self, tasks):
+        out = []
+        for t in tasks:
+            K = np.asarray(t[0] if isinstance(t, tuple) else t)
+            self.simulated.append(K.copy())
+            out.append({"h": 0.5, "h_graded": 0.5 + 0.02 * np.tanh(K[0] - 1.0), "steps": 1, "seconds": 0.0})
+        return out
+
+
+def test_cmaes_graded_cost_ranks_what_the_study_cost_ties(tmp_path, monkeypatch):
+    """design.cmaes.cost=graded_h: CMA-ES is told 1/h_graded, so among candidates of equal h it climbs towards those
+    whose falling bouts got further; the history and the result still report h. The default, the study's 1/h, sees
+    only the tie, and is not hashed (the artifacts stored before the field keep their keys)."""
+    from types import SimpleNamespace
+
+    from pipeline.stages import stage_configs
+
+    ex = _TiedExecutor()
+    monkeypatch.setattr(design_module, "make_executor", lambda *a, **k: ex)
+    spec = SimpleNamespace(evaluation={"patterns": 1})
+
+    def run(name, cost):
+        cfg = SimpleNamespace(population=8, sigma0=0.5, scale=None, scale_floor="mean", max_generations=8, seed=1,
+                              tolfun=0.0, tolflatfitness=20, tolfunhist=0.0, patterns="fixed", stable_only=False,
+                              cost=cost)
+        return design_module.run_cmaes(spec, np.ones((1, 2)), cfg, tmp_path / name, None, lambda m: None)
+
+    graded, plain = run("g.pkl", "graded_h"), run("h.pkl", "h")
+    assert all(g["h_best"] == 0.5 for g in graded["history"]) and graded["best"]["h"] == 0.5
+    assert all(g["f_best"] == 2.0 for g in plain["history"])  # 1/h: every candidate the same
+    assert graded["history"][-1]["f_best"] < graded["history"][0]["f_best"] < 2.0 + 1e-12
+    assert graded["best"]["K"][0] > 1.3  # the search climbed the graded figure (the seed's first gain is 1)
+    with pytest.raises(ValueError, match="design.cmaes.cost must be 'h' or 'graded_h'"):
+        design_module.scored({"h": 0.5}, "steps")
+    over = ["design=cmaes", "design.cmaes.cost=graded_h"]
+    assert stage_configs(study(over, tmp_path))["cmaes"]["cmaes"]["cost"] == "graded_h"
+    assert "cost" not in stage_configs(study(over[:1], tmp_path))["cmaes"]["cmaes"]
+    with pytest.raises(ConfigError, match="design.cmaes.cost"):
+        study(["design=cmaes", "design.cmaes.cost=steps"], tmp_path)
+
+
+def test_cmaes_graded_cost_end_to_end(cmaes_run):
+    """design.cmaes.cost=graded_h through the pipeline: a cmaes artifact of its own from the same LQR seed, whose
+    costs are 1/h_graded of gains whose reported h is the evaluation's own."""
+    s, first, store = cmaes_run
+    run = run_study(study(["design=cmaes", "design.cmaes.cost=graded_h"], store), ArtifactStore(store))
+    arts = run.artifacts
+    assert arts["lqr"].cached and not arts["cmaes"].cached and arts["cmaes"].key != first.artifacts["cmaes"].key
+    hist = arts["cmaes"].table
+    assert np.all(1.0 / hist["f_best"] >= hist["h_best"] - 1e-12)  # graded >= h, candidate by candidate
+    assert arts["evaluate"].summary["h_mean"] == pytest.approx(arts["cmaes"].summary["h_best"])
 
 
 def test_engine_build_time_is_counted_whichever_step_map_is_built_first(tmp_path, monkeypatch):

@@ -21,3 +21,5 @@ cmaes:
                           # each generation (common to its candidates), the result the search's mean at the end
   stable_only: false      # true: a gain under which the designed gait is not linearly stable (a closed-loop Floquet
                           # multiplier of modulus >= 1) scores as a fall, unsimulated; false: any gain that survives
+  cost: h                 # the cost is 1/h (the study's); graded_h: 1/h with each pattern's h raised, within the
+                          # bisection's bracket, by the fraction of the bout its first failing magnitude lasted
