@@ -125,8 +125,8 @@ stages:
     # the same table from the LQR gains at input weight R = 0.01 (the study gives none; README, "3-D walker on the
     # toe-off-checked model", every weight we ran) for the study's 300 generations: the README's status table;
     # 1 h 16 min on 2 cores in one sweep from an empty store (2026-12-22; 2 h 32 min on 2026-12-21/22 in three
-    # sweeps, a slower machine, the tolerance search from 4 mm)
-    cmd: python -m pipeline -m "+experiment=[walker3d_table2,walker3d_toe_off_checked]" design.cmaes.patterns=per_generation design.cmaes.stable_only=true design.lqr.R=0.01 store=results/walker3d_table2_toe_off_checked_300/artifacts hydra.sweep.dir=results/walker3d_table2_toe_off_checked_300/runs
+    # sweeps, a slower machine, the tolerance search from 4 mm). The preset is the README's long command, key for key
+    cmd: python -m pipeline -m +experiment=walker3d_table2_toe_off_checked store=results/walker3d_table2_toe_off_checked_300/artifacts hydra.sweep.dir=results/walker3d_table2_toe_off_checked_300/runs
     deps:
       - conf
       - pipeline

@@ -235,6 +235,26 @@ def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
     assert b["limit_cycle"]["ground_friction"] == 0.8 and b["limit_cycle"]["law"] == "full"
 
 
+@pytest.mark.parametrize("controller", ["step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"])
+def test_the_toe_off_checked_table_preset_is_the_long_command(controller):
+    """+experiment=walker3d_table2_toe_off_checked is the README's status-table command, stage key for stage key,
+    so the one reads the other's artifacts; and it sweeps the same five families."""
+    from omegaconf import OmegaConf
+
+    from pipeline.stages import stage_configs
+
+    long = ["+experiment=[walker3d_table2,walker3d_toe_off_checked]", "design.cmaes.patterns=per_generation",
+            "design.cmaes.stable_only=true", "design.lqr.R=0.01"]
+    preset = stage_configs(validate(compose(["+experiment=walker3d_table2_toe_off_checked", f"controller={controller}"])))
+    assert preset == stage_configs(validate(compose([*long, f"controller={controller}"])))
+    assert preset["cmaes"]["cmaes"]["max_generations"] == 300 and set(preset["lqr"]["lqr"]["R"]) == {0.01}
+    from hydra import compose as hydra_compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        sweep = hydra_compose("config", overrides=["+experiment=walker3d_table2_toe_off_checked"], return_hydra_config=True)
+    assert OmegaConf.select(sweep, "hydra.sweeper.params.controller") == "step_width,foot_placement,ankle_roll,pushoff,all_inputs"
+
+
 def _dvc_stage_overrides():
     """Each dvc.yaml stage's overrides, one list per combination of its comma-separated sweep values (the store and
     Hydra's own keys left out)."""
