@@ -98,7 +98,10 @@ def _cmaes_figure(art) -> str:
     ax.legend()
     how = (" Each generation scored on a new draw of patterns (design.cmaes.patterns=per_generation); generation 0 on the "
            "evaluation's own." if per_generation else "")
-    return _figure(fig, f"CMA-ES convergence: cost 1/h.{how} Source: {_source(art)}")
+    graded = (art.config.get("cmaes") or {}).get("cost") == "graded_h"
+    cost = ("1/h graded: each pattern's h raised, within its bisection bracket, by the share of the bout its first "
+            "failing magnitude lasted (design.cmaes.cost=graded_h); h plotted" if graded else "1/h")
+    return _figure(fig, f"CMA-ES convergence: cost {cost}.{how} Source: {_source(art)}")
 
 
 def _bouts_figure(art, unit: str) -> str:

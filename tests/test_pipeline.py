@@ -345,6 +345,9 @@ def test_cmaes_graded_cost_end_to_end(cmaes_run):
     hist = arts["cmaes"].table
     assert np.all(1.0 / hist["f_best"] >= hist["h_best"] - 1e-12)  # graded >= h, candidate by candidate
     assert arts["evaluate"].summary["h_mean"] == pytest.approx(arts["cmaes"].summary["h_best"])
+    from reports.html import build_html
+
+    assert "design.cmaes.cost=graded_h" in build_html(run, []) and "graded_h" not in build_html(first, [])
 
 
 def test_engine_build_time_is_counted_whichever_step_map_is_built_first(tmp_path, monkeypatch):
