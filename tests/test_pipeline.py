@@ -324,7 +324,8 @@ def test_cmaes_graded_cost_ranks_what_the_study_cost_ties(tmp_path, monkeypatch)
     graded, plain = run("g.pkl", "graded_h"), run("h.pkl", "h")
     assert all(g["h_best"] == 0.5 for g in graded["history"]) and graded["best"]["h"] == 0.5
     assert all(g["f_best"] == 2.0 for g in plain["history"])  # 1/h: every candidate the same
-    assert graded["history"][-1]["f_best"] < graded["history"][0]["f_best"] < 2.0 + 1e-12
+    assert graded["history"][0]["f_best"] == 2.0  # the seed: its graded figure is its h (tanh(0) = 0)
+    assert graded["history"][-1]["f_best"] < 2.0  # a later generation's best: above the tie, by its graded figure
     assert graded["best"]["K"][0] > 1.3  # the search climbed the graded figure (the seed's first gain is 1)
     with pytest.raises(ValueError, match="design.cmaes.cost must be 'h' or 'graded_h'"):
         design_module.scored({"h": 0.5}, "steps")
