@@ -129,7 +129,14 @@ def run_results(run) -> dict[str, Any]:
 
 
 def _held_out(h: dict | None) -> dict | None:
-    return None if not h else {"mean": h["h_mean"], "std": h["h_std"], "n": len(h["patterns"])}
+    """The evaluate summary's held-out figures as the index keeps them: mean, spread, count, and the tolerance per
+    pattern (with the patterns' indices), which the walker findings pair between a CMA-ES gain and its seed."""
+    if not h:
+        return None
+    out = {"mean": h["h_mean"], "std": h["h_std"], "n": len(h["patterns"])}
+    if "h_per_pattern" in h:
+        out.update(patterns=[int(k) for k in h["patterns"]], per_pattern=[float(x) for x in h["h_per_pattern"]])
+    return out
 
 
 def fall_beyond_tolerance(bouts) -> list[str]:

@@ -309,6 +309,43 @@ def _figures(w: dict) -> dict[tuple[str, str], float]:
     return out
 
 
+def _paired_gain(ws: list[dict]) -> tuple[float, float, int, int] | None:
+    """CMA-ES's tolerance less its seed's on the held-out patterns, pattern by pattern (both gains walk the same
+    patterns), averaged over the CMA-ES jobs ``ws`` (replicates differing in the CMA-ES seed share the seed's gain):
+    the mean difference, its standard error over the patterns, on how many patterns CMA-ES is higher, and of how
+    many. None where a job lacks the per-pattern figures (a summary from before the index kept them) or the jobs'
+    patterns differ."""
+    diffs, patterns = [], None
+    for w in ws:
+        cma, seed = w.get("held_out") or {}, w.get("held_out_lqr") or {}
+        if "per_pattern" not in cma or "per_pattern" not in seed or cma["patterns"] != seed["patterns"]:
+            return None
+        if patterns is not None and cma["patterns"] != patterns:
+            return None
+        patterns = cma["patterns"]
+        diffs.append(np.subtract(cma["per_pattern"], seed["per_pattern"]))
+    if not diffs or len(patterns) < 2:
+        return None
+    d = np.mean(diffs, axis=0)
+    return float(d.mean()), float(d.std(ddof=1) / np.sqrt(len(d))), int((d > 0).sum()), len(d)
+
+
+def _improvement_verdict(cma: float, seed: float, paired, scale: float, unit: str) -> str:
+    """Whether CMA-ES improved on its seed: on held-out patterns (``paired`` from ``_paired_gain``) only where the
+    mean paired difference exceeds twice its standard error; on a single pattern, where it is higher at all."""
+    if paired is None:
+        return "yes" if cma > seed else "no"
+    d, se, higher, n = paired
+    big = max(abs(d), se) * scale
+    places = max(0, 2 - int(np.floor(np.log10(big)))) if big > 0 else 3  # 3 significant figures of the larger, both
+    what = f"{d * scale:+.{places}f} ± {se * scale:.{places}f} {unit} paired, higher on {higher} of {n}"
+    if d > 2.0 * se:
+        return f"yes ({what})"
+    if d > 0:
+        return f"within 2 standard errors ({what})"
+    return f"no ({what})"
+
+
 def _ratio(x: float) -> str:
     return f"{x:.2f}" if np.isfinite(x) else "inf"
 
@@ -345,7 +382,8 @@ def finding_checks(jobs: list[dict]) -> str:
     for (model, dist, own), families in sorted(groups.items()):
         # the model and disturbance columns say these already
         own = " ".join(o for o in own if not o.startswith(("disturbance=", "robot.params.gait="))) or "-"
-        scale = 100.0 / LEG_M if next(iter(families.values()))[0]["unit"] == "m" else 1.0
+        metres = next(iter(families.values()))[0]["unit"] == "m"
+        scale, unit = (100.0 / LEG_M, "% of the leg") if metres else (1.0, "N s")
         per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
         figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
                                ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
@@ -396,10 +434,13 @@ def finding_checks(jobs: list[dict]) -> str:
                 if lqr is None or cma is None:
                     continue
                 t_l, t_c = (study(family, "LQR"), study(family, "CMA-ES")) if seed == "LQR" else (None, None)
+                paired = (_paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
+                          if scored == "held-out patterns" else None)
                 checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
                                "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": "yes" if cma > lqr else "no", "runs": runs(**{seed: lv, "CMA-ES": cv})})
+                               "holds?": _improvement_verdict(cma, lqr, paired, scale, unit),
+                               "runs": runs(**{seed: lv, "CMA-ES": cv})})
     if not checks:
         return ""
     return ("<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>" + _table(checks)
@@ -411,8 +452,11 @@ def finding_checks(jobs: list[dict]) -> str:
               "tolerance on the pattern(s) the design was scored on (CMA-ES tunes its gains to them); on held-out "
               "patterns: the mean over patterns no design saw (evaluation.holdout_patterns). Runs: how many jobs each "
               "figure averages (jobs differing in the CMA-ES seed alone), with their range where more than one; setting: "
-              "the overrides that set a group apart from the sweep's other jobs. Rows marked 'no' or 'below 2x' "
-              "are where ours and the study's differ.</p>")
+              "the overrides that set a group apart from the sweep's other jobs. CMA-ES over its seed on held-out "
+              "patterns is judged pattern by pattern (both gains walk the same patterns): 'yes' only where the mean of "
+              "CMA-ES's tolerance less the seed's exceeds twice its standard error over the patterns, 'within 2 "
+              "standard errors' where it is higher by less (replicates' differences averaged per pattern first). Rows "
+              "marked 'no', 'within 2 standard errors' or 'below 2x' are where ours and the study's differ.</p>")
 
 
 def _study_work_note(art, s) -> str:

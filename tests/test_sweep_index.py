@@ -400,3 +400,58 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
     assert not any(r["scored on"] == "held-out patterns" for r in body)  # none were run
     # the walker table tells the replicate jobs apart by their seed
     assert "CMA-ES seed" in page.split("findings, checked")[0]
+
+
+def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out_patterns():
+    """No simulation: walker jobs by hand. On the held-out patterns CMA-ES improves on its seed only where its
+    tolerance less the seed's, pattern by pattern, averages more than twice its standard error: a gain on every
+    pattern is a 'yes', a mean gain smaller than the patterns' scatter is 'within 2 standard errors' though the mean
+    is higher, a loss a 'no'. Replicates (CMA-ES seeds) average their differences per pattern first; a summary without
+    per-pattern figures (an older index entry) is judged by the means, as before."""
+    import numpy as np
+
+    from reports.walker_report import sweep_tables
+
+    rng = np.random.default_rng(0)
+    patterns = list(range(1, 21))
+    seed_h = 0.02 + 0.002 * rng.standard_normal(20)
+
+    def job(family, cma_h, seed=1, per_pattern=True):
+        def held(h):
+            out = {"mean": float(np.mean(h)), "std": float(np.std(h)), "n": 20}
+            return {**out, "patterns": patterns, "per_pattern": [float(x) for x in h]} if per_pattern else out
+        return {"walker_control": {
+            "family": family, "variant": "normal", "section": "midstance", "gait": "normal", "disturbance": "ground_height",
+            "h": 0.03, "unit": "m", "gains_from": "cmaes", "max_floquet": 0.5, "gsn": 0.1, "h_lqr": 0.02,
+            "generations": 80, "cmaes_seed": seed, "wall_s": {}, "fall_beyond": [],
+            "held_out": held(cma_h), "held_out_lqr": held(seed_h)},
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", "+experiment=walker3d_table2", f"design.cmaes.seed={seed}"]}
+
+    # push-off: 1 mm better on every pattern; foot placement: the mean 0.1 mm higher, the patterns scattered by 2 mm
+    # either way; step width: lower on every pattern; ankle roll: two CMA-ES seeds, +3 mm and -1 mm on each pattern
+    # (together +1 mm: a 'yes' by their average); all inputs: higher on average but no per-pattern figures
+    scatter = 0.002 * np.where(np.arange(20) % 2 == 0, 1.0, -1.0)
+    jobs = [job("pushoff", seed_h + 0.001), job("foot_placement", seed_h + 0.0001 + scatter),
+            job("step_width", seed_h - 0.0005), job("ankle_roll", seed_h + 0.003, seed=1),
+            job("ankle_roll", seed_h - 0.001, seed=2), job("all_inputs", seed_h + 0.0001 + scatter, per_pattern=False)]
+    page = sweep_tables(jobs)
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
+            for r in re.findall(r"<tr>(.*?)</tr>", page.split("findings, checked")[1], re.S)]
+    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+
+    def verdict(family, scored="held-out patterns"):
+        return next(r["holds?"] for r in body if (r["gains"], r["quantity"], r["scored on"]) == ("CMA-ES / LQR", family, scored))
+
+    leg = 100 / 1.09  # % of the leg per metre
+    assert verdict("pushoff") == "yes (+0.0917 ± 0.0000 % of the leg paired, higher on 20 of 20)"  # 1 mm of 1.09 m
+    fp = verdict("foot_placement")
+    se = np.std(0.0001 + scatter, ddof=1) / np.sqrt(20) * leg
+    assert round(se, 3) == 0.042  # the mean gain, 0.0092 % of the leg, is under a quarter of it
+    assert fp == "within 2 standard errors (+0.0092 ± 0.0421 % of the leg paired, higher on 10 of 20)"
+    assert verdict("step_width").startswith("no (-") and verdict("step_width").endswith("higher on 0 of 20)")
+    assert verdict("ankle_roll") == "yes (+0.0917 ± 0.0000 % of the leg paired, higher on 20 of 20)"
+    assert verdict("all_inputs") == "yes"  # the means alone: higher
+    # on the design's own pattern there is no scatter to judge by: higher is a 'yes'
+    assert verdict("foot_placement", "the design's pattern") == "yes"
