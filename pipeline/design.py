@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,6 +106,62 @@ def scored(evaluation: dict, kind: str = "h") -> float:
     if kind == "graded_h":
         return cost(evaluation.get("h_graded", evaluation["h"]))
     raise ValueError(f"design.cmaes.cost must be 'h' or 'graded_h', got {kind!r}")
+
+
+class _StableArgsort:
+    """NumPy as pycma's ``evolution_strategy`` module sees it inside ``stable_ranking``: the same, but for ``argsort``,
+    which sorts stably (equal values keep their order)."""
+
+    def __init__(self, numpy):
+        self._numpy = numpy
+
+    def __getattr__(self, name):
+        return getattr(self._numpy, name)
+
+    def argsort(self, a, axis=-1, kind=None, order=None, **kwargs):
+        return self._numpy.argsort(a, axis=axis, kind="stable", order=order, **kwargs)
+
+
+@contextmanager
+def stable_ranking():
+    """Within it, pycma ranks candidates of equal cost in the order they were asked.
+
+    pycma ranks a generation with ``np.argsort`` (``CMAEvolutionStrategy.tell``), and NumPy's default sort orders equal
+    values as the CPU's instruction set has it: NumPy 2 sorts with AVX2 or AVX-512 code where the CPU has them and
+    with an introsort where not, and each puts ties in an order of its own (measured on one machine, 30 costs with
+    ties: the AVX2 order and the order with NumPy's AVX2 code disabled, ``NPY_DISABLE_CPU_FEATURES=X86_V3``, differ).
+    Under 1/h ties are common (the bisection's resolution), so the same command took other CMA-ES paths on other
+    machines. A stable sort has one answer everywhere."""
+    import cma.evolution_strategy as module
+
+    if module.np is not np:
+        raise RuntimeError("pycma's evolution_strategy module no longer holds numpy as `np`: "
+                           "design.cmaes.tie_order=stable (pipeline.design.stable_ranking) needs updating for this pycma")
+    module.np = _StableArgsort(np)
+    try:
+        yield
+    finally:
+        module.np = np
+
+
+def coordinate_axes(es) -> None:
+    """Put a new CMA-ES's principal axes in coordinate order where their lengths tie (pycma's sampler sorts them with
+    ``ndarray.argsort``, and at the start, C = I, every length is 1: measured, NumPy's introsort permutes 17 or more
+    equal values, its AVX2 sort does not; the permutation decides which of the generator's normal draws goes to which
+    gain). The covariance is diagonal until the first update, so sorting its diagonal stably is the sampler's own
+    start, made the same on every machine."""
+    sm = es.sm
+    if es.countiter != 0 or not all(hasattr(sm, a) for a in ("C", "B", "D")):
+        raise RuntimeError("pipeline.design.coordinate_axes needs a new CMA-ES with pycma's full-covariance sampler")
+    lengths = np.sqrt(np.diag(sm.C))
+    order = np.argsort(lengths, kind="stable")
+    sm.D, sm.B = lengths[order], np.eye(len(lengths))[:, order]
+    es._updateBDfromSM(sm)
+
+
+@contextmanager
+def _unchanged():
+    yield
 
 
 _WATCHING_PARENT: list[int] = []  # the parent pid this process watches (one watcher, however often it is asked)
@@ -317,6 +374,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     per_generation = cfg.patterns == "per_generation"
     n_patterns = spec.evaluation["patterns"]
     kind = getattr(cfg, "cost", "h")
+    stable = getattr(cfg, "tie_order", "stable") == "stable"
+    ranking = stable_ranking if stable else _unchanged
 
     def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw
         if not per_generation:
@@ -347,6 +406,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
                 "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
             })
+            if stable:
+                coordinate_axes(es)
             progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}" if seed_ok else
                      "CMA-ES seed (the LQR or regression gain): refused unsimulated (design.cmaes.stable_only: the "
                      "designed gait is not linearly stable under it), scored as a fall")
@@ -358,7 +419,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             done = iter(executor.map([task(K, len(history)) for K, a in zip(gains, ok) if a]) if any(ok) else [])
             evals = [next(done) if a else {"h": 0.0, "steps": 0, "seconds": 0.0} for a in ok]
             fs = [scored(e, kind) for e in evals]
-            es.tell(thetas, fs)
+            with ranking():
+                es.tell(thetas, fs)
             i = int(np.argmin(fs))
             if any(ok):
                 last_admissible = gains[min((j for j, a in enumerate(ok) if a), key=lambda j: fs[j])]

@@ -551,7 +551,8 @@ def stage_convergence(ctx: _Context, lc: Artifact, gains: Artifact) -> tuple[pd.
 # ---- orchestration -------------------------------------------------------------------------------
 def _cmaes_key_config(s: StudyConfig) -> dict | None:
     """design.cmaes as the cmaes stage's key hashes it: a field added after artifacts were stored (scale_floor,
-    patterns, stable_only, cost) enters only when set off its default, so those artifacts keep their keys."""
+    patterns, stable_only, cost) enters only when set off its default, so those artifacts keep their keys.
+    tie_order enters when it is stable (its default): every artifact stored before it was ranked the numpy way."""
     if not s.design.cmaes:
         return None
     c = asdict(s.design.cmaes)
@@ -563,6 +564,8 @@ def _cmaes_key_config(s: StudyConfig) -> dict | None:
         c.pop("stable_only", None)
     if c.get("cost") == "h":
         del c["cost"]
+    if c.get("tie_order") == "numpy":
+        del c["tie_order"]
     return c
 
 

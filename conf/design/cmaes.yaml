@@ -23,3 +23,5 @@ cmaes:
                           # multiplier of modulus >= 1) scores as a fall, unsimulated; false: any gain that survives
   cost: h                 # the cost is 1/h (the study's); graded_h: 1/h with each pattern's h raised, within the
                           # bisection's bracket, by the fraction of the bout its first failing magnitude lasted
+  tie_order: stable       # candidates of equal cost ranked in the order asked, the same on every machine; numpy: as
+                          # NumPy's sort leaves them, which depends on the CPU (every run before 2026-12-22's session 26)
