@@ -50,13 +50,33 @@ def stage_key(stage: str, config: Mapping[str, Any], upstream: Mapping[str, str]
 
 
 def package_versions() -> dict[str, str]:
+    """The packages' versions, and the machine's processor with the SIMD code NumPy dispatches to on it: where two
+    machines differ in these, the same command may round (and, before design.cmaes.tie_order, sort ties) otherwise."""
     out = {"python": platform.python_version()}
     for name in _PACKAGES:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             pass
+    out["cpu"] = _cpu_name()
+    try:  # NumPy's own record of what it found (np.show_runtime prints it)
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+        out["numpy_simd"] = " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f)) or "baseline"
+    except ImportError:
+        pass
     return out
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return f"{platform.machine()}, {line.split(':', 1)[1].strip()}"
+    except OSError:
+        pass
+    return platform.machine() or platform.processor() or "unknown"
 
 
 @dataclass

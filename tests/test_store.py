@@ -56,6 +56,9 @@ def test_write_read_roundtrip_with_metadata(tmp_path):
     pd.testing.assert_frame_equal(art.table, table)
     assert art.summary == {"residual": 1e-12} and art.config == {"cfg": {"x": 1}} and art.upstream == {"up": "k0"}
     assert "drake" in art.versions and "numpy" in art.versions
+    # and the machine: its processor and the SIMD code NumPy dispatches to (which, before design.cmaes.tie_order,
+    # decided how CMA-ES ranked ties)
+    assert art.versions["cpu"] and art.versions["numpy_simd"]
     assert path == tmp_path / "stage" / "k1.parquet"
 
 
