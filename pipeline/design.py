@@ -130,8 +130,9 @@ def stable_ranking():
     values as the CPU's instruction set has it: NumPy 2 sorts with AVX2 or AVX-512 code where the CPU has them and
     with an introsort where not, and each puts ties in an order of its own (measured on one machine, 30 costs with
     ties: the AVX2 order and the order with NumPy's AVX2 code disabled, ``NPY_DISABLE_CPU_FEATURES=X86_V3``, differ).
-    Under 1/h ties are common (the bisection's resolution), so the same command took other CMA-ES paths on other
-    machines. A stable sort has one answer everywhere."""
+    Under 1/h ties are common (the bisection's resolution), so the same command can take other CMA-ES paths on
+    other machines (on that machine: ankle roll's search, 6 generations, held out 0.008975 m with the AVX2 code and
+    0.009013 m without). A stable sort has one answer everywhere."""
     import cma.evolution_strategy as module
 
     if module.np is not np:
