@@ -6,7 +6,7 @@
 # is the same study, stage key for stage key, as
 #   python -m pipeline -m "+experiment=[walker3d_table2,walker3d_toe_off_checked]" design.cmaes.patterns=per_generation \
 #       design.cmaes.stable_only=true design.lqr.R=0.01
-# (tests/test_config.py checks it), so either reads the other's artifacts. 1 h 16 min on 2 cores from an empty store
+# (tests/test_config.py checks it), so either reads the other's artifacts. 1 h 7 min on 2 cores from an empty store
 # (2026-12-22). Sweepable like its parts: robot.params.gait=slow, disturbance=lateral_impulse, controller=..., and
 # design.cmaes.cost=graded_h (README, "A cost that breaks 1/h's ties").
 defaults:
