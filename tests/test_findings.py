@@ -54,9 +54,9 @@ def test_walker3d_lqr_pushoff_is_the_best_single_family_at_r_001(walker_store):
 
 def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     """CMA-ES improves on LQR (the study: push-off 2.94 to 7.80 % of the leg). The table's CMA-ES (population 30,
-    a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 5.84 % of the leg
-    held out against the seed's 2.83, 2.07x (2026-12-22, session 24's machine, from 32 mm and from 4 mm alike; 6.04
-    at 10197cb on the machine before, the search the same: CMA-ES's trajectory differs between machines)."""
+    a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 5.94 % of the leg
+    held out against the seed's 2.83, 2.10x, with ties ranked stably (2026-12-22, session 26). With ties in NumPy's
+    order it gave 5.84 on session 24's machine and 6.04 on the one before: NumPy's sort orders ties by the CPU."""
     a = _run(walker_store, "+experiment=[walker3d_table2,walker3d_toe_off_checked]", "controller=pushoff",
              "design.lqr.R=0.01", "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true",
              "design.cmaes.max_generations=20", "evaluation.energy_levels=0")
