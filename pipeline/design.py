@@ -13,7 +13,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,11 +158,6 @@ def coordinate_axes(es) -> None:
     order = np.argsort(lengths, kind="stable")
     sm.D, sm.B = lengths[order], np.eye(len(lengths))[:, order]
     es._updateBDfromSM(sm)
-
-
-@contextmanager
-def _unchanged():
-    yield
 
 
 _WATCHING_PARENT: list[int] = []  # the parent pid this process watches (one watcher, however often it is asked)
@@ -376,7 +371,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     n_patterns = spec.evaluation["patterns"]
     kind = getattr(cfg, "cost", "h")
     stable = getattr(cfg, "tie_order", "stable") == "stable"
-    ranking = stable_ranking if stable else _unchanged
+    ranking = stable_ranking if stable else nullcontext
 
     def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw
         if not per_generation:

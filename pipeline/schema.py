@@ -92,7 +92,7 @@ class CmaesConfig:
     tie_order: str = param("stable", "", Options(("stable", "numpy")),
                            "how candidates of equal cost are ranked: stable, in the order CMA-ES asked them (the same on "
                            "every machine); numpy, as NumPy's default sort leaves them, which depends on the CPU's "
-                           "instruction set and NumPy's version (every CMA-ES run before 2026-12-22's session 26). With "
+                           "instruction set (every CMA-ES run before 2026-12-22's session 26). With "
                            "stable the search's first axes are in coordinate order too (pipeline.design.coordinate_axes)")
     stable_only: bool = param(False, "", None,
                               "true: a candidate gain under which the designed gait is not linearly stable (a closed-loop "
