@@ -279,10 +279,13 @@ def _quiet_loky_manager(hook):
 class DaskExecutor(LocalExecutor):
     """Evaluations as tasks on a Dask distributed cluster (``address``) or a LocalCluster.
 
-    The evaluation spec is scattered once; each worker process builds the compiled step map
-    on its first task and keeps it (``_WORKER_CACHE``). A task whose worker dies is re-run
-    by the scheduler (``retries``). Results come back in candidate order, so a run equals
-    ``LocalExecutor``'s for the same seed.
+    The evaluation spec is sent once, as the result of a task (``_spec_task``) every evaluation depends on; each
+    worker process builds the compiled step map on its first task and keeps it (``_WORKER_CACHE``). A task whose
+    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it (CI on
+    2026-12-22: "Removing worker ... caused the cluster to lose scattered data, which can't be recovered"), and
+    ``scatter(broadcast=True)`` reaches only the workers already running, so a LocalCluster's second worker can start
+    without it. A task's result is computed again instead. Results come
+    back in candidate order, so a run equals ``LocalExecutor``'s for the same seed.
     """
 
     def __init__(self, spec: EvaluationSpec, address: str | None = None, n_workers: int = 2,
@@ -297,7 +300,7 @@ class DaskExecutor(LocalExecutor):
             self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
                                          processes=True, dashboard_address=None)
             self.client = Client(self._cluster)
-        self._spec_future = self.client.scatter(spec, broadcast=True)
+        self._spec_future = self.client.submit(_spec_task, spec, pure=False)
 
     def map(self, candidates: list[np.ndarray]) -> list[dict]:
         futures = self.client.map(self.fn, [self._spec_future] * len(candidates), candidates,
@@ -308,6 +311,11 @@ class DaskExecutor(LocalExecutor):
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def _spec_task(spec: EvaluationSpec) -> EvaluationSpec:
+    """The evaluation spec as a task result, which the Dask scheduler recomputes if every worker holding it dies."""
+    return spec
 
 
 def make_executor(spec: EvaluationSpec, cfg, fn: Callable = None) -> LocalExecutor:

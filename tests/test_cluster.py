@@ -76,3 +76,16 @@ def test_submitit_sweep_shares_one_upstream_artifact(tmp_path):
         assert logs.count(f"{stage}: computed artifact") == 1, logs
         assert logs.count(f"{stage}: cached artifact") == 1, logs
     assert len(list((tmp_path / "store" / "cmaes").glob("*.parquet"))) == 2  # different seeds
+
+
+def test_dask_workers_restarted_between_generations_lose_nothing(spec_and_gains):
+    """Every worker dies between two generations (as a nanny restarts one out of memory): the evaluation spec is a
+    task result the scheduler can compute again, not scattered data that dies with the workers holding it."""
+    spec, gains = spec_and_gains
+    with LocalExecutor(spec, workers=1) as local:
+        expected = local.map(gains)
+    with DaskExecutor(spec, n_workers=2) as dask:
+        first = dask.map(gains[:2])
+        dask.client.restart_workers(list(dask.client.scheduler_info()["workers"]))
+        second = dask.map(gains[2:])
+    assert _results(first + second) == _results(expected)
