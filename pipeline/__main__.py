@@ -63,9 +63,12 @@ def app(cfg: DictConfig) -> float | None:
         return float(np.mean([v["mean"] for v in stats.values()]))
     evaluate = run.artifacts["evaluate"].summary
     held = evaluate.get("held_out")
+    capped = sum(evaluate.get("capped", [])) + (sum(held.get("capped", [])) if held else 0)
     print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
           f"({run.gains_stage} gains)" + (f"; on {len(held['patterns'])} held-out patterns {held['h_mean']:.4g} "
-                                          f"+- {held['h_std']:.2g}" if held else "") + f"; artifacts in {store.root.resolve()}")
+                                          f"+- {held['h_std']:.2g}" if held else "")
+          + (f" (at least: {capped} search(es) met no fall up to evaluation.max_magnitude)" if capped else "")
+          + f"; artifacts in {store.root.resolve()}")
     print(f"report: {path}")
     return float(evaluate["h_mean"])
 

@@ -428,7 +428,23 @@ def _held_out(ctx: _Context, lc: Artifact, K: np.ndarray) -> dict:
         return how_it_ended(failed[0].reason, failed[0].outcome.value, failed[0].steps) if failed else "-"
 
     return {"patterns": [r.pattern for r in results], "h_mean": float(np.mean(h)), "h_std": float(np.std(h)),
-            "h_per_pattern": h, "fall_beyond": [ended(r) for r in results]}
+            "h_per_pattern": h, "fall_beyond": [ended(r) for r in results], "capped": [bool(r.capped) for r in results]}
+
+
+def _warn_capped(s, summary: dict) -> None:
+    """A warning where a tolerance search met no fall up to ``evaluation.max_magnitude``: its figure is the largest
+    magnitude tried, a lower bound, not a tolerance (a disturbance that barely acts on the model does this: a
+    lateral impulse at the strike on the hinge-toe walker, whose double support takes it)."""
+    where = {"the evaluation's patterns": summary["capped"]}
+    for name, label in (("held_out", "held-out patterns"), ("held_out_seed", "held-out patterns, the seed's gains")):
+        if name in summary:
+            where[label] = summary[name]["capped"]
+    capped = {k: (sum(v), len(v)) for k, v in where.items() if any(v)}
+    if capped:
+        log.warning("evaluate: no fall up to evaluation.max_magnitude = %g %s on %s: those figures are lower bounds "
+                    "(the largest magnitude tried), not tolerances; raise evaluation.max_magnitude, or check that the "
+                    "%s acts on this model", s.evaluation.max_magnitude, summary["unit"],
+                    "; ".join(f"{k} of {n} {label}" for label, (k, n) in capped.items()), s.disturbance.name)
 
 
 def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
@@ -471,6 +487,7 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
                  f"+- {summary['held_out_seed']['h_std']:.2g}")
     log.info("evaluate (%s gains): maximum tolerable %s %.4g %s over %d pattern(s), %d bouts",
              gains.stage, s.disturbance.name, np.mean(h), summary["unit"], len(h), len(rows))
+    _warn_capped(s, summary)
     if summary["undisturbed"]["left_gait"]:
         log.warning("evaluate: undisturbed from x*, the closed loop %s: its tolerance is not the designed gait's",
                     departure_text(summary["undisturbed"]))

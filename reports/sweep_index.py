@@ -113,6 +113,8 @@ def run_results(run) -> dict[str, Any]:
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
             "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
+            # the evaluation's own patterns whose search met no fall up to evaluation.max_magnitude (a lower bound)
+            "capped": int(sum(ev.get("capped", []))),
             # on the evaluation's held-out patterns (none if evaluation.holdout_patterns = 0): the final gains, and
             # the gains CMA-ES started from (LQR's or the regression's: seed_from)
             "held_out": _held_out(ev.get("held_out")),
@@ -129,11 +131,12 @@ def run_results(run) -> dict[str, Any]:
 
 
 def _held_out(h: dict | None) -> dict | None:
-    """The evaluate summary's held-out figures as the index keeps them: mean, spread, count, and the tolerance per
-    pattern (with the patterns' indices), which the walker findings pair between a CMA-ES gain and its seed."""
+    """The evaluate summary's held-out figures as the index keeps them: mean, spread, count, how many searches met
+    no fall up to evaluation.max_magnitude (``capped``: their figure a lower bound), and the tolerance per pattern
+    (with the patterns' indices), which the walker findings pair between a CMA-ES gain and its seed."""
     if not h:
         return None
-    out = {"mean": h["h_mean"], "std": h["h_std"], "n": len(h["patterns"])}
+    out = {"mean": h["h_mean"], "std": h["h_std"], "n": len(h["patterns"]), "capped": int(sum(h.get("capped", [])))}
     if "h_per_pattern" in h:
         out.update(patterns=[int(k) for k in h["patterns"]], per_pattern=[float(x) for x in h["h_per_pattern"]])
     return out

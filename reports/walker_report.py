@@ -194,13 +194,23 @@ def _kept_gait(d: dict | None) -> str:
     return {"-": "-", "keeps": "keeps the gait", "leaves": "leaves the gait", "period-2": "leaves the gait (period-2)"}[kind]
 
 
+def _n_capped(h: dict | None) -> int:
+    """How many of a summary's searches met no fall up to evaluation.max_magnitude (``capped``: the evaluate
+    summary's list of flags or the sweep index's count; 0 where a summary from before it was recorded has neither)."""
+    c = (h or {}).get("capped") or 0
+    return int(sum(c)) if isinstance(c, list) else int(c)
+
+
 def _held_out_cell(h: dict | None, scale: float) -> str:
     """mean +- sd (n) of the tolerance on the held-out patterns, or '-' when none were run (``h``: the evaluate
-    summary's held_out entry, or the sweep summary's mean/std/n)."""
+    summary's held_out entry, or the sweep summary's mean/std/n); 'at least' where a search met no fall up to the
+    cap (the figure then a lower bound)."""
     if not h:
         return "-"
     mean, std, n = (h["h_mean"], h["h_std"], len(h["patterns"])) if "h_mean" in h else (h["mean"], h["std"], h["n"])
-    return f"{mean * scale:.2f} ± {std * scale:.2f} ({n})"
+    k = _n_capped(h)
+    censored = f"at least {mean * scale:.2f}: no fall up to the cap on {k} of {n}; " if k else ""
+    return f"{censored}{mean * scale:.2f} ± {std * scale:.2f} ({n})"
 
 
 def sweep_tables(jobs: list[dict]) -> str:
@@ -235,7 +245,8 @@ def sweep_tables(jobs: list[dict]) -> str:
             "CMA-ES held-out": "-" if cma is None else _held_out_cell(w.get("held_out"), scale),
             "CMA-ES generations": w["generations"] or "-",
             "CMA-ES seed": "-" if w.get("cmaes_seed") is None else w["cmaes_seed"],
-            "fall just beyond ours": "; ".join(w.get("fall_beyond") or []) or "-",
+            "fall just beyond ours": "; ".join((w.get("fall_beyond") or []) + (
+                [f"no fall up to evaluation.max_magnitude on {w['capped']} pattern(s)"] if w.get("capped") else [])) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
             "undisturbed": _kept_gait(w.get("undisturbed")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
@@ -307,6 +318,26 @@ def _figures(w: dict) -> dict[tuple[str, str], float]:
         if w.get("held_out"):
             out["CMA-ES", "held-out patterns"] = w["held_out"]["mean"]
     return out
+
+
+def _censored(w: dict) -> set[tuple[str, str]]:
+    """The figures of ``_figures`` whose searches met no fall up to evaluation.max_magnitude on some pattern: lower
+    bounds, which rank nothing. (LQR's own-pattern figure in a CMA-ES job is its generation 0, whose searches the
+    index does not keep: never marked.)"""
+    seed = "regression" if w.get("seed_from") == "regression" else "LQR"
+    out = set()
+    if w.get("capped"):
+        out.add(("CMA-ES" if w["gains_from"] == "cmaes" else seed, "the design's pattern"))
+    if _n_capped(w.get("held_out_lqr")):
+        out.add((seed, "held-out patterns"))
+    if w["gains_from"] == "cmaes" and _n_capped(w.get("held_out")):
+        out.add(("CMA-ES", "held-out patterns"))
+    return out
+
+
+def _undecided(families: list[str]) -> str:
+    return (f"undecided: no fall up to evaluation.max_magnitude for {', '.join(families)} (a lower bound, not a "
+            f"tolerance)")
 
 
 def _paired_gain(ws: list[dict]) -> tuple[float, float, int, int] | None:
@@ -385,6 +416,12 @@ def finding_checks(jobs: list[dict]) -> str:
         metres = next(iter(families.values()))[0]["unit"] == "m"
         scale, unit = (100.0 / LEG_M, "% of the leg") if metres else (1.0, "N s")
         per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
+        censored = {f: set().union(*(_censored(w) for w in ws)) for f, ws in families.items()}
+
+        def undecided(key, fams):
+            """the verdict where any of these families' figure is a lower bound, else None"""
+            low = [f for f in fams if key in censored.get(f, set())]
+            return _undecided(low) if low else None
         figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
                                ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
                    if any(k in d for ds in per.values() for d in ds)]
@@ -413,7 +450,8 @@ def finding_checks(jobs: list[dict]) -> str:
                 study_best = (max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
                               if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
                 checks.append({**row, "quantity": f"best single family (of {len(have)})", "ours": best,
-                               "study": study_best, "holds?": "yes" if best == "pushoff" else "no",
+                               "study": study_best,
+                               "holds?": undecided(key, list(have)) or ("yes" if best == "pushoff" else "no"),
                                "runs": runs(**{f: vals[f][1] for f in have})})
                 second = max((f for f in have if f != "pushoff"), key=have.get)
                 pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
@@ -424,7 +462,7 @@ def finding_checks(jobs: list[dict]) -> str:
                     t_po, t_o = study("pushoff", gains), study(other, gains)
                     checks.append({**row, "quantity": what, "ours": _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
-                                   "holds?": _ranking_verdict(ratio, other),
+                                   "holds?": undecided(key, ["pushoff", other]) or _ranking_verdict(ratio, other),
                                    "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
@@ -439,7 +477,8 @@ def finding_checks(jobs: list[dict]) -> str:
                 checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
                                "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": _improvement_verdict(cma, lqr, paired, scale, unit),
+                               "holds?": (undecided((seed, scored), [family]) or undecided(("CMA-ES", scored), [family])
+                                          or _improvement_verdict(cma, lqr, paired, scale, unit)),
                                "runs": runs(**{seed: lv, "CMA-ES": cv})})
     if not checks:
         return ""
@@ -455,8 +494,10 @@ def finding_checks(jobs: list[dict]) -> str:
               "the overrides that set a group apart from the sweep's other jobs. CMA-ES over its seed on held-out "
               "patterns is judged pattern by pattern (both gains walk the same patterns): 'yes' only where the mean of "
               "CMA-ES's tolerance less the seed's exceeds twice its standard error over the patterns, 'within 2 "
-              "standard errors' where it is higher by less (replicates' differences averaged per pattern first). Rows "
-              "marked 'no', 'within 2 standard errors' or 'below 2x' are where ours and the study's differ.</p>")
+              "standard errors' where it is higher by less (replicates' differences averaged per pattern first). "
+              "'Undecided': a figure compared is a lower bound, its search having met no fall up to "
+              "evaluation.max_magnitude. Rows marked 'no', 'within 2 standard errors' or 'below 2x' are where ours "
+              "and the study's differ.</p>")
 
 
 def _study_work_note(art, s) -> str:

@@ -688,3 +688,21 @@ def test_cmaes_gain_scale_floors():
     assert f == pytest.approx(0.1 * np.sqrt(np.outer(row, col)).ravel()[where])
     assert f[0] < 0.2 * gain_floor(K, where, "mean") and f[0] < f[2]  # the small row's gains: a floor of their size
     assert np.all(gain_floor(np.zeros((1, 2)), np.ones(2, bool), "row_column") == 1e-4)
+
+
+def test_a_search_without_a_fall_up_to_the_cap_is_a_lower_bound_and_says_so(tmp_path, caplog):
+    """evaluation.max_magnitude at the search's first magnitude, which the compass gait survives: every search
+    stops at the cap without a fall. The evaluate summary flags each (own and held-out patterns), a warning names
+    the cap and how many, and the report calls the figure a lower bound."""
+    s = study(["design=lqr", "evaluation.max_magnitude=0.002", "evaluation.holdout_patterns=2"], tmp_path)
+    with caplog.at_level("WARNING", logger="pipeline"):
+        run = run_study(s, ArtifactStore(tmp_path))
+    ev = run.artifacts["evaluate"].summary
+    assert ev["capped"] == [True] and ev["held_out"]["capped"] == [True, True]
+    assert ev["h_per_pattern"] == [0.002] and ev["held_out"]["h_per_pattern"] == [0.002, 0.002]
+    assert ("no fall up to evaluation.max_magnitude = 0.002 m on 1 of 1 the evaluation's patterns; "
+            "2 of 2 held-out patterns") in caplog.text
+    assert run.artifacts["evaluate"].table["survived"].all()  # capped: no bout fell
+    page = write_report(run, tmp_path / "report.html").read_text()
+    assert ("<b>Lower bounds, not tolerances:</b> the search met no fall up to evaluation.max_magnitude (0.002 m) on "
+            "1 of 1 the evaluation's patterns; 2 of 2 held-out patterns") in page

@@ -453,3 +453,44 @@ def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out
     assert verdict("all_inputs") == "yes"  # the means alone: higher
     # on the design's own pattern there is no scatter to judge by: higher is a 'yes'
     assert verdict("foot_placement", "the design's pattern") == "yes"
+
+
+def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_nothing():
+    """No simulation: walker jobs by hand, as a lateral impulse at the strike on the hinge-toe walker gives them
+    (double support takes it: every search stops at evaluation.max_magnitude). The sweep table says 'at least' and
+    that no bout fell; the findings call every comparison of such a figure undecided instead of a yes or a no;
+    an uncensored setting beside it is judged as before."""
+    from reports.walker_report import sweep_tables
+
+    def job(family, h, capped, extra=()):
+        held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
+        return {"walker_control": {
+            "family": family, "variant": "normal", "section": "midstance", "gait": "normal",
+            "disturbance": "lateral_impulse", "h": h, "unit": "N s", "gains_from": "lqr", "max_floquet": 0.8,
+            "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [] if capped else ["clearance, in step 5"],
+            "capped": 1 if capped else 0, "held_out": held, "held_out_lqr": held},
+            "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", *extra]}
+
+    at = "robot.params.lateral_impulse_at="
+    jobs = [job("pushoff", 65.536, True, (at + "before_strike",)), job("foot_placement", 65.536, True, (at + "before_strike",)),
+            job("pushoff", 15.5, False, (at + "toe_off",)), job("foot_placement", 9.3, False, (at + "toe_off",))]
+    page = sweep_tables(jobs)
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    table, findings = page.split("findings, checked")
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", table, re.S)]
+    head = rows[0]
+    capped_row = next(dict(zip(head, r)) for r in rows[1:] if r[0] == "pushoff" and "no fall" in " ".join(r))
+    assert capped_row["LQR held-out"] == "at least 65.54: no fall up to the cap on 20 of 20; 65.54 ± 0.00 (20)"
+    assert capped_row["fall just beyond ours"] == "no fall up to evaluation.max_magnitude on 1 pattern(s)"
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
+    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+
+    def verdict(setting, quantity, scored):
+        return next(r["holds?"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (setting, quantity, scored))
+
+    for scored in ("the design's pattern", "held-out patterns"):
+        assert verdict(at + "before_strike", "best single family (of 2)", scored) == (
+            "undecided: no fall up to evaluation.max_magnitude for foot_placement, pushoff (a lower bound, not a tolerance)")
+        assert verdict(at + "before_strike", "push-off / foot placement", scored).startswith("undecided")
+        assert verdict(at + "toe_off", "best single family (of 2)", scored) == "yes"
+        assert verdict(at + "toe_off", "push-off / foot placement", scored) == "push-off first, below 2x"
