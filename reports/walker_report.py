@@ -449,9 +449,10 @@ def finding_checks(jobs: list[dict]) -> str:
                 theirs = {f: study(f, gains) for f in have}
                 study_best = (max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
                               if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
-                checks.append({**row, "quantity": f"best single family (of {len(have)})", "ours": best,
-                               "study": study_best,
-                               "holds?": undecided(key, list(have)) or ("yes" if best == "pushoff" else "no"),
+                low = undecided(key, list(have))
+                checks.append({**row, "quantity": f"best single family (of {len(have)})",
+                               "ours": f"{best} (of lower bounds)" if low else best, "study": study_best,
+                               "holds?": low or ("yes" if best == "pushoff" else "no"),
                                "runs": runs(**{f: vals[f][1] for f in have})})
                 second = max((f for f in have if f != "pushoff"), key=have.get)
                 pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
@@ -460,9 +461,11 @@ def finding_checks(jobs: list[dict]) -> str:
                 for other, what in pairs:
                     ratio = have["pushoff"] / have[other] if have[other] > 0 else np.inf
                     t_po, t_o = study("pushoff", gains), study(other, gains)
-                    checks.append({**row, "quantity": what, "ours": _ratio(ratio),
+                    low = undecided(key, ["pushoff", other])
+                    checks.append({**row, "quantity": what,
+                                   "ours": f"{_ratio(ratio)} (of lower bounds)" if low else _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
-                                   "holds?": undecided(key, ["pushoff", other]) or _ranking_verdict(ratio, other),
+                                   "holds?": low or _ranking_verdict(ratio, other),
                                    "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
@@ -474,11 +477,12 @@ def finding_checks(jobs: list[dict]) -> str:
                 t_l, t_c = (study(family, "LQR"), study(family, "CMA-ES")) if seed == "LQR" else (None, None)
                 paired = (_paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
                           if scored == "held-out patterns" else None)
+                low = undecided((seed, scored), [family]) or undecided(("CMA-ES", scored), [family])
+                ratio = _ratio(cma / lqr if lqr > 0 else np.inf)
                 checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
-                               "quantity": family, "ours": _ratio(cma / lqr if lqr > 0 else np.inf),
+                               "quantity": family, "ours": f"{ratio} (of lower bounds)" if low else ratio,
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": (undecided((seed, scored), [family]) or undecided(("CMA-ES", scored), [family])
-                                          or _improvement_verdict(cma, lqr, paired, scale, unit)),
+                               "holds?": low or _improvement_verdict(cma, lqr, paired, scale, unit),
                                "runs": runs(**{seed: lv, "CMA-ES": cv})})
     if not checks:
         return ""

@@ -492,5 +492,7 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
         assert verdict(at + "before_strike", "best single family (of 2)", scored) == (
             "undecided: no fall up to evaluation.max_magnitude for foot_placement, pushoff (a lower bound, not a tolerance)")
         assert verdict(at + "before_strike", "push-off / foot placement", scored).startswith("undecided")
+        assert next(r["ours"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (
+            at + "before_strike", "push-off / foot placement", scored)) == "1.00 (of lower bounds)"
         assert verdict(at + "toe_off", "best single family (of 2)", scored) == "yes"
         assert verdict(at + "toe_off", "push-off / foot placement", scored) == "push-off first, below 2x"
