@@ -39,6 +39,7 @@ def app(cfg: DictConfig) -> float | None:
     from reports import write_report
 
     from .design import exit_with_parent
+    from .evaluation import capped_counts, capped_text
     from .stages import run_study
     from .store import ArtifactStore
 
@@ -63,11 +64,11 @@ def app(cfg: DictConfig) -> float | None:
         return float(np.mean([v["mean"] for v in stats.values()]))
     evaluate = run.artifacts["evaluate"].summary
     held = evaluate.get("held_out")
-    capped = sum(evaluate.get("capped", [])) + (sum(held.get("capped", [])) if held else 0)
+    capped = capped_counts(evaluate)
     print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
           f"({run.gains_stage} gains)" + (f"; on {len(held['patterns'])} held-out patterns {held['h_mean']:.4g} "
                                           f"+- {held['h_std']:.2g}" if held else "")
-          + (f" (at least: {capped} search(es) met no fall up to evaluation.max_magnitude)" if capped else "")
+          + (f" (lower bounds: no fall up to evaluation.max_magnitude on {capped_text(capped)})" if capped else "")
           + f"; artifacts in {store.root.resolve()}")
     print(f"report: {path}")
     return float(evaluate["h_mean"])

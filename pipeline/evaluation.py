@@ -236,6 +236,22 @@ def departure_kind(d: dict | None) -> str:
     return "period-2" if d["alternation_s"] > LEFT_GAIT_S else "leaves"
 
 
+def capped_counts(summary: dict) -> dict[str, tuple[int, int]]:
+    """Of an evaluate summary's tolerance searches, how many met no fall up to ``evaluation.max_magnitude`` (their
+    figure the largest magnitude tried: a lower bound) and of how many, by where they ran (the evaluation's patterns,
+    the held-out patterns, the seed's gains on them); only where some did. Summaries from before the flags were
+    recorded give none."""
+    where = (("the evaluation's patterns", summary), ("held-out patterns", summary.get("held_out") or {}),
+             ("held-out patterns, the seed's gains", summary.get("held_out_seed") or {}))
+    counts = {label: (int(sum(h.get("capped", []))), len(h.get("capped", []))) for label, h in where}
+    return {label: kn for label, kn in counts.items() if kn[0]}
+
+
+def capped_text(counts: dict[str, tuple[int, int]]) -> str:
+    """``capped_counts`` in words: '1 of 1 the evaluation's patterns; 20 of 20 held-out patterns'."""
+    return "; ".join(f"{k} of {n} {label}" for label, (k, n) in counts.items())
+
+
 def departure_text(d: dict | None) -> str:
     """``undisturbed_departure``'s finding in words."""
     kind = departure_kind(d)

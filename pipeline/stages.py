@@ -20,8 +20,8 @@ from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
-from .evaluation import (Policy, departure_text, floquet_multipliers, gait_sensitivity_norm, held_out_patterns,
-                         how_it_ended, initial_magnitude, run_bout, tolerance, undisturbed_departure)
+from .evaluation import (Policy, capped_counts, capped_text, departure_text, floquet_multipliers, gait_sensitivity_norm,
+                         held_out_patterns, how_it_ended, initial_magnitude, run_bout, tolerance, undisturbed_departure)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
 from .registry import DESIGNS, DISTURBANCES
@@ -435,16 +435,12 @@ def _warn_capped(s, summary: dict) -> None:
     """A warning where a tolerance search met no fall up to ``evaluation.max_magnitude``: its figure is the largest
     magnitude tried, a lower bound, not a tolerance (a disturbance that barely acts on the model does this: a
     lateral impulse at the strike on the hinge-toe walker, whose double support takes it)."""
-    where = {"the evaluation's patterns": summary["capped"]}
-    for name, label in (("held_out", "held-out patterns"), ("held_out_seed", "held-out patterns, the seed's gains")):
-        if name in summary:
-            where[label] = summary[name]["capped"]
-    capped = {k: (sum(v), len(v)) for k, v in where.items() if any(v)}
+    capped = capped_counts(summary)
     if capped:
         log.warning("evaluate: no fall up to evaluation.max_magnitude = %g %s on %s: those figures are lower bounds "
                     "(the largest magnitude tried), not tolerances; raise evaluation.max_magnitude, or check that the "
-                    "%s acts on this model", s.evaluation.max_magnitude, summary["unit"],
-                    "; ".join(f"{k} of {n} {label}" for label, (k, n) in capped.items()), s.disturbance.name)
+                    "%s acts on this model", s.evaluation.max_magnitude, summary["unit"], capped_text(capped),
+                    s.disturbance.name)
 
 
 def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.evaluation import departure_text
+from pipeline.evaluation import capped_counts, capped_text, departure_text
 from pipeline.store import atomic_write_bytes
 
 CSS = """
@@ -176,14 +176,11 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                           "undisturbed from x* over the bout length": departure_text(e.get("undisturbed")),
                           "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
                           "artifact": ev.key}], _source(ev)))
-    capped = {label: (sum(h.get("capped", [])), len(h.get("capped", []))) for label, h in
-              (("the evaluation's patterns", e), ("held-out patterns", e.get("held_out") or {}),
-               ("held-out patterns, the seed's gains", e.get("held_out_seed") or {}))}
-    if any(k for k, _ in capped.values()):
+    capped = capped_counts(e)
+    if capped:
         parts.append("<p class='note'><b>Lower bounds, not tolerances:</b> the search met no fall up to "
-                     f"evaluation.max_magnitude ({s.evaluation.max_magnitude:g} {e['unit']}) on "
-                     + "; ".join(f"{k} of {n} {label}" for label, (k, n) in capped.items() if k)
-                     + ", so those figures are the largest magnitude tried. Raise evaluation.max_magnitude, or check that "
+                     f"evaluation.max_magnitude ({s.evaluation.max_magnitude:g} {e['unit']}) on {capped_text(capped)}, "
+                     "so those figures are the largest magnitude tried. Raise evaluation.max_magnitude, or check that "
                      "the disturbance acts on this model.</p>")
     if "lqr" in arts and run.gains_stage == "cmaes":
         parts.append(f"<p class='note'>Seed gain's tolerance (LQR, or the regression for a reduced law) on the same patterns (CMA-ES generation 0): "
