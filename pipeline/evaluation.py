@@ -248,8 +248,8 @@ def capped_counts(summary: dict) -> dict[str, tuple[int, int]]:
 
 
 def capped_text(counts: dict[str, tuple[int, int]]) -> str:
-    """``capped_counts`` in words: '1 of 1 the evaluation's patterns; 20 of 20 held-out patterns'."""
-    return "; ".join(f"{k} of {n} {label}" for label, (k, n) in counts.items())
+    """``capped_counts`` in words: 'the evaluation's patterns: 1 of 1; held-out patterns: 20 of 20'."""
+    return "; ".join(f"{label}: {k} of {n}" for label, (k, n) in counts.items())
 
 
 def departure_text(d: dict | None) -> str:
