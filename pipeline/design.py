@@ -284,8 +284,8 @@ class DaskExecutor(LocalExecutor):
     worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it (CI on
     2026-12-22: "Removing worker ... caused the cluster to lose scattered data, which can't be recovered"), and
     ``scatter(broadcast=True)`` reaches only the workers already running, so a LocalCluster's second worker can start
-    without it. A task's result is computed again instead. Results come
-    back in candidate order, so a run equals ``LocalExecutor``'s for the same seed.
+    without it. A task's result is computed again instead. Results come back in candidate order, so a run equals
+    ``LocalExecutor``'s for the same seed.
     """
 
     def __init__(self, spec: EvaluationSpec, address: str | None = None, n_workers: int = 2,

@@ -209,8 +209,8 @@ def _held_out_cell(h: dict | None, scale: float) -> str:
         return "-"
     mean, std, n = (h["h_mean"], h["h_std"], len(h["patterns"])) if "h_mean" in h else (h["mean"], h["std"], h["n"])
     k = _n_capped(h)
-    censored = f"at least {mean * scale:.2f}: no fall up to the cap on {k} of {n}; " if k else ""
-    return f"{censored}{mean * scale:.2f} ± {std * scale:.2f} ({n})"
+    return ("at least " if k else "") + f"{mean * scale:.2f} ± {std * scale:.2f} ({n}" + (
+        f"; no fall up to the cap on {k})" if k else ")")
 
 
 def sweep_tables(jobs: list[dict]) -> str:

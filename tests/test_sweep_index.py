@@ -480,7 +480,7 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
     rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", table, re.S)]
     head = rows[0]
     capped_row = next(dict(zip(head, r)) for r in rows[1:] if r[0] == "pushoff" and "no fall" in " ".join(r))
-    assert capped_row["LQR held-out"] == "at least 65.54: no fall up to the cap on 20 of 20; 65.54 ± 0.00 (20)"
+    assert capped_row["LQR held-out"] == "at least 65.54 ± 0.00 (20; no fall up to the cap on 20)"
     assert capped_row["fall just beyond ours"] == "no fall up to evaluation.max_magnitude on 1 pattern(s)"
     rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
     body = [dict(zip(rows[0], r)) for r in rows[1:]]
