@@ -340,6 +340,35 @@ def _undecided(families: list[str]) -> str:
             f"tolerance)")
 
 
+def _ratio_bounds(num: float, den: float, num_low: bool, den_low: bool) -> tuple[float, float]:
+    """The range a ratio of two tolerances can take where either is a lower bound (``*_low``: its search met no
+    fall up to the cap, so the true tolerance is at least the figure, with no upper bound): (num / den, num / den)
+    where neither is."""
+    def div(a, b):
+        return a / b if b > 0 else np.inf
+    return (0.0 if den_low else div(num, den)), (np.inf if num_low else div(num, den))
+
+
+def _bounded(verdict, lo: float, hi: float, low: list[str]) -> str | None:
+    """The verdict a ratio's whole range gives (``verdict`` is monotonic in the ratio, so its two ends decide), with
+    the lower bounds named; None where the ends disagree: the bounds leave the comparison open."""
+    at_lo, at_hi = verdict(lo), verdict(hi)
+    if at_lo != at_hi:
+        return None
+    return f"{at_lo}, with {', '.join(low)} a lower bound"
+
+
+def _bounded_text(ratio: float, lo: float, hi: float) -> str:
+    """'ours' for a ratio of which a figure is a lower bound: 'at least' or 'at most' it, or both bounds."""
+    if np.isfinite(hi) and lo == hi:
+        return _ratio(ratio)
+    if lo > 0 and not np.isfinite(hi):
+        return f"at least {_ratio(lo)}"
+    if lo == 0 and np.isfinite(hi):
+        return f"at most {_ratio(hi)}"
+    return f"{_ratio(ratio)} (of lower bounds)"
+
+
 def _paired_gain(ws: list[dict]) -> tuple[float, float, int, int] | None:
     """CMA-ES's tolerance less its seed's on the held-out patterns, pattern by pattern (both gains walk the same
     patterns), averaged over the CMA-ES jobs ``ws`` (replicates differing in the CMA-ES seed share the seed's gain):
@@ -418,10 +447,9 @@ def finding_checks(jobs: list[dict]) -> str:
         per = {f: [_figures(w) for w in ws] for f, ws in families.items()}
         censored = {f: set().union(*(_censored(w) for w in ws)) for f, ws in families.items()}
 
-        def undecided(key, fams):
-            """the verdict where any of these families' figure is a lower bound, else None"""
-            low = [f for f in fams if key in censored.get(f, set())]
-            return _undecided(low) if low else None
+        def lower_bounds(key, fams):
+            """those of these families whose figure is a lower bound (a mean over jobs of which any is one is one)"""
+            return [f for f in fams if key in censored.get(f, set())]
         figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
                                ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
                    if any(k in d for ds in per.values() for d in ds)]
@@ -449,11 +477,21 @@ def finding_checks(jobs: list[dict]) -> str:
                 theirs = {f: study(f, gains) for f in have}
                 study_best = (max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
                               if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
-                low = undecided(key, list(have))
+                # push-off is the best where it is above each other family: decided by the ratios' ranges where a
+                # figure is a lower bound ("no" as soon as one family is surely at or above it)
+                low = lower_bounds(key, list(have))
+                spans = [_ratio_bounds(have["pushoff"], have[f], "pushoff" in low, f in low) for f in have if f != "pushoff"]
+                if not low:
+                    holds = "yes" if best == "pushoff" else "no"
+                elif all(lo > 1.0 for lo, _ in spans):
+                    holds = f"yes, with {', '.join(low)} a lower bound"
+                elif any(hi <= 1.0 for _, hi in spans):
+                    holds = f"no, with {', '.join(low)} a lower bound"
+                else:
+                    holds = _undecided(low)
                 checks.append({**row, "quantity": f"best single family (of {len(have)})",
                                "ours": f"{best} (of lower bounds)" if low else best, "study": study_best,
-                               "holds?": low or ("yes" if best == "pushoff" else "no"),
-                               "runs": runs(**{f: vals[f][1] for f in have})})
+                               "holds?": holds, "runs": runs(**{f: vals[f][1] for f in have})})
                 second = max((f for f in have if f != "pushoff"), key=have.get)
                 pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
                 if second != "foot_placement":
@@ -461,12 +499,14 @@ def finding_checks(jobs: list[dict]) -> str:
                 for other, what in pairs:
                     ratio = have["pushoff"] / have[other] if have[other] > 0 else np.inf
                     t_po, t_o = study("pushoff", gains), study(other, gains)
-                    low = undecided(key, ["pushoff", other])
+                    low = lower_bounds(key, ["pushoff", other])
+                    lo, hi = _ratio_bounds(have["pushoff"], have[other], "pushoff" in low, other in low)
+                    holds = (_ranking_verdict(ratio, other) if not low else
+                             _bounded(lambda r: _ranking_verdict(r, other), lo, hi, low) or _undecided(low))
                     checks.append({**row, "quantity": what,
-                                   "ours": f"{_ratio(ratio)} (of lower bounds)" if low else _ratio(ratio),
+                                   "ours": _bounded_text(ratio, lo, hi) if low else _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
-                                   "holds?": low or _ranking_verdict(ratio, other),
-                                   "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
+                                   "holds?": holds, "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
                                  if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
@@ -477,13 +517,22 @@ def finding_checks(jobs: list[dict]) -> str:
                 t_l, t_c = (study(family, "LQR"), study(family, "CMA-ES")) if seed == "LQR" else (None, None)
                 paired = (_paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
                           if scored == "held-out patterns" else None)
-                low = undecided((seed, scored), [family]) or undecided(("CMA-ES", scored), [family])
-                ratio = _ratio(cma / lqr if lqr > 0 else np.inf)
+                cma_low, seed_low = bool(lower_bounds(("CMA-ES", scored), [family])), bool(lower_bounds((seed, scored), [family]))
+                r = cma / lqr if lqr > 0 else np.inf
+                lo, hi = _ratio_bounds(cma, lqr, cma_low, seed_low)
+                if not (cma_low or seed_low):
+                    holds = _improvement_verdict(cma, lqr, paired, scale, unit)
+                else:
+                    # a lower bound decides where the ranges do: CMA-ES surely no higher than its seed is a "no"; surely
+                    # higher on the one pattern a "yes" (held out, the paired test needs every pattern's figure)
+                    which = ", ".join(n for n, c in ((f"{seed}'s", seed_low), ("CMA-ES's", cma_low)) if c)
+                    holds = (f"no, with {which} a lower bound" if hi <= 1.0 else
+                             f"yes, with {which} a lower bound" if lo > 1.0 and scored == "the design's pattern" else
+                             _undecided([family]))
                 checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
-                               "quantity": family, "ours": f"{ratio} (of lower bounds)" if low else ratio,
+                               "quantity": family, "ours": _bounded_text(r, lo, hi) if (cma_low or seed_low) else _ratio(r),
                                "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": low or _improvement_verdict(cma, lqr, paired, scale, unit),
-                               "runs": runs(**{seed: lv, "CMA-ES": cv})})
+                               "holds?": holds, "runs": runs(**{seed: lv, "CMA-ES": cv})})
     if not checks:
         return ""
     return ("<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>" + _table(checks)
@@ -499,8 +548,9 @@ def finding_checks(jobs: list[dict]) -> str:
               "patterns is judged pattern by pattern (both gains walk the same patterns): 'yes' only where the mean of "
               "CMA-ES's tolerance less the seed's exceeds twice its standard error over the patterns, 'within 2 "
               "standard errors' where it is higher by less (replicates' differences averaged per pattern first). "
-              "'Undecided': a figure compared is a lower bound, its search having met no fall up to "
-              "evaluation.max_magnitude. Rows marked 'no', 'within 2 standard errors' or 'below 2x' are where ours "
+              "A figure whose search met no fall up to evaluation.max_magnitude is a lower bound: a comparison "
+              "with one is decided where every value the bound allows gives the same verdict (push-off's bound above "
+              "foot placement's tolerance, say), and 'undecided' where not. Rows marked 'no', 'within 2 standard errors' or 'below 2x' are where ours "
               "and the study's differ.</p>")
 
 

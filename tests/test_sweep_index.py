@@ -496,3 +496,49 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
             at + "before_strike", "push-off / foot placement", scored)) == "1.00 (of lower bounds)"
         assert verdict(at + "toe_off", "best single family (of 2)", scored) == "yes"
         assert verdict(at + "toe_off", "push-off / foot placement", scored) == "push-off first, below 2x"
+
+
+def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives_the_same_verdict():
+    """No simulation: a lower bound (no fall up to the cap) still ranks where its range settles it. Push-off's
+    bound far above foot placement's tolerance: push-off first and at least 2x, decided. Foot placement's bound above
+    push-off's tolerance: push-off not first, decided. Push-off's bound a little above: first, but whether by 2x is
+    open. CMA-ES's bound above LQR's tolerance on its own pattern: an improvement there; held out, where the verdict
+    is a paired test that needs every pattern's figure, undecided."""
+    from reports.walker_report import sweep_tables
+
+    def job(family, h, capped, case, cmaes=None):
+        held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
+        w = {"family": family, "variant": "normal", "section": "midstance", "gait": "normal",
+             "disturbance": "lateral_impulse", "h": h, "unit": "N s", "gains_from": "lqr", "max_floquet": 0.8,
+             "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [] if capped else ["clearance, in step 5"],
+             "capped": 1 if capped else 0, "held_out": held, "held_out_lqr": held}
+        if cmaes is not None:  # CMA-ES from this LQR gain: its figure, capped on every pattern
+            w.update(gains_from="cmaes", h=cmaes, capped=1, generations=3,
+                     held_out={"mean": cmaes, "std": 0.0, "n": 20, "capped": 20})
+        return {"walker_control": w, "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", f"case={case}"]}
+
+    jobs = [job("pushoff", 65.536, True, "a"), job("foot_placement", 9.3, False, "a"),
+            job("pushoff", 15.5, False, "b"), job("foot_placement", 65.536, True, "b"),
+            job("pushoff", 12.0, True, "c"), job("foot_placement", 9.3, False, "c"),
+            job("ankle_roll", 4.0, False, "d", cmaes=65.536), job("pushoff", 5.0, False, "d")]
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    findings = sweep_tables(jobs).split("findings, checked")[1]
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
+    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+
+    def row(case, quantity, scored="held-out patterns", gains="LQR"):
+        return next(r for r in body if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains))
+
+    for scored in ("the design's pattern", "held-out patterns"):
+        assert row("a", "best single family (of 2)", scored)["holds?"] == "yes, with pushoff a lower bound"
+        r = row("a", "push-off / foot placement", scored)
+        assert (r["ours"], r["holds?"]) == ("at least 7.05", "yes (at least 2x), with pushoff a lower bound")
+        assert row("b", "best single family (of 2)", scored)["holds?"] == "no, with foot_placement a lower bound"
+        r = row("b", "push-off / foot placement", scored)
+        assert (r["ours"], r["holds?"]) == ("at most 0.24", "no: foot_placement ahead, with foot_placement a lower bound")
+        assert row("c", "best single family (of 2)", scored)["holds?"] == "yes, with pushoff a lower bound"
+        r = row("c", "push-off / foot placement", scored)
+        assert r["ours"] == "at least 1.29" and r["holds?"].startswith("undecided: no fall up to evaluation.max_magnitude for pushoff")
+    assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["holds?"] == "yes, with CMA-ES's a lower bound"
+    assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["ours"] == "at least 16.38"
+    assert row("d", "ankle_roll", "held-out patterns", "CMA-ES / LQR")["holds?"].startswith("undecided")
