@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 
 import numpy as np
 import pandas as pd
@@ -51,12 +52,14 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
     w = step_map.zero_disturbance()
     u_rest = np.asarray(u0, float).copy()
     n = [0]
+    falls: Counter = Counter()  # the search's steps that fell, by reason (where they cluster, the gait may end)
 
     def residual(z):
         x, u = _split(z, u_rest)
         xn, info = step_map.step(x, u, w)
         n[0] += 1
         if not info.ok:
+            falls[getattr(info, "reason", None) or "a fall"] += 1
             return np.full(8, _FAILED)
         d = xn - x
         return np.array([*d[list(_X_FREE)], info.speed - v_t, info.step_length - L_t, info.step_width - W_t])
@@ -74,9 +77,19 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
         # stopped on its own step tests just above the tolerance: the step map's integration noise, not the guess
         # (on the slow gait with a 200 N m/rad ankle spring the noise at 1e-10 is about 1e-10: 2.7e-10 there)
         noise = info.ok and sol.status in (2, 3, 4) and r < 100 * tolerance
-        hint = ("the search stalled near the tolerance, where the step map's own integration noise may lie: tighten "
-                "engine.settings.tolerance (1e-12 where 1e-10 stalls at 2.7e-10) or relax limit_cycle.tolerance"
-                if noise else "give a guess nearer the gait (robot.params.x_guess, u_guess)")
+        reason, k = falls.most_common(1)[0] if falls else (None, 0)
+        if noise:
+            hint = ("the search stalled near the tolerance, where the step map's own integration noise may lie: tighten "
+                    "engine.settings.tolerance (1e-12 where 1e-10 stalls at 2.7e-10) or relax limit_cycle.tolerance")
+        elif falls and info.ok:
+            # it ended on a step that walks beside steps that fell: pinned against the fall, not lost far from a gait
+            hint = (f"{sum(falls.values())} of its steps fell (most: '{reason}', {k}), so it may have stopped at the "
+                    f"edge of the region where the step falls, and these parameters may have no gait at the targets; "
+                    f"continue a gait towards them in small steps to find where it ends (python -m "
+                    f"pipeline.walker_continuation), or give a guess nearer the gait (robot.params.x_guess, u_guess)")
+        else:
+            hint = "give a guess nearer the gait (robot.params.x_guess, u_guess)" + (
+                f"; its last step fell ('{getattr(info, 'reason', None) or reason}')" if not info.ok else "")
         raise LimitCycleError(f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
                               f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); {hint}")
     return x, u, info, r, n[0], seconds

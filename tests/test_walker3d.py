@@ -415,6 +415,18 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
     with pytest.raises(LimitCycleError, match="give a guess nearer the gait"):
         find_gait(Noisy(falls=True), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
 
+    class Edge(Noisy):
+        """the targets met only beyond a wall of falls (1 N m more push-off): the search is pinned against it"""
+        def step(self, x, u, w):
+            xn, info = super().step(x, u, w)
+            ok = u[4] < robot.u_guess()[4] + 1e-3  # push-off torque: more than this falls
+            return xn, SimpleNamespace(ok=ok, reason=None if ok else "swing foot did not clear the ground",
+                                       speed=v + 0.1 - 0.1 * (u[4] - robot.u_guess()[4]), step_length=L, step_width=W)
+
+    with pytest.raises(LimitCycleError, match=r"of its steps fell \(most: 'swing foot did not clear the ground', \d+\), "
+                                              r"so it may have stopped at the edge.*walker_continuation"):
+        find_gait(Edge(), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
+
 
 # ---- once-per-step control (issue 5): families, LQR, bouts, disturbances --------------------------
 FAMILIES = {"step_width": ["hip_abduction"], "foot_placement": ["hip_abduction", "hip_flexion_target"],
