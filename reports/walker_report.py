@@ -418,6 +418,81 @@ def _ranking_verdict(ratio: float, other: str) -> str:
     return f"no: {other} ahead"
 
 
+def _ranks(v) -> np.ndarray:
+    """Ranks from 1, ties given their mean rank."""
+    v = np.asarray(v, float)
+    order = np.argsort(v, kind="stable")
+    r = np.empty(len(v))
+    r[order] = np.arange(1, len(v) + 1)
+    for x in np.unique(v):
+        r[v == x] = r[v == x].mean()
+    return r
+
+
+def spearman(a, b) -> tuple[float, float]:
+    """Spearman's rank correlation of ``a`` and ``b`` (mean ranks for ties) and its exact two-sided p-value: the
+    share of the n! orderings of b's ranks whose correlation is at least as far from 0 (a few families: n <= 8).
+    With 5 families the smallest p is 2/120 = 0.017 (a correlation of +-1); with fewer than 5 no ordering reaches 0.05."""
+    from itertools import permutations
+
+    ra, rb = _ranks(a), _ranks(b)
+    if len(ra) > 8:
+        raise ValueError(f"spearman: the exact test enumerates n! orderings; n = {len(ra)} > 8")
+
+    def rho(x, y):
+        x, y = x - x.mean(), y - y.mean()
+        d = np.sqrt((x @ x) * (y @ y))
+        return float(x @ y / d) if d > 0 else 0.0
+    r = rho(ra, rb)
+    perms = [rho(ra, np.asarray(q)) for q in permutations(rb)]
+    return r, float(np.mean([abs(q) >= abs(r) - 1e-12 for q in perms]))
+
+
+def _study_correlations() -> dict[str, float]:
+    """The study's rank correlations of the LQR tolerance (ground height, normal speed) with the largest closed-loop
+    Floquet multiplier and with the gait sensitivity norm, over its five families (spec section 7: "neither
+    correlates with the tolerance ranking")."""
+    from .walker_study import FAMILIES, FLOQUET_GSN_LQR, GROUND_HEIGHT
+
+    h = [GROUND_HEIGHT["normal"][f][0] for f in FAMILIES]
+    return {name: spearman(h, [FLOQUET_GSN_LQR[f][i] for f in FAMILIES])[0]
+            for i, name in enumerate(("largest closed-loop multiplier", "gait sensitivity norm"))}
+
+
+def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: dict, dist: str, model: str) -> list[dict]:
+    """The study's finding that neither the largest closed-loop Floquet multiplier nor the gait sensitivity norm
+    ranks the families' tolerances, on one group's jobs: per kind of gain (LQR jobs, CMA-ES jobs), Spearman's
+    rank correlation of each with the tolerance (held out where every family has it) over the families, with its
+    exact p-value; 'no' where p < 0.05."""
+    from .walker_study import FAMILIES
+
+    out = []
+    for gains, kind in (("LQR", "lqr"), ("CMA-ES", "cmaes")):
+        ws = {f: [w for w in families.get(f, []) if w["gains_from"] == kind and w.get("gsn") is not None]
+              for f in FAMILIES}
+        ws = {f: v for f, v in ws.items() if v}
+        if len(ws) < 3:
+            continue
+        held = "held_out" if kind == "cmaes" else "held_out_lqr"
+        scored = "held-out patterns" if all(w.get(held) for v in ws.values() for w in v) else "the design's pattern"
+        h = [np.mean([w[held]["mean"] if scored == "held-out patterns" else w["h"] for w in v]) for v in ws.values()]
+        low = [f for f in ws if (gains, scored) in censored.get(f, set())]
+        study = _study_correlations() if (gains, dist, model) == ("LQR", "ground_height", "normal") else {}
+        for name, key in (("largest closed-loop multiplier", "max_floquet"), ("gait sensitivity norm", "gsn")):
+            r, p = spearman(h, [np.mean([w[key] for w in v]) for v in ws.values()])
+            if low:
+                holds = _undecided(low)
+            elif len(ws) < 5:
+                holds = f"untested: {len(ws)} families (p < 0.05 needs 5)"
+            else:
+                holds = f"no: they rank together (p = {p:.3f})" if p < 0.05 else f"yes (p = {p:.2f})"
+            out.append({**row, "gains": gains, "scored on": scored,
+                        "quantity": f"rank correlation of the tolerance with the {name} (over {len(ws)} families)",
+                        "ours": f"{r:+.2f} (p = {p:.3f})", "study": f"{study[name]:+.2f}" if name in study else "-",
+                        "holds?": holds, "runs": "; ".join(f"{f}: {len(v)}" for f, v in ws.items() if len(v) > 1) or "1"})
+    return out
+
+
 def finding_checks(jobs: list[dict]) -> str:
     """The study's findings, ours beside theirs, per model variant and disturbance (spec walker3d.md section 7, the
     issue's figures to reach): push-off the best single family, by at least 2x over foot placement and over the next
@@ -507,6 +582,7 @@ def finding_checks(jobs: list[dict]) -> str:
                                    "ours": _bounded_text(ratio, lo, hi) if low else _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
                                    "holds?": holds, "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
+        checks += _correlation_checks({"model": model, "disturbance": dist, "setting": own}, families, censored, dist, model)
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
                                  if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
@@ -539,7 +615,10 @@ def finding_checks(jobs: list[dict]) -> str:
             + "<p class='note'>Computed from the table above. The study's findings (spec walker3d.md section 7; the "
               "issue's figures to reach): push-off is the best single-input family for both disturbances at both speeds, "
               "with LQR and with CMA-ES, tolerating at least twice what foot placement does (the spec: at least 2x the "
-              "others), and CMA-ES improves on LQR for every family. Study: its ratio where it gives both figures ('-' "
+              "others), and CMA-ES improves on LQR for every family; and neither the largest closed-loop Floquet "
+              "multiplier nor the gait sensitivity norm ranks the tolerances (ours: Spearman's rank correlation over "
+              "the families, of the gains the jobs evaluated, with its exact two-sided p-value; 'no' where p < 0.05; "
+              "the study's from its published LQR figures). Study: its ratio where it gives both figures ('-' "
               "where not; its best single family where it gives two or more). Scored on the design's pattern: the "
               "tolerance on the pattern(s) the design was scored on (CMA-ES tunes its gains to them); on held-out "
               "patterns: the mean over patterns no design saw (evaluation.holdout_patterns). Runs: how many jobs each "

@@ -542,3 +542,44 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
     assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["holds?"] == "yes, with CMA-ES's a lower bound"
     assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["ours"] == "at least 16.38"
     assert row("d", "ankle_roll", "held-out patterns", "CMA-ES / LQR")["holds?"].startswith("undecided")
+
+
+def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_norm_rank_the_tolerances():
+    """No simulation: five LQR jobs by hand whose gait sensitivity norms fall as their tolerances rise (a rank
+    correlation of -1: p = 2/120 over the 120 orderings) and whose multipliers are unrelated to them. The findings say
+    the norm ranks them (where the study's +0.60 did not) and the multiplier does not; the study's figures are its
+    published LQR ones. With four families the exact test cannot reach 0.05, and says so."""
+    from reports.walker_report import spearman, sweep_tables
+
+    assert spearman([1, 2, 3], [3, 2, 1]) == (-1.0, 1 / 3)
+    assert spearman([1, 2, 3, 4, 5], [1, 2, 3, 4, 5])[1] == 2 / 120
+    h = {"step_width": 0.011, "foot_placement": 0.016, "ankle_roll": 0.009, "pushoff": 0.031, "all_inputs": 0.033}
+    gsn = {"step_width": 3.0, "foot_placement": 2.7, "ankle_roll": 6.3, "pushoff": 1.3, "all_inputs": 0.57}
+    floquet = {"step_width": 0.80, "foot_placement": 0.79, "ankle_roll": 0.83, "pushoff": 0.89, "all_inputs": 0.76}
+
+    def job(family, gait="normal"):
+        held = {"mean": h[family], "std": 0.1 * h[family], "n": 20, "capped": 0}
+        return {"walker_control": {
+            "family": family, "variant": gait, "section": "midstance", "gait": gait, "disturbance": "ground_height",
+            "h": h[family], "unit": "m", "gains_from": "lqr", "max_floquet": floquet[family], "gsn": gsn[family],
+            "h_lqr": h[family], "generations": 0, "wall_s": {}, "fall_beyond": [], "capped": 0, "held_out": held,
+            "held_out_lqr": held}, "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", f"robot.params.gait={gait}"]}
+
+    jobs = [job(f) for f in h] + [job(f, "slow") for f in h if f != "all_inputs"]
+    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
+    findings = sweep_tables(jobs).split("findings, checked")[1]
+    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
+    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+
+    def row(model, what):
+        return next(r for r in body if r["model"] == model and r["quantity"].startswith(f"rank correlation of the tolerance with the {what}"))
+
+    r = row("normal", "gait sensitivity norm")
+    assert (r["ours"], r["study"], r["holds?"], r["scored on"]) == (
+        "-1.00 (p = 0.017)", "+0.60", "no: they rank together (p = 0.017)", "held-out patterns")
+    assert "over 5 families" in r["quantity"]
+    r = row("normal", "largest closed-loop multiplier")
+    assert r["ours"] == "-0.40 (p = 0.517)" and r["holds?"] == "yes (p = 0.52)" and r["study"] == "-0.05"
+    r = row("slow", "gait sensitivity norm")
+    assert r["holds?"] == "untested: 4 families (p < 0.05 needs 5)" and r["study"] == "-"
