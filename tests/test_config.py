@@ -267,13 +267,15 @@ def _dvc_stage_overrides():
 
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     for name, stage in stages.items():
-        words = shlex.split(stage["cmd"])
-        assert words[:3] == ["python", "-m", "pipeline"], name
-        kept = [w for w in words[3:] if w != "-m" and not w.startswith(("store=", "hydra."))]
-        choices = [[f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
-                   if "=" in w and "[" not in w else [w] for w in kept]
-        for combination in itertools.product(*choices):
-            yield name, list(combination)
+        cmds = stage["cmd"] if isinstance(stage["cmd"], list) else [stage["cmd"]]  # a stage may run several
+        for cmd in cmds:
+            words = shlex.split(cmd)
+            assert words[:3] == ["python", "-m", "pipeline"], name
+            kept = [w for w in words[3:] if w != "-m" and not w.startswith(("store=", "hydra."))]
+            choices = [[f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
+                       if "=" in w and "[" not in w else [w] for w in kept]
+            for combination in itertools.product(*choices):
+                yield name, list(combination)
 
 
 @pytest.mark.parametrize("stage, overrides", list(_dvc_stage_overrides()))
