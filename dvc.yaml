@@ -139,12 +139,15 @@ stages:
     # the study's other figures on that model with the LQR gains at R = 0.01 (README, "The study's other figures on
     # the toe-off-checked model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the
     # leg, their multipliers and gait sensitivity norms (the findings test whether either ranks the tolerances); the
-    # bout-length convergence (Fig. 5); the reduced-order push-off by regression and CMA-ES. The spring-like hip has
-    # no gait on this model (the README says where it ends)
+    # bout-length convergence (Fig. 5); the reduced-order push-off by regression and CMA-ES (the study's one-gain law,
+    # with the step period, with every local sensor; CMA-ES as the table's: a new draw each generation, stable gains).
+    # About 10 minutes on 2 cores. The spring-like hip has no gait on this model (the README says where it ends)
     cmd:
       - python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" design.lqr.R=0.01 disturbance=ground_height robot.params.gait=normal "evaluation.energy_magnitudes=[0.0316]" robot.params.target_step_width=0.15,0.20 store=results/walker3d_figures_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_figures_toe_off_checked/width
       - python -m pipeline "+experiment=[walker3d_convergence,walker3d_toe_off_checked]" design.lqr.R=0.01 store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/convergence
-      - python -m pipeline +experiment=walker3d_toe_off_checked controller=pushoff_reduced design=regression_cmaes design.lqr.R=0.01 design.cmaes.population=30 design.cmaes.max_generations=30 store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/reduced
+      - python -m pipeline +experiment=walker3d_toe_off_checked controller=pushoff_reduced design=regression_cmaes design.lqr.R=0.01 design.cmaes.population=30 design.cmaes.max_generations=30 design.cmaes.patterns=per_generation design.cmaes.stable_only=true store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/reduced
+      - python -m pipeline +experiment=walker3d_toe_off_checked controller=pushoff_reduced design=regression_cmaes design.lqr.R=0.01 design.cmaes.population=30 design.cmaes.max_generations=30 design.cmaes.patterns=per_generation design.cmaes.stable_only=true "controller.sensors=[step_period,ankle_roll_rate]" store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/reduced_period
+      - python -m pipeline +experiment=walker3d_toe_off_checked controller=pushoff_reduced design=regression_cmaes design.lqr.R=0.01 design.cmaes.population=30 design.cmaes.max_generations=30 design.cmaes.patterns=per_generation design.cmaes.stable_only=true "controller.sensors=[step_period,toe_pitch,ankle_pitch,ankle_roll,toe_pitch_rate,ankle_pitch_rate,ankle_roll_rate]" store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/reduced_local
     deps:
       - conf
       - pipeline
