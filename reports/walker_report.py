@@ -468,8 +468,10 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
 
     out = []
     for gains, kind in (("LQR", "lqr"), ("CMA-ES", "cmaes")):
-        ws = {f: [w for w in families.get(f, []) if w["gains_from"] == kind and w.get("gsn") is not None]
-              for f in FAMILIES}
+        def finite(v):
+            return v is not None and bool(np.isfinite(v))
+        ws = {f: [w for w in families.get(f, []) if w["gains_from"] == kind and finite(w.get("gsn"))
+                  and finite(w.get("max_floquet"))] for f in FAMILIES}  # NaN: a step of the norm's bout fell
         ws = {f: v for f, v in ws.items() if v}
         if len(ws) < 3:
             continue
