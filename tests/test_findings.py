@@ -52,6 +52,27 @@ def test_walker3d_lqr_pushoff_is_the_best_single_family_at_r_001(walker_store):
     assert 2.3 < h["pushoff"] < 3.4 and 1.2 < h["foot_placement"] < 1.8, h
 
 
+def test_walker3d_gait_sensitivity_norm_ranks_the_lqr_tolerances_where_the_studys_did_not(walker_store):
+    """Where ours differ from the study (spec section 7: neither the largest Floquet multiplier nor the gait
+    sensitivity norm correlates with the tolerance ranking; from its figures the rank correlations are -0.05 and
+    +0.60). On the toe-off-checked model at R = 0.01 (README, "The study's other figures on this model", 2026-12-23)
+    the five families' norms fall exactly as their held-out tolerances rise (all inputs 0.565, push-off 1.30, foot
+    placement 2.73, step width 3.02, ankle roll 6.28 against 3.06, 2.83, 1.50, 1.00, 0.81 % of the leg): Spearman -1,
+    p = 2/120; the multipliers' is -0.40."""
+    from reports.walker_report import spearman
+
+    h, norm, mult = [], [], []
+    for c in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
+        ev = _run(walker_store, "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={c}",
+                  "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
+                  "design.lqr.R=0.01")["evaluate"].summary
+        h.append(ev["held_out"]["h_mean"])
+        norm.append(ev["gait_sensitivity_norm"])
+        mult.append(ev["closed_loop_max_multiplier"])
+    assert spearman(h, norm) == (-1.0, 2 / 120), (h, norm)
+    assert abs(spearman(h, mult)[0]) < 0.9, (h, mult)
+
+
 def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     """CMA-ES improves on LQR (the study: push-off 2.94 to 7.80 % of the leg). The table's CMA-ES (population 30,
     a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 5.94 % of the leg
