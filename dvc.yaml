@@ -136,12 +136,13 @@ stages:
       - results/walker3d_table2_toe_off_checked_300:
           cache: false
   walker3d_figures_toe_off_checked:
-    # the study's other figures on that model with the LQR gains at R = 0.01 (README, "The study's other figures on
-    # the toe-off-checked model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the
+    # the study's other figures on that model with the LQR gains at R = 0.01 (README, "3-D walker on the toe-off-checked
+    # model", "The study's other figures on this model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the
     # leg, their multipliers and gait sensitivity norms (the findings test whether either ranks the tolerances); the
     # bout-length convergence (Fig. 5); the reduced-order push-off by regression and CMA-ES (the study's one-gain law,
     # with the step period, with every local sensor; CMA-ES as the table's: a new draw each generation, stable gains).
-    # 4 min 52 s on 2 cores from an empty store (2026-12-23). The spring-like hip has no gait on this model (the README says where it ends)
+    # 4 min 52 s on 2 cores from an empty store (2026-12-23). The spring-like hip has no gait on this model (the
+    # README says where it ends)
     cmd:
       - python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" design.lqr.R=0.01 disturbance=ground_height robot.params.gait=normal "evaluation.energy_magnitudes=[0.0316]" robot.params.target_step_width=0.15,0.20 store=results/walker3d_figures_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_figures_toe_off_checked/width
       - python -m pipeline "+experiment=[walker3d_convergence,walker3d_toe_off_checked]" design.lqr.R=0.01 store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/convergence
