@@ -359,9 +359,8 @@ def _bounded(verdict, lo: float, hi: float, low: list[str]) -> str | None:
 
 
 def _bounded_text(ratio: float, lo: float, hi: float) -> str:
-    """'ours' for a ratio of which a figure is a lower bound: 'at least' or 'at most' it, or both bounds."""
-    if np.isfinite(hi) and lo == hi:
-        return _ratio(ratio)
+    """'ours' for a ratio of which a figure is a lower bound (so its range, from ``_ratio_bounds``, is open at one
+    end or both): 'at least' or 'at most' it, or the figure of two bounds."""
     if lo > 0 and not np.isfinite(hi):
         return f"at least {_ratio(lo)}"
     if lo == 0 and np.isfinite(hi):
@@ -418,24 +417,15 @@ def _ranking_verdict(ratio: float, other: str) -> str:
     return f"no: {other} ahead"
 
 
-def _ranks(v) -> np.ndarray:
-    """Ranks from 1, ties given their mean rank."""
-    v = np.asarray(v, float)
-    order = np.argsort(v, kind="stable")
-    r = np.empty(len(v))
-    r[order] = np.arange(1, len(v) + 1)
-    for x in np.unique(v):
-        r[v == x] = r[v == x].mean()
-    return r
-
-
 def spearman(a, b) -> tuple[float, float]:
     """Spearman's rank correlation of ``a`` and ``b`` (mean ranks for ties) and its exact two-sided p-value: the
     share of the n! orderings of b's ranks whose correlation is at least as far from 0 (a few families: n <= 8).
     With 5 families the smallest p is 2/120 = 0.017 (a correlation of +-1); with fewer than 5 no ordering reaches 0.05."""
     from itertools import permutations
 
-    ra, rb = _ranks(a), _ranks(b)
+    from scipy.stats import rankdata
+
+    ra, rb = rankdata(a), rankdata(b)  # ranks from 1, ties given their mean rank
     if len(ra) > 8:
         raise ValueError(f"spearman: the exact test enumerates n! orderings; n = {len(ra)} > 8")
 
@@ -459,7 +449,7 @@ def _study_correlations() -> dict[str, float]:
             for i, name in enumerate(("largest closed-loop multiplier", "gait sensitivity norm"))}
 
 
-def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: dict, dist: str, model: str) -> list[dict]:
+def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: dict) -> list[dict]:
     """The study's finding that neither the largest closed-loop Floquet multiplier nor the gait sensitivity norm
     ranks the families' tolerances, on one group's jobs: per kind of gain (LQR jobs, CMA-ES jobs), Spearman's
     rank correlation of each with the tolerance (held out where every family has it) over the families, with its
@@ -479,7 +469,7 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
         scored = "held-out patterns" if all(w.get(held) for v in ws.values() for w in v) else "the design's pattern"
         h = [np.mean([w[held]["mean"] if scored == "held-out patterns" else w["h"] for w in v]) for v in ws.values()]
         low = [f for f in ws if (gains, scored) in censored.get(f, set())]
-        study = _study_correlations() if (gains, dist, model) == ("LQR", "ground_height", "normal") else {}
+        study = _study_correlations() if (gains, row["disturbance"], row["model"]) == ("LQR", "ground_height", "normal") else {}
         for name, key in (("largest closed-loop multiplier", "max_floquet"), ("gait sensitivity norm", "gsn")):
             r, p = spearman(h, [np.mean([w[key] for w in v]) for v in ws.values()])
             if low:
@@ -584,7 +574,7 @@ def finding_checks(jobs: list[dict]) -> str:
                                    "ours": _bounded_text(ratio, lo, hi) if low else _ratio(ratio),
                                    "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
                                    "holds?": holds, "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
-        checks += _correlation_checks({"model": model, "disturbance": dist, "setting": own}, families, censored, dist, model)
+        checks += _correlation_checks({"model": model, "disturbance": dist, "setting": own}, families, censored)
         for scored in ("the design's pattern", "held-out patterns"):
             for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
                                  if f in SINGLE_FAMILIES + ("all_inputs",) else 99):

@@ -31,11 +31,16 @@ def _run(store, *overrides: str) -> dict:
     return run_study(study, ArtifactStore(store)).artifacts
 
 
+def _lqr_evaluation(store, controller: str, *overrides: str) -> dict:
+    """The evaluate summary of the LQR gain on the toe-off-checked walker, ground height, normal speed."""
+    return _run(store, "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={controller}",
+                "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
+                *overrides)["evaluate"].summary
+
+
 def _held_out_lqr(store, controller: str, *overrides: str) -> float:
     """The LQR gain's maximum tolerable ground height on the 20 held-out patterns, in % of the leg."""
-    held = _run(store, "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={controller}",
-                "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
-                *overrides)["evaluate"].summary["held_out"]
+    held = _lqr_evaluation(store, controller, *overrides)["held_out"]
     assert held["patterns"] == list(range(1, 21))
     return 100.0 * held["h_mean"] / LEG
 
@@ -63,9 +68,7 @@ def test_walker3d_gait_sensitivity_norm_ranks_the_lqr_tolerances_where_the_study
 
     h, norm, mult = [], [], []
     for c in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
-        ev = _run(walker_store, "+experiment=[walker3d_lqr,walker3d_toe_off_checked]", f"controller={c}",
-                  "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
-                  "design.lqr.R=0.01")["evaluate"].summary
+        ev = _lqr_evaluation(walker_store, c, "design.lqr.R=0.01")
         h.append(ev["held_out"]["h_mean"])
         norm.append(ev["gait_sensitivity_norm"])
         mult.append(ev["closed_loop_max_multiplier"])

@@ -20,6 +20,19 @@ from pipeline.callbacks import write_summary
 from reports.sweep_index import SUMMARY_SCHEMA, read_summaries, write_index
 
 
+def _cell_rows(page: str) -> list[list[str]]:
+    """The text of every table row's cells in an HTML fragment, tags and entities stripped."""
+    def text(c):
+        return html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
+    return [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+
+
+def _findings(page: str) -> list[dict]:
+    """The walker findings table of a sweep page, one dict per row keyed by the header."""
+    rows = _cell_rows(page.split("findings, checked")[1])
+    return [dict(zip(rows[0], r)) for r in rows[1:]]
+
+
 def multirun(tmp: Path, sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hydra.sweep.dir={sweep_dir}", f"store={tmp / 'store'}"]
@@ -324,8 +337,7 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
                 "held_out_lqr": {"mean": 0.0203, "std": 0.002, "n": 20}} if held else {})}, "artifacts": {"evaluate": "k"}}
 
     page = sweep_tables([job("foot_placement", True), job("step_width", False)])
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    rows = _cell_rows(page)
     head = rows[0]
     fp, sw = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "step_width"))
     assert fp["CMA-ES held-out"] == "3.96 ± 0.88 (20)" and fp["LQR held-out"] == "1.86 ± 0.18 (20)"
@@ -338,12 +350,12 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     reduced = job("pushoff_reduced", True)
     reduced["walker_control"]["seed_from"] = "regression"
     page = sweep_tables([job("foot_placement", True), reduced])
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    rows = _cell_rows(page)
     head = rows[0]
     fp, red = (dict(zip(head, next(r for r in rows[1:] if r[0] == f))) for f in ("foot_placement", "pushoff_reduced"))
     assert red["LQR ours"] == red["LQR held-out"] == "-" and red["regression held-out"] == "1.86 ± 0.18 (20)"
     assert red["regression ours"] == fp["LQR ours"] != "-" and fp["regression ours"] == "-"
-    checks = [[text(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+    checks = rows[1:]
     assert any("CMA-ES / regression" in r and "pushoff_reduced" in r for r in checks)
     assert not any("CMA-ES / LQR" in r and "pushoff_reduced" in r for r in checks)
 
@@ -371,9 +383,7 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
             job("pushoff", 0.03, extra=("robot.params.gait=slow",)), job("foot_placement", 0.04, extra=("robot.params.gait=slow",)),
             job("pushoff", 0.09, extra=("evaluation.n_steps=50",)), job("foot_placement", 0.03, extra=("evaluation.n_steps=50",))]
     page = sweep_tables(jobs)
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
-            for r in re.findall(r"<tr>(.*?)</tr>", page.split("findings, checked")[1], re.S)]
+    rows = _cell_rows(page.split("findings, checked")[1])
     head, body = rows[0], [dict(zip(rows[0], r)) for r in rows[1:]]
     assert head == ["model", "disturbance", "setting", "gains", "scored on", "quantity", "ours", "study", "holds?", "runs"]
 
@@ -436,10 +446,7 @@ def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out
             job("step_width", seed_h - 0.0005), job("ankle_roll", seed_h + 0.003, seed=1),
             job("ankle_roll", seed_h - 0.001, seed=2), job("all_inputs", seed_h + 0.0001 + scatter, per_pattern=False)]
     page = sweep_tables(jobs)
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
-            for r in re.findall(r"<tr>(.*?)</tr>", page.split("findings, checked")[1], re.S)]
-    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+    body = _findings(page)
 
     def verdict(family, scored="held-out patterns"):
         return next(r["holds?"] for r in body if (r["gains"], r["quantity"], r["scored on"]) == ("CMA-ES / LQR", family, scored))
@@ -475,15 +482,13 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
     jobs = [job("pushoff", 65.536, True, (at + "before_strike",)), job("foot_placement", 65.536, True, (at + "before_strike",)),
             job("pushoff", 15.5, False, (at + "toe_off",)), job("foot_placement", 9.3, False, (at + "toe_off",))]
     page = sweep_tables(jobs)
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    table, findings = page.split("findings, checked")
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", table, re.S)]
+    table = page.split("findings, checked")[0]
+    rows = _cell_rows(table)
     head = rows[0]
     capped_row = next(dict(zip(head, r)) for r in rows[1:] if r[0] == "pushoff" and "no fall" in " ".join(r))
     assert capped_row["LQR held-out"] == "at least 65.54 ± 0.00 (20; no fall up to the cap on 20)"
     assert capped_row["fall just beyond ours"] == "no fall up to evaluation.max_magnitude on 1 pattern(s)"
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
-    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+    body = _findings(page)
 
     def verdict(setting, quantity, scored):
         return next(r["holds?"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (setting, quantity, scored))
@@ -521,10 +526,7 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
             job("pushoff", 15.5, False, "b"), job("foot_placement", 65.536, True, "b"),
             job("pushoff", 12.0, True, "c"), job("foot_placement", 9.3, False, "c"),
             job("ankle_roll", 4.0, False, "d", cmaes=65.536), job("pushoff", 5.0, False, "d")]
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    findings = sweep_tables(jobs).split("findings, checked")[1]
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
-    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+    body = _findings(sweep_tables(jobs))
 
     def row(case, quantity, scored="held-out patterns", gains="LQR"):
         return next(r for r in body if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains))
@@ -567,10 +569,7 @@ def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_n
             "job_overrides": [f"controller={family}", f"robot.params.gait={gait}"]}
 
     jobs = [job(f) for f in h] + [job(f, "slow") for f in h if f != "all_inputs"]
-    text = lambda c: html.unescape(re.sub(r"<[^>]+>", "", c)).strip()  # noqa: E731
-    findings = sweep_tables(jobs).split("findings, checked")[1]
-    rows = [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", findings, re.S)]
-    body = [dict(zip(rows[0], r)) for r in rows[1:]]
+    body = _findings(sweep_tables(jobs))
 
     def row(model, what):
         return next(r for r in body if r["model"] == model and r["quantity"].startswith(f"rank correlation of the tolerance with the {what}"))

@@ -416,7 +416,8 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
         find_gait(Noisy(falls=True), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
 
     class Edge(Noisy):
-        """the targets met only beyond a wall of falls (1 N m more push-off): the search is pinned against it"""
+        """the targets met at 1 N m more push-off than the guess, beyond a wall of falls at 1e-3 N m more: the
+        search is pinned against the wall"""
         def step(self, x, u, w):
             xn, info = super().step(x, u, w)
             ok = u[4] < robot.u_guess()[4] + 1e-3  # push-off torque: more than this falls
