@@ -1,5 +1,5 @@
 # `dvc repro` rebuilds the published studies from scratch; a second `dvc repro` does nothing.
-# Each stage is one command of the README; its report and Parquet artifacts land in results/.
+# Each stage is one command of the README or its docs/; its report and Parquet artifacts land in results/.
 stages:
   smoke:
     # every stage of the pipeline on tiny budgets (about a minute)
@@ -37,7 +37,7 @@ stages:
           cache: false
   planar_biped_no_retraction:
     # the same three gaits designed without the swing-leg retraction constraints (a measured variant:
-    # README, "Planar biped: the gait study"); the sweep index holds the tables beside the study's
+    # docs/planar_biped.md); the sweep index holds the tables beside the study's
     cmd: python -m pipeline -m "+experiment=[planar_biped_gaits,planar_biped_no_retraction]" executor.workers=2 store=results/planar_biped_no_retraction/artifacts hydra.sweep.dir=results/planar_biped_no_retraction/runs
     deps:
       - conf
@@ -61,7 +61,7 @@ stages:
           cache: false
   walker3d_table2:
     # the study's ground-height table at the normal speed: five families, LQR then CMA-ES (population 30,
-    # up to 300 generations); 1 h 23 min on 2 cores (README, 2026-12-16)
+    # up to 300 generations); 1 h 23 min on 2 cores (docs/performance.md, 2026-12-16)
     cmd: python -m pipeline -m +experiment=walker3d_table2 store=results/walker3d_table2/artifacts hydra.sweep.dir=results/walker3d_table2/runs
     deps:
       - conf
@@ -73,7 +73,7 @@ stages:
           cache: false
   walker3d_lqr_study_like:
     # the same LQR grid under the three model variants with which our LQR ranks the single families as the
-    # study does (conf/experiment/walker3d_study_like.yaml; README, "3-D walker"); about a minute
+    # study does (conf/experiment/walker3d_study_like.yaml; docs/walker3d.md); about a minute
     cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_study_like]" store=results/walker3d_lqr_study_like/artifacts hydra.sweep.dir=results/walker3d_lqr_study_like/runs
     deps:
       - conf
@@ -85,7 +85,7 @@ stages:
           cache: false
   walker3d_lqr_toe_off_checked:
     # the LQR grid on the model with the spec's falls checked where every phase starts and the ankle spring at
-    # 200 N m/rad (conf/experiment/walker3d_toe_off_checked.yaml; README, "3-D walker on the toe-off-checked
+    # 200 N m/rad (conf/experiment/walker3d_toe_off_checked.yaml; docs/walker3d.md, "3-D walker on the toe-off-checked
     # model"); 5 min 35 s on 2 cores (2026-12-21)
     cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" store=results/walker3d_lqr_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_lqr_toe_off_checked/runs
     deps:
@@ -98,7 +98,7 @@ stages:
           cache: false
   walker3d_lqr_weights_toe_off_checked:
     # that LQR grid at two smaller input weights (design.lqr.R = 0.01, 0.001 against the default 1): how the
-    # LQR ranking depends on R, which the study does not give (README, "3-D walker on the toe-off-checked model");
+    # LQR ranking depends on R, which the study does not give (docs/walker3d.md, "3-D walker on the toe-off-checked model");
     # 40 jobs, 14 min 6 s on 2 cores beside other runs, limit cycles from the store (2026-12-21)
     cmd: python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" design.lqr.R=0.01,0.001 store=results/walker3d_lqr_weights_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_lqr_weights_toe_off_checked/runs
     deps:
@@ -122,10 +122,10 @@ stages:
       - results/walker3d_table2_toe_off_checked:
           cache: false
   walker3d_table2_toe_off_checked_300:
-    # the same table from the LQR gains at input weight R = 0.01 (the study gives none; README, "3-D walker on the
+    # the same table from the LQR gains at input weight R = 0.01 (the study gives none; docs/walker3d.md, "3-D walker on the
     # toe-off-checked model", every weight we ran) for the study's 300 generations: the README's status table;
     # 1 h 16 min on 2 cores in one sweep from an empty store (2026-12-22; 2 h 32 min on 2026-12-21/22 in three
-    # sweeps, a slower machine, the tolerance search from 4 mm). The preset is the README's long command, key for key
+    # sweeps, a slower machine, the tolerance search from 4 mm). The preset is docs/walker3d.md's long command, key for key
     cmd: python -m pipeline -m +experiment=walker3d_table2_toe_off_checked store=results/walker3d_table2_toe_off_checked_300/artifacts hydra.sweep.dir=results/walker3d_table2_toe_off_checked_300/runs
     deps:
       - conf
@@ -136,13 +136,13 @@ stages:
       - results/walker3d_table2_toe_off_checked_300:
           cache: false
   walker3d_figures_toe_off_checked:
-    # the study's other figures on that model with the LQR gains at R = 0.01 (README, "3-D walker on the toe-off-checked
+    # the study's other figures on that model with the LQR gains at R = 0.01 (docs/walker3d.md, "3-D walker on the toe-off-checked
     # model", "The study's other figures on this model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the
     # leg, their multipliers and gait sensitivity norms (the findings test whether either ranks the tolerances); the
     # bout-length convergence (Fig. 5); the reduced-order push-off by regression and CMA-ES (the study's one-gain law,
     # with the step period, with every local sensor; CMA-ES as the table's: a new draw each generation, stable gains).
     # 4 min 52 s on 2 cores from an empty store (2026-12-23). The spring-like hip has no gait on this model (the
-    # README says where it ends)
+    # docs/walker3d.md says where it ends)
     cmd:
       - python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_toe_off_checked]" design.lqr.R=0.01 disturbance=ground_height robot.params.gait=normal "evaluation.energy_magnitudes=[0.0316]" robot.params.target_step_width=0.15,0.20 store=results/walker3d_figures_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_figures_toe_off_checked/width
       - python -m pipeline "+experiment=[walker3d_convergence,walker3d_toe_off_checked]" design.lqr.R=0.01 store=results/walker3d_figures_toe_off_checked/artifacts hydra.run.dir=results/walker3d_figures_toe_off_checked/convergence

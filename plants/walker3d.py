@@ -129,7 +129,7 @@ class Walker3dParams:
                                     "guard fires only on crossing into its region, so without this a centre of pressure "
                                     "already off the foot at toe-off (ankle roll gains Kp >= 150 N m/rad on the normal "
                                     "gait) was not a fall. The spec's reading; off by default so that the stored figures "
-                                    "stand (README, 3-D walker: found 2026-12-18)")
+                                    "stand (docs/walker3d.md: found 2026-12-18)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")

@@ -1,4 +1,4 @@
-"""The published findings the README reports, re-measured through the pipeline (marked slow: `pytest -m slow`).
+"""The published findings the README and docs/ report, re-measured through the pipeline (marked slow: `pytest -m slow`).
 
 These run the real studies on their real budgets (100-step bouts, 20 held-out patterns), so they take minutes and are
 not in the default run. Each asserts a finding of the study that our runs reproduce, with the figure we measured in the
@@ -47,23 +47,23 @@ def _held_out_lqr(store, controller: str, *overrides: str) -> float:
 
 def test_walker3d_lqr_pushoff_is_the_best_single_family_at_r_001(walker_store):
     """The study's LQR column (spec section 7): push-off 2.94 % of the leg, foot placement 1.50, step width 0.96,
-    ankle roll 0.12. On the toe-off-checked model with LQR's input weight at R = 0.01 (README, measured 2026-12-21)
-    we hold out 2.83, 1.50, 1.00 and 0.81: push-off first, 1.89x foot placement."""
+    ankle roll 0.12. On the toe-off-checked model with LQR's input weight at R = 0.01 (docs/walker3d.md, measured
+    2026-12-21) we hold out 2.83, 1.50, 1.00 and 0.81: push-off first, 1.89x foot placement."""
     h = {c: _held_out_lqr(walker_store, c, "design.lqr.R=0.01")
          for c in ("pushoff", "foot_placement", "step_width", "ankle_roll")}
     others = {c: v for c, v in h.items() if c != "pushoff"}
     assert h["pushoff"] > 1.5 * max(others.values()), h
-    # near the study's LQR figures where ours are (README "3-D walker on the toe-off-checked model")
+    # near the study's LQR figures where ours are (docs/walker3d.md, "3-D walker on the toe-off-checked model")
     assert 2.3 < h["pushoff"] < 3.4 and 1.2 < h["foot_placement"] < 1.8, h
 
 
 def test_walker3d_gait_sensitivity_norm_ranks_the_lqr_tolerances_where_the_studys_did_not(walker_store):
     """Where ours differ from the study (spec section 7: neither the largest Floquet multiplier nor the gait
     sensitivity norm correlates with the tolerance ranking; from its figures the rank correlations are -0.05 and
-    +0.60). On the toe-off-checked model at R = 0.01 (README, "The study's other figures on this model", 2026-12-23)
-    the five families' norms fall exactly as their held-out tolerances rise (all inputs 0.565, push-off 1.30, foot
-    placement 2.73, step width 3.02, ankle roll 6.28 against 3.06, 2.83, 1.50, 1.00, 0.81 % of the leg): Spearman -1,
-    p = 2/120; the multipliers' is -0.40."""
+    +0.60). On the toe-off-checked model at R = 0.01 (docs/walker3d.md, "The study's other figures on this model",
+    2026-12-23) the five families' norms fall exactly as their held-out tolerances rise (all inputs 0.565, push-off
+    1.30, foot placement 2.73, step width 3.02, ankle roll 6.28 against 3.06, 2.83, 1.50, 1.00, 0.81 % of the leg):
+    Spearman -1, p = 2/120; the multipliers' is -0.40."""
     from reports.walker_report import spearman
 
     h, norm, mult = [], [], []
@@ -92,8 +92,8 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
 
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
-    +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait. Ours (README "Planar biped: the gait
-    study", the preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
+    +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait. Ours (docs/planar_biped.md, the
+    preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
     9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1. The study's S_4cm survives thousands of
     steps, ours about 53: only the ratio is the finding checked here."""
     store = tmp_path / "artifacts"

@@ -22,7 +22,7 @@ gait:
   max_retraction_rate: -0.5  # dimensionless
   phase_range: fixed         # fixed: theta_min, theta_max (so the step length) held at controller.nominal's;
                              # free: design variables too (the study's fixed point includes them), but from our
-                             # starting gait SNOPT then stops infeasible for Nominal (README)
+                             # starting gait SNOPT then stops infeasible for Nominal (docs/planar_biped.md)
   phase_bounds: [0.05, 0.6]  # rad: a free range keeps -theta_min and theta_max each in [lo, hi] (chosen)
   sample_interval: 0.005     # s between trace samples of a step
   constraint_points: 41      # midpoints of 41 phase cells: where torque, ground reaction, phase rate and knees are constrained

@@ -16,7 +16,7 @@ initial_magnitude_by_disturbance:  # chosen (2026-12-22): where the random distu
 # from its first fall on; the magnitudes below the start are not walked (pipeline/evaluation.py). On the LQR gains at
 # R = 0.01 (toe-off-checked model, 5 families, both gaits, both disturbances: 20 runs) each run's pattern 0 and all
 # 400 held-out patterns gave the same tolerance as from 0.004; pattern 0's searches took 18-55 % fewer steps under
-# ground height, 40-46 % under the lateral impulse (README "Measured performance").
+# ground height, 40-46 % under the lateral impulse (docs/performance.md).
 bisection_tolerance: 0.05
 holdout_patterns: 20      # chosen: the evaluate stage's second figure, h on 20 patterns no design saw (7 s a gain)
 energy_levels: 6          # the energy stage: bouts at 6 magnitudes from 0 to h (the study's Fig. 7)

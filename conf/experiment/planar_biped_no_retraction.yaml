@@ -16,5 +16,5 @@ design:
     max_retraction_rate: 100.0  # no rate asked
 robot:
   params:
-    phase_start: designed       # the phase origin this variant was measured with (README): under the default,
+    phase_start: designed       # the phase origin this variant was measured with (docs/planar_biped.md): under the default,
                                 # impact, its NS_4cm and S_4cm have no periodic orbit on the PD law and the jobs stop

@@ -6,7 +6,7 @@
 # ground-height patches at the normal speed.
 #   python -m pipeline -m +experiment=walker3d_ankle_spring        # 50 jobs, two at a time (70 s on 2 cores)
 # The grid is where the gait search converges from the config's guess: at 500 N m/rad it does for
-# theta0 <= 0.05 rad only, at 400 N m/rad up to 0.15 rad (README, "3-D walker").
+# theta0 <= 0.05 rad only, at 400 N m/rad up to 0.15 rad (docs/walker3d.md).
 defaults:
   - override /robot: walker3d
   - override /design: lqr

@@ -5,10 +5,10 @@
 # ours with 150 / 20 is 88 J. On the line kd = kp / 10 (chosen), 800 / 80 is the gain whose work per step at
 # that disturbance (push-off LQR) is nearest the study's: 176 J (600 / 60: 157 J, 1000 / 100: 191 J). Its swing
 # hip settles within 2 % of its swing from 82 % of the step on, as spec section 2 asks, where 150 / 20 on this
-# model does not (0.042 rad off at the strike). Measured 2026-12-18, README "3-D walker".
+# model does not (0.042 rad off at the strike). Measured 2026-12-18, docs/walker3d.md.
 #   python -m pipeline -m "+experiment=[walker3d_lqr,walker3d_study_like,walker3d_stiff_hip]" controller=step_width,foot_placement,ankle_roll
 # The gait's push-off offset tau_p* is -178.8 N m, outside the push-off family's +-150 N m: push-off and all inputs
-# need limits about it (the run says which; push-off: "controller.limits=[[-328.76,-28.76]]", the README's runs),
+# need limits about it (the run says which; push-off: "controller.limits=[[-328.76,-28.76]]", docs/walker3d.md's runs),
 # or controller.limits_about=nominal, which reads each family's limits as offsets from u* (exact to u*'s digits).
 defaults:
   - override /robot: walker3d

@@ -1,6 +1,6 @@
 # @package _global_
 # The 3-D walker with the three model variants under which our LQR ranks the single families as the
-# study does (push-off first by at least 2x, both disturbances, both speeds; README "3-D walker", measured
+# study does (push-off first by at least 2x, both disturbances, both speeds; docs/walker3d.md, measured
 # 2026-12-17): the ankle spring at rest at the neutral ankle (walker3d_ankle_neutral's theta0 = 0), the
 # trailing toe a ball (double support with the study's 2 DOF), and the swing foot passing through the
 # stance foot a fall; and the lateral impulse where the study's heel-strike decision sees it (an instant

@@ -8,14 +8,14 @@
 #       design.cmaes.stable_only=true design.lqr.R=0.01
 # (tests/test_config.py checks it), so either reads the other's artifacts. 1 h 7 min on 2 cores from an empty store
 # (2026-12-22). Sweepable like its parts: robot.params.gait=slow, disturbance=lateral_impulse, controller=..., and
-# design.cmaes.cost=graded_h (README, "A cost that breaks 1/h's ties").
+# design.cmaes.cost=graded_h (docs/walker3d.md, "A cost that breaks 1/h's ties").
 defaults:
   - walker3d_table2
   - walker3d_toe_off_checked
   - _self_
 design:
   lqr:
-    R: 0.01                 # chosen: the study gives no input weight; README "3-D walker on the toe-off-checked
+    R: 0.01                 # chosen: the study gives no input weight; docs/walker3d.md, "3-D walker on the toe-off-checked
                             # model" has every weight we ran (1, 0.1, 0.01, 0.001) and why this one
   cmaes:
     patterns: per_generation  # each generation scored on a new draw common to its candidates; the result the search's mean

@@ -3,7 +3,7 @@
 # ankle spring under which the gait's single support starts with its centre of pressure on the foot: with our
 # default spring (400 N m/rad) the new stance foot's toe carries 7.3 N of 374 N at toe-off on the normal cycle,
 # and with the check the bouts end there, the stance foot tipping onto its heel; with 200 N m/rad it carries
-# 118.5 N of 433 N (README "3-D walker: the model and its gaits", measured 2026-12-18). The stiffness is chosen
+# 118.5 N of 433 N (docs/walker3d.md, "3-D walker: the model and its gaits", measured 2026-12-18). The stiffness is chosen
 # for that margin (the spec gives none), the one other value tried, before any tolerance was measured with it.
 # The gait search, the fixed point and the linearization integrate at 1e-12, not 1e-10: at 1e-10 the step map's own
 # noise here is about 1e-10 (a 1e-14 change of the state moves its output by up to 9.8e-11 on the slow gait's guess),

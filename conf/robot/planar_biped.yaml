@@ -24,12 +24,12 @@ params:
   law: pd                   # pd (the study's evaluation law) or full (input-output linearization)
   bezier_degree: 5          # M
   phase_start: impact       # impact: theta_min re-set to the post-impact theta each step (tau = 0 after every impact,
-                            # spec section 2; theta_max stays); designed: tau = 0 at the gait's theta_min. See the README.
+                            # spec section 2; theta_max stays); designed: tau = 0 at the gait's theta_min. See docs/planar_biped.md.
   min_hip_height: 0.6       # m; chosen: a lower hip is a fall
   min_strike_distance: 0.1  # m; chosen: a strike nearer the stance foot than this is a scuff (a fall)
   max_step_time: 2.0        # s; chosen: no strike by then is a stall
   ground_friction: 0.0      # > 0: the stance foot slips beyond this friction use, lifts off if it would pull (e.g. 0.8); 0 = not checked.
-                            # Off by default: at 0.8 the no-retraction S_4cm slips within a few hundred steps (README)
+                            # Off by default: at 0.8 the no-retraction S_4cm slips within a few hundred steps (docs/planar_biped.md)
   # The hand-designed gait's fixed point (pd law), found by Newton on the step map:
   x_guess: [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
             2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984]

@@ -57,7 +57,7 @@ params:
                              # fires only on crossing into it, so a centre of pressure already off the foot at toe-off
                              # walked on: ankle roll Kp >= 150 N m/rad); the spec's reading, off so that the stored
                              # figures stand. With it on, the normal gait's bouts end at toe-off with the stance foot
-                             # tipping onto its heel, and the study-like model has no gait (found 2026-12-18, README
+                             # tipping onto its heel, and the study-like model has no gait (found 2026-12-18, docs/walker3d.md,
                              # "3-D walker: the model and its gaits")
   max_step_time: 3.0         # s; chosen: no mid-stance by then is a stall
   constraint_stabilization: 0.0   # 1/s, Baumgarte rate on the double-support constraints (0: none)
