@@ -258,6 +258,35 @@ def test_a_step_too_high_for_the_swing_foot_is_a_clearance_fall(gait, walker):
     assert i.outcome is Outcome.FALL and i.reason == "swing foot did not clear the ground"
 
 
+def test_a_step_down_delays_the_strike_by_its_depth_over_the_soles_landing_speed(gait, walker):
+    """The ground-height channel lowers the landing surface by exactly the disturbance: a patch h lower delays the
+    strike by h / v_z to first order, v_z the swing sole's downward speed at the nominal strike (the strike guard's
+    rate), and a patch h higher hastens it as much. Measured: v_z 0.722 m/s, the delay within 0.011 % of h / v_z at
+    0.1 mm and 0.11 % at 1 mm. 1 / v_z is the first term of the gait sensitivity norm of a family decided at the
+    strike (1.38 s/m here, 1.15 on the toe-off-checked model), against the study's whole norms of 0.07-0.31."""
+    robot, sm = walker
+    x, u, info, tr, p = gait
+    strike = [g.name for g in robot.guards_spec].index("strike")  # the swing sole's height above its patch
+
+    def strike_row(trace):
+        return int(np.flatnonzero((trace[:-1, 1] == 2) & (trace[1:, 1] == 0))[0])
+
+    k = strike_row(tr)
+    nq = sm.module.NQ
+    row, eps = tr[k].copy(), 1e-6
+    rows = np.array([row, row])  # the guard's rate: a central difference along the state's velocity
+    rows[0, 2:2 + nq] += eps * row[2 + nq:2 + 2 * nq]
+    rows[1, 2:2 + nq] -= eps * row[2 + nq:2 + 2 * nq]
+    g = sm.quantities(rows, p.copy())["guards"][:, strike]
+    v_z = -(g[0] - g[1]) / (2 * eps)
+    assert 0.5 < v_z < 1.5, v_z  # m/s: the sole lands, it does not graze or slam
+    for h, rel in ((1e-4, 1e-3), (1e-3, 5e-3), (-1e-3, 5e-3)):  # h < 0: a step up
+        w = sm.zero_disturbance().copy()
+        w[robot.disturbance_names.index("ground_height")] = -h
+        tr_h = sm.trace(x, u, w)[0]
+        delay = tr_h[strike_row(tr_h), 0] - tr[k, 0]
+        assert delay == pytest.approx(h / v_z, rel=rel), (h, delay, h / v_z)
+
 def test_the_swing_foot_through_the_stance_foot_is_a_fall_of_the_variant_only(gait, walker):
     """robot.params.foot_collision: the swing ankle passes the stance ankle 0.142 m to its side at mid-stance,
     where the swing abduction is set (1 m of leg: 1 m of sideways travel per radian), so an inward jump of more
@@ -1026,7 +1055,7 @@ def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_gues
     assert main(["--set", "hip_kp=150,200", "--set", "hip_kd=20,20"]) == 0
     out = capsys.readouterr().out
     assert out.count("positive work per step") == 2 and "hip_kp=200 hip_kd=20:" in out
-    # the first step is the default gait (150 / 20: 75.4 J, README); its printed guess is that gait's
+    # the first step is the default gait (150 / 20: 75.4 J, docs/walker3d.md); its printed guess is that gait's
     assert "hip_kp=150 hip_kd=20: positive work per step 75.4 J" in out
     x = [float(v) for v in re.findall(r"robot.params.x_guess=\[([^\]]*)\]", out)[0].split(",")]
     assert x == pytest.approx([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], abs=2e-6)
