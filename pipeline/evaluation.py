@@ -189,20 +189,35 @@ def closed_loop_periods(step_map: StepMap, policy: Policy, W: np.ndarray) -> tup
     return np.asarray(periods, float), (float(first.period) if first.ok else float("nan"))
 
 
-def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
-    """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop: a single step down of ``step_down``
-    (m) at the first footfall, the step period as the gait indicator, sqrt(sum_k ((T_k - T*) / step_down)^2)
-    over ``n_steps`` steps (the study's: 20 steps after 0.001 m). NaN if the robot has no ground-height
-    channel or a step fails."""
+def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> dict | None:
+    """The gait sensitivity norm (Hobbelen and Wisse) of the closed loop and what it is made of: a single step down
+    of ``step_down`` (m) at the first footfall, the step period as the gait indicator, the norm
+    sqrt(sum_k ((T_k - T*) / step_down)^2) over ``n_steps`` steps (the study's: 20 steps after 0.001 m).
+
+    Returns ``norm`` (s/m; NaN if a step fails), ``period_change_s`` (T_k - T* per step walked), ``first_term``
+    ((T_0 - T*) / step_down: the disturbed step's own term, s/m) and ``norm_after_first`` (the norm over the
+    steps after it, the recovery's share), or None if the robot has no ground-height channel. The first term of
+    a step that ends at the disturbed landing is the strike's delay, about 1 / v_z with v_z the landing foot's
+    downward speed (tests/test_walker3d.py), so it bounds the norm from below whatever the controller does."""
     names = step_map.robot.disturbance_names
     if "ground_height" not in names:
-        return float("nan")
+        return None
     W = np.zeros((n_steps, len(names)))
     W[0, names.index("ground_height")] = -step_down
     periods, nominal = closed_loop_periods(step_map, policy, W)
-    if len(periods) < n_steps or not np.isfinite(nominal):
-        return float("nan")
-    return float(np.sqrt(np.sum(((periods - nominal) / step_down) ** 2)))
+    walked = len(periods) == n_steps and np.isfinite(nominal)
+    terms = (periods - nominal) / step_down
+    return {"norm": float(np.sqrt(np.sum(terms ** 2))) if walked else float("nan"),
+            "period_change_s": (periods - nominal).tolist(), "step_down_m": float(step_down), "n_steps": int(n_steps),
+            "first_term": float(terms[0]) if walked else float("nan"),
+            "norm_after_first": float(np.sqrt(np.sum(terms[1:] ** 2))) if walked else float("nan")}
+
+
+def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
+    """The gait sensitivity norm alone (``gait_sensitivity``'s ``norm``, s/m); NaN if the robot has no
+    ground-height channel or a step fails."""
+    g = gait_sensitivity(step_map, policy, n_steps, step_down)
+    return float("nan") if g is None else g["norm"]
 
 
 # an undisturbed closed loop whose step period strays further than this from the designed gait's has left it

@@ -20,7 +20,7 @@ from plants.hybrid import closed_loop_input
 
 from .design import EvaluationSpec, lqr_gain, run_cmaes
 from .disturbances import disturbance_matrix
-from .evaluation import (Policy, capped_counts, capped_text, departure_text, floquet_multipliers, gait_sensitivity_norm,
+from .evaluation import (Policy, capped_counts, capped_text, departure_text, floquet_multipliers, gait_sensitivity,
                          held_out_patterns, how_it_ended, initial_magnitude, run_bout, tolerance, undisturbed_departure)
 from . import split
 from .limit_cycle import Linearization, fixed_point, linearize
@@ -452,7 +452,7 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
     K = _gain(gains)
     law = policy(s, lc, K)
     results = tolerance(ctx.eval_step_map, law, DISTURBANCES[s.disturbance.name], s.evaluation)
-    gsn = gait_sensitivity_norm(ctx.step_map, law)
+    sensitivity = gait_sensitivity(ctx.step_map, law)
     rows = []
     for r in results:
         for m, bout in r.trials:
@@ -469,7 +469,8 @@ def stage_evaluate(ctx: _Context, lc: Artifact, lin: Artifact, gains: Artifact,
                "first_failure": [r.first_failure for r in results], "capped": [r.capped for r in results],
                "unit": DISTURBANCES[s.disturbance.name].unit, "gains_from": gains.stage, "K": K.tolist(),
                "closed_loop_max_multiplier": float(np.abs(eig[0])), "positive_work_at_h_J": work,
-               "gait_sensitivity_norm": gsn,
+               "gait_sensitivity_norm": sensitivity["norm"] if sensitivity else float("nan"),
+               "gait_sensitivity": sensitivity,  # the norm's parts: each step's period change, the disturbed step's term
                # undisturbed from x* over the bout length on the bouts' engine: does the loop keep the designed gait?
                "undisturbed": undisturbed_departure(ctx.eval_step_map, law, s.evaluation.n_steps),
                "bouts": len(rows), "n_steps": s.evaluation.n_steps}

@@ -162,6 +162,16 @@ def _inert_note(lin, study) -> str:
             f"its scale).</p>")
 
 
+def _sensitivity_parts(summary: dict) -> str:
+    """The gait sensitivity norm's two parts: the disturbed step's own term (about 1 / v_z where the step ends at the
+    lowered landing) and the norm of the steps after it (the controller's recovery); '-' for an artifact computed
+    before the parts were recorded (2026-12-23) or a robot without a ground-height channel."""
+    g = summary.get("gait_sensitivity")
+    if not g or not np.isfinite(g["norm"]):
+        return "-"
+    return f"{g['first_term']:+.3g} / {g['norm_after_first']:.3g}"
+
+
 def controller_sections(run) -> tuple[list[str], list[str]]:
     """The once-per-step controller's sections of a run that has them: (tolerance, [linearization, gains, bouts])."""
     s, arts = run.study, run.artifacts
@@ -173,6 +183,7 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                           f"max. tolerable {s.disturbance.name} ({e['unit']})": e["h_mean"], "std over patterns": e["h_std"],
                           "per pattern": e["h_per_pattern"], "closed-loop max |Floquet|": e["closed_loop_max_multiplier"],
                           "gait sensitivity norm (20 steps after a 1 mm step down; step period)": e.get("gait_sensitivity_norm", "-"),
+                          "its parts (s/m): the disturbed step's term / the norm of the rest": _sensitivity_parts(e),
                           "undisturbed from x* over the bout length": departure_text(e.get("undisturbed")),
                           "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
                           "artifact": ev.key}], _source(ev)))

@@ -258,6 +258,22 @@ def test_a_step_too_high_for_the_swing_foot_is_a_clearance_fall(gait, walker):
     assert i.outcome is Outcome.FALL and i.reason == "swing foot did not clear the ground"
 
 
+def _strike_row(trace):
+    """The trace row of the strike (the last single-support row before double support)."""
+    return int(np.flatnonzero((trace[:-1, 1] == 2) & (trace[1:, 1] == 0))[0])
+
+
+def _landing_speed(robot, sm, trace, p):
+    """The swing sole's downward speed (m/s) at a traced step's strike: the strike guard's (the sole's height above
+    its patch) rate, by a central difference along the state's velocity."""
+    k, nq, eps = _strike_row(trace), sm.module.NQ, 1e-6
+    rows = np.array([trace[k], trace[k]])
+    rows[0, 2:2 + nq] += eps * trace[k, 2 + nq:2 + 2 * nq]
+    rows[1, 2:2 + nq] -= eps * trace[k, 2 + nq:2 + 2 * nq]
+    g = sm.quantities(rows, p.copy())["guards"][:, [g.name for g in robot.guards_spec].index("strike")]
+    return -(g[0] - g[1]) / (2 * eps)
+
+
 def test_a_step_down_delays_the_strike_by_its_depth_over_the_soles_landing_speed(gait, walker):
     """The ground-height channel lowers the landing surface by exactly the disturbance: a patch h lower delays the
     strike by h / v_z to first order, v_z the swing sole's downward speed at the nominal strike (the strike guard's
@@ -266,26 +282,15 @@ def test_a_step_down_delays_the_strike_by_its_depth_over_the_soles_landing_speed
     strike (1.38 s/m here, 1.15 on the toe-off-checked model), against the study's whole norms of 0.07-0.31."""
     robot, sm = walker
     x, u, info, tr, p = gait
-    strike = [g.name for g in robot.guards_spec].index("strike")  # the swing sole's height above its patch
-
-    def strike_row(trace):
-        return int(np.flatnonzero((trace[:-1, 1] == 2) & (trace[1:, 1] == 0))[0])
-
-    k = strike_row(tr)
-    nq = sm.module.NQ
-    row, eps = tr[k].copy(), 1e-6
-    rows = np.array([row, row])  # the guard's rate: a central difference along the state's velocity
-    rows[0, 2:2 + nq] += eps * row[2 + nq:2 + 2 * nq]
-    rows[1, 2:2 + nq] -= eps * row[2 + nq:2 + 2 * nq]
-    g = sm.quantities(rows, p.copy())["guards"][:, strike]
-    v_z = -(g[0] - g[1]) / (2 * eps)
+    v_z = _landing_speed(robot, sm, tr, p)
     assert 0.5 < v_z < 1.5, v_z  # m/s: the sole lands, it does not graze or slam
     for h, rel in ((1e-4, 1e-3), (1e-3, 5e-3), (-1e-3, 5e-3)):  # h < 0: a step up
         w = sm.zero_disturbance().copy()
         w[robot.disturbance_names.index("ground_height")] = -h
         tr_h = sm.trace(x, u, w)[0]
-        delay = tr_h[strike_row(tr_h), 0] - tr[k, 0]
+        delay = tr_h[_strike_row(tr_h), 0] - tr[_strike_row(tr), 0]
         assert delay == pytest.approx(h / v_z, rel=rel), (h, delay, h / v_z)
+
 
 def test_the_swing_foot_through_the_stance_foot_is_a_fall_of_the_variant_only(gait, walker):
     """robot.params.foot_collision: the swing ankle passes the stance ankle 0.142 m to its side at mid-stance,
@@ -738,6 +743,35 @@ def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
     assert fast[4] == pytest.approx(slow[4], rel=1e-6)
 
 
+def test_the_gait_sensitivity_norms_first_term_on_the_strike_section_is_the_strikes_delay(gait, walker, at_strike):
+    """A step of the strike section runs from one strike to the next, so the norm's first term (the disturbed
+    step's own) is the delay of the strike onto the lowered patch, 1 / v_z, whatever the law: the law acts at the
+    strike before, on x*. Only the rest, the recovery, is the law's; the norm is the two parts' root sum of squares.
+    Measured: the first term 1.3865 s/m under both laws, 1 / v_z 1.3850; the rest 4.00 open loop, 11.86 under
+    this LQR gain (Q = 1, R = 1 in the input's scale)."""
+    from pipeline.design import lqr_gain
+    from pipeline.evaluation import Policy, gait_sensitivity
+    from pipeline.limit_cycle import linearize
+
+    robot, sm = walker
+    rs, ss, xs = at_strike
+    u = gait[1]
+    v_z = _landing_speed(robot, sm, gait[3], gait[4])
+    names = list(rs.input_names)
+    cols = [names.index("pushoff_torque")]
+    scale = np.array([SCALE[n] for n in names])
+    lin = linearize(ss, xs, u, cols, 1e-5, scale[cols])
+    K = lqr_gain(lin.A, lin.B, np.eye(10), np.diag(1.0 / scale[cols] ** 2))
+    parts = {}
+    for name, gain in (("open loop", np.zeros_like(K)), ("push-off LQR", K)):
+        g = gait_sensitivity(ss, Policy(xs, u[cols], gain, ((-150.0, 150.0),), np.array(cols), u))
+        assert len(g["period_change_s"]) == g["n_steps"] == 20 and g["step_down_m"] == 0.001
+        assert g["first_term"] == pytest.approx(1.0 / v_z, rel=5e-3), (name, g["first_term"], 1.0 / v_z)
+        assert g["norm"] == pytest.approx(np.hypot(g["first_term"], g["norm_after_first"]), rel=1e-12)
+        parts[name] = g["norm_after_first"]
+    assert parts["push-off LQR"] != pytest.approx(parts["open loop"], rel=1e-3), parts  # the recovery is the law's
+
+
 @pytest.fixture(scope="module")
 def split_walker(gait, walker):
     """The step map on section split (each input at its own time), the roll law's rest state from the cycle, the
@@ -964,6 +998,14 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     assert np.flatnonzero(K[0]).tolist() == [states.index("ankle_roll_rate")] and K.shape[0] == 1
     ev = a["evaluate"].summary
     assert ev["unit"] == "m" and ev["h_mean"] > 0.0 and np.isfinite(ev["gait_sensitivity_norm"])
+    # the norm's parts come out of the store with it, and the report shows them
+    from reports.html import _sensitivity_parts
+
+    parts = ev["gait_sensitivity"]
+    assert parts["norm"] == ev["gait_sensitivity_norm"] and len(parts["period_change_s"]) == 20
+    assert parts["first_term"] == pytest.approx(parts["period_change_s"][0] / parts["step_down_m"])
+    assert _sensitivity_parts(ev) == f"{parts['first_term']:+.3g} / {parts['norm_after_first']:.3g}"
+    assert _sensitivity_parts({"gait_sensitivity_norm": 1.0}) == "-"  # an artifact stored before the parts were
     energy = a["energy"].table
     # three levels from 0 to h, then the magnitude asked for beyond them (a 0.5 m step down: a fall)
     assert sorted(energy["level"].unique()) == [0, 1, 2, 3] and energy["magnitude"].is_monotonic_increasing
