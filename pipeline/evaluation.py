@@ -196,9 +196,11 @@ def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_
 
     Returns ``norm`` (s/m; NaN if a step fails), ``period_change_s`` (T_k - T* per step walked), ``first_term``
     ((T_0 - T*) / step_down: the disturbed step's own term, s/m) and ``norm_after_first`` (the norm over the
-    steps after it, the recovery's share), or None if the robot has no ground-height channel. The first term of
-    a step that ends at the disturbed landing is the strike's delay, about 1 / v_z with v_z the landing foot's
-    downward speed (tests/test_walker3d.py), so it bounds the norm from below whatever the controller does."""
+    steps after it, the recovery's share), or None if the robot has no ground-height channel. The first step
+    starts at x*, so a law decided at its section walks it under u*: its term does not depend on the gain and
+    bounds the norm from below (on the walker's strike section it is the strike's delay, about 1 / v_z with v_z the
+    landing foot's downward speed: tests/test_walker3d.py). A split law's strike inputs act within the first step,
+    on the disturbed landing, so there the first term is the gain's too."""
     names = step_map.robot.disturbance_names
     if "ground_height" not in names:
         return None
