@@ -353,7 +353,8 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
     the cost of 1e9) without being simulated; the count per generation is the history's ``refused``. The seed is
     a candidate like the others (a regression seed need not be stable), and the result is always admissible.
     Returns the history (one dict per generation) and the best gain found (the seed K0
-    counts as a candidate, so the result is never worse than the seed on these patterns).
+    counts as a candidate, so the result's cost is never worse than the seed's on these patterns: under 1/h its h,
+    under ``graded_h`` its graded h, whose h can then be below the seed's by up to the bisection's resolution).
     With ``cfg.patterns = per_generation`` every generation scores its candidates on a new draw of
     patterns (``generation_patterns``), and the result is the search distribution's mean at the end,
     scored on the evaluation's own patterns (it can then be worse than the seed there); when ``admissible``

@@ -124,7 +124,9 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
             break
     if not np.isfinite(hi):
         return ToleranceResult(pattern, lo, np.inf, True, trials)
-    # Bisect; from lo = 0 the relative width halves each time, so this ends in a few dozen bouts.
+    # Bisect until (hi - lo) <= bisection_tolerance * hi. While lo is still 0 the relative width stays 1, so a gain
+    # that falls at every magnitude tried runs all 60 halvings (magnitude 0; first failure about 2^-60 of the start);
+    # kept so, since stopping sooner would change CMA-ES's costs of such candidates and so its stored paths.
     for _ in range(60):
         if hi - lo <= cfg.bisection_tolerance * hi:
             break

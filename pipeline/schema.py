@@ -185,7 +185,7 @@ class EvaluationConfig:
                                                    "e.g. {lateral_impulse: 0.512}; initial_magnitude times a power of "
                                                    "growth keeps the search's magnitudes (pipeline/evaluation.py)")
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
-    bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket")
+    bisection_tolerance: float = param(0.05, "", Interval(0, 1, "neither"), "relative width of the final bracket: stop when (fail - survive) <= this x fail")
     max_magnitude: float = param(1.0, "", Interval(0, None, "neither"), "largest magnitude tried")
     holdout_patterns: int = param(0, "", Interval(0, None), "the evaluate stage also finds the tolerance on this many "
                                   "patterns no design saw (indices patterns .. patterns + n - 1 of the same seed; random "
@@ -444,6 +444,12 @@ def validate(cfg: Any) -> StudyConfig:
     if ev.patterns + ev.holdout_patterns >= GENERATION_PATTERN_BASE:
         raise ConfigError(f"'evaluation.patterns' + 'evaluation.holdout_patterns' must stay below {GENERATION_PATTERN_BASE} "
                           f"(the patterns of CMA-ES's per-generation draws start there), got {ev.patterns + ev.holdout_patterns}")
+    reg = study.design.regression if study.design.name == "regression_cmaes" else None
+    if reg is not None and reg.seed == ev.seed:
+        raise ConfigError(f"'design.regression.seed' must differ from 'evaluation.seed' (both {ev.seed}): the regression "
+                          f"would fit its law on the evaluation's own patterns 0-{reg.patterns - 1}, held-out ones among "
+                          "them where it samples more patterns than the evaluation scores on; give it another seed "
+                          "(the default is 7)")
     if DESIGNS[study.design.name].gait:
         if study.design.gait is None:
             raise ConfigError(f"design '{study.design.name}' needs a 'design.gait' section (see conf/design/hzd_nominal.yaml)")

@@ -437,8 +437,9 @@ def _warn_capped(s, summary: dict) -> None:
     lateral impulse at the strike on the hinge-toe walker, whose double support takes it)."""
     capped = capped_counts(summary)
     if capped:
-        log.warning("evaluate: no fall up to evaluation.max_magnitude = %g %s on %s: those figures are lower bounds "
-                    "(the largest magnitude tried), not tolerances; raise evaluation.max_magnitude, or check that the "
+        log.warning("evaluate: no fall at any magnitude tried up to evaluation.max_magnitude = %g %s on %s: those "
+                    "figures (the largest magnitude tried, at or below it) are lower bounds, not tolerances; raise "
+                    "evaluation.max_magnitude, or check that the "
                     "%s acts on this model", s.evaluation.max_magnitude, summary["unit"], capped_text(capped),
                     s.disturbance.name)
 

@@ -162,6 +162,15 @@ def _inert_note(lin, study) -> str:
             f"its scale).</p>")
 
 
+def seed_tolerance(history) -> float | None:
+    """CMA-ES's seed on the design's pattern(s): its history's generation 0 h, or None where design.cmaes.stable_only
+    refused the seed unsimulated (its h of 0 there is a score, not a measured tolerance)."""
+    first = history.iloc[0]
+    if "refused" in history.columns and int(first["refused"]):
+        return None
+    return float(first["h_best"])
+
+
 def _sensitivity_parts(summary: dict) -> str:
     """The gait sensitivity norm's two parts: the disturbed step's own term (about 1 / v_z where the step ends at the
     lowered landing) and the norm of the steps after it (the controller's recovery); '-' for an artifact computed
@@ -189,13 +198,16 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                           "artifact": ev.key}], _source(ev)))
     capped = capped_counts(e)
     if capped:
-        parts.append("<p class='note'><b>Lower bounds, not tolerances:</b> the search met no fall up to "
-                     f"evaluation.max_magnitude ({s.evaluation.max_magnitude:g} {e['unit']}) on {capped_text(capped)}, "
-                     "so those figures are the largest magnitude tried. Raise evaluation.max_magnitude, or check that "
+        parts.append("<p class='note'><b>Lower bounds, not tolerances:</b> the search met no fall at any magnitude "
+                     f"it tried up to evaluation.max_magnitude ({s.evaluation.max_magnitude:g} {e['unit']}) on "
+                     f"{capped_text(capped)}, so those figures are the largest magnitude tried (at or below it). Raise "
+                     "evaluation.max_magnitude, or check that "
                      "the disturbance acts on this model.</p>")
     if "lqr" in arts and run.gains_stage == "cmaes":
-        parts.append(f"<p class='note'>Seed gain's tolerance (LQR, or the regression for a reduced law) on the same patterns (CMA-ES generation 0): "
-                     f"{arts['cmaes'].table['h_best'].iloc[0]:.6g} {e['unit']}; CMA-ES result: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}"
+        h0 = seed_tolerance(arts["cmaes"].table)
+        parts.append("<p class='note'>Seed gain's tolerance (LQR, or the regression for a reduced law) on the same patterns (CMA-ES generation 0): "
+                     + ("not simulated: design.cmaes.stable_only refused it (the designed gait is not linearly stable "
+                        "under it)" if h0 is None else f"{h0:.6g} {e['unit']}") + f"; CMA-ES result: {arts['cmaes'].summary['h_best']:.6g} {e['unit']}"
                      + (f"; on {len(e['held_out']['patterns'])} held-out patterns {e['held_out_seed']['h_mean']:.6g} (seed) and "
                         f"{e['held_out']['h_mean']:.6g} {e['unit']} (CMA-ES)" if "held_out_seed" in e else "") + ".</p>")
 

@@ -20,7 +20,7 @@ from typing import Any
 from pipeline.evaluation import how_it_ended
 from pipeline.store import atomic_write_bytes
 
-from .html import CSS
+from .html import CSS, seed_tolerance
 
 SUMMARY_NAME = "summary.json"
 SUMMARY_SCHEMA = "legsim.job-summary/1"
@@ -108,7 +108,7 @@ def run_results(run) -> dict[str, Any]:
             # CMA-ES's seed (its generation 0), or the gains evaluated when CMA-ES did not run: the LQR gain, or for a
             # reduced-order law (design=regression_cmaes) the regression's
             "seed_from": "regression" if "regression" in arts else "lqr",
-            "h_lqr": float(arts["cmaes"].table["h_best"].iloc[0]) if "cmaes" in arts else ev["h_mean"],
+            "h_lqr": seed_tolerance(arts["cmaes"].table) if "cmaes" in arts else ev["h_mean"],
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},

@@ -235,9 +235,9 @@ def sweep_tables(jobs: list[dict]) -> str:
         rows.append({
             "family": w["family"], "decided at": w.get("section", "-"), "model": w["variant"],
             "disturbance": f"{w['disturbance']} ({unit})",
-            "LQR ours": "-" if regression else w["h_lqr"] * scale, "LQR study": "-" if lqr_t is None else lqr_t * scale,
-            "LQR ours / study": "-" if not lqr_t else f"{w['h_lqr'] / lqr_t:.2f}",
-            "regression ours": w["h_lqr"] * scale if regression else "-",
+            "LQR ours": "-" if regression else _seed_cell(w["h_lqr"], scale), "LQR study": "-" if lqr_t is None else lqr_t * scale,
+            "LQR ours / study": "-" if not lqr_t or w["h_lqr"] is None else f"{w['h_lqr'] / lqr_t:.2f}",
+            "regression ours": _seed_cell(w["h_lqr"], scale) if regression else "-",
             "CMA-ES ours": "-" if cma is None else cma * scale, "CMA-ES study": "-" if cma_t is None else cma_t * scale,
             "CMA-ES ours / study": "-" if (cma is None or not cma_t) else f"{cma / cma_t:.2f}",
             "LQR held-out": "-" if regression else _held_out_cell(w.get("held_out_lqr"), scale),
@@ -302,6 +302,11 @@ def sweep_tables(jobs: list[dict]) -> str:
             + finding_checks(jobs))
 
 
+def _seed_cell(h: float | None, scale: float):
+    """The seed's tolerance on the design's pattern, or why there is none: design.cmaes.stable_only refused it."""
+    return "refused: not linearly stable (stable_only)" if h is None else h * scale
+
+
 SINGLE_FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff")
 REPLICATE_OVERRIDES = ("controller=", "design.cmaes.seed=")  # jobs differing in these alone are compared / averaged
 
@@ -310,7 +315,7 @@ def _figures(w: dict) -> dict[tuple[str, str], float]:
     """One walker job's tolerances by (gains, scored on): LQR and CMA-ES, on the design's own pattern(s) and on
     the held-out patterns (their mean), where the job has them."""
     seed = "regression" if w.get("seed_from") == "regression" else "LQR"  # a reduced-order law's seed: the regression
-    out = {(seed, "the design's pattern"): w["h_lqr"]}
+    out = {} if w["h_lqr"] is None else {(seed, "the design's pattern"): w["h_lqr"]}  # None: refused unsimulated
     if w.get("held_out_lqr"):
         out[seed, "held-out patterns"] = w["held_out_lqr"]["mean"]
     if w["gains_from"] == "cmaes":
@@ -344,14 +349,21 @@ def _ratio_bounds(num: float, den: float, num_low: bool, den_low: bool) -> tuple
     """The range a ratio of two tolerances can take where either is a lower bound (``*_low``: its search met no
     fall up to the cap, so the true tolerance is at least the figure, with no upper bound): (num / den, num / den)
     where neither is."""
-    def div(a, b):
-        return a / b if b > 0 else np.inf
-    return (0.0 if den_low else div(num, den)), (np.inf if num_low else div(num, den))
+    return (0.0 if den_low else _div(num, den)), (np.inf if num_low else _div(num, den))
+
+
+def _div(a: float, b: float) -> float:
+    """a / b of two tolerances: inf where only b is 0, NaN where both are (0 / 0 ranks nothing)."""
+    if b > 0:
+        return a / b
+    return np.inf if a > 0 else np.nan
 
 
 def _bounded(verdict, lo: float, hi: float, low: list[str]) -> str | None:
     """The verdict a ratio's whole range gives (``verdict`` is monotonic in the ratio, so its two ends decide), with
     the lower bounds named; None where the ends disagree: the bounds leave the comparison open."""
+    if np.isnan(lo) or np.isnan(hi):
+        return None
     at_lo, at_hi = verdict(lo), verdict(hi)
     if at_lo != at_hi:
         return None
@@ -406,10 +418,12 @@ def _improvement_verdict(cma: float, seed: float, paired, scale: float, unit: st
 
 
 def _ratio(x: float) -> str:
-    return f"{x:.2f}" if np.isfinite(x) else "inf"
+    return f"{x:.2f}" if np.isfinite(x) else "0 / 0" if np.isnan(x) else "inf"
 
 
 def _ranking_verdict(ratio: float, other: str) -> str:
+    if np.isnan(ratio):
+        return f"no: neither push-off nor {other} tolerates any disturbance (0 / 0)"
     if ratio >= 2.0:
         return "yes (at least 2x)"
     if ratio > 1.0:
@@ -548,8 +562,8 @@ def finding_checks(jobs: list[dict]) -> str:
                 # figure is a lower bound ("no" as soon as one family is surely at or above it)
                 low = lower_bounds(key, list(have))
                 spans = [_ratio_bounds(have["pushoff"], have[f], "pushoff" in low, f in low) for f in have if f != "pushoff"]
-                if not low:
-                    holds = "yes" if best == "pushoff" else "no"
+                if not low:  # strictly above every other family: a tie (both 0, say) is not a lead
+                    holds = "yes" if all(have["pushoff"] > v for f, v in have.items() if f != "pushoff") else "no"
                 elif all(lo > 1.0 for lo, _ in spans):
                     holds = f"yes, with {', '.join(low)} a lower bound"
                 elif any(hi <= 1.0 for _, hi in spans):
@@ -564,7 +578,7 @@ def finding_checks(jobs: list[dict]) -> str:
                 if second != "foot_placement":
                     pairs.append((second, f"push-off / the next best ({second})"))
                 for other, what in pairs:
-                    ratio = have["pushoff"] / have[other] if have[other] > 0 else np.inf
+                    ratio = _div(have["pushoff"], have[other])
                     t_po, t_o = study("pushoff", gains), study(other, gains)
                     low = lower_bounds(key, ["pushoff", other])
                     lo, hi = _ratio_bounds(have["pushoff"], have[other], "pushoff" in low, other in low)
@@ -586,7 +600,7 @@ def finding_checks(jobs: list[dict]) -> str:
                 paired = (_paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
                           if scored == "held-out patterns" else None)
                 cma_low, seed_low = bool(lower_bounds(("CMA-ES", scored), [family])), bool(lower_bounds((seed, scored), [family]))
-                r = cma / lqr if lqr > 0 else np.inf
+                r = _div(cma, lqr)
                 lo, hi = _ratio_bounds(cma, lqr, cma_low, seed_low)
                 if not (cma_low or seed_low):
                     holds = _improvement_verdict(cma, lqr, paired, scale, unit)

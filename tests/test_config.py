@@ -205,6 +205,9 @@ def test_every_yaml_in_conf_is_one_a_test_composes():
     (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
      "must name section states"),
     (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down"),
+    # the regression's patterns on the evaluation's seed would be the evaluation's own and held-out patterns
+    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "design.regression.seed=0"],
+     r"'design.regression.seed' must differ from 'evaluation.seed' \(both 0\)"),
 ])
 def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
     with pytest.raises(ConfigError, match=message):

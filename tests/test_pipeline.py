@@ -700,9 +700,9 @@ def test_a_search_without_a_fall_up_to_the_cap_is_a_lower_bound_and_says_so(tmp_
     ev = run.artifacts["evaluate"].summary
     assert ev["capped"] == [True] and ev["held_out"]["capped"] == [True, True]
     assert ev["h_per_pattern"] == [0.002] and ev["held_out"]["h_per_pattern"] == [0.002, 0.002]
-    assert ("no fall up to evaluation.max_magnitude = 0.002 m on the evaluation's patterns: 1 of 1; "
-            "held-out patterns: 2 of 2") in caplog.text
+    assert ("no fall at any magnitude tried up to evaluation.max_magnitude = 0.002 m on the evaluation's patterns: "
+            "1 of 1; held-out patterns: 2 of 2") in caplog.text
     assert run.artifacts["evaluate"].table["survived"].all()  # capped: no bout fell
     page = write_report(run, tmp_path / "report.html").read_text()
-    assert ("<b>Lower bounds, not tolerances:</b> the search met no fall up to evaluation.max_magnitude (0.002 m) on "
-            "the evaluation's patterns: 1 of 1; held-out patterns: 2 of 2") in page
+    assert ("<b>Lower bounds, not tolerances:</b> the search met no fall at any magnitude it tried up to "
+            "evaluation.max_magnitude (0.002 m) on the evaluation's patterns: 1 of 1; held-out patterns: 2 of 2") in page

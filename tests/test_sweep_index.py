@@ -546,6 +546,49 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
     assert row("d", "ankle_roll", "held-out patterns", "CMA-ES / LQR")["holds?"].startswith("undecided")
 
 
+def test_tolerances_of_zero_rank_nothing_and_a_refused_seed_is_no_measured_figure():
+    """Two families that both fall undisturbed (h = 0) have no ratio: 0 / 0, not inf, and push-off does not lead
+    (it read "inf, yes (at least 2x)" before). A seed design.cmaes.stable_only refused unsimulated has generation 0's
+    h of 0 as a score, not a tolerance: the table says so, and CMA-ES over it is judged on the held-out patterns
+    (where the seed was walked) only."""
+    import pandas as pd
+
+    from reports.html import seed_tolerance
+    from reports.walker_report import sweep_tables
+
+    def job(family, h, case, extra=None):
+        held = {"mean": h, "std": 0.0, "n": 20, "capped": 0}
+        w = {"family": family, "variant": "normal", "section": "midstance", "gait": "normal",
+             "disturbance": "ground_height", "h": h, "unit": "m", "gains_from": "lqr", "max_floquet": 0.8,
+             "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [], "capped": 0,
+             "held_out": held, "held_out_lqr": held, **(extra or {})}
+        return {"walker_control": w, "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", f"case={case}"]}
+
+    refused = {"seed_from": "regression", "gains_from": "cmaes", "h": 0.012, "h_lqr": None, "generations": 5,
+               "held_out": {"mean": 0.011, "std": 0.001, "n": 20, "capped": 0},
+               "held_out_lqr": {"mean": 0.002, "std": 0.001, "n": 20, "capped": 0}}
+    jobs = [job("pushoff", 0.0, "a"), job("foot_placement", 0.0, "a"), job("step_width", 0.0, "a"),
+            job("pushoff", 0.012, "b", refused)]
+    page = sweep_tables(jobs)
+    body = _findings(page)
+
+    def row(case, quantity, scored="the design's pattern", gains="LQR"):
+        return next(r for r in body if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains))
+
+    assert row("a", "best single family (of 3)")["holds?"] == "no"
+    r = row("a", "push-off / foot placement")
+    assert (r["ours"], r["holds?"]) == ("0 / 0", "no: neither push-off nor foot_placement tolerates any disturbance (0 / 0)")
+    assert not any(r["setting"] == "case=b" and r["scored on"] == "the design's pattern" and r["gains"].startswith("CMA-ES /")
+                   for r in body)  # no figure of the refused seed on its own pattern to set CMA-ES beside
+    held = row("b", "pushoff", "held-out patterns", "CMA-ES / regression")
+    assert held["ours"] == "5.50"
+    assert "refused: not linearly stable (stable_only)" in page
+    # the seed's h as the sweep index reads it from CMA-ES's history
+    assert seed_tolerance(pd.DataFrame({"h_best": [0.0, 0.01], "refused": [1, 0]})) is None
+    assert seed_tolerance(pd.DataFrame({"h_best": [0.004, 0.01], "refused": [0, 0]})) == 0.004
+    assert seed_tolerance(pd.DataFrame({"h_best": [0.004, 0.01]})) == 0.004  # a history from before the column
+
+
 def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_norm_rank_the_tolerances():
     """No simulation: five LQR jobs by hand whose gait sensitivity norms fall as their tolerances rise (a rank
     correlation of -1: p = 2/120 over the 120 orderings) and whose multipliers are unrelated to them. The findings say

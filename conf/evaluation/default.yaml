@@ -6,7 +6,7 @@ patterns: 3               # random patterns (common random numbers for every can
 seed: 0
 initial_magnitude: 0.002  # m (or N s): first magnitude tried
 growth: 2.0               # magnitude multiplier while no fall
-bisection_tolerance: 0.05 # stop when (fail - survive) / survive is below this
+bisection_tolerance: 0.05 # stop when (fail - survive) / fail is at most this
 max_magnitude: 1.0        # give up growing beyond this
 holdout_patterns: 0       # > 0: the evaluate stage also finds h on this many patterns the design never saw
 energy_levels: 0          # > 0: the energy stage, bouts at this many magnitudes from 0 to h (walker3d: 6)
