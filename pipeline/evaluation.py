@@ -89,6 +89,15 @@ def initial_magnitude(cfg, disturbance) -> float:
     return float(starts.get(disturbance.name, cfg.initial_magnitude))
 
 
+def largest_magnitude_tried(cfg, disturbance) -> float:
+    """The largest magnitude the tolerance search's growth reaches at or below ``cfg.max_magnitude``: the figure of a
+    search that met no fall (a lower bound), computed with the search's own products, so it compares exactly."""
+    last, m = float("nan"), initial_magnitude(cfg, disturbance)
+    while m <= cfg.max_magnitude:
+        last, m = m, m * cfg.growth
+    return last
+
+
 def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int,
                               undisturbed: BoutResult | None = None) -> ToleranceResult:
     """Grow the magnitude by ``cfg.growth`` from ``initial_magnitude(cfg, disturbance)`` until a bout fails, then

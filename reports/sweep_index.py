@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pipeline.evaluation import how_it_ended
+from pipeline.evaluation import how_it_ended, largest_magnitude_tried
+from pipeline.registry import DISTURBANCES
 from pipeline.store import atomic_write_bytes
 
 from .html import CSS, seed_tolerance
@@ -109,6 +110,10 @@ def run_results(run) -> dict[str, Any]:
             # reduced-order law (design=regression_cmaes) the regression's
             "seed_from": "regression" if "regression" in arts else "lqr",
             "h_lqr": seed_tolerance(arts["cmaes"].table) if "cmaes" in arts else ev["h_mean"],
+            # CMA-ES's seed on the design's pattern(s) met no fall on any of them: its mean is then the largest
+            # magnitude tried (the history keeps no searches, so a mean with some patterns capped goes unmarked)
+            "capped_seed": "cmaes" in arts and seed_tolerance(arts["cmaes"].table) == largest_magnitude_tried(
+                run.study.evaluation, DISTURBANCES[run.study.disturbance.name]),
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
             "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},

@@ -327,12 +327,15 @@ def _figures(w: dict) -> dict[tuple[str, str], float]:
 
 def _censored(w: dict) -> set[tuple[str, str]]:
     """The figures of ``_figures`` whose searches met no fall up to evaluation.max_magnitude on some pattern: lower
-    bounds, which rank nothing. (LQR's own-pattern figure in a CMA-ES job is its generation 0, whose searches the
-    index does not keep: never marked.)"""
+    bounds, which rank nothing. (The seed's own-pattern figure in a CMA-ES job is its generation 0, whose searches
+    the index does not keep: marked where it is the largest magnitude tried, ``capped_seed``, so where every
+    pattern's search met no fall.)"""
     seed = "regression" if w.get("seed_from") == "regression" else "LQR"
     out = set()
     if w.get("capped"):
         out.add(("CMA-ES" if w["gains_from"] == "cmaes" else seed, "the design's pattern"))
+    if w["gains_from"] == "cmaes" and w.get("capped_seed"):
+        out.add((seed, "the design's pattern"))
     if _n_capped(w.get("held_out_lqr")):
         out.add((seed, "held-out patterns"))
     if w["gains_from"] == "cmaes" and _n_capped(w.get("held_out")):

@@ -700,6 +700,12 @@ def test_a_search_without_a_fall_up_to_the_cap_is_a_lower_bound_and_says_so(tmp_
     ev = run.artifacts["evaluate"].summary
     assert ev["capped"] == [True] and ev["held_out"]["capped"] == [True, True]
     assert ev["h_per_pattern"] == [0.002] and ev["held_out"]["h_per_pattern"] == [0.002, 0.002]
+    # the figure of a search that met no fall is the largest magnitude the growth reaches, to the bit (the sweep index
+    # marks a CMA-ES seed so from its history alone)
+    from pipeline.evaluation import largest_magnitude_tried
+    from pipeline.registry import DISTURBANCES
+
+    assert largest_magnitude_tried(s.evaluation, DISTURBANCES[s.disturbance.name]) == ev["h_per_pattern"][0]
     assert ("no fall at any magnitude tried up to evaluation.max_magnitude = 0.002 m on the evaluation's patterns: "
             "1 of 1; held-out patterns: 2 of 2") in caplog.text
     assert run.artifacts["evaluate"].table["survived"].all()  # capped: no bout fell

@@ -508,7 +508,7 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
     bound far above foot placement's tolerance: push-off first and at least 2x, decided. Foot placement's bound above
     push-off's tolerance: push-off not first, decided. Push-off's bound a little above: first, but whether by 2x is
     open. CMA-ES's bound above LQR's tolerance on its own pattern: an improvement there; held out, where the verdict
-    is a paired test that needs every pattern's figure, undecided."""
+    is a paired test that needs every pattern's figure, undecided. CMA-ES and its seed both bounds: undecided."""
     from reports.walker_report import sweep_tables
 
     def job(family, h, capped, case, cmaes=None):
@@ -522,7 +522,9 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
                      held_out={"mean": cmaes, "std": 0.0, "n": 20, "capped": 20})
         return {"walker_control": w, "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", f"case={case}"]}
 
-    jobs = [job("pushoff", 65.536, True, "a"), job("foot_placement", 9.3, False, "a"),
+    seed_capped = job("ankle_roll", 65.536, True, "e", cmaes=65.536)
+    seed_capped["walker_control"].update(capped_seed=True, held_out_lqr=seed_capped["walker_control"]["held_out"])
+    jobs = [seed_capped, job("pushoff", 65.536, True, "a"), job("foot_placement", 9.3, False, "a"),
             job("pushoff", 15.5, False, "b"), job("foot_placement", 65.536, True, "b"),
             job("pushoff", 12.0, True, "c"), job("foot_placement", 9.3, False, "c"),
             job("ankle_roll", 4.0, False, "d", cmaes=65.536), job("pushoff", 5.0, False, "d")]
@@ -544,6 +546,11 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
     assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["holds?"] == "yes, with CMA-ES's a lower bound"
     assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["ours"] == "at least 16.38"
     assert row("d", "ankle_roll", "held-out patterns", "CMA-ES / LQR")["holds?"].startswith("undecided")
+    # CMA-ES's LQR seed met no fall on its own pattern either (capped_seed: generation 0's figure is the largest
+    # magnitude tried): two lower bounds of the same figure decide nothing, and neither bounds the ratio (it read
+    # "at least 1.00" before, as if the seed's figure were exact)
+    r = row("e", "ankle_roll", "the design's pattern", "CMA-ES / LQR")
+    assert r["holds?"].startswith("undecided") and r["ours"] == "1.00 (of lower bounds)", r
 
 
 def test_tolerances_of_zero_rank_nothing_and_a_refused_seed_is_no_measured_figure():
