@@ -94,8 +94,9 @@ def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
     +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait. Ours (docs/planar_biped.md, the
     preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
-    9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1. The study's S_4cm survives thousands of
-    steps, ours about 53: only the ratio is the finding checked here."""
+    9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1; on the machines since, 30.3 and 30.2
+    (10.8x and 9.7-9.8x). The study's S_4cm survives thousands of steps, ours 30-55: only the ratio is the finding
+    checked here."""
     store = tmp_path / "artifacts"
     stats = {design: _run(store, "+experiment=planar_biped_gaits", f"design={design}",
                           "executor.workers=2")["terrain_evaluation"].summary["statistics"]
