@@ -89,13 +89,19 @@ def initial_magnitude(cfg, disturbance) -> float:
     return float(starts.get(disturbance.name, cfg.initial_magnitude))
 
 
-def largest_magnitude_tried(cfg, disturbance) -> float:
-    """The largest magnitude the tolerance search's growth reaches at or below ``cfg.max_magnitude``: the figure of a
-    search that met no fall (a lower bound), computed with the search's own products, so it compares exactly."""
-    last, m = float("nan"), initial_magnitude(cfg, disturbance)
+def growth_magnitudes(cfg, disturbance):
+    """The magnitudes the tolerance search grows through before it bisects: ``initial_magnitude`` times ``cfg.growth``
+    per step, up to ``cfg.max_magnitude``."""
+    m = initial_magnitude(cfg, disturbance)
     while m <= cfg.max_magnitude:
-        last, m = m, m * cfg.growth
-    return last
+        yield m
+        m = m * cfg.growth
+
+
+def largest_magnitude_tried(cfg, disturbance) -> float:
+    """The figure of a search that met no fall (a lower bound): the last of ``growth_magnitudes``, the very floats the
+    search tries, so it compares exactly."""
+    return float(list(growth_magnitudes(cfg, disturbance))[-1])
 
 
 def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int,
@@ -124,13 +130,12 @@ def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cf
 
     if not survives(0.0, undisturbed):
         return ToleranceResult(pattern, 0.0, 0.0, False, trials)
-    lo, hi, m = 0.0, np.inf, initial_magnitude(cfg, disturbance)
-    while m <= cfg.max_magnitude:
-        if survives(m):
-            lo, m = m, m * cfg.growth
-        else:
+    lo, hi = 0.0, np.inf
+    for m in growth_magnitudes(cfg, disturbance):
+        if not survives(m):
             hi = m
             break
+        lo = m
     if not np.isfinite(hi):
         return ToleranceResult(pattern, lo, np.inf, True, trials)
     # Bisect until (hi - lo) <= bisection_tolerance * hi. While lo is still 0 the relative width stays 1, so a gain
@@ -224,13 +229,6 @@ def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_
             "period_change_s": (periods - nominal).tolist(), "step_down_m": float(step_down), "n_steps": int(n_steps),
             "first_term": float(terms[0]) if walked else float("nan"),
             "norm_after_first": float(np.sqrt(np.sum(terms[1:] ** 2))) if walked else float("nan")}
-
-
-def gait_sensitivity_norm(step_map: StepMap, policy: Policy, n_steps: int = 20, step_down: float = 0.001) -> float:
-    """The gait sensitivity norm alone (``gait_sensitivity``'s ``norm``, s/m); NaN if the robot has no
-    ground-height channel or a step fails."""
-    g = gait_sensitivity(step_map, policy, n_steps, step_down)
-    return float("nan") if g is None else g["norm"]
 
 
 # an undisturbed closed loop whose step period strays further than this from the designed gait's has left it

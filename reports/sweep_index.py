@@ -99,6 +99,7 @@ def run_results(run) -> dict[str, Any]:
 
         from .walker_study import variant
 
+        h_seed = seed_tolerance(arts["cmaes"].table) if "cmaes" in arts else ev["h_mean"]
         extra["walker_control"] = {
             "family": run.study.controller.name, "variant": variant(asdict(run.study.robot_params)),
             "section": run.study.controller.section,
@@ -109,10 +110,10 @@ def run_results(run) -> dict[str, Any]:
             # CMA-ES's seed (its generation 0), or the gains evaluated when CMA-ES did not run: the LQR gain, or for a
             # reduced-order law (design=regression_cmaes) the regression's
             "seed_from": "regression" if "regression" in arts else "lqr",
-            "h_lqr": seed_tolerance(arts["cmaes"].table) if "cmaes" in arts else ev["h_mean"],
+            "h_lqr": h_seed,
             # CMA-ES's seed on the design's pattern(s) met no fall on any of them: its mean is then the largest
             # magnitude tried (the history keeps no searches, so a mean with some patterns capped goes unmarked)
-            "capped_seed": "cmaes" in arts and seed_tolerance(arts["cmaes"].table) == largest_magnitude_tried(
+            "capped_seed": "cmaes" in arts and h_seed == largest_magnitude_tried(
                 run.study.evaluation, DISTURBANCES[run.study.disturbance.name]),
             "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
             "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,

@@ -131,9 +131,13 @@ def _mass_state(robot, q, v):
     return out
 
 
+def _strike_row(trace):
+    """The trace row of the strike (the last single-support row before double support)."""
+    return int(np.flatnonzero((trace[:-1, 1] == 2) & (trace[1:, 1] == 0))[0])
+
+
 def _pre_impact(tr):
-    i = np.flatnonzero((tr[:-1, 1] == 2) & (tr[1:, 1] == 0))[0]
-    return tr[i, 2:18]
+    return tr[_strike_row(tr), 2:18]
 
 
 def test_strike_re_roots_and_mirrors_the_tree(gait, walker):
@@ -256,11 +260,6 @@ def test_a_step_too_high_for_the_swing_foot_is_a_clearance_fall(gait, walker):
     x, u, info, tr, p = gait
     _, i = sm.step(x, u, np.array([0.15, 0.0]))  # 15 cm up under the next footfall: the sole never gets above it
     assert i.outcome is Outcome.FALL and i.reason == "swing foot did not clear the ground"
-
-
-def _strike_row(trace):
-    """The trace row of the strike (the last single-support row before double support)."""
-    return int(np.flatnonzero((trace[:-1, 1] == 2) & (trace[1:, 1] == 0))[0])
 
 
 def _landing_speed(robot, sm, trace, p):
