@@ -427,6 +427,24 @@ _SNOPT_INFO = {1: "optimality conditions satisfied", 3: "requested accuracy coul
                44: "ill-conditioned null-space basis"}
 
 
+def unmet_constraints(table, tolerance: float) -> list[dict]:
+    """The constraints a gait design's table (one row per constraint: name, value, lower, upper, violation) misses by
+    more than ``tolerance`` (``design.gait.constraint_tolerance``), worst first: empty when the design is feasible."""
+    rows = [r for r in table.to_dict("records") if r["violation"] > tolerance]
+    return sorted(rows, key=lambda r: -r["violation"])
+
+
+def describe_unmet(unmet: list[dict], limit: int = 3) -> str:
+    """'friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61); ...': the worst ``limit`` of
+    ``unmet_constraints``."""
+    def bound(r):
+        if r["lower"] == r["upper"]:
+            return f"= {r['lower']:.4g}"
+        return f"at most {r['upper']:.4g}" if r["value"] > r["upper"] else f"at least {r['lower']:.4g}"
+    text = "; ".join(f"{r['name']} = {r['value']:.4g} ({bound(r)}, off by {r['violation']:.2g})" for r in unmet[:limit])
+    return text + (f"; and {len(unmet) - limit} more" if len(unmet) > limit else "")
+
+
 def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     if not np.all(np.isfinite(g)):
         return float("inf")

@@ -33,7 +33,7 @@ import pandas as pd
 from plants import Outcome
 
 from .design import LocalExecutor, _step_map_for
-from .gait_design import GaitProblem, solve_gait
+from .gait_design import GaitProblem, describe_unmet, solve_gait, unmet_constraints
 from .limit_cycle import LimitCycleError, fixed_point, jacobian
 from .schema import StudyConfig
 from .store import Artifact, ArtifactStore
@@ -103,6 +103,36 @@ def _file_digest(path: str | None) -> str | None:
 EVALUATION_ONLY_PARAMS = ("law", "ground_friction")
 
 
+def _gait_key_config(g) -> dict:
+    """design.gait as the gait_design stage's key hashes it: ``start`` enters only when a robust gait starts from the
+    Nominal design (every artifact stored before it started from controller.nominal, and the Nominal gait always
+    does), and ``start_perturbation`` only when it is not 0, so those artifacts keep their keys."""
+    c = asdict(g)
+    if c.get("start") == "given" or c.get("robust") == "none" or not c.get("optimize", True):
+        c.pop("start", None)
+    if c.get("start_perturbation") == 0.0:  # likewise: no artifact stored before it was perturbed
+        del c["start_perturbation"]
+    return c
+
+
+def starts_from_nominal(g) -> bool:
+    """Whether the design of ``g`` (design.gait) starts from the Nominal gait's design (design.gait.start)."""
+    return g.start == "nominal" and g.robust != "none" and g.optimize
+
+
+def _nominal_study(s: StudyConfig) -> StudyConfig:
+    """``s`` with design.gait.robust = none under the nominal design's name: the Nominal gait a robust design starts
+    from, keyed as a sweep's hzd_nominal job keys its own."""
+    from dataclasses import replace
+
+    return replace(s, design=replace(s.design, name="hzd_nominal", gait=replace(s.design.gait, robust="none")))
+
+
+def nominal_gait_configs(s: StudyConfig) -> dict:
+    """The stage configs of the Nominal gait a robust design of ``s`` starts from."""
+    return stage_configs(_nominal_study(s))
+
+
 def stage_configs(s: StudyConfig) -> dict:
     t = asdict(s.evaluation.terrain)
     eff = {k: t.pop(k) for k in ("efficiency_changes", "efficiency_increment", "efficiency_tolerance")}
@@ -115,17 +145,28 @@ def stage_configs(s: StudyConfig) -> dict:
     design_model = {"robot": {"name": s.robot.name, "params": params},
                     "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
                     "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
-    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": asdict(s.design.gait)}},
+    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": _gait_key_config(s.design.gait)}},
             "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), **evaluation_only},
             "terrain_evaluation": {"terrain": t},
             "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)}}
 
 
-def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
+def stage_gait_design(step_map, s: StudyConfig, start: Artifact | None = None) -> tuple[pd.DataFrame, dict]:
+    """The gait design of ``s``, from controller.nominal and the robot's x_guess, or from the gait designed in ``start``
+    (a gait_design artifact: design.gait.start = nominal)."""
     g = s.design.gait
     # the gradient's simulations on executor.workers threads (the design does not depend on how many)
     problem = GaitProblem(step_map, g, robust=g.robust, threads=s.executor.workers)
-    sol = solve_gait(problem, np.array(s.controller.nominal), step_map.robot.x_guess(), log.info)
+    if start is None:
+        u0, x0, started = np.array(s.controller.nominal), step_map.robot.x_guess(), "controller.nominal"
+    else:
+        u0, x0 = np.array(start.summary["u"]), np.array(start.summary["x0"])
+        started = f"the Nominal gait's design (gait_design/{start.key})"
+    if g.start_perturbation:  # u = [beta, theta_min, theta_max]: the coefficients only
+        u0 = np.r_[u0[:-2] * (1.0 + g.start_perturbation), u0[-2:]]
+        started += f", its beta times 1 + {g.start_perturbation:g}"
+    log.info("gait design (%s) starts from %s", g.robust, started)
+    sol = solve_gait(problem, u0, x0, log.info)
     m = sol.metrics
     table = pd.DataFrame(sol.constraints)
     summary = {"robust": g.robust, "optimized": g.optimize, "u": sol.u.tolist(), "x0": sol.x0.tolist(),
@@ -136,8 +177,9 @@ def stage_gait_design(step_map, s: StudyConfig) -> tuple[pd.DataFrame, dict]:
                "simulated_steps": sol.evaluations, "optimizer_seconds": sol.seconds, "gradient_threads": problem.threads, "history": sol.history,
                "design_law": "full (input-output linearization)", "period_s": m.period, "speed_mps": m.speed,
                "step_length_m": m.step_length, "peak_motor_torque_Nm": m.motor_torque.tolist(),
-               "impact_loss_J": m.impact_loss, "x_guess": list(step_map.robot.x_guess()),
-               "u_initial": list(s.controller.nominal)}
+               "impact_loss_J": m.impact_loss, "started_from": started,
+               # the starting point: the robot's x_guess and controller.nominal, or the Nominal design's x0 and u
+               "x_guess": [float(v) for v in x0], "u_initial": [float(v) for v in u0]}
     return table, summary
 
 
@@ -285,7 +327,20 @@ def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
     from .stages import stage_runner
 
     stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
-    gd = stage("gait_design", {}, lambda k: stage_gait_design(ctx.step_map, study))
+    upstream, start = {}, None
+    if starts_from_nominal(study.design.gait):
+        # the Nominal gait first (read from the store when a sweep's Nominal job has designed it), then this one from it
+        nominal = stage_runner(store, ctx, run, nominal_gait_configs(study), STAGE_VERSIONS)
+        start = nominal("gait_design", {}, lambda k: stage_gait_design(ctx.step_map, _nominal_study(study)))
+        run.artifacts["nominal_gait_design"] = run.artifacts.pop("gait_design")
+        upstream = {"start": start}
+    gd = stage("gait_design", upstream, lambda k: stage_gait_design(ctx.step_map, study, start))
+    unmet = unmet_constraints(gd.table, study.design.gait.constraint_tolerance)
+    if unmet:  # on every run, from the store too: the trials below walk this gait, not one the constraints admit
+        log.warning("the gait design (%s, artifact gait_design/%s) stopped outside its constraints: %s. SNOPT: %s. "
+                    "The limit cycle and the trials walk this gait as it is; it is not a gait the design's "
+                    "constraints admit (design.gait.constraint_tolerance = %g)", study.design.name, gd.key,
+                    describe_unmet(unmet), gd.summary["status"], study.design.gait.constraint_tolerance)
     lc = stage("limit_cycle", {"gait_design": gd}, lambda k: stage_limit_cycle(ctx.step_map, study, gd))
     stage("terrain_evaluation", {"limit_cycle": lc}, lambda k: stage_terrain_evaluation(study, lc))
     stage("efficiency", {"limit_cycle": lc}, lambda k: stage_efficiency(ctx.step_map, study, lc))

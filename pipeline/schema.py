@@ -132,6 +132,13 @@ class GaitDesignConfig:
     tolerance: float = param(1e-4, "", Interval(0, None, "neither"), "IPOPT tol (its scaled optimality)")
     constraint_tolerance: float = param(1e-6, "", Interval(0, None, "neither"), "accepted constraint violation")
     fall_penalty: float = param(1000.0, "", Interval(0, None, "neither"), "cost of a simulated step that falls")
+    start: str = param("given", "", Options(("given", "nominal")), "where a robust gait's design starts. given: "
+                       "controller.nominal and the robot's x_guess, as the Nominal gait's does; nominal: the Nominal "
+                       "gait's design (this design.gait with robust: none, an artifact of its own that a sweep's Nominal "
+                       "job shares). The Nominal gait always starts from controller.nominal")
+    start_perturbation: float = param(0.0, "", Interval(-0.5, 0.5), "the start's Bezier coefficients beta each times 1 + "
+                                      "this (the phase range kept): a sweep over tiny values (1e-12) shows how far "
+                                      "the design's end moves with its start (docs/planar_biped.md)")
 
 
 @dataclass

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.gait_design import describe_unmet, unmet_constraints
+
 # Griffin & Grizzle's published figures (../shared/spec/planar_biped.md, section 5).
 GAIT_NAMES = {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}
 GIVEN = "starting gait (not optimized)"  # design=hzd_given: the study has no such row
@@ -167,6 +169,13 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]
+    unmet = unmet_constraints(gd.table, s.design.gait.constraint_tolerance)
+    if unmet:
+        parts.append(f"<p class='note'><b>The gait design stopped outside its constraints:</b> "
+                     f"{html.escape(describe_unmet(unmet))} (design.gait.constraint_tolerance = "
+                     f"{s.design.gait.constraint_tolerance:g}; SNOPT: {html.escape(gd.summary['status'])}). Every figure "
+                     f"below is of this gait as the design left it, not of a gait its constraints admit: read them as "
+                     f"such, and see 'Gait design' for every constraint.</p>")
 
     # ---- steps before falling
     st = te.summary["statistics"]
@@ -222,7 +231,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
     # ---- design
     g = gd.summary
     parts.append("<h2 id='design'>Gait design</h2>")
-    parts.append(table([{"gait": gait, "status": g["status"], "cost": g["cost"], "J0 (J/m, design law)": g["J0_J_per_m"],
+    parts.append(table([{"gait": gait, "started from": g.get("started_from", "controller.nominal"),
+                         "status": g["status"], "cost": g["cost"], "J0 (J/m, design law)": g["J0_J_per_m"],
                          "max. constraint violation": g["max_violation"], "|P(x0) - x0| (design law)": g["periodicity_residual"],
                          "peak motor torque over the trace (N m)": g["peak_motor_torque_Nm"],
                          "simulated steps": g["simulated_steps"],
@@ -275,6 +285,9 @@ def sweep_tables(jobs: list[dict]) -> str:
                 row[f"{k} (ours)"] = st[k]
                 row[f"{k} (study)"] = theirs[i] if theirs else "-"
             row["trials"] = st["trials"]
+            # a job indexed before the index kept the unmet constraints: not known
+            row["design within its constraints"] = ("not recorded" if "unmet" not in g
+                                                    else f"no: {g['unmet']}" if g["unmet"] else "yes")
             rows.append(row)
         for e in g["efficiency"]:
             eff.setdefault(round(e["step_change_m"], 3), {})[label] = e["J0_J_per_m"] if e["stable"] else None
@@ -327,6 +340,12 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
         ours = mean[kind, "S_4cm"] / STUDY_STEPS[kind, "S_4cm"][0]
         checks.append({"terrain": kind, "quantity": "mean steps of S_4cm, ours / the study's", "ours": ours,
                        "study": 1.0, "holds?": "-"})
+    design = {r["gait"]: r["design within its constraints"] for r in rows}
+    outside = [n for n in names if design[n].startswith("no:")]
+    checks.append({"terrain": "-", "quantity": "every gait designed within its constraints (design.gait.constraint_tolerance)",
+                   "ours": "; ".join(f"{n}: {design[n]}" for n in names), "study": "yes (the study's gaits are feasible)",
+                   "holds?": f"no: {', '.join(outside)} outside, so the figures above are of that design as it stopped"
+                   if outside else "yes" if all(design[n] == "yes" for n in names) else "not recorded"})
     flat = eff.get(0.0, {})
     if all(flat.get(n) is not None for n in names):
         best = min(names, key=lambda n: flat[n])

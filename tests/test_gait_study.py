@@ -266,9 +266,12 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
 
 def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     """Every stage of a gait study on tiny budgets; the report has both of the study's tables; a rerun
-    reads every stage from the store."""
+    reads every stage from the store; a design that stops outside its constraints says so at the report's top."""
+    from html import escape
+
     import pandas as pd
 
+    from pipeline.gait_design import unmet_constraints
     from pipeline.schema import validate
     from pipeline.stages import run_study
     from pipeline.store import ArtifactStore
@@ -300,8 +303,77 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution",
                  "angular momentum about the stance foot", "phase start (tau = 0 at)", "each step&#x27;s impact"):
         assert text in html
+    # two SNOPT iterations from the starting gait (which misses the retraction constraints) end outside them: the
+    # report says so at its top, naming the worst constraint missed
+    unmet = unmet_constraints(gd.table, study.design.gait.constraint_tolerance)
+    assert unmet and "The gait design stopped outside its constraints" in html
+    assert html.index("stopped outside its constraints") < html.index("Steps before falling")
+    assert html.escape(unmet[0]["name"]) in html if hasattr(html, "escape") else unmet[0]["name"] in html
     again = run_study(study, ArtifactStore(study.store))
     assert all(a.cached for a in again.artifacts.values())
+
+
+def test_unmet_constraints_are_the_ones_past_the_tolerance_worst_first():
+    """What the report and the log name when a design stops outside its constraints."""
+    import pandas as pd
+
+    from pipeline.gait_design import describe_unmet, unmet_constraints
+
+    table = pd.DataFrame([
+        {"name": "periodic_phase_rate", "value": -2.8e-5, "lower": 0.0, "upper": 0.0, "violation": 2.8e-5},
+        {"name": "friction_use@tau=0.988", "value": 1.2059, "lower": -np.inf, "upper": 0.6, "violation": 0.6059},
+        {"name": "speed", "value": 0.7499991, "lower": 0.75, "upper": np.inf, "violation": 8.9e-7},
+        {"name": "clearance_mid_stance", "value": 0.02, "lower": 0.05, "upper": np.inf, "violation": 0.03}])
+    unmet = unmet_constraints(table, 1e-6)
+    assert [r["name"] for r in unmet] == ["friction_use@tau=0.988", "clearance_mid_stance", "periodic_phase_rate"]
+    assert describe_unmet(unmet, limit=2) == ("friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61); "
+                                              "clearance_mid_stance = 0.02 (at least 0.05, off by 0.03); and 1 more")
+    assert describe_unmet(unmet[2:]) == "periodic_phase_rate = -2.8e-05 (= 0, off by 2.8e-05)"
+    assert unmet_constraints(table, 1.0) == []
+
+
+def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
+    """design.gait.start = nominal: the robust design starts from the Nominal gait's design, an artifact of its own
+    that a Nominal job on the same store shares (read, not designed again); start = given, the default and the start
+    of every artifact stored before the option, is not hashed, so those keep their keys. start_perturbation scales
+    the start's Bezier coefficients, and is hashed only when it is not 0."""
+    from pipeline.gait_stages import STAGE_VERSIONS, stage_configs, stage_gait_design
+    from pipeline.schema import validate
+    from pipeline.stages import run_study
+    from pipeline.store import ArtifactStore, stage_key
+
+    base = ["robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain", "design.gait.max_iterations=1",
+            "design.gait.robust_heights=[0.02]", "evaluation.terrain.n_terrains=1", "evaluation.terrain.max_steps=3",
+            "evaluation.terrain.kinds=[step]", "evaluation.terrain.efficiency_changes=[0.0]", "executor.workers=1",
+            f"store={tmp_path / 'artifacts'}"]
+    nominal = validate(compose([*base, "design=hzd_nominal"]))
+    robust = validate(compose([*base, "design=hzd_robust_scaled", "design.gait.start=nominal"]))
+    given = validate(compose([*base, "design=hzd_robust_scaled"]))
+    assert "start" not in stage_configs(given)["gait_design"]["design"]["gait"]
+    assert stage_configs(robust)["gait_design"]["design"]["gait"]["start"] == "nominal"
+    # the Nominal gait starts from controller.nominal whatever start says
+    assert stage_configs(validate(compose([*base, "design=hzd_nominal", "design.gait.start=nominal"]))) == \
+        stage_configs(nominal)
+
+    nominal_design = run_study(nominal, ArtifactStore(nominal.store)).artifacts["gait_design"]
+    run = run_study(robust, ArtifactStore(robust.store))
+    start, gd = run.artifacts["nominal_gait_design"], run.artifacts["gait_design"]
+    assert start.cached and start.key == nominal_design.key
+    assert gd.upstream == {"start": start.key} and not gd.cached
+    assert gd.summary["u_initial"] == start.summary["u"] != list(robust.controller.nominal)
+    assert gd.summary["x_guess"] == start.summary["x0"]
+    assert gd.summary["started_from"] == f"the Nominal gait's design (gait_design/{start.key})"
+    assert gd.summary["robust"] == "scaled"
+    assert gd.key != stage_key("gait_design", stage_configs(given)["gait_design"], {}, STAGE_VERSIONS["gait_design"])
+
+    # the start's beta times 1 + p, its phase range kept
+    assert "start_perturbation" not in stage_configs(given)["gait_design"]["design"]["gait"]
+    tiny = validate(compose([*base, "design=hzd_robust_scaled", "design.gait.start_perturbation=1e-12"]))
+    assert stage_configs(tiny)["gait_design"]["design"]["gait"]["start_perturbation"] == 1e-12
+    _, summary = stage_gait_design(sm, tiny)
+    u = np.array(tiny.controller.nominal)
+    assert summary["u_initial"] == [*(u[:-2] * (1.0 + 1e-12)), *u[-2:]] != list(u)
+    assert summary["started_from"] == "controller.nominal, its beta times 1 + 1e-12"
 
 
 def test_the_stance_foot_slips_beyond_the_ground_friction():

@@ -318,6 +318,16 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     page = sweep_tables(replayed)
     assert check_row(page, "step", "mean steps, S_4cm / Nominal")[2] == "yes (at least 10x)"
     assert "replay" not in page.split("finding, checked")[1] and "replay" in page.split("finding, checked")[0]
+    # each design within its constraints or not: these jobs were indexed before the index kept it
+    feasible = "every gait designed within its constraints (design.gait.constraint_tolerance)"
+    assert check_row(sweep_tables(jobs), "-", feasible)[2] == "not recorded"
+    for j, unmet in zip(jobs, ("", "", "friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61)")):
+        j["gait"]["unmet"] = unmet
+    ours, _, holds = check_row(sweep_tables(jobs), "-", feasible)
+    assert ours == "Nominal: yes; NS_4cm: yes; S_4cm: no: friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61)"
+    assert holds == "no: S_4cm outside, so the figures above are of that design as it stopped"
+    jobs[2]["gait"]["unmet"] = ""
+    assert check_row(sweep_tables(jobs), "-", feasible)[2] == "yes"
 
 
 def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():

@@ -32,3 +32,6 @@ gait:
   tolerance: 1.0e-4          # optimality tolerance
   constraint_tolerance: 1.0e-6
   fall_penalty: 1000.0
+  start: given               # where a robust gait's design starts: given (controller.nominal and the robot's
+                             # x_guess, as this gait's does) or nominal (this gait's design: docs/planar_biped.md)
+  start_perturbation: 0.0    # the start's beta times 1 + this: how far the design's end moves with its start
