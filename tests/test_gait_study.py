@@ -308,7 +308,7 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     unmet = unmet_constraints(gd.table, study.design.gait.constraint_tolerance)
     assert unmet and "The gait design stopped outside its constraints" in html
     assert html.index("stopped outside its constraints") < html.index("Steps before falling")
-    assert html.escape(unmet[0]["name"]) in html if hasattr(html, "escape") else unmet[0]["name"] in html
+    assert escape(unmet[0]["name"]) in html
     again = run_study(study, ArtifactStore(study.store))
     assert all(a.cached for a in again.artifacts.values())
 
