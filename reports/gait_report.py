@@ -319,6 +319,8 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
     if any(gaits.count(n) != 1 for n in names):
         return ""
     mean = {(r["terrain"], r["gait"]): r["mean (ours)"] for r in rows}
+    design = {r["gait"]: r["design within its constraints"] for r in rows}
+    outside = [n for n in names if design[n].startswith("no:")]
 
     checks = []
     for kind in dict.fromkeys(r["terrain"] for r in rows):
@@ -333,6 +335,8 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
                 ours = mean[kind, a] / mean[kind, b]
                 if (a, b) == ("S_4cm", "Nominal"):
                     holds = "yes (at least 10x)" if ours >= 10.0 else "no (below 10x)"
+                    if {a, b} & set(outside):  # the figure is of a design the constraints do not admit
+                        holds += f", of {' and '.join(n for n in (a, b) if n in outside)} designed outside its constraints"
                 else:
                     holds = "same side of 1" if (ours > 1.0) == (theirs > 1.0) else "no: the other side of 1"
             checks.append({"terrain": kind, "quantity": f"mean steps, {a} / {b}", "ours": ours, "study": theirs,
@@ -340,8 +344,6 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
         ours = mean[kind, "S_4cm"] / STUDY_STEPS[kind, "S_4cm"][0]
         checks.append({"terrain": kind, "quantity": "mean steps of S_4cm, ours / the study's", "ours": ours,
                        "study": 1.0, "holds?": "-"})
-    design = {r["gait"]: r["design within its constraints"] for r in rows}
-    outside = [n for n in names if design[n].startswith("no:")]
     checks.append({"terrain": "-", "quantity": "every gait designed within its constraints (design.gait.constraint_tolerance)",
                    "ours": "; ".join(f"{n}: {design[n]}" for n in names), "study": "yes (the study's gaits are feasible)",
                    "holds?": f"no: {', '.join(outside)} outside, so the figures above are of that design as it stopped"

@@ -90,16 +90,27 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     assert held["h_mean"] > 1.5 * seed["h_mean"], (held["h_mean"], seed["h_mean"])
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "not reproduced with designs within their constraints: the preset's S_4cm design stops outside them (friction use "
+    "1.21 where 0.6 is allowed on the machine of 2026-12-23, 1.4e-2 rad/s short of periodic on the first of "
+    "2026-12-22), and the one S_4cm design within them we found walks 2.6x / 2.9x Nominal's mean steps "
+    "(docs/planar_biped.md, 'Where the designs stop'). strict: a pass fails, so that this mark goes when it holds"))
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
-    +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait. Ours (docs/planar_biped.md, the
-    preset's 50 step and 50 sloped terrains): a mean 18.7x and 17.7x Nominal's steps, the study's 24x and
-    9.4x; re-measured 2026-12-22, 53.2 and 54.6 steps against 2.8 and 3.1; on the machines since, 30.3 and 30.2
-    (10.8x and 9.7-9.8x). The study's S_4cm survives thousands of steps, ours 30-55: only the ratio is the finding
-    checked here."""
+    +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait, each designed within the spec's
+    constraints. With the preset's designs (docs/planar_biped.md; 50 step and 50 sloped terrains) S_4cm walks a mean
+    30.3 and 30.2 steps against Nominal's 2.82 and 3.08 on the machine of 2026-12-23 (53.2 and 54.6 on the first of
+    2026-12-22), but its design breaks the friction-use constraint, which the trials do not check
+    (robot.params.ground_friction = 0). The study's S_4cm survives thousands of steps, ours 7-55: only the ratio is
+    the finding checked here, over 5x."""
+    from pipeline.gait_design import describe_unmet, unmet_constraints
+
     store = tmp_path / "artifacts"
-    stats = {design: _run(store, "+experiment=planar_biped_gaits", f"design={design}",
-                          "executor.workers=2")["terrain_evaluation"].summary["statistics"]
-             for design in ("hzd_nominal", "hzd_robust_scaled")}
+    runs = {design: _run(store, "+experiment=planar_biped_gaits", f"design={design}", "executor.workers=2")
+            for design in ("hzd_nominal", "hzd_robust_scaled")}
+    for design, arts in runs.items():
+        unmet = unmet_constraints(arts["gait_design"].table, 1e-6)  # design.gait.constraint_tolerance
+        assert not unmet, (design, describe_unmet(unmet))
+    stats = {design: arts["terrain_evaluation"].summary["statistics"] for design, arts in runs.items()}
     for kind in ("step", "sloped"):
         assert stats["hzd_robust_scaled"][kind]["mean"] > 5.0 * stats["hzd_nominal"][kind]["mean"], (kind, stats)

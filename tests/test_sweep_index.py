@@ -326,6 +326,8 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     ours, _, holds = check_row(sweep_tables(jobs), "-", feasible)
     assert ours == "Nominal: yes; NS_4cm: yes; S_4cm: no: friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61)"
     assert holds == "no: S_4cm outside, so the figures above are of that design as it stopped"
+    assert check_row(sweep_tables(jobs), "step", "mean steps, S_4cm / Nominal")[2] == (
+        "yes (at least 10x), of S_4cm designed outside its constraints")
     jobs[2]["gait"]["unmet"] = ""
     assert check_row(sweep_tables(jobs), "-", feasible)[2] == "yes"
 
