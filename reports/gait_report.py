@@ -171,10 +171,11 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]
     unmet = unmet_constraints(gd.table, s.design.gait.constraint_tolerance)
     if unmet:
-        parts.append(f"<p class='note'><b>The gait design stopped outside its constraints:</b> "
+        what = "The gait design stopped" if s.design.gait.optimize else "The gait as given (not optimized) lies"
+        parts.append(f"<p class='note'><b>{what} outside its constraints:</b> "
                      f"{html.escape(describe_unmet(unmet))} (design.gait.constraint_tolerance = "
-                     f"{s.design.gait.constraint_tolerance:g}; SNOPT: {html.escape(gd.summary['status'])}). Every figure "
-                     f"below is of this gait as the design left it, not of a gait its constraints admit: read them as "
+                     f"{s.design.gait.constraint_tolerance:g}; {html.escape(gd.summary['status'])}). Every figure "
+                     f"below is of this gait as it is, not of a gait its constraints admit: read them as "
                      f"such, and see 'Gait design' for every constraint.</p>")
 
     # ---- steps before falling
@@ -346,7 +347,8 @@ def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
                        "study": 1.0, "holds?": "-"})
     checks.append({"terrain": "-", "quantity": "every gait designed within its constraints (design.gait.constraint_tolerance)",
                    "ours": "; ".join(f"{n}: {design[n]}" for n in names), "study": "yes (the study's gaits are feasible)",
-                   "holds?": f"no: {', '.join(outside)} outside, so the figures above are of that design as it stopped"
+                   "holds?": f"no: {', '.join(outside)} outside, so the figures above are of "
+                             f"{'that design as it' if len(outside) == 1 else 'those designs as they'} stopped"
                    if outside else "yes" if all(design[n] == "yes" for n in names) else "not recorded"})
     flat = eff.get(0.0, {})
     if all(flat.get(n) is not None for n in names):

@@ -328,7 +328,10 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     assert holds == "no: S_4cm outside, so the figures above are of that design as it stopped"
     assert check_row(sweep_tables(jobs), "step", "mean steps, S_4cm / Nominal")[2] == (
         "yes (at least 10x), of S_4cm designed outside its constraints")
-    jobs[2]["gait"]["unmet"] = ""
+    jobs[1]["gait"]["unmet"] = "periodic_phase_rate = 0.07 (= 0, off by 0.07)"
+    assert check_row(sweep_tables(jobs), "-", feasible)[2] == (
+        "no: NS_4cm, S_4cm outside, so the figures above are of those designs as they stopped")
+    jobs[1]["gait"]["unmet"] = jobs[2]["gait"]["unmet"] = ""
     assert check_row(sweep_tables(jobs), "-", feasible)[2] == "yes"
 
 
