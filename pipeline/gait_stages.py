@@ -337,12 +337,11 @@ def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
     gd = stage("gait_design", upstream, lambda k: stage_gait_design(ctx.step_map, study, start))
     unmet = unmet_constraints(gd.table, study.design.gait.constraint_tolerance)
     if unmet:  # on every run, from the store too: the trials below walk this gait, not one the constraints admit
-        log.warning("the gait %s (%s, artifact gait_design/%s) outside its constraints: %s. %s. The limit cycle and "
-                    "the trials walk this gait as it is; it is not a gait the design's constraints admit "
-                    "(design.gait.constraint_tolerance = %g)",
-                    "design stopped" if study.design.gait.optimize else "as given (not optimized) lies",
-                    study.design.name, gd.key, describe_unmet(unmet), gd.summary["status"],
-                    study.design.gait.constraint_tolerance)
+        log.warning("the gait %s (%s, artifact gait_design/%s) %s outside its constraints: %s. %s. The limit cycle "
+                    "and the trials walk this gait as it is; it is not a gait the design's constraints admit "
+                    "(design.gait.constraint_tolerance = %g)", "design" if study.design.gait.optimize else "as given",
+                    study.design.name, gd.key, "stopped" if study.design.gait.optimize else "(not optimized) lies",
+                    describe_unmet(unmet), gd.summary["status"], study.design.gait.constraint_tolerance)
     lc = stage("limit_cycle", {"gait_design": gd}, lambda k: stage_limit_cycle(ctx.step_map, study, gd))
     stage("terrain_evaluation", {"limit_cycle": lc}, lambda k: stage_terrain_evaluation(study, lc))
     stage("efficiency", {"limit_cycle": lc}, lambda k: stage_efficiency(ctx.step_map, study, lc))
