@@ -177,17 +177,60 @@ class GaitProblem:
             motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio)
 
     def deviation(self, tr: StepTrace, nominal: StepTrace, u: np.ndarray) -> float:
-        """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase range."""
+        """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase range.
+
+        With ``law_switch = split`` (the default) both traces are read with the law's switch at tau = 1 inserted
+        (``split_at_switch``), and the nominal ends there, on the designed range's side: its end value, which
+        the spec compares a step past the nominal's range with. ``sampled``: the traces as sampled (before
+        2026-12-23), where the torque sampled at a strike at tau = 1 is either branch of the law as rounding puts it,
+        so that the cost jumps by ~100 within 1e-10 of every robust design (docs/planar_biped.md)."""
         nq = self.nx // 2
-        tau_n = self.robot.step_tau(nominal.x[:, :nq], u)
-        tau = self.robot.step_tau(tr.x[:, :nq], u)
-        dx = tr.x - np.column_stack([np.interp(tau, tau_n, nominal.x[:, i]) for i in range(self.nx)])
-        du = tr.torque - np.column_stack([np.interp(tau, tau_n, nominal.torque[:, i]) for i in range(tr.torque.shape[1])])
+        if self.cfg.law_switch == "split":
+            tau_n, xn, un = self.split_at_switch(nominal, u, keep_past=False)
+            tau, x, torque = self.split_at_switch(tr, u)
+        else:
+            tau_n, xn, un = self.robot.step_tau(nominal.x[:, :nq], u), nominal.x, nominal.torque
+            tau, x, torque = self.robot.step_tau(tr.x[:, :nq], u), tr.x, tr.torque
+        dx = x - np.column_stack([np.interp(tau, tau_n, xn[:, i]) for i in range(self.nx)])
+        du = torque - np.column_stack([np.interp(tau, tau_n, un[:, i]) for i in range(torque.shape[1])])
         dev = np.einsum("ki,ij,kj->k", dx, self.Q, dx) + self.R * np.sum(du * du, axis=1)
         span = tau[-1] - tau[0]
         if self.robust == "scaled":
             dev = dev * (tau - tau[0]) / span
         return float(np.trapezoid(dev, tau) / span)
+
+    def split_at_switch(self, tr: StepTrace, u: np.ndarray, keep_past: bool = True):
+        """(tau, x, torque) of a trace with the law's switch at tau = 1 inserted. Past the designed range (tau > 1)
+        the law holds its end posture and zeroes the desired rates (``plants.planar_biped.control``), so its torque
+        changes branch there. Where a sample interval holds tau = 1, its state there (interpolated) is inserted
+        twice, with the torque of each branch, so that a switch at the very end of a step weighs nothing and the
+        integral is continuous in the gait. ``keep_past=False`` ends the trace there, on the designed range's side."""
+        from plants.planar_biped import I_U, N_OUT
+
+        nq = self.nx // 2
+        tau = self.robot.step_tau(tr.x[:, :nq], u)
+        past = np.flatnonzero(tau >= 1.0)
+        if len(past) == 0 or past[0] == 0:  # the step ends inside the range (or starts past it: nothing to split)
+            return tau, tr.x, tr.torque
+        k = past[0]  # tau[k - 1] < 1 <= tau[k]
+        f = (1.0 - tau[k - 1]) / (tau[k] - tau[k - 1])
+        row = (1.0 - f) * np.r_[tr.t[k - 1], tr.x[k - 1], tr.work[k - 1]] + f * np.r_[tr.t[k], tr.x[k], tr.work[k]]
+        p = np.array(tr.p, float)
+        o = I_U + N_OUT * (int(p[4]) - 1)  # this step's theta_min, theta_max (plants.planar_biped._phase_range)
+        theta = float(self.robot.phase(row[1:1 + nq]))
+        m = self.sm.module
+        torques = []
+        for side in (1.0 - 1e-12, 1.0 + 1e-12):  # the range stretched (shrunk) so that the state lies just inside (past)
+            q = p.copy()
+            q[o + 1] = q[o] + (theta - q[o]) / side
+            out = np.empty((1, m.NA + m.NB + 3 * m.NPTS))
+            m.trace_quantities(row[None, :], q, out)
+            torques.append(out[0, : tr.torque.shape[1]])
+        x1 = row[1:1 + self.nx]
+        if not keep_past:
+            return np.r_[tau[:k], 1.0], np.vstack([tr.x[:k], x1]), np.vstack([tr.torque[:k], torques[0]])
+        return (np.r_[tau[:k], 1.0, 1.0, tau[k:]], np.vstack([tr.x[:k], x1, x1, tr.x[k:]]),
+                np.vstack([tr.torque[:k], torques[0], torques[1], tr.torque[k:]]))
 
     # ---- the problem's vector: [cost, equalities, inequalities] --------------------------------
     def split(self, z: np.ndarray) -> tuple[np.ndarray, float]:

@@ -106,12 +106,17 @@ EVALUATION_ONLY_PARAMS = ("law", "ground_friction")
 def _gait_key_config(g) -> dict:
     """design.gait as the gait_design stage's key hashes it: ``start`` enters only when a robust gait starts from the
     Nominal design (every artifact stored before it started from controller.nominal, and the Nominal gait always
-    does), and ``start_perturbation`` only when it is not 0, so those artifacts keep their keys."""
+    does), ``start_perturbation`` only when it is not 0, and ``law_switch`` only for a robust gait read split, so
+    those artifacts keep their keys."""
     c = asdict(g)
     if c.get("start") == "given" or c.get("robust") == "none" or not c.get("optimize", True):
         c.pop("start", None)
     if c.get("start_perturbation") == 0.0:  # likewise: no artifact stored before it was perturbed
         del c["start_perturbation"]
+    # the robust deviations' reading of the law's switch: the Nominal gait has none, and every robust artifact stored
+    # before the option read the traces as sampled, so that (no longer the default) keeps their keys
+    if c.get("robust") == "none" or not c.get("optimize", True) or c.get("law_switch") == "sampled":
+        c.pop("law_switch", None)
     return c
 
 

@@ -136,6 +136,11 @@ class GaitDesignConfig:
                        "controller.nominal and the robot's x_guess, as the Nominal gait's does; nominal: the Nominal "
                        "gait's design (this design.gait with robust: none, an artifact of its own that a sweep's Nominal "
                        "job shares). The Nominal gait always starts from controller.nominal")
+    law_switch: str = param("split", "", Options(("split", "sampled")), "how the robust deviations read the law's "
+                            "switch at tau = 1 (past it the law holds its end posture): split, the interval that holds "
+                            "it cut there with each branch's torque on its side, continuous in the gait; sampled, the "
+                            "traces as sampled, as every robust design before 2026-12-23 (its cost jumps at the strike: "
+                            "docs/planar_biped.md)")
     start_perturbation: float = param(0.0, "", Interval(-0.5, 0.5), "the start's Bezier coefficients beta each times 1 + "
                                       "this (the phase range kept): a sweep over tiny values (1e-12) shows how far "
                                       "the design's end moves with its start (docs/planar_biped.md)")

@@ -91,18 +91,18 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "not reproduced with designs within their constraints: the preset's S_4cm design stops outside them (friction use "
-    "1.21 where 0.6 is allowed on the machine of 2026-12-23, 1.4e-2 rad/s short of periodic on the first of "
-    "2026-12-22), and the one S_4cm design within them we found walks 2.6x / 2.9x Nominal's mean steps "
-    "(docs/planar_biped.md, 'Where the designs stop'). strict: a pass fails, so that this mark goes when it holds"))
+    "not reproduced: the preset's S_4cm walks 1.8x / 2.6x Nominal's mean steps (5.02 / 8.06 against 2.82 / 3.08, "
+    "2026-12-23), its design 2.6e-5 outside its constraints; before the robust cost read the law's switch at tau = 1 "
+    "on each side, its designs stopped on a jump of that cost, outside their constraints (docs/planar_biped.md, "
+    "'Where the designs stop'). strict: a pass fails, so that this mark goes when it holds"))
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
     +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait, each designed within the spec's
     constraints. With the preset's designs (docs/planar_biped.md; 50 step and 50 sloped terrains) S_4cm walks a mean
-    30.3 and 30.2 steps against Nominal's 2.82 and 3.08 on the machine of 2026-12-23 (53.2 and 54.6 on the first of
-    2026-12-22), but its design breaks the friction-use constraint, which the trials do not check
-    (robot.params.ground_friction = 0). The study's S_4cm survives thousands of steps, ours 7-55: only the ratio is
-    the finding checked here, over 5x."""
+    5.02 and 8.06 steps against Nominal's 2.82 and 3.08 (2026-12-23, law_switch = split). Read as sampled, the old
+    cost, it walked 30.3 and 30.2 on that machine (53.2 and 54.6 on the first of 2026-12-22) from a design that
+    breaks the friction-use constraint. The study's S_4cm survives thousands of steps: only the ratio is the finding
+    checked here, over 5x."""
     from pipeline.gait_design import describe_unmet, unmet_constraints
 
     store = tmp_path / "artifacts"
