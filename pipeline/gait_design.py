@@ -35,7 +35,9 @@ Robust gaits add sum_j w J_j over the ground heights d_j != 0 of ``robust_height
 x0, a step ending at height d_j, then one step on ground at that new height; J_j is the
 phase-synchronized deviation (dx' Q dx + du' R du, compared at equal tau with the nominal
 step, the nominal's end values outside its range) averaged over each step's phase range,
-weighted by (tau - tau+) / (tau- - tau+) in the scaled variant. A perturbed step that
+weighted by (tau - tau+) / (tau- - tau+) in the scaled variant. Past tau = 1 the law holds its end posture, so its
+torque changes branch there; the deviations read that switch with each branch on its own side (``law_switch: split``,
+``GaitProblem.split_at_switch``), so that a strike at tau = 1 does not make the cost jump. A perturbed step that
 falls (typically: stalls after a step up) costs ``fall_penalty`` (1.1 - the phase it
 reached) on top of its deviation so far: graded, so the optimizer can follow it out of a
 falling gait.
@@ -183,7 +185,7 @@ class GaitProblem:
         (``split_at_switch``), and the nominal ends there, on the designed range's side: its end value, which
         the spec compares a step past the nominal's range with. ``sampled``: the traces as sampled (before
         2026-12-23), where the torque sampled at a strike at tau = 1 is either branch of the law as rounding puts it,
-        so that the cost jumps by ~100 within 1e-10 of every robust design (docs/planar_biped.md)."""
+        so that the cost jumped by ~100 within 1e-10 of the stored robust designs we probed (docs/planar_biped.md)."""
         nq = self.nx // 2
         if self.cfg.law_switch == "split":
             tau_n, xn, un = self.split_at_switch(nominal, u, keep_past=False)
