@@ -37,7 +37,7 @@ phase-synchronized deviation (dx' Q dx + du' R du, compared at equal tau with th
 step, the nominal's end values outside its range) averaged over each step's phase range,
 weighted by (tau - tau+) / (tau- - tau+) in the scaled variant. Past tau = 1 the law holds its end posture, so its
 torque changes branch there; the deviations read that switch with each branch on its own side (``law_switch: split``,
-``GaitProblem.split_at_switch``), so that a strike at tau = 1 does not make the cost jump. A perturbed step that
+``GaitProblem.phase_series``), so that a strike at tau = 1 does not make the cost jump. A perturbed step that
 falls (typically: stalls after a step up) costs ``fall_penalty`` (1.1 - the phase it
 reached) on top of its deviation so far: graded, so the optimizer can follow it out of a
 falling gait.
@@ -178,21 +178,12 @@ class GaitProblem:
             retraction_rate=float(rate * np.sqrt(leg / par.gravity)), impact_loss=tr.info.impact_loss,
             motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio)
 
-    def deviation(self, tr: StepTrace, nominal: StepTrace, u: np.ndarray) -> float:
-        """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase range.
-
-        With ``law_switch = split`` (the default) both traces are read with the law's switch at tau = 1 inserted
-        (``split_at_switch``), and the nominal ends there, on the designed range's side: its end value, which
-        the spec compares a step past the nominal's range with. ``sampled``: the traces as sampled (before
-        2026-12-23), where the torque sampled at a strike at tau = 1 is either branch of the law as rounding puts it,
-        so that the cost jumped by ~100 within 1e-10 of the stored robust designs we probed (docs/planar_biped.md)."""
-        nq = self.nx // 2
-        if self.cfg.law_switch == "split":
-            tau_n, xn, un = self.split_at_switch(nominal, u, keep_past=False)
-            tau, x, torque = self.split_at_switch(tr, u)
-        else:
-            tau_n, xn, un = self.robot.step_tau(nominal.x[:, :nq], u), nominal.x, nominal.torque
-            tau, x, torque = self.robot.step_tau(tr.x[:, :nq], u), tr.x, tr.torque
+    def deviation(self, tr: StepTrace, reference, u: np.ndarray) -> float:
+        """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase
+        range; ``reference`` is the nominal as ``phase_series(nominal, u, keep_past=False)`` reads it (once per gait,
+        in ``robust_cost``)."""
+        tau_n, xn, un = reference
+        tau, x, torque = self.phase_series(tr, u)
         dx = x - np.column_stack([np.interp(tau, tau_n, xn[:, i]) for i in range(self.nx)])
         du = torque - np.column_stack([np.interp(tau, tau_n, un[:, i]) for i in range(torque.shape[1])])
         dev = np.einsum("ki,ij,kj->k", dx, self.Q, dx) + self.R * np.sum(du * du, axis=1)
@@ -201,18 +192,23 @@ class GaitProblem:
             dev = dev * (tau - tau[0]) / span
         return float(np.trapezoid(dev, tau) / span)
 
-    def split_at_switch(self, tr: StepTrace, u: np.ndarray, keep_past: bool = True):
-        """(tau, x, torque) of a trace with the law's switch at tau = 1 inserted. Past the designed range (tau > 1)
-        the law holds its end posture and zeroes the desired rates (``plants.planar_biped.control``), so its torque
-        changes branch there. Where a sample interval holds tau = 1, its state there (interpolated) is inserted
-        twice, with the torque of each branch, so that a switch at the very end of a step weighs nothing and the
-        integral is continuous in the gait. ``keep_past=False`` ends the trace there, on the designed range's side."""
+    def phase_series(self, tr: StepTrace, u: np.ndarray, keep_past: bool = True):
+        """(tau, x, torque) of a trace as the robust deviations read it.
+
+        Past the designed range (tau > 1) the law holds its end posture and zeroes the desired rates
+        (``plants.planar_biped.control``), so its torque changes branch there. With ``law_switch = split`` (the
+        default), where a sample interval holds tau = 1 its state there (interpolated) is put in twice, with the torque
+        of each branch, so that a switch at the very end of a step weighs nothing and the deviations are continuous in
+        the gait; ``keep_past=False`` (the nominal, whose end value the spec compares a step past its range with) ends
+        the trace there, on the designed range's side. ``sampled``: the trace as sampled (the cost before
+        2026-12-23), where a strike at tau = 1 carries either branch's torque as rounding puts it, so that the cost
+        jumped by ~100 within 1e-10 of the stored robust designs we probed (docs/planar_biped.md)."""
         from plants.planar_biped import I_U, N_OUT
 
         nq = self.nx // 2
         tau = self.robot.step_tau(tr.x[:, :nq], u)
         past = np.flatnonzero(tau >= 1.0)
-        if len(past) == 0 or past[0] == 0:  # the step ends inside the range (or starts past it: nothing to split)
+        if self.cfg.law_switch != "split" or len(past) == 0 or past[0] == 0:  # nothing to split (or starts past it)
             return tau, tr.x, tr.torque
         k = past[0]  # tau[k - 1] < 1 <= tau[k]
         f = (1.0 - tau[k - 1]) / (tau[k] - tau[k - 1])
@@ -222,7 +218,8 @@ class GaitProblem:
         theta = float(self.robot.phase(row[1:1 + nq]))
         m = self.sm.module
         torques = []
-        for side in (1.0 - 1e-12, 1.0 + 1e-12):  # the range stretched (shrunk) so that the state lies just inside (past)
+        # the range stretched (shrunk) so that the state lies just inside (past) it: each branch's torque there
+        for side in (1.0 - 1e-12, 1.0 + 1e-12)[: 2 if keep_past else 1]:
             q = p.copy()
             q[o + 1] = q[o] + (theta - q[o]) / side
             out = np.empty((1, m.NA + m.NB + 3 * m.NPTS))
@@ -282,9 +279,10 @@ class GaitProblem:
     def robust_cost(self, x0, u, nominal: StepTrace) -> float:
         if self.robust == "none":
             return 0.0
+        reference = self.phase_series(nominal, u, keep_past=False)
         total = 0.0
         for d in self.cfg.robust_heights:
-            total += self.robust_weight_of(self.perturbed_steps(x0, u, d), nominal, u)
+            total += self.robust_weight_of(self.perturbed_steps(x0, u, d), reference, u)
         return total
 
     def perturbed_steps(self, x0, u, d: float) -> list[StepTrace]:
@@ -292,17 +290,18 @@ class GaitProblem:
         tr1 = self.trace(x0, u, d)
         return [tr1, self.trace(tr1.x_next, u, 0.0)] if tr1.info.ok else [tr1]
 
-    def robust_weight_of(self, steps: list[StepTrace], nominal: StepTrace, u: np.ndarray) -> float:
-        """w (deviation of each step taken); a step that falls adds fall_penalty (1 - tau reached),
+    def robust_weight_of(self, steps: list[StepTrace], reference, u: np.ndarray) -> float:
+        """w (deviation of each step taken from ``reference``, the nominal as ``phase_series`` reads it); a step that
+        falls adds fall_penalty (1 - tau reached),
         and a step never taken the full fall_penalty, so that the cost falls as a falling gait
         gets further (a flat penalty would give the optimizer nothing to follow)."""
         cost = 0.0
         for tr in steps:
             if tr.info.ok:
-                cost += self.deviation(tr, nominal, u)
+                cost += self.deviation(tr, reference, u)
             else:
                 tau = self.robot.step_tau(tr.x[:, : self.nx // 2], u)
-                cost += (self.deviation(tr, nominal, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
+                cost += (self.deviation(tr, reference, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
                 cost += self.cfg.fall_penalty * float(np.clip(1.0 - tau.max(), 0.0, 1.0) + 0.1)
         cost += self.cfg.fall_penalty * 1.1 * (2 - len(steps))
         return self.cfg.robust_weight * cost
@@ -488,6 +487,12 @@ def describe_unmet(unmet: list[dict], limit: int = 3) -> str:
         return f"at most {r['upper']:.4g}" if r["value"] > r["upper"] else f"at least {r['lower']:.4g}"
     text = "; ".join(f"{r['name']} = {r['value']:.4g} ({bound(r)}, off by {r['violation']:.2g})" for r in unmet[:limit])
     return text + (f"; and {len(unmet) - limit} more" if len(unmet) > limit else "")
+
+
+def unmet_text(table, gait_cfg) -> str:
+    """``describe_unmet`` of the constraints a gait design's table misses by more than design.gait
+    (``gait_cfg``)'s constraint_tolerance: "" when the gait is within them."""
+    return describe_unmet(unmet_constraints(table, gait_cfg.constraint_tolerance))
 
 
 def _violation(g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:

@@ -33,7 +33,7 @@ import pandas as pd
 from plants import Outcome
 
 from .design import LocalExecutor, _step_map_for
-from .gait_design import GaitProblem, describe_unmet, solve_gait, unmet_constraints
+from .gait_design import GaitProblem, solve_gait, unmet_text
 from .limit_cycle import LimitCycleError, fixed_point, jacobian
 from .schema import StudyConfig
 from .store import Artifact, ArtifactStore
@@ -109,20 +109,25 @@ def _gait_key_config(g) -> dict:
     does), ``start_perturbation`` only when it is not 0, and ``law_switch`` only for a robust gait read split, so
     those artifacts keep their keys."""
     c = asdict(g)
-    if c.get("start") == "given" or c.get("robust") == "none" or not c.get("optimize", True):
-        c.pop("start", None)
-    if c.get("start_perturbation") == 0.0:  # likewise: no artifact stored before it was perturbed
+    if not _designs_robust(g) or c["start"] == "given":
+        del c["start"]
+    if c["start_perturbation"] == 0.0:  # likewise: no artifact stored before it was perturbed
         del c["start_perturbation"]
     # the robust deviations' reading of the law's switch: the Nominal gait has none, and every robust artifact stored
     # before the option read the traces as sampled, so that (no longer the default) keeps their keys
-    if c.get("robust") == "none" or not c.get("optimize", True) or c.get("law_switch") == "sampled":
-        c.pop("law_switch", None)
+    if not _designs_robust(g) or c["law_switch"] == "sampled":
+        del c["law_switch"]
     return c
+
+
+def _designs_robust(g) -> bool:
+    """Whether design.gait ``g`` optimizes a robust gait (the options only a robust design reads apply)."""
+    return g.robust != "none" and g.optimize
 
 
 def starts_from_nominal(g) -> bool:
     """Whether the design of ``g`` (design.gait) starts from the Nominal gait's design (design.gait.start)."""
-    return g.start == "nominal" and g.robust != "none" and g.optimize
+    return _designs_robust(g) and g.start == "nominal"
 
 
 def _nominal_study(s: StudyConfig) -> StudyConfig:
@@ -340,13 +345,13 @@ def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
         run.artifacts["nominal_gait_design"] = run.artifacts.pop("gait_design")
         upstream = {"start": start}
     gd = stage("gait_design", upstream, lambda k: stage_gait_design(ctx.step_map, study, start))
-    unmet = unmet_constraints(gd.table, study.design.gait.constraint_tolerance)
+    unmet = unmet_text(gd.table, study.design.gait)
     if unmet:  # on every run, from the store too: the trials below walk this gait, not one the constraints admit
         log.warning("the gait %s (%s, artifact gait_design/%s) %s outside its constraints: %s. %s. The limit cycle "
                     "and the trials walk this gait as it is; it is not a gait the design's constraints admit "
                     "(design.gait.constraint_tolerance = %g)", "design" if study.design.gait.optimize else "as given",
                     study.design.name, gd.key, "stopped" if study.design.gait.optimize else "(not optimized) lies",
-                    describe_unmet(unmet), gd.summary["status"], study.design.gait.constraint_tolerance)
+                    unmet, gd.summary["status"], study.design.gait.constraint_tolerance)
     lc = stage("limit_cycle", {"gait_design": gd}, lambda k: stage_limit_cycle(ctx.step_map, study, gd))
     stage("terrain_evaluation", {"limit_cycle": lc}, lambda k: stage_terrain_evaluation(study, lc))
     stage("efficiency", {"limit_cycle": lc}, lambda k: stage_efficiency(ctx.step_map, study, lc))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.gait_design import describe_unmet, unmet_constraints
+from pipeline.gait_design import unmet_text
 
 # Griffin & Grizzle's published figures (../shared/spec/planar_biped.md, section 5).
 GAIT_NAMES = {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}
@@ -169,11 +169,11 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
              f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]
-    unmet = unmet_constraints(gd.table, s.design.gait.constraint_tolerance)
+    unmet = unmet_text(gd.table, s.design.gait)
     if unmet:
         what = "The gait design stopped" if s.design.gait.optimize else "The gait as given (not optimized) lies"
         parts.append(f"<p class='note'><b>{what} outside its constraints:</b> "
-                     f"{html.escape(describe_unmet(unmet))} (design.gait.constraint_tolerance = "
+                     f"{html.escape(unmet)} (design.gait.constraint_tolerance = "
                      f"{s.design.gait.constraint_tolerance:g}; {html.escape(gd.summary['status'])}). Every figure "
                      f"below is of this gait as it is, not of a gait its constraints admit: read them as "
                      f"such, and see 'Gait design' for every constraint.</p>")

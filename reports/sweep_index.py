@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.evaluation import how_it_ended, largest_magnitude_tried
-from pipeline.gait_design import describe_unmet, unmet_constraints
+from pipeline.gait_design import unmet_text
 from pipeline.registry import DISTURBANCES
 from pipeline.store import atomic_write_bytes
 
@@ -76,8 +76,7 @@ def run_results(run) -> dict[str, Any]:
             "closed_loop_max_multiplier": lc["max_floquet"], "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
             "gait": {"robust": gd["robust"], "optimized": gd.get("optimized", True), "J0_design_J_per_m": gd["J0_J_per_m"], "max_violation": gd["max_violation"],
                      # the constraints the design missed (worst first; "" when it is feasible)
-                     "unmet": describe_unmet(unmet_constraints(arts["gait_design"].table,
-                                                               run.study.design.gait.constraint_tolerance)),
+                     "unmet": unmet_text(arts["gait_design"].table, run.study.design.gait),
                      "status": gd["status"], "J0_J_per_m": lc["J0_J_per_m"], "statistics": te["statistics"],
                      "evaluation_wall_s": te["evaluation_wall_s"], "max_steps": run.study.evaluation.terrain.max_steps,
                      "efficiency": [{"step_change_m": r.step_change_m, "J0_J_per_m": r.J0_J_per_m, "stable": bool(r.stable)}

@@ -384,7 +384,7 @@ def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
 
 def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     """Past tau = 1 the law holds its end posture, so its torque changes branch there. A step down from the starting
-    gait runs past tau = 1: split_at_switch puts the interpolated state at tau = 1 in twice, with each branch's
+    gait runs past tau = 1: phase_series puts the interpolated state at tau = 1 in twice, with each branch's
     torque, each near the samples on its own side; the nominal ends there on the designed range's side. Read as
     sampled (law_switch = sampled), a strike at tau = 1 carried either branch's torque as rounding put it, and every
     robust design stopped on that jump of its cost (docs/planar_biped.md, "Where the designs stop")."""
@@ -399,7 +399,7 @@ def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     tau0 = ROBOT.step_tau(tr.x[:, :5], U_GAIT)
     k = int(np.flatnonzero(tau0 >= 1.0)[0])
     assert tr.info.ok and tau0[-1] > 1.0 and 0 < k < len(tau0) - 1  # it runs past tau = 1 for several samples
-    tau, x, torque = problem.split_at_switch(tr, U_GAIT)
+    tau, x, torque = problem.phase_series(tr, U_GAIT)
     assert len(tau) == len(tau0) + 2 and list(tau[k:k + 2]) == [1.0, 1.0]
     np.testing.assert_array_equal(np.delete(tau, [k, k + 1]), tau0)
     np.testing.assert_array_equal(x[k], x[k + 1])
@@ -407,13 +407,17 @@ def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     jump = np.max(np.abs(right - left))
     assert jump > 10.0  # N m at the joints: the branches differ
     assert np.max(np.abs(left - tr.torque[k - 1])) < 0.2 * jump and np.max(np.abs(right - tr.torque[k])) < 0.2 * jump
-    tau_n, x_n, torque_n = problem.split_at_switch(tr, U_GAIT, keep_past=False)
+    tau_n, x_n, torque_n = problem.phase_series(tr, U_GAIT, keep_past=False)
     assert tau_n[-1] == 1.0 and len(tau_n) == k + 1
     np.testing.assert_array_equal(torque_n[-1], left)
     # a step that ends inside the range is read as sampled
     up = problem.trace(ROBOT.x_guess(), U_GAIT, 0.03)
     assert ROBOT.step_tau(up.x[:, :5], U_GAIT)[-1] < 1.0
-    assert problem.split_at_switch(up, U_GAIT)[2] is up.torque
+    assert problem.phase_series(up, U_GAIT)[2] is up.torque
+    # law_switch = sampled (the cost before 2026-12-23) reads every trace as sampled
+    from dataclasses import replace
+
+    assert GaitProblem(sm, replace(g, law_switch="sampled"), robust="scaled").phase_series(tr, U_GAIT)[2] is tr.torque
 
 
 def test_the_stance_foot_slips_beyond_the_ground_friction():
