@@ -135,6 +135,20 @@ stages:
     outs:
       - results/walker3d_table2_toe_off_checked_300:
           cache: false
+  walker3d_fig6_toe_off_checked:
+    # the study's Fig. 6 with CMA-ES on that model: the five families, LQR then CMA-ES (the status table's settings at
+    # 80 generations), under ground height and the lateral impulse at both speeds (20 jobs); docs/walker3d.md, "All
+    # five families from the R = 0.01 seeds, both speeds, both disturbances": about 1 h 45 min on 2 cores as four
+    # sweeps (2026-12-22/23)
+    cmd: python -m pipeline -m +experiment=walker3d_fig6_toe_off_checked store=results/walker3d_fig6_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_fig6_toe_off_checked/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_fig6_toe_off_checked:
+          cache: false
   walker3d_figures_toe_off_checked:
     # the study's other figures on that model with the LQR gains at R = 0.01 (docs/walker3d.md, "3-D walker on the toe-off-checked
     # model", "The study's other figures on this model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the

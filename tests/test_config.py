@@ -258,6 +258,31 @@ def test_the_toe_off_checked_table_preset_is_the_long_command(controller):
     assert OmegaConf.select(sweep, "hydra.sweeper.params.controller") == "step_width,foot_placement,ankle_roll,pushoff,all_inputs"
 
 
+@pytest.mark.parametrize("gait, disturbance", [("normal", "ground_height"), ("slow", "ground_height"),
+                                               ("normal", "lateral_impulse"), ("slow", "lateral_impulse")])
+def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_and_disturbances(gait, disturbance):
+    """+experiment=walker3d_fig6_toe_off_checked is, job by job, the status table's preset at 80 generations with
+    the speed and the disturbance swept (docs/walker3d.md's four sweeps of session 27), so it reads their artifacts;
+    and it sweeps the five families at both speeds under both disturbances."""
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from pipeline.stages import stage_configs
+
+    setting = [f"robot.params.gait={gait}", f"disturbance={disturbance}"]
+    for controller in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
+        job = [*setting, f"controller={controller}"]
+        preset = stage_configs(validate(compose(["+experiment=walker3d_fig6_toe_off_checked", *job])))
+        table = ["+experiment=walker3d_table2_toe_off_checked", "design.cmaes.max_generations=80", *job]
+        assert preset == stage_configs(validate(compose(table))), controller
+        assert preset["cmaes"]["cmaes"]["max_generations"] == 80
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        sweep = hydra_compose("config", overrides=["+experiment=walker3d_fig6_toe_off_checked"], return_hydra_config=True)
+    assert OmegaConf.to_container(sweep.hydra.sweeper.params) == {
+        "controller": "step_width,foot_placement,ankle_roll,pushoff,all_inputs",
+        "robot.params.gait": "normal,slow", "disturbance": "ground_height,lateral_impulse"}
+
+
 def _dvc_stage_overrides():
     """Each dvc.yaml stage's overrides, one list per combination of its comma-separated sweep values (the store and
     Hydra's own keys left out)."""
