@@ -498,14 +498,15 @@ def test_lqr_gains_stabilize_the_linear_step_map(controlled):
         assert rho < 1.0, (fam, rho)
 
 
-def test_the_closed_loop_map_is_the_linear_one_near_the_cycle(controlled, walker):
-    """Floquet multipliers of the nonlinear closed loop (finite differences of x -> P(x, u(x))) equal the
-    linear model's eig(A - B K), all inside the unit circle (push-off, no input at its limit)."""
+@pytest.mark.parametrize("family", list(FAMILIES))
+def test_the_closed_loop_map_is_the_linear_one_near_the_cycle(controlled, walker, family):
+    """Each family's Floquet multipliers of the nonlinear closed loop (finite differences of x -> P(x, u(x)))
+    equal the linear model's eig(A - B K), all inside the unit circle (no input at its limit)."""
     from pipeline.limit_cycle import jacobian
 
     robot, sm = walker
     x, u, lin, gains = controlled
-    cols, K = gains["pushoff"]
+    cols, K = gains[family]
 
     def closed(z):
         uu = u.copy()
@@ -515,6 +516,7 @@ def test_the_closed_loop_map_is_the_linear_one_near_the_cycle(controlled, walker
     J = jacobian(closed, x, 1e-6)
     assert np.max(np.abs(J - (lin.A - lin.B[:, cols] @ K))) < 1e-3 * np.max(np.abs(J))
     assert np.max(np.abs(np.linalg.eigvals(J))) < 1.0
+    assert np.max(np.abs(np.linalg.eigvals(lin.A))) > 1.0  # the loop, not the gait, is what is stable
 
 
 def test_the_compiled_bout_is_the_generic_closed_loop(controlled, walker):
@@ -968,6 +970,39 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     assert [m for m, _ in below.trials] == [m for m, _ in r.trials if m == 0.0 or m >= 0.016]
     assert sum(b.steps for _, b in below.trials) < sum(walked.values())
     assert all(not b.survived and m > r.first_failure for m, b in above.trials if m not in walked)
+
+
+# every family under both random disturbances, and push-off under each probe: (start, cap) of the search in the
+# disturbance's unit (m or N s); a 15-step bout, as above
+_SEARCHES = [(f, d) for f in FAMILIES for d in ("ground_height", "lateral_impulse")] + [
+    ("pushoff", d) for d in ("step_down", "steps_down", "single_impulse")]
+
+
+@pytest.mark.parametrize("family, disturbance", _SEARCHES)
+def test_each_familys_tolerance_search_brackets_a_fall_under_each_disturbance(controlled, walker, family, disturbance):
+    """Under the LQR gain of each family (mid-stance), the search ends on a survived magnitude and a fall within 10 %
+    above it, the bout there ending for a named reason, and every magnitude the search walked below the tolerance
+    survived; so the tolerance is bracketed by a fall, not capped, for every family and disturbance."""
+    from types import SimpleNamespace
+
+    from pipeline.evaluation import Policy, max_tolerable_disturbance
+    from pipeline.registry import DISTURBANCES
+
+    robot, sm = walker
+    x, u, lin, gains = controlled
+    cols, K = gains[family]
+    d = DISTURBANCES[disturbance]
+    start, cap = (0.004, 1.0) if d.unit == "m" else (0.5, 200.0)
+    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=start, growth=2.0, bisection_tolerance=0.1,
+                          max_magnitude=cap)
+    r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-1e6, 1e6)] * len(cols), np.array(cols), u), d, cfg, 0)
+    assert 0.0 < r.magnitude < r.first_failure <= cap and not r.capped, (r.magnitude, r.first_failure)
+    assert r.first_failure - r.magnitude <= 0.1 * r.first_failure
+    by_m = dict(r.trials)
+    assert by_m[r.magnitude].survived and by_m[r.magnitude].steps == cfg.n_steps
+    fall = by_m[r.first_failure]
+    assert not fall.survived and fall.steps < cfg.n_steps and fall.reason
+    assert all(b.survived for m, b in r.trials if m <= r.magnitude)
 
 
 def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
