@@ -142,7 +142,7 @@ def build_walker_html(run, overrides, css, table, fmt, source, figure, provenanc
         if "energy" in arts:
             parts.append(_energy_section(arts["energy"], table, figure, source, s))
         if "linear_analysis" in arts:
-            parts.append(_linear_section(arts["linear_analysis"], table, source))
+            parts.append(_linear_section(arts["linear_analysis"], table, source, s.controller.section))
     parts.append(provenance(arts))
     parts.append("</body></html>")
     return "\n".join(parts)
@@ -704,11 +704,16 @@ def _energy_section(art, table, figure, source, s) -> str:
             + table(rows, source(art)) + _study_work_note(art, s))
 
 
-def _linear_section(art, table, source) -> str:
+def _linear_section(art, table, source, section: str) -> str:
+    """The linear_analysis stage's figures, headed with the section its linear model is at: the family's own
+    (mid-stance for a split law, whose whole-step model runs from mid-stance), where the spec puts them all at
+    mid-stance."""
     a = art.summary
+    where = ("at heel strike (this family's section, the state just before the impact; the study's analyses are at "
+             "mid-stance)" if section == "strike" else "at mid-stance")
     rows = [{"input": k.split("|")[0], "disturbance": k.split("|")[1], "alignment |cos|": v} for k, v in a["alignment"].items()]
     ranges = [{"input": k, "linear range (input units)": v} for k, v in a["linear_range"].items()]
-    return ("<h2 id='linear'>Linear-model analyses at mid-stance</h2>"
+    return (f"<h2 id='linear'>Linear-model analyses {where}</h2>"
             + f"<p class='note'>Centre-of-mass states {', '.join(a['com_states'])}; angles weighted {a['angle_weight']:g}x "
               f"against rates. Condition number of the centre-of-mass controllability matrix [B, A B, A^2 B]: "
               f"{a['controllability_condition']:.4g}.</p>"

@@ -935,7 +935,8 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     held, seed = a["evaluate"].summary["held_out"], a["evaluate"].summary["held_out_seed"]
     assert held["patterns"] == seed["patterns"] == list(range(1, 21)) and seed["gains_from"] == "lqr"
     assert min(held["h_per_pattern"]) > 0.0 and min(seed["h_per_pattern"]) > 0.0
-    assert "each at its own time" in build_html(run, [])
+    page = build_html(run, [])
+    assert "each at its own time" in page and "Linear-model analyses at mid-stance" in page  # the whole step's model
 
 
 def test_the_tolerance_search_brackets_a_fall(controlled, walker):
@@ -1076,7 +1077,10 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     # the traced step of a law decided at heel strike runs from the strike (the caption says so)
     from reports.html import build_html
 
-    assert "One step of the gait, heel strike to heel strike" in build_html(run, [])
+    page = build_html(run, [])
+    assert "One step of the gait, heel strike to heel strike" in page
+    # its linear analyses are on the strike section's model, and the heading says so
+    assert "Linear-model analyses at heel strike" in page and "Linear-model analyses at mid-stance" not in page
     assert published("pushoff_reduced", "ground_height", "cmaes", "normal") == pytest.approx(0.018 * LEG_M)
 
 
