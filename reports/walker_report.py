@@ -218,7 +218,11 @@ def sweep_tables(jobs: list[dict]) -> str:
     disturbance), LQR (CMA-ES generation 0 when CMA-ES ran) and CMA-ES beside the study's, the ratio,
     the wall time of each stage; and a bar chart of the tolerances like the study's Fig. 6."""
     from .html import _figure, _table
-    from .walker_study import FAMILIES, published
+    from .walker_study import FAMILIES, FLOQUET_GSN_LQR, published
+
+    def ratio(ours, theirs) -> str:
+        ok = ours is not None and theirs and bool(np.isfinite(ours))
+        return f"{ours / theirs:.2f}" if ok else "-"
 
     rows = []
     for res in jobs:
@@ -232,6 +236,8 @@ def sweep_tables(jobs: list[dict]) -> str:
         regression = w.get("seed_from") == "regression"  # a reduced-order law: its seed is the regression, not LQR
         if regression:
             lqr_t = None
+        floquet_gsn = (FLOQUET_GSN_LQR.get(w["family"]) if w["gains_from"] == "lqr" and w["variant"] == "normal"
+                       else None)
         rows.append({
             "family": w["family"], "decided at": w.get("section", "-"), "model": w["variant"],
             "disturbance": f"{w['disturbance']} ({unit})",
@@ -248,6 +254,11 @@ def sweep_tables(jobs: list[dict]) -> str:
             "fall just beyond ours": "; ".join((w.get("fall_beyond") or []) + (
                 [f"no fall up to evaluation.max_magnitude on {w['capped']} pattern(s)"] if w.get("capped") else [])) or "-",
             "max |Floquet| ours": w.get("max_floquet", float("nan")), "GSN ours": w.get("gsn", float("nan")),
+            # the study's are of its LQR gains at the normal speed (the same gain under either disturbance)
+            "max |Floquet| study (LQR)": "-" if floquet_gsn is None else floquet_gsn[0],
+            "max |Floquet| ours / study": "-" if floquet_gsn is None else ratio(w.get("max_floquet"), floquet_gsn[0]),
+            "GSN study (LQR)": "-" if floquet_gsn is None else floquet_gsn[1],
+            "GSN ours / study": "-" if floquet_gsn is None else ratio(w.get("gsn"), floquet_gsn[1]),
             "undisturbed": _kept_gait(w.get("undisturbed")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
                 f"{w['wall_s'][k]:.1f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
@@ -260,6 +271,10 @@ def sweep_tables(jobs: list[dict]) -> str:
     if all(r["regression ours"] == "-" for r in rows):  # no reduced-order law among the jobs
         for r in rows:
             del r["regression ours"], r["regression held-out"]
+    if all(r["max |Floquet| study (LQR)"] == "-" for r in rows):  # no LQR job the study gives these for
+        for r in rows:
+            for k in ("max |Floquet| study (LQR)", "max |Floquet| ours / study", "GSN study (LQR)", "GSN ours / study"):
+                del r[k]
     order = {f: i for i, f in enumerate(FAMILIES)}
     rows.sort(key=lambda r: (r["model"], r["disturbance"], order.get(r["family"], 99)))
 

@@ -647,3 +647,14 @@ def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_n
     assert r["ours"] == "-0.40 (p = 0.517)" and r["holds?"] == "yes (p = 0.52)" and r["study"] == "-0.05"
     r = row("slow", "gait sensitivity norm")
     assert r["holds?"] == "untested: 4 families (p < 0.05 needs 5)" and r["study"] == "-"
+    # the tolerance table sets the study's LQR multiplier and norm beside ours, with the ratio, at the normal speed
+    # only (the study's are of that gait); a sweep of CMA-ES jobs alone has no such columns
+    rows = _cell_rows(sweep_tables(jobs).split("findings, checked")[0])
+    table = [dict(zip(rows[0], r)) for r in rows[1:] if len(r) == len(rows[0])]
+    pushoff = {t["model"]: t for t in table if t["family"] == "pushoff"}
+    assert (pushoff["normal"]["max |Floquet| study (LQR)"], pushoff["normal"]["max |Floquet| ours / study"]) == (
+        "0.533", f"{0.89 / 0.533:.2f}")
+    assert (pushoff["normal"]["GSN study (LQR)"], pushoff["normal"]["GSN ours / study"]) == ("0.235", f"{1.3 / 0.235:.2f}")
+    assert pushoff["slow"]["GSN study (LQR)"] == pushoff["slow"]["GSN ours / study"] == "-"
+    cmaes = [{**j, "walker_control": {**j["walker_control"], "gains_from": "cmaes"}} for j in jobs]
+    assert "GSN study (LQR)" not in sweep_tables(cmaes)
