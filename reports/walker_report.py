@@ -681,6 +681,58 @@ def _study_work_note(art, s) -> str:
             f"the bout {walked}).</p>")
 
 
+def study_energy_rows(art, s) -> list[dict]:
+    """Our energy stage beside the study's energy findings (``walker_study.ENERGY``), for ground height at the
+    normal speed: the largest change of the total work per step at the levels up to 1 % of the leg (any family,
+    the study: negligible), and for push-off the speed, the steps without heel rise and the total, ankle and hip
+    work at the largest level from 2 to 4 % of the leg against the undisturbed level (the study: 1.25 -> 1.54 m/s,
+    0 -> over 90 %, +20 %, +60 %). Levels whose bouts all fell are left out; [] where the study gives nothing to
+    compare or no level qualifies."""
+    from dataclasses import asdict
+
+    from .walker_study import ENERGY, variant
+
+    if s.disturbance.name != "ground_height" or variant(asdict(s.robot_params)) != "normal":
+        return []
+    t = art.table
+    g = t.groupby("level").mean(numeric_only=True)
+    g = g[np.isfinite(g["work_total_J"])]
+    if g.empty or g["magnitude"].iloc[0] != 0.0:
+        return []
+    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1, min_count=1)
+    hip = g["work_hip_J"] if "work_hip_J" in g else None
+    pct = 100.0 * g["magnitude"] / LEG_M
+    base = g.iloc[0]
+    rows = []
+    small = g[(pct > 0) & (pct <= ENERGY["negligible_below_percent"] + 1e-9)]
+    if not small.empty:
+        change = (small["work_total_J"] - base["work_total_J"]) / base["work_total_J"]
+        i = int(np.argmax(np.abs(change.to_numpy())))
+        rows.append({"finding": f"total work per step up to {ENERGY['negligible_below_percent']:g} % of the leg",
+                     "ours": f"{change.iloc[i]:+.1%} at {pct[small.index[i]]:.2f} % (the largest change there)",
+                     "study": "negligible (every family)"})
+    lo, hi = ENERGY["pushoff_band_percent"]
+    band = g[(pct >= lo - 1e-9) & (pct <= hi + 1e-9)]
+    if s.controller.name == "pushoff" and not band.empty:
+        at, k = band.iloc[-1], band.index[-1]
+        where = f"at {pct[k]:.2f} % of the leg"
+        v0, v1 = ENERGY["speed_mps"]
+        rows.append({"finding": "speed", "ours": f"{base['speed_mps']:.3f} -> {at['speed_mps']:.3f} m/s {where}",
+                     "study": f"{v0:g} -> about {v1:g} m/s between {lo:g} and {hi:g} %"})
+        if np.isfinite(base["no_heel_rise"]) and np.isfinite(at["no_heel_rise"]):
+            rows.append({"finding": "steps without heel rise",
+                         "ours": f"{base['no_heel_rise']:.0%} -> {at['no_heel_rise']:.0%} {where}",
+                         "study": f"{ENERGY['no_heel_rise'][0]:.0%} -> over {ENERGY['no_heel_rise'][1]:.0%}"})
+        parts = [("total work per step", g["work_total_J"], f"about {ENERGY['total_work_change']:+.0%}"),
+                 ("ankle work per step", ankle, f"about {ENERGY['ankle_work_change']:+.0%}")]
+        if hip is not None:
+            parts.append(("hip work per step", hip, "about none (the total's rise is all ankle work)"))
+        for name, col, theirs in parts:
+            rows.append({"finding": name, "ours": f"{col[k] / col.iloc[0] - 1.0:+.1%} {where} "
+                                                  f"({col.iloc[0]:.1f} -> {col[k]:.1f} J)", "study": theirs})
+    return rows
+
+
 def _energy_section(art, table, figure, source, s) -> str:
     """Positive work per step (hip, ankle, total), speed and steps without heel rise against the
     disturbance magnitude, from none to the tolerance (like the study's Fig. 7)."""
@@ -716,7 +768,17 @@ def _energy_section(art, table, figure, source, s) -> str:
             + figure(fig, f"Work per step, speed and steps without heel rise from no disturbance to the tolerance (like "
                           f"the study's Fig. 7) and at the magnitudes evaluation.energy_magnitudes names; work per step "
                           f"is over the steps a bout walked (beyond the tolerance a bout may fall). Source: {source(art)}")
-            + table(rows, source(art)) + _study_work_note(art, s))
+            + table(rows, source(art)) + _study_work_note(art, s) + _study_energy_table(art, s, table, source))
+
+
+def _study_energy_table(art, s, table, source) -> str:
+    rows = study_energy_rows(art, s)
+    if not rows:
+        return ""
+    return ("<h3>The study's energy findings (its Fig. 7), ours beside them</h3>" + table(rows, source(art))
+            + f"<p class='note'>Ours: this run's {s.design.name} gain, the mean over the evaluation's patterns at each "
+              "level, each level against the undisturbed one; work per step over the steps a bout walked. The study's: "
+              "../shared/spec/walker3d.md section 7 (which design it measured them with it does not say).</p>")
 
 
 def _linear_section(art, table, source, section: str) -> str:

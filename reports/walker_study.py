@@ -32,6 +32,12 @@ FLOQUET_GSN_LQR = {"step_width": (0.513, 0.093), "foot_placement": (0.381, 0.073
 # we read the two in that sentence's order, wide steps first)
 REDUCED_RMS_ERROR = 0.195  # the reduced-order law's regression on the full-state push-off law, RMS error / command
 PUSHOFF_WORK_AT = {"percent": 2.9, "normal": 182.8, "wide": 188.8}
+# the energy findings under random ground height at the normal speed (spec section 7, the study's Fig. 7): no
+# noticeable change below 1 % of the leg for any family; with push-off control between about 2 and 4 % the speed rose
+# from 1.25 to about 1.54 m/s, the steps without heel rise from 0 to over 90 %, the total work by about 20 %, all of it
+# ankle work (+60 %)
+ENERGY = {"negligible_below_percent": 1.0, "pushoff_band_percent": (2.0, 4.0), "speed_mps": (1.25, 1.54),
+          "no_heel_rise": (0.0, 0.90), "total_work_change": 0.20, "ankle_work_change": 0.60}
 FAMILIES = ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs")
 
 

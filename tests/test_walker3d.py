@@ -1174,6 +1174,41 @@ def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
                                                    "disturbance=lateral_impulse"]))) == ""
 
 
+def test_the_energy_section_sets_our_changes_beside_the_studys_energy_findings():
+    """The study's Fig. 7 findings (negligible change below 1 % of the leg; with push-off between 2 and 4 %: speed
+    1.25 -> 1.54 m/s, steps without heel rise 0 -> over 90 %, work +20 %, all ankle, +60 %): the energy section reads
+    the same changes off our levels, at the largest level in that band, against the undisturbed one, leaving out a
+    level whose bouts all fell; nothing for a family or setting the study gives none for."""
+    from types import SimpleNamespace
+
+    import pandas as pd
+    from conftest import compose
+
+    from pipeline.schema import validate
+    from reports.walker_report import study_energy_rows
+
+    leg = 1.09
+    pct = [0.0, 0.5, 1.0, 2.5, 3.5, 4.5]  # % of the leg; the 3.5 % level's bouts all fell (no work: NaN)
+    art = SimpleNamespace(table=pd.DataFrame({
+        "level": range(6), "magnitude": [p / 100 * leg for p in pct], "work_hip_J": [30.0, 30.3, 28.8, 31.5, np.nan, 33.0],
+        "work_stance_ankle_J": [50.0, 50.0, 50.0, 75.0, np.nan, 90.0], "work_swing_ankle_J": [0.0] * 4 + [np.nan, 0.0],
+        "speed_mps": [1.25, 1.25, 1.26, 1.40, np.nan, 1.6], "no_heel_rise": [0.0, 0.0, 0.0, 0.62, np.nan, 1.0]}))
+    art.table["work_total_J"] = art.table[["work_hip_J", "work_stance_ankle_J", "work_swing_ankle_J"]].sum(axis=1, min_count=1)
+    rows = {r["finding"]: r for r in study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff",
+                                                                             "design=lqr"])))}
+    assert rows["total work per step up to 1 % of the leg"]["ours"] == "-1.5% at 1.00 % (the largest change there)"
+    assert rows["speed"]["ours"] == "1.250 -> 1.400 m/s at 2.50 % of the leg"
+    assert rows["steps without heel rise"]["ours"] == "0% -> 62% at 2.50 % of the leg"
+    assert rows["total work per step"]["ours"] == "+33.1% at 2.50 % of the leg (80.0 -> 106.5 J)"
+    assert rows["ankle work per step"]["ours"].startswith("+50.0%") and rows["hip work per step"]["ours"].startswith("+5.0%")
+    assert rows["ankle work per step"]["study"] == "about +60%" and rows["speed"]["study"].startswith("1.25 -> about 1.54")
+    # another family: the small-disturbance finding only; the lateral impulse, the slow gait: nothing
+    other = study_energy_rows(art, validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr"])))
+    assert [r["finding"] for r in other] == ["total work per step up to 1 % of the leg"]
+    for extra in (["disturbance=lateral_impulse"], ["robot.params.gait=slow"]):
+        assert study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr", *extra]))) == []
+
+
 def test_probes_are_deterministic_and_scaled():
     from pipeline.registry import DISTURBANCES
 
