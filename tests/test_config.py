@@ -283,6 +283,26 @@ def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_
         "robot.params.gait": "normal,slow", "disturbance": "ground_height,lateral_impulse"}
 
 
+@pytest.mark.parametrize("sensors", [None, "[step_period,ankle_roll_rate]",
+                                     "[step_period,toe_pitch,ankle_pitch,ankle_roll,toe_pitch_rate,ankle_pitch_rate,ankle_roll_rate]"])
+def test_the_reduced_order_preset_is_the_long_command(sensors):
+    """+experiment=walker3d_reduced_toe_off_checked is, stage key for stage key, the long command the reduced-order
+    figures were measured with (dvc.yaml's walker3d_figures_toe_off_checked before the preset), with each sensor set
+    that stage runs, so it reads their artifacts."""
+    from pipeline.stages import stage_configs
+
+    extra = [] if sensors is None else [f"controller.sensors={sensors}"]
+    long = ["+experiment=walker3d_toe_off_checked", "controller=pushoff_reduced", "design=regression_cmaes",
+            "design.lqr.R=0.01", "design.cmaes.population=30", "design.cmaes.max_generations=30",
+            "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true", *extra]
+    study = validate(compose(["+experiment=walker3d_reduced_toe_off_checked", *extra]))
+    assert stage_configs(study) == stage_configs(validate(compose(long)))
+    assert (study.controller.name, study.design.name, study.design.cmaes.population) == (
+        "pushoff_reduced", "regression_cmaes", 30)
+    if sensors is None:  # the study's one-gain law
+        assert list(study.controller.sensors) == ["ankle_roll_rate"]
+
+
 def _dvc_stage_overrides():
     """Each dvc.yaml stage's overrides, one list per combination of its comma-separated sweep values (the store and
     Hydra's own keys left out)."""
