@@ -315,7 +315,8 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
         from .gait_report import sweep_tables
 
         # each job's overrides go with its results: the walker's findings compare jobs that differ in these alone
-        done = [{**(s.get("results") or {}), "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []]}
+        done = [{**(s.get("results") or {}), "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []],
+                 "job_num": (s.get("job") or {}).get("num")}
                 for _, s in jobs if s.get("status") == "completed"]
         parts.append(sweep_tables(done))
         from .walker_report import sweep_tables as walker_tables

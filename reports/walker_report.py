@@ -262,7 +262,8 @@ def sweep_tables(jobs: list[dict]) -> str:
             "undisturbed": _kept_gait(w.get("undisturbed")),
             "wall time (s): linearize, lqr, cmaes, evaluate": ", ".join(
                 f"{w['wall_s'][k]:.1f}" if w["wall_s"].get(k) is not None else "-" for k in ("linearize", "lqr", "cmaes", "evaluate")),
-            "artifacts": res.get("artifacts", {}).get("evaluate", "-")})
+            "artifacts": res.get("artifacts", {}).get("evaluate", "-"),
+            "job": "-" if res.get("job_num") is None else res["job_num"]})
     if not rows:
         return ""
     if len({r["CMA-ES seed"] for r in rows}) < 2:  # the column tells replicate jobs apart; else it is noise
@@ -313,7 +314,10 @@ def sweep_tables(jobs: list[dict]) -> str:
               "0.1 ms of the gait's) or leaves it for another (period-2: a limp); a gain that is not linearly stable "
               "leaves it from integration error alone, and its tolerance is then the other gait's. Held-out: the same "
               "gains on random patterns no design saw (evaluation.holdout_patterns; mean ± sd over n patterns): CMA-ES "
-              "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's.</p>"
+              "tunes its gain on the evaluation's own pattern, so its figure there is partly that pattern's. Artifacts: "
+              "the evaluate stage's key; job: the row of the jobs table above with the job's overrides, every artifact "
+              "key behind the row and its report (each number with its config and provenance). Max |Floquet| and GSN "
+              "study: the study's LQR figures at the normal speed, beside LQR jobs of that gait.</p>"
             + finding_checks(jobs))
 
 

@@ -360,6 +360,11 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     # foot placement's gain walks a period-2 gait undisturbed; step width's artifact predates the check
     assert fp["undisturbed"] == "leaves the gait (period-2)" and sw["undisturbed"] == "-"
     assert "regression ours" not in head  # no reduced-order law among these jobs
+    assert fp["job"] == "-"  # a job by hand has no number; an index names each row's job (build_index: job_num)
+    numbered = job("pushoff", True)
+    numbered["job_num"] = 7
+    rows = _cell_rows(sweep_tables([numbered]))
+    assert dict(zip(rows[0], rows[1]))["job"] == "7"
     # a reduced-order law (design=regression_cmaes): CMA-ES's seed is the regression's gain, not LQR's, in the
     # table and in the findings
     reduced = job("pushoff_reduced", True)
