@@ -7,12 +7,12 @@
 # It is the status table's preset (walker3d_table2_toe_off_checked: R = 0.01 seeds, population 30, a new draw each
 # generation, stable gains only) at 80 generations, not the study's 150-300: stage key for stage key
 # (tests/test_config.py) session 27's four sweeps of docs/walker3d.md ("All five families from the R = 0.01 seeds,
-# both speeds, both disturbances"), whose figures it reproduces and whose artifacts it reads,
+# both speeds, both disturbances", which has their figures), so from the same store it reads their artifacts:
 #   python -m pipeline -m +experiment=walker3d_table2_toe_off_checked design.cmaes.max_generations=80 \
 #       robot.params.gait=normal|slow disturbance=ground_height|lateral_impulse
-# Those took 18 min 53 s and 18 min 5 s under ground height (normal, slow) and 32 min 48 s and 33 min 39 s under the
-# lateral impulse on 2 cores (sessions 27 and 28, 2026-12-22/23, each computing all five families): about 1 h 45 min in all.
-# The sweep's index.html has a panel of its bar chart per speed and disturbance.
+# Those took 18 min 53 s and 18 min 5 s under ground height (normal, slow) and 32 min 48 s and 33 min 39 s under
+# the lateral impulse on 2 cores (sessions 27 and 28, 2026-12-22/23, each computing all five families): about
+# 1 h 45 min in all. The sweep's index.html has a panel of its bar chart per speed and disturbance.
 defaults:
   - walker3d_table2_toe_off_checked
   - _self_
