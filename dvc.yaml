@@ -149,6 +149,19 @@ stages:
     outs:
       - results/walker3d_fig6_toe_off_checked:
           cache: false
+  walker3d_spring_hip_table:
+    # the study's spring-like-hip table: the five families by LQR then CMA-ES under ground height at the normal speed, on
+    # our default model with the spring-like hip (the toe-off-checked model has no gait at its gains), the status
+    # table's design settings for 80 generations
+    cmd: python -m pipeline -m +experiment=walker3d_spring_hip_table store=results/walker3d_spring_hip_table/artifacts hydra.sweep.dir=results/walker3d_spring_hip_table/runs
+    deps:
+      - conf
+      - pipeline
+      - plants
+      - reports
+    outs:
+      - results/walker3d_spring_hip_table:
+          cache: false
   walker3d_figures_toe_off_checked:
     # the study's other figures on that model with the LQR gains at R = 0.01 (docs/walker3d.md, "3-D walker on the toe-off-checked
     # model", "The study's other figures on this model"): the five families at 0.15 and 0.20 m steps with the work per step at 2.9 % of the
