@@ -138,8 +138,8 @@ stages:
   walker3d_fig6_toe_off_checked:
     # the study's Fig. 6 with CMA-ES on that model: the five families, LQR then CMA-ES (the status table's settings at
     # 80 generations), under ground height and the lateral impulse at both speeds (20 jobs); docs/walker3d.md, "All
-    # five families from the R = 0.01 seeds, both speeds, both disturbances": about 1 h 45 min on 2 cores as four
-    # sweeps (2026-12-22/23)
+    # five families from the R = 0.01 seeds, both speeds, both disturbances": 1 h 43 min on 2 cores as four
+    # sweeps (2026-12-22/23, two machines); not run as this one stage
     cmd: python -m pipeline -m +experiment=walker3d_fig6_toe_off_checked store=results/walker3d_fig6_toe_off_checked/artifacts hydra.sweep.dir=results/walker3d_fig6_toe_off_checked/runs
     deps:
       - conf

@@ -335,7 +335,7 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     assert check_row(sweep_tables(jobs), "-", feasible)[2] == "yes"
 
 
-def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
+def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones(tmp_path):
     """The 3-D walker's sweep table: LQR and CMA-ES on the evaluation's pattern, then both on the held-out patterns
     (mean ± sd, n), in % of the leg for ground height; '-' where none were run."""
     from reports.walker_report import sweep_tables
@@ -365,6 +365,13 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones():
     numbered["job_num"] = 7
     rows = _cell_rows(sweep_tables([numbered]))
     assert dict(zip(rows[0], rows[1]))["job"] == "7"
+    # the index hands each completed job's number (its summary's job.num) to the walker table
+    from reports.sweep_index import build_index
+
+    summary = {"status": "completed", "job": {"num": 3, "overrides": ["controller=pushoff"]}, "results": job("pushoff", True)}
+    page = build_index(tmp_path, [(tmp_path / "3", summary)])
+    rows = _cell_rows(page.split("maximum tolerable disturbance per controller family")[1])
+    assert dict(zip(rows[0], rows[1]))["job"] == "3"
     # a reduced-order law (design=regression_cmaes): CMA-ES's seed is the regression's gain, not LQR's, in the
     # table and in the findings
     reduced = job("pushoff_reduced", True)

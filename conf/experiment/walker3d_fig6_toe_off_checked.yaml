@@ -11,8 +11,8 @@
 #   python -m pipeline -m +experiment=walker3d_table2_toe_off_checked design.cmaes.max_generations=80 \
 #       robot.params.gait=normal|slow disturbance=ground_height|lateral_impulse
 # Those took 18 min 53 s and 18 min 5 s under ground height (normal, slow) and 32 min 48 s and 33 min 39 s under
-# the lateral impulse on 2 cores (sessions 27 and 28, 2026-12-22/23, each computing all five families): about
-# 1 h 45 min in all. The sweep's index.html has a panel of its bar chart per speed and disturbance.
+# the lateral impulse on 2 cores (sessions 27 and 28, 2026-12-22/23, each computing all five families): 1 h 43 min
+# in all; the preset itself has not been run as one sweep. The sweep's index.html has a panel of its bar chart per speed and disturbance.
 defaults:
   - walker3d_table2_toe_off_checked
   - _self_
