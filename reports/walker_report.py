@@ -685,6 +685,13 @@ def _study_work_note(art, s) -> str:
             f"the bout {walked}).</p>")
 
 
+def _energy_by_level(table):
+    """The energy stage's bouts averaged per level, with the ankles' work summed (``work_ankles_J``)."""
+    g = table.groupby("level").mean(numeric_only=True)
+    g["work_ankles_J"] = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1, min_count=1)
+    return g
+
+
 def study_energy_rows(art, s) -> list[dict]:
     """Our energy stage beside the study's energy findings (``walker_study.ENERGY``), for ground height at the
     normal speed: the largest change of the total work per step at the levels up to 1 % of the leg (any family,
@@ -698,13 +705,10 @@ def study_energy_rows(art, s) -> list[dict]:
 
     if s.disturbance.name != "ground_height" or variant(asdict(s.robot_params)) != "normal":
         return []
-    t = art.table
-    g = t.groupby("level").mean(numeric_only=True)
+    g = _energy_by_level(art.table)
     g = g[np.isfinite(g["work_total_J"])]
     if g.empty or g["magnitude"].iloc[0] != 0.0:
         return []
-    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1, min_count=1)
-    hip = g["work_hip_J"] if "work_hip_J" in g else None
     pct = 100.0 * g["magnitude"] / LEG_M
     base = g.iloc[0]
     rows = []
@@ -728,9 +732,8 @@ def study_energy_rows(art, s) -> list[dict]:
                          "ours": f"{base['no_heel_rise']:.0%} -> {at['no_heel_rise']:.0%} {where}",
                          "study": f"{ENERGY['no_heel_rise'][0]:.0%} -> over {ENERGY['no_heel_rise'][1]:.0%}"})
         parts = [("total work per step", g["work_total_J"], f"about {ENERGY['total_work_change']:+.0%}"),
-                 ("ankle work per step", ankle, f"about {ENERGY['ankle_work_change']:+.0%}")]
-        if hip is not None:
-            parts.append(("hip work per step", hip, "about none (the total's rise is all ankle work)"))
+                 ("ankle work per step", g["work_ankles_J"], f"about {ENERGY['ankle_work_change']:+.0%}"),
+                 ("hip work per step", g["work_hip_J"], "about none (the total's rise is all ankle work)")]
         for name, col, theirs in parts:
             rows.append({"finding": name, "ours": f"{col[k] / col.iloc[0] - 1.0:+.1%} {where} "
                                                   f"({col.iloc[0]:.1f} -> {col[k]:.1f} J)", "study": theirs})
@@ -745,10 +748,8 @@ def _energy_section(art, table, figure, source, s) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = art.table
-    g = t.groupby("level").mean(numeric_only=True)
-    hip = g["work_hip_J"]
-    ankle = g[[c for c in g.columns if c.startswith("work_") and "ankle" in c]].sum(axis=1, min_count=1)
+    g = _energy_by_level(art.table)
+    hip, ankle = g["work_hip_J"], g["work_ankles_J"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.2))
     a1.plot(g["magnitude"], g["work_total_J"], "o-", label="total")
     a1.plot(g["magnitude"], hip, "s--", label="hip")

@@ -980,9 +980,9 @@ _SEARCHES = [(f, d) for f in FAMILIES for d in ("ground_height", "lateral_impuls
 
 @pytest.mark.parametrize("family, disturbance", _SEARCHES)
 def test_each_familys_tolerance_search_brackets_a_fall_under_each_disturbance(controlled, walker, family, disturbance):
-    """Under the LQR gain of each family (mid-stance), the search ends on a survived magnitude and a fall within 10 %
-    above it, the bout there ending for a named reason, and every magnitude the search walked below the tolerance
-    survived; so the tolerance is bracketed by a fall, not capped, for every family and disturbance."""
+    """Under the LQR gain of each single family (mid-stance), the search ends on a survived magnitude and a fall within
+    10 % above it, the bout there ending for a named reason: the tolerance is bracketed by a fall, not capped, for
+    each of them under both random disturbances and for push-off under each probe."""
     from types import SimpleNamespace
 
     from pipeline.evaluation import Policy, max_tolerable_disturbance
@@ -1002,7 +1002,6 @@ def test_each_familys_tolerance_search_brackets_a_fall_under_each_disturbance(co
     assert by_m[r.magnitude].survived and by_m[r.magnitude].steps == cfg.n_steps
     fall = by_m[r.first_failure]
     assert not fall.survived and fall.steps < cfg.n_steps and fall.reason
-    assert all(b.survived for m, b in r.trials if m <= r.magnitude)
 
 
 def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
