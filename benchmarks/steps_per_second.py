@@ -86,7 +86,7 @@ def drake_cpp(x_star, integrator, accuracy, starts, refs, seconds, max_step=0.05
     from pydrake.examples import CompassGait
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
-    from plants.reference import DrakeCompassGaitMap, from_drake, to_drake
+    from plants.compass_gait.reference import DrakeCompassGaitMap, from_drake, to_drake
 
     m = DrakeCompassGaitMap(accuracy=accuracy, integrator=integrator, max_step=max_step)
     err = achieved_error(lambda x: from_drake(m.step(to_drake(x))[0]), starts, refs)
@@ -119,7 +119,7 @@ def best_at(rows, target):
 
 
 def walker3d(seconds: float) -> None:
-    from pipeline.walker_stages import find_gait
+    from studies.walker3d.gait import find_gait
 
     robot = make_robot("walker3d")
     t0 = time.perf_counter()

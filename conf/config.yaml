@@ -31,6 +31,7 @@ hydra:
     sweep_index:   # every job writes summary.json; a multirun writes <sweep dir>/index.html
       _target_: pipeline.callbacks.SweepIndex
   job:
+    name: legsim         # the run's log file: legsim.log
     chdir: false
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}

@@ -20,12 +20,9 @@ YAML edited while a sweep runs would reach the later jobs, unchecked.
 """
 from __future__ import annotations
 
-import json
 import logging
-import math
 import shutil
 import time
-import traceback
 from pathlib import Path
 from typing import Any
 
@@ -34,40 +31,10 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from pipeline.runs import CHECKED_DIR, error_record, write_summary
 from pipeline.store import ArtifactStore, atomic_write_bytes
 
 log = logging.getLogger("pipeline.callbacks")
-
-
-def _json_ready(obj: Any) -> Any:
-    """Plain JSON: non-finite floats become null, NumPy scalars and arrays plain numbers and lists."""
-    if isinstance(obj, dict):
-        return {str(k): _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _json_ready(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    return str(obj)
-
-
-def write_summary(run_dir: str | Path, summary: dict[str, Any]) -> Path:
-    """Write ``run_dir/summary.json`` atomically (a reader never sees half of it)."""
-    from reports.sweep_index import SUMMARY_NAME, SUMMARY_SCHEMA
-
-    path = Path(run_dir) / SUMMARY_NAME
-    data = {"schema": SUMMARY_SCHEMA, **summary}
-    atomic_write_bytes(path, (json.dumps(_json_ready(data), indent=1, allow_nan=False) + "\n").encode("utf-8"))
-    return path
-
-
-def error_record(err: BaseException) -> dict[str, str]:
-    """An exception as the summary stores it: type, message and the traceback's last lines."""
-    tb = "".join(traceback.format_exception(type(err), err, err.__traceback__))
-    return {"type": type(err).__name__, "message": str(err), "traceback": tb[-6000:]}
 
 
 class _ReadOnlyStore(ArtifactStore):
@@ -82,7 +49,7 @@ class _ReadOnlyStore(ArtifactStore):
 def finished_run(task_cfg: DictConfig):
     """The ``StudyRun`` a finished job produced, read from the store (raises if an artifact is missing)."""
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
 
     study = validate(task_cfg)
     quiet = logging.getLogger("pipeline")
@@ -255,7 +222,6 @@ class ValidateSweep(Callback):
         log.info("checked the configs of the sweep's %d jobs in %.1f s", len(jobs), time.perf_counter() - t0)
 
 
-CHECKED_DIR = Path(".legsim") / "jobs"   # under the sweep folder: each job's config as ValidateSweep checked it
 _ABSENT = object()
 
 

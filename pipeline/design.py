@@ -1,29 +1,25 @@
 """Design methods: discrete LQR on the step-to-step linearization, and CMA-ES over the gains.
 
-CMA-ES is driven by ask/tell: each generation's candidates go to an executor (parallel
-worker processes, each holding one step map), the strategy and its history are
-checkpointed after every generation, and a killed run resumes from the checkpoint.
+CMA-ES is driven by ask/tell: each generation's candidates go to an executor
+(``pipeline.executors``: parallel worker processes, each holding one step map), the strategy and
+its history are checkpointed after every generation, and a killed run resumes from the checkpoint.
 """
 from __future__ import annotations
 
 import logging
 import os
 import pickle
-import sys
-import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from plants import make_robot
-from plants.engines import make_step_map
-
 from .evaluation import Policy, generation_patterns, tolerance
+from .executors import make_executor, worker_step_map
 from .registry import DISTURBANCES
-from .store import atomic_write_bytes
+from .store import CorruptArtifact, atomic_write_bytes, seal, unseal
 
 log = logging.getLogger(__name__)
 
@@ -53,24 +49,13 @@ class EvaluationSpec:
     u_base: tuple[float, ...] | None = None  # the robot's whole input vector on the limit cycle
 
 
-_WORKER_CACHE: dict = {}
-
-
-def _step_map_for(spec: EvaluationSpec):
-    key = (spec.robot, repr(sorted(spec.robot_params.items())), spec.engine, repr(sorted(spec.engine_settings.items())))
-    if key not in _WORKER_CACHE:
-        _WORKER_CACHE.clear()
-        _WORKER_CACHE[key] = make_step_map(make_robot(spec.robot, spec.robot_params), spec.engine, **spec.engine_settings)
-    return _WORKER_CACHE[key]
-
-
 def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] | None = None) -> dict:
     """Maximum tolerable disturbance (mean over the patterns) of the closed loop with gain K: on the
     evaluation's own patterns, or on ``patterns`` (indices) when given."""
     from types import SimpleNamespace
 
     t0 = time.perf_counter()
-    step_map = _step_map_for(spec)
+    step_map = worker_step_map(spec)
     nu = len(spec.u_star)
     policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
                     spec.limits, np.array(spec.input_index), None if spec.u_base is None else np.array(spec.u_base))
@@ -137,7 +122,7 @@ def stable_ranking():
 
     if module.np is not np:
         raise RuntimeError("pycma's evolution_strategy module no longer holds numpy as `np`: "
-                           "design.cmaes.tie_order=stable (pipeline.design.stable_ranking) needs updating for this pycma")
+                           "pipeline.design.stable_ranking needs updating for this pycma")
     module.np = _StableArgsort(np)
     try:
         yield
@@ -160,169 +145,19 @@ def coordinate_axes(es) -> None:
     es._updateBDfromSM(sm)
 
 
-_WATCHING_PARENT: list[int] = []  # the parent pid this process watches (one watcher, however often it is asked)
-
-
-def exit_with_parent(poll_s: float = 1.0) -> bool:
-    """In a process started by a process pool (``multiprocessing.parent_process()`` is set: loky's CMA-ES workers,
-    a Hydra joblib launcher's jobs), end this process when its parent dies: a parent killed outright (SIGKILL, the
-    out-of-memory killer, a scheduler's last resort) runs no clean-up, and its pool's workers would otherwise wait
-    for work forever (348 MB each for the walker). A daemon thread polls the parent's pid every ``poll_s`` (the
-    compiled bouts release the GIL). Returns whether it is watching (not in a top-level process, whose parent, a
-    shell, may end on purpose, as under ``nohup``). A launcher worker that runs several jobs starts one watcher.
-
-    The parent's pid is the one the pool gave this process when it started it, not ``os.getppid()`` now: a parent
-    killed while its worker is still starting up (importing, before the pool's initializer runs this) has already
-    left the worker to another parent (init, or a subreaper), and watching that one would keep the worker forever
-    (seen on a loaded machine, 2026-12-21)."""
-    import multiprocessing
-
-    started_by = multiprocessing.parent_process()
-    if started_by is None:
-        return False
-    if _WATCHING_PARENT:
-        return True
-    parent = started_by.pid
-    _WATCHING_PARENT.append(parent)
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(poll_s)
-        print(f"legsim: process {os.getpid()}'s parent {parent} has gone; exiting", file=sys.stderr, flush=True)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
-    return True
-
-
-class LocalExecutor:
-    """Maps ``evaluate_gain`` over a generation: in process (workers = 1) or in worker processes.
-
-    A worker that dies mid-generation costs a re-run of the generation's evaluations on a
-    fresh pool (up to ``retries`` times), not the optimization.
-    """
-
-    def __init__(self, spec: EvaluationSpec, workers: int, retries: int = 2, fn: Callable = None):
-        self.spec, self.workers, self.retries = spec, workers, retries
-        self.fn = fn or evaluate_gain  # a module-level function (spec, gain) -> dict
-        self._pool = None
-
-    def _start(self):
-        # loky (joblib's process pool): fresh interpreters, so nothing Drake-owned crosses a
-        # fork, and it nests inside Hydra's joblib launcher, where multiprocessing's spawn
-        # context cannot start children. Each worker builds one step map and keeps it.
-        from joblib.externals.loky import ProcessPoolExecutor
-
-        self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=exit_with_parent)
-
-    def map(self, candidates: list[np.ndarray]) -> list[dict]:
-        if self.workers == 1:
-            return [self.fn(self.spec, c) for c in candidates]
-        from concurrent.futures.process import BrokenProcessPool
-
-        from joblib.externals.loky.process_executor import TerminatedWorkerError
-
-        for attempt in range(self.retries + 1):
-            if self._pool is None:
-                self._start()
-            try:
-                # submit and wait, not Executor.map: map cancels the pending futures when the wait is interrupted
-                # (Ctrl-C, SIGTERM's SystemExit), and loky's (3.6.0, in joblib 1.6.0) shutdown(kill_workers=True)
-                # then dies setting an exception on a cancelled future (InvalidStateError) before it kills the
-                # workers, so the exiting run hung joining them (seen 2026-12-18)
-                futures = [self._pool.submit(self.fn, self.spec, c) for c in candidates]
-                return [f.result() for f in futures]
-            except (TerminatedWorkerError, BrokenProcessPool) as err:
-                log.warning("a CMA-ES worker died (%s); re-running the generation's evaluations", type(err).__name__)
-                self._pool.shutdown(wait=False, kill_workers=True)
-                self._pool = None
-                if attempt == self.retries:
-                    raise
-
-    def close(self, interrupted: bool = False):
-        """Shut the pool down and kill its workers. ``interrupted``: the run is ending on Ctrl-C or SIGTERM, and
-        loky's manager thread may then race the kill (loky 3.6.0: ``KeyError`` on a work item the shutdown has just
-        dropped, seen once in CI on 2026-12-18); its traceback is logged at debug level instead of printed, so an
-        interrupted run ends on the resume message alone."""
-        if self._pool is None:
-            return
-        hook = threading.excepthook
-        if interrupted:
-            threading.excepthook = _quiet_loky_manager(hook)
-        try:
-            self._pool.shutdown(wait=True, kill_workers=True)
-        finally:
-            threading.excepthook = hook
-            self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        self.close(interrupted=exc_type is not None and issubclass(exc_type, (KeyboardInterrupt, SystemExit)))
-
-
-def _quiet_loky_manager(hook):
-    """A ``threading.excepthook`` that logs, at debug level, an exception ending loky's executor manager thread and
-    passes any other thread's to ``hook``."""
-
-    def quiet(args):
-        if args.thread is not None and args.thread.name == "ExecutorManagerThread":
-            log.debug("loky's manager thread ended on %s during an interrupted shutdown", args.exc_type.__name__,
-                      exc_info=(args.exc_type, args.exc_value, args.exc_traceback))
-            return
-        hook(args)
-
-    return quiet
-
-
-class DaskExecutor(LocalExecutor):
-    """Evaluations as tasks on a Dask distributed cluster (``address``) or a LocalCluster.
-
-    The evaluation spec is sent once, as the result of a task (``_spec_task``) every evaluation depends on; each
-    worker process builds the compiled step map on its first task and keeps it (``_WORKER_CACHE``). A task whose
-    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it (CI on
-    2026-12-22: "Removing worker ... caused the cluster to lose scattered data, which can't be recovered"), and
-    ``scatter(broadcast=True)`` reaches only the workers already running, so a LocalCluster's second worker can start
-    without it. A task's result is computed again instead. Results come back in candidate order, so a run equals
-    ``LocalExecutor``'s for the same seed.
-    """
-
-    def __init__(self, spec: EvaluationSpec, address: str | None = None, n_workers: int = 2,
-                 threads_per_worker: int = 1, retries: int = 2, fn: Callable = None):
-        from dask.distributed import Client, LocalCluster
-
-        self.spec, self.retries, self._cluster = spec, retries, None
-        self.fn = fn or evaluate_gain
-        if address:
-            self.client = Client(address)
-        else:
-            self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
-                                         processes=True, dashboard_address=None)
-            self.client = Client(self._cluster)
-        self._spec_future = self.client.submit(_spec_task, spec, pure=False)
-
-    def map(self, candidates: list[np.ndarray]) -> list[dict]:
-        futures = self.client.map(self.fn, [self._spec_future] * len(candidates), candidates,
-                                  retries=self.retries, pure=False)
-        return self.client.gather(futures)
-
-    def close(self, interrupted: bool = False):
-        self.client.close()
-        if self._cluster is not None:
-            self._cluster.close()
-
-
-def _spec_task(spec: EvaluationSpec) -> EvaluationSpec:
-    """The evaluation spec as a task result, which the Dask scheduler recomputes if every worker holding it dies."""
-    return spec
-
-
-def make_executor(spec: EvaluationSpec, cfg, fn: Callable = None) -> LocalExecutor:
-    """The executor named by the ``executor`` config group, mapping ``fn`` (default ``evaluate_gain``)."""
-    if cfg.name == "dask":
-        return DaskExecutor(spec, cfg.address, cfg.n_workers, cfg.threads_per_worker, cfg.retries, fn=fn)
-    return LocalExecutor(spec, cfg.workers, cfg.retries, fn=fn)
+def _read_checkpoint(path: str) -> dict | None:
+    """The CMA-ES state checkpointed at ``path``, or None: none there, or one that fails its checksum or does not
+    unpickle, which is moved aside (``<path>.corrupt``, logged) so the search starts again from its seed."""
+    if not os.path.exists(path):
+        return None
+    try:
+        with open(path, "rb") as fh:
+            return pickle.loads(unseal(fh.read(), path))
+    except (CorruptArtifact, pickle.UnpicklingError, EOFError, AttributeError, ValueError) as err:
+        os.replace(path, f"{path}.corrupt")
+        log.warning("CMA-ES checkpoint %s is unreadable (%s); moved it to %s.corrupt and starting the search again",
+                    path, err, path)
+        return None
 
 
 def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndarray | float:
@@ -372,15 +207,13 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         return out
 
     k0 = K0.ravel()[where]
-    floor = gain_floor(K0, where, getattr(cfg, "scale_floor", "mean"))
+    floor = gain_floor(K0, where, cfg.scale_floor)
     scale = np.asarray(cfg.scale, float) if cfg.scale is not None else np.abs(k0) + floor
     if scale.shape != k0.shape:
         raise ValueError(f"design.cmaes.scale needs {k0.size} entries (one per gain), got {scale.size}")
     per_generation = cfg.patterns == "per_generation"
     n_patterns = spec.evaluation["patterns"]
-    kind = getattr(cfg, "cost", "h")
-    stable = getattr(cfg, "tie_order", "stable") == "stable"
-    ranking = stable_ranking if stable else nullcontext
+    kind = cfg.cost
 
     def task(K_flat, generation=None):  # what a worker evaluates: K on the evaluation's patterns or a generation's draw
         if not per_generation:
@@ -388,10 +221,9 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
         indices = range(n_patterns) if generation is None else generation_patterns(generation, n_patterns)
         return K_flat, tuple(indices)
 
-    with make_executor(spec, executor_cfg, evaluate_gain_on if per_generation else None) as executor:
-        if os.path.exists(checkpoint):
-            with open(checkpoint, "rb") as fh:
-                state = pickle.load(fh)
+    with make_executor(spec, executor_cfg, evaluate_gain_on if per_generation else evaluate_gain) as executor:
+        state = _read_checkpoint(checkpoint)
+        if state is not None:
             es, history, best = state["es"], state["history"], state["best"]
             last_admissible = state.get("last_admissible")
             np.random.set_state(state["numpy_random"])  # pycma samples from NumPy's global generator
@@ -411,8 +243,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                 "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
                 "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
             })
-            if stable:
-                coordinate_axes(es)
+            coordinate_axes(es)
             progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}" if seed_ok else
                      "CMA-ES seed (the LQR or regression gain): refused unsimulated (design.cmaes.stable_only: the "
                      "designed gait is not linearly stable under it), scored as a fall")
@@ -424,7 +255,7 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             done = iter(executor.map([task(K, len(history)) for K, a in zip(gains, ok) if a]) if any(ok) else [])
             evals = [next(done) if a else {"h": 0.0, "steps": 0, "seconds": 0.0} for a in ok]
             fs = [scored(e, kind) for e in evals]
-            with ranking():
+            with stable_ranking():
                 es.tell(thetas, fs)
             i = int(np.argmin(fs))
             if any(ok):
@@ -443,9 +274,9 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
                             # worth the generation kept busy (the rest: waiting for its slowest evaluation, and CMA-ES)
                             "evaluation_s": float(sum(e["seconds"] for e in evals)),
                             "wall_time_s": time.perf_counter() - t0})
-            atomic_write_bytes(checkpoint, pickle.dumps({"es": es, "history": history, "best": best,
-                                                         "last_admissible": last_admissible,
-                                                         "numpy_random": np.random.get_state()}))
+            atomic_write_bytes(checkpoint, seal(pickle.dumps({"es": es, "history": history, "best": best,
+                                                              "last_admissible": last_admissible,
+                                                              "numpy_random": np.random.get_state()})))
             progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
                      + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
                         else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g} (per-gain spread "

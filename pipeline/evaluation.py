@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plants import Outcome, StepMap
-from plants.hybrid import closed_loop_input, input_limits
+from plants.contract import RecordsSteps, closed_loop_input, input_limits
 
 from .disturbances import disturbance_matrix
 
@@ -85,7 +85,7 @@ class ToleranceResult:
 def initial_magnitude(cfg, disturbance) -> float:
     """The tolerance search's first magnitude for this disturbance: ``cfg.initial_magnitude_by_disturbance``'s
     entry for it, else ``cfg.initial_magnitude``."""
-    starts = getattr(cfg, "initial_magnitude_by_disturbance", None) or {}
+    starts = cfg.initial_magnitude_by_disturbance or {}
     return float(starts.get(disturbance.name, cfg.initial_magnitude))
 
 
@@ -181,12 +181,13 @@ def held_out_patterns(disturbance, cfg) -> list[int]:
 def closed_loop_periods(step_map: StepMap, policy: Policy, W: np.ndarray) -> tuple[np.ndarray, float]:
     """Step periods (s) of the closed loop from x* over the disturbance rows ``W`` (one per step), as far as it
     walked, and the period of one undisturbed step from x* (NaN if even that fails). In the engine's own loop where
-    it has one (the only one a split law has), else step by step."""
-    if hasattr(step_map, "bout_records"):
+    it has one (the only one a per-input law has), else step by step."""
+    if isinstance(step_map, RecordsSteps):
         args = (policy.x_star, policy.x_star, policy.u_star, policy.K, policy.limits, _index(step_map, policy))
+        period = step_map.record_names.index("period")
         steps, _, _, nominal = step_map.bout_records(*args, np.zeros((1, W.shape[1])), policy.u_base)
         n, _, _, rec = step_map.bout_records(*args, W, policy.u_base)
-        return rec[:n, 0], (float(nominal[0, 0]) if steps else float("nan"))
+        return rec[:n, period], (float(nominal[0, period]) if steps else float("nan"))
     index = _index(step_map, policy)
     lo, hi = input_limits(policy.limits, len(index))
     base = step_map.zero_input() if policy.u_base is None else policy.u_base
@@ -215,7 +216,7 @@ def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_
     steps after it, the recovery's share), or None if the robot has no ground-height channel. The first step
     starts at x*, so a law decided at its section walks it under u*: its term does not depend on the gain and
     bounds the norm from below (on the walker's strike section it is the strike's delay, about 1 / v_z with v_z the
-    landing foot's downward speed: tests/test_walker3d.py). A split law's strike inputs act within the first step,
+    landing foot's downward speed: tests/test_walker3d.py). A per-input law's strike inputs act within the first step,
     on the disturbed landing, so there the first term is the gain's too."""
     names = step_map.robot.disturbance_names
     if "ground_height" not in names:

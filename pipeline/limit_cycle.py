@@ -90,7 +90,8 @@ def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float, inp
     """
     w0 = step_map.zero_disturbance()
     u_scale = np.ones(len(input_index)) if input_scale is None else np.asarray(input_scale, float)
-    w_scale = np.asarray(getattr(step_map.robot, "disturbance_scale", np.ones(len(w0))), float)
+    scale = step_map.robot.disturbance_scale
+    w_scale = np.ones(len(w0)) if scale is None else np.asarray(scale, float)
 
     def blocks(step):
         A = jacobian(lambda x: _step_ok(step_map, x, u_star_full, w0)[0], x_star, step)

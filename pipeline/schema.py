@@ -9,17 +9,15 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from plants import ROBOTS, ConfigError
-from plants.engines import ENGINES
+from plants.engines import ENGINES, engines_of
 from plants.params import Interval, Options, from_mapping, param
 
 from .evaluation import GENERATION_PATTERN_BASE
-from .registry import DESIGNS, DISTURBANCES  # importing the registry registers the disturbances
-
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+from .paths import CONF_DIR
+from .registry import DESIGNS, DISTURBANCES, SECTION_LAWS, STUDIES, study_of
 
 
 @dataclass
@@ -68,7 +66,7 @@ class CmaesConfig:
                              "the floor added to |K_lqr| in the gain scale: 0.1 mean |K_lqr| over every searched gain "
                              "(mean), or 0.1 sqrt(mean of its row x mean of its column) over the searched gains "
                              "(row_column: gains whose inputs or states have other units get floors of their own size); "
-                             "auto: row_column for a law decided at two sections (controller.section=split, whose gains on "
+                             "auto: row_column for a law decided at two sections (controller.section=per_input, whose gains on "
                              "held inputs are in other units than those on states), else mean")
     max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
@@ -89,61 +87,11 @@ class CmaesConfig:
                       "fraction of evaluation.n_steps its falling bout lasted (a tie-break below the bisection's "
                       "resolution: h is quantized, and candidates of equal h give CMA-ES nothing to rank). Reported "
                       "tolerances are h either way")
-    tie_order: str = param("stable", "", Options(("stable", "numpy")),
-                           "how candidates of equal cost are ranked: stable, in the order CMA-ES asked them (the same on "
-                           "every machine); numpy, as NumPy's default sort leaves them, which depends on the CPU's "
-                           "instruction set (every CMA-ES run before 2026-12-22's session 26). With "
-                           "stable the search's first axes are in coordinate order too (pipeline.design.coordinate_axes)")
     stable_only: bool = param(False, "", None,
                               "true: a candidate gain under which the designed gait is not linearly stable (a closed-loop "
                               "Floquet multiplier of modulus 1 or more on the linearized step map) scores as a fall without "
                               "being simulated; its tolerance would be that of another gait the closed loop settles into "
                               "(foot placement's CMA-ES gains walk a period-2 gait). false: any gain that survives counts")
-
-
-@dataclass
-class GaitDesignConfig:
-    """Gait optimization of a virtual-constraint robot (pipeline/gait_design.py)."""
-
-    robust: str = param("none", "", Options(("none", "scaled", "unscaled")), "none: the nominal gait; scaled (S) / unscaled (NS) robust gaits")
-    optimize: bool = param(True, "", None, "false: no optimization, the gait is controller.nominal as given (its cost and "
-                           "constraints are still reported; design=hzd_given)")
-    robust_heights: list[float] = param([0.02, -0.02, 0.04, -0.04], "m", None, "the non-zero ground heights d_j of the robust cost")
-    robust_weight: float = param(100.0, "", Interval(0, None), "w_j")
-    Q_position: float = param(1.0, "1/rad^2", Interval(0, None), "deviation weight of each position (chosen)")
-    Q_velocity: float = param(0.1, "s^2/rad^2", Interval(0, None), "deviation weight of each velocity (chosen)")
-    R_torque: float = param(1e-4, "1/(N m)^2", Interval(0, None), "deviation weight of each joint torque (chosen)")
-    min_normal_force: float = param(0.0, "N", Interval(0, None), "vertical ground reaction at least this")
-    friction: float = param(0.6, "", Interval(0, None, "neither"), "friction use |F_x| / F_z at most this")
-    min_phase_rate: float = param(0.05, "rad/s", Interval(0, None), "the phase variable must increase (chosen margin)")
-    clearance: float = param(0.05, "m", Interval(None, None), "swing-foot height at mid-stance (tau = 0.5) at least this")
-    min_knee_bend: float = param(22.0, "deg", Interval(0, 180), "both knees bent at least this throughout")
-    min_speed: float = param(0.75, "m/s", Interval(0, None), "average speed at least this")
-    min_retraction: float = param(7.0, "deg", Interval(None, None), "swing-leg retraction at least this")
-    max_retraction_rate: float = param(-0.5, "", Interval(None, None), "dimensionless swing-leg rate at the strike at most this")
-    phase_range: str = param("fixed", "", Options(("free", "fixed")), "fixed: theta_min, theta_max (the step's length) held "
-                             "at the controller's nominal; free: design variables, as the fixed point is in the study")
-    phase_bounds: list[float] = param([0.05, 0.6], "rad", None, "a free phase range keeps -theta_min and theta_max in [lo, hi]")
-    sample_interval: float = param(0.005, "s", Interval(0, None, "neither"), "trace sampling of a step")
-    constraint_points: int = param(41, "", Interval(2, None), "phase grid of the path constraints: the midpoints of n equal cells of [0, 1]")
-    solver: str = param("snopt", "", Options(("snopt", "ipopt")), "Drake MathematicalProgram solver")
-    fd_step: float = param(1e-5, "", Interval(0, None, "neither"), "central-difference step (relative above 1)")
-    max_iterations: int = param(300, "", Interval(1, None), "IPOPT iterations")
-    tolerance: float = param(1e-4, "", Interval(0, None, "neither"), "IPOPT tol (its scaled optimality)")
-    constraint_tolerance: float = param(1e-6, "", Interval(0, None, "neither"), "accepted constraint violation")
-    fall_penalty: float = param(1000.0, "", Interval(0, None, "neither"), "cost of a simulated step that falls")
-    start: str = param("given", "", Options(("given", "nominal")), "where a robust gait's design starts. given: "
-                       "controller.nominal and the robot's x_guess, as the Nominal gait's does; nominal: the Nominal "
-                       "gait's design (this design.gait with robust: none, an artifact of its own that a sweep's Nominal "
-                       "job shares). The Nominal gait always starts from controller.nominal")
-    law_switch: str = param("split", "", Options(("split", "sampled")), "how the robust deviations read the law's "
-                            "switch at tau = 1 (past it the law holds its end posture): split, the interval that holds "
-                            "it cut there with each branch's torque on its side, continuous in the gait; sampled, the "
-                            "traces as sampled, as every robust design before 2026-12-23 (its cost jumps at the strike: "
-                            "docs/planar_biped.md)")
-    start_perturbation: float = param(0.0, "", Interval(-0.5, 0.5), "the start's Bezier coefficients beta each times 1 + "
-                                      "this (the phase range kept): a sweep over tiny values (1e-12) shows how far "
-                                      "the design's end moves with its start (docs/planar_biped.md)")
 
 
 @dataclass
@@ -162,27 +110,7 @@ class DesignConfig:
     lqr: LqrConfig = dataclasses.field(default_factory=LqrConfig)
     cmaes: CmaesConfig | None = None
     regression: RegressionConfig | None = None
-    gait: GaitDesignConfig | None = None
-
-
-@dataclass
-class TerrainEvaluationConfig:
-    """Steps to fall over random terrains, and periodic efficiency (the planar biped study)."""
-
-    kinds: list[str] = param(["step", "sloped"], "", None, "terrain types: step (one change per step), sloped (changes at random intervals)")
-    n_terrains: int = param(50, "", Interval(1, None), "terrains per type")
-    max_steps: int = param(10000, "steps", Interval(1, None), "a trial ends here (finished) or at a fall")
-    max_change: float = param(0.04, "m", Interval(0, None), "height changes uniform in [-max_change, max_change]")
-    min_interval: float = param(0.25, "m", Interval(0, None, "neither"), "sloped: shortest interval between changes")
-    max_interval: float = param(0.75, "m", Interval(0, None, "neither"), "sloped: longest interval between changes")
-    seed: int = param(0, "", Interval(0, None), "terrain i of a type is the same for every gait and every n_terrains")
-    efficiency_changes: list[float] = param([0.03, 0.02, 0.0, -0.02, -0.04], "m", None, "constant step change per step of the efficiency table")
-    efficiency_increment: float = param(0.005, "m", Interval(0, None, "neither"), "continuation step: the orbit of each step "
-                                        "change is followed from the flat one by Newton at every increment")
-    efficiency_tolerance: float = param(1e-8, "", Interval(0, None, "neither"), "|P(x) - x| accepted for an orbit of the "
-                                        "efficiency table (with 1e-10, Newton stalled at 2e-9 on the starting gait's -4 cm orbit)")
-    replay_csv: str | None = param(None, "", None, "a lab course to replay (x, height_change or height_change only; pipeline/terrain.py)")
-    engine_tolerance: float | None = param(None, "", Interval(0, None, "neither"), "the trials' engine tolerance (null: engine.settings')")
+    gait: dict | None = param(None, "", None, "a study's gait design (the planar biped's: studies/planar_biped/schema.py)")
 
 
 @dataclass
@@ -214,7 +142,8 @@ class EvaluationConfig:
     engine_settings: dict = param({}, "", None, "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "
                                   "e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}: the limit cycle and linearization keep "
                                   "engine.settings; an engine not named uses engine.settings")
-    terrain: TerrainEvaluationConfig | None = None  # the gait designs' evaluation (conf/evaluation/terrain.yaml)
+    terrain: dict | None = param(None, "", None, "a study's terrain evaluation (the planar biped's: "
+                                 "studies/planar_biped/schema.py, conf/evaluation/terrain.yaml)")
 
 
 @dataclass
@@ -266,7 +195,6 @@ class StudyConfig:
     engine_settings: Any = None
     robot_inputs: tuple[str, ...] = ()  # the robot's input_names (they may depend on its params)
     state_names: tuple[str, ...] = ()  # the robot's section state at the controller's section
-    limit_cycle_only: bool = False  # the robot has no controller family yet: its gait is found, then the run stops
     input_limits: list = field(default_factory=list)  # (low, high) per controlled input, from controller.limits
 
 
@@ -343,6 +271,9 @@ def validate(cfg: Any) -> StudyConfig:
     robot_cls = ROBOTS[study.robot.name]
     study.robot_params = from_mapping(robot_cls.Params, study.robot.params, "robot.params")
     _check_name("engine", study.engine.name, ENGINES)
+    if study.engine.name not in engines_of(robot_cls):
+        raise ConfigError(f"engine.name: robot '{robot_cls.name}' runs on the engines {', '.join(engines_of(robot_cls))}, "
+                          f"not '{study.engine.name}'")
     study.engine_settings = from_mapping(ENGINES[study.engine.name].Settings, study.engine.settings, "engine.settings")
     bad = [k for k in study.evaluation.engine_settings if k not in ENGINES]
     if bad:
@@ -352,6 +283,7 @@ def validate(cfg: Any) -> StudyConfig:
                  f"evaluation.engine_settings.{study.engine.name}")
     _check_name("disturbance", study.disturbance.name, DISTURBANCES)
     _check_name("design", study.design.name, DESIGNS)
+    _validate_sections(study)
     if DISTURBANCES[study.disturbance.name].channel not in robot_cls.disturbance_names:
         fits = [n for n in DISTURBANCES if DISTURBANCES[n].channel in robot_cls.disturbance_names]
         raise ConfigError(
@@ -361,37 +293,17 @@ def validate(cfg: Any) -> StudyConfig:
     c = study.controller
     study.robot_inputs = tuple(robot_cls(study.robot_params).input_names)
     fits = [o for o in group_options("controller") if _controller_robot(o) in (None, robot_cls.name)]
-    if not fits and getattr(robot_cls, "modal", False):
-        # No once-per-step controller family for this robot yet (conf/controller): the run finds
-        # its gait (limit cycle stage) and stops; the other groups are not used.
-        study.limit_cycle_only = True
-        return study
     if c.robot is not None and c.robot != robot_cls.name:
         raise ConfigError(f"controller '{c.name}' is for robot '{c.robot}', not '{robot_cls.name}'. "
                           f"Controllers for {robot_cls.name}: {', '.join(fits) or '(none)'}")
-    sections = getattr(robot_cls, "sections", ("post_impact",))
-    if c.section not in sections:
+    if c.section not in robot_cls.sections:
         raise ConfigError(f"'controller.section' is '{c.section}'; robot '{robot_cls.name}' decides its inputs at: "
-                          f"{', '.join(sections)}")
-    if len(sections) > 1:  # the robot's step map runs between the controller's sections (a robot parameter)
-        given = study.robot.params.get("section")
-        if given is not None and given != c.section:
-            raise ConfigError(f"'robot.params.section' is '{given}' but controller '{c.name}' decides its inputs at "
-                              f"'{c.section}': set controller.section (the robot's section follows it)")
-        if c.section != "midstance" and study.engine.name != "compiled":
-            raise ConfigError(f"controller.section={c.section} is built in the compiled engine only: use engine=compiled, "
-                              f"not engine={study.engine.name} (or a family decided at mid-stance)")
-        study.robot.params = {**study.robot.params, "section": c.section}
-        study.robot_params.section = c.section
-    if getattr(study.robot_params, "lateral_impulse_at", None) == "before_strike" and study.engine.name != "compiled":
-        raise ConfigError(f"robot.params.lateral_impulse_at=before_strike is built in the compiled engine only: use "
-                          f"engine=compiled, not engine={study.engine.name} (or lateral_impulse_at=strike|toe_off)")
-    if c.sensors and "step_period" in c.sensors and hasattr(study.robot_params, "period_in_state"):
-        if c.section != "strike":
-            raise ConfigError(f"'controller.sensors' names step_period, which the walker measures at the strike: "
-                              f"controller.section must be strike, not {c.section}")
-        study.robot.params = {**study.robot.params, "period_in_state": True}  # the strike state carries the period
-        study.robot_params.period_in_state = True
+                          f"{', '.join(robot_cls.sections)}")
+    updates = robot_cls.configure(study.robot.params, section=c.section, sensors=c.sensors, engine=study.engine.name)
+    if updates:  # parameters the study's choices set (the robot's section, say): in the config and its key alike
+        study.robot.params = {**study.robot.params, **updates}
+        for k, v in updates.items():
+            setattr(study.robot_params, k, v)
     robot = robot_cls(study.robot_params)  # cheap: plants are built only by the engines
     study.state_names = tuple(robot.state_names)  # the section state's, at the controller's section
     if c.inputs == "all":
@@ -410,10 +322,10 @@ def validate(cfg: Any) -> StudyConfig:
             )
     if not c.inputs:
         raise ConfigError("'controller.inputs' is empty: list at least one of " + ", ".join(robot.input_names))
-    modal = getattr(robot_cls, "modal", False)
-    if c.nominal is None and not modal:
+    plugin = study_of(study)
+    if c.nominal is None and not (plugin is not None and plugin.finds_gait):
         raise ConfigError(f"'controller.nominal' is null (from the limit cycle), but robot '{robot.name}' takes u* from the "
-                          f"controller: give {len(c.inputs)} value(s), one per input")
+                          f"controller (no study finds its gait): give {len(c.inputs)} value(s), one per input")
     if c.nominal is not None and len(c.nominal) != len(c.inputs):
         raise ConfigError(f"'controller.nominal' needs {len(c.inputs)} values (one per input), got {c.nominal}")
     study.input_limits = _input_limits(c.limits, c.inputs)
@@ -428,11 +340,12 @@ def validate(cfg: Any) -> StudyConfig:
     n_x = len(robot.state_names)
     q_number = isinstance(study.design.lqr.Q, (int, float))
     study.design.lqr.Q = _diag(study.design.lqr.Q, n_x, "design.lqr.Q")
-    if q_number:  # a number weighs the section states (not, on walker3d, the inputs a split law holds or a sensor)
+    if q_number:  # a number weighs the section states (not what the law holds or a sensor measures: lqr_state_weight)
         study.design.lqr.Q = [q * robot.lqr_state_weight(n) for n, q in zip(robot.state_names, study.design.lqr.Q)]
-    if c.section == "split" and study.design.name == "regression_cmaes":
+    if c.section in SECTION_LAWS and study.design.name == "regression_cmaes":
         raise ConfigError(f"design=regression_cmaes fits a law decided at one section; controller '{c.name}' decides its "
-                          "inputs each at its own time (controller.section=split): use controller.section=strike or midstance")
+                          f"inputs at several (controller.section={c.section}): use a section of one decision, "
+                          f"not {c.section}")
     study.design.lqr.R = _diag(study.design.lqr.R, len(c.inputs), "design.lqr.R")
     if c.sensors is not None:
         bad = [n for n in c.sensors if n not in robot.state_names]
@@ -450,7 +363,7 @@ def validate(cfg: Any) -> StudyConfig:
     if DESIGNS[study.design.name].needs_cmaes and study.design.cmaes is None:
         raise ConfigError(f"design '{study.design.name}' needs a 'design.cmaes' section (see conf/design/cmaes.yaml)")
     if study.design.cmaes is not None and study.design.cmaes.scale_floor == "auto":
-        study.design.cmaes.scale_floor = "row_column" if c.section == "split" else "mean"
+        study.design.cmaes.scale_floor = "row_column" if c.section in SECTION_LAWS else "mean"
     ev = study.evaluation
     _check_initial_magnitudes(ev)
     if ev.patterns + ev.holdout_patterns >= GENERATION_PATTERN_BASE:
@@ -462,40 +375,23 @@ def validate(cfg: Any) -> StudyConfig:
                           f"would fit its law on the evaluation's own patterns 0-{reg.patterns - 1}, held-out ones among "
                           "them where it samples more patterns than the evaluation scores on; give it another seed "
                           "(the default is 7)")
-    if DESIGNS[study.design.name].gait:
-        if study.design.gait is None:
-            raise ConfigError(f"design '{study.design.name}' needs a 'design.gait' section (see conf/design/hzd_nominal.yaml)")
-        if not hasattr(robot_cls, "phase") or study.engine.name != "compiled":
-            raise ConfigError(f"design '{study.design.name}' optimizes virtual-constraint gaits on the compiled engine: "
-                              f"it needs robot=planar_biped (or another with a phase variable) and engine=compiled, "
-                              f"got robot={robot.name}, engine={study.engine.name}")
-        g = study.design.gait
-        bounds = list(g.phase_bounds)
-        if len(bounds) != 2 or not (0 < bounds[0] < bounds[1]):
-            raise ConfigError(f"'design.gait.phase_bounds' must be [lo, hi] with 0 < lo < hi (rad), got {bounds}")
-        lo, hi = bounds
-        th = study.controller.nominal[-2:] if study.controller.nominal is not None else []
-        if g.phase_range == "free" and len(th) == 2 and not (lo <= -th[0] <= hi and lo <= th[1] <= hi):
-            raise ConfigError(f"the starting gait's phase range (controller.nominal's theta_min, theta_max = {list(th)}) "
-                              f"lies outside design.gait.phase_bounds {list(g.phase_bounds)} (-theta_min and theta_max "
-                              f"must each be in it)")
-        t = study.evaluation.terrain
-        if t is None:
-            raise ConfigError(f"design '{study.design.name}' is evaluated on terrains: use evaluation=terrain "
-                              f"(or give an 'evaluation.terrain' section)")
-        bad = [k for k in t.kinds if k not in ("step", "sloped")]
-        if bad or not t.kinds:
-            raise ConfigError(f"'evaluation.terrain.kinds' must list step and/or sloped, got {t.kinds}")
-        if t.min_interval > t.max_interval:
-            raise ConfigError(f"'evaluation.terrain.min_interval' ({t.min_interval}) is above max_interval ({t.max_interval})")
-        if t.replay_csv is not None:
-            from .terrain import terrain_from_csv
-
-            try:
-                terrain_from_csv(t.replay_csv)
-            except (OSError, ValueError) as err:
-                raise ConfigError(f"'evaluation.terrain.replay_csv': {err}") from err
+    if DESIGNS[study.design.name].run is not None and plugin is None:
+        raise ConfigError(f"design '{study.design.name}' is a study's own design, and no study takes this run "
+                          f"(robot '{robot.name}')")
+    if plugin is not None and plugin.validate is not None:
+        plugin.validate(study)
     return study
+
+
+def _validate_sections(study: StudyConfig) -> None:
+    """The config sections only a study reads (``Study.config_sections``: design.gait, evaluation.terrain), each
+    built from its study's schema when present."""
+    groups = {"design": study.design, "evaluation": study.evaluation}
+    for plugin in STUDIES.values():
+        for (group, key), schema in plugin.config_sections.items():
+            value = getattr(groups[group], key)
+            if value is not None:
+                setattr(groups[group], key, from_mapping(schema, value, f"{group}.{key}"))
 
 
 def _compose(overrides: list[str]):

@@ -1,15 +1,15 @@
-"""Walking robots as Drake MultibodyPlants with their hybrid structure, and the engines that step them."""
-from .compass_gait import CompassGait, CompassGaitParams
-from .planar_biped import PlanarBiped, PlanarBipedParams
-from .walker3d import Walker3d, Walker3dParams
-from .registry import ROBOTS
-from .hybrid import Guard, Outcome, Point, StepInfo, StepMap, WalkingRobot, check_step_map
+"""Walking robots as Drake MultibodyPlants with their hybrid structure, and the engines that step them.
+
+The contract every robot and engine shares is ``plants.contract``; each robot is a folder
+(``plants/<robot>/``) that registers itself in ``ROBOTS`` when first looked up.
+"""
+from .contract import Guard, Outcome, Point, RecordsSteps, StepInfo, StepMap, WalkingRobot, check_step_map
 from .params import ConfigError
+from .registry import ROBOTS
 
 __all__ = [
-    "ROBOTS", "CompassGait", "CompassGaitParams", "ConfigError", "Guard", "Outcome", "PlanarBiped",
-    "PlanarBipedParams", "Point",
-    "StepInfo", "StepMap", "WalkingRobot", "check_step_map", "make_robot",
+    "ROBOTS", "ConfigError", "Guard", "Outcome", "Point", "RecordsSteps", "StepInfo", "StepMap", "WalkingRobot",
+    "check_step_map", "make_robot",
 ]
 
 

@@ -1,7 +1,14 @@
-"""A small name -> entry registry with typed errors and near-miss suggestions."""
+"""A small name -> entry registry with typed errors and near-miss suggestions, filled by plug-ins.
+
+A registry may name a ``discover`` step: on its first lookup it imports the plug-in packages that
+register into it (every robot folder under ``plants/``, every study under ``studies/``), so the code
+that reads a registry never imports, or names, what fills it.
+"""
 from __future__ import annotations
 
 import difflib
+import importlib
+import pkgutil
 from collections.abc import Callable, Iterator, Mapping
 from typing import Generic, TypeVar
 
@@ -22,11 +29,23 @@ class UnknownNameError(KeyError):
 
 
 class Registry(Mapping[str, T], Generic[T]):
-    """Entries registered by name (``@REG.add("name")``); duplicate names raise."""
+    """Entries registered by name (``@REG.add("name")``); duplicate names raise. ``discover`` runs once,
+    before the first lookup, to import the modules that register entries."""
 
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, discover: Callable[[], None] | None = None):
         self.kind = kind
         self._entries: dict[str, T] = {}
+        self._discover = discover
+
+    def _discovered(self) -> dict[str, T]:
+        if self._discover is not None:
+            discover, self._discover = self._discover, None
+            try:
+                discover()
+            except BaseException:  # a plug-in that fails to import: say so on every lookup, not once
+                self._discover = discover
+                raise
+        return self._entries
 
     def add(self, name: str) -> Callable[[T], T]:
         def register(entry: T) -> T:
@@ -38,16 +57,30 @@ class Registry(Mapping[str, T], Generic[T]):
         return register
 
     def __getitem__(self, name: str) -> T:
+        entries = self._discovered()
         try:
-            return self._entries[name]
+            return entries[name]
         except KeyError:
-            raise UnknownNameError(self.kind, name, list(self._entries)) from None
+            raise UnknownNameError(self.kind, name, list(entries)) from None
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._entries)
+        return iter(self._discovered())
 
     def __len__(self) -> int:
-        return len(self._entries)
+        return len(self._discovered())
 
 
-ROBOTS: Registry = Registry("robot")  # name -> WalkingRobot subclass (with a ``Params`` dataclass)
+def import_subpackages(package: str, skip: tuple[str, ...] = ()) -> Callable[[], None]:
+    """A ``discover`` step: import every subpackage of ``package`` (by name) but those in ``skip``."""
+
+    def discover() -> None:
+        root = importlib.import_module(package)
+        for info in sorted(pkgutil.iter_modules(root.__path__), key=lambda m: m.name):
+            if info.ispkg and info.name not in skip and not info.name.startswith("_"):
+                importlib.import_module(f"{package}.{info.name}")
+
+    return discover
+
+
+# name -> WalkingRobot subclass (with a ``Params`` dataclass); each robot's folder registers itself
+ROBOTS: Registry = Registry("robot", discover=import_subpackages("plants", skip=("engines",)))

@@ -1,82 +1,21 @@
-"""The HTML report: one file with inline CSS and SVG figures, viewable with no network.
+"""The HTML report of a run: the core's sections, or the page its study plug-in builds (``Study.report``).
 
-Every table carries the stage and artifact key that produced it; the provenance section
-lists each artifact's resolved config slice, upstream keys, package versions and time.
+One file with inline CSS and SVG figures, viewable with no network. Every table carries the stage and
+artifact key that produced it; the provenance section lists each artifact's resolved config slice,
+upstream keys, package versions, commit and time.
 """
 from __future__ import annotations
 
 import html
-import io
-import json
-import re
-import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from pipeline.evaluation import capped_counts, capped_text, departure_text
+from pipeline.evaluation import capped_counts, capped_text, departure_text, inert_states
+from pipeline.stages import sensor_mask
 from pipeline.store import atomic_write_bytes
 
-CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:70em;color:#222;padding:0 1em}
-h1{font-size:1.6em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}
-table{border-collapse:collapse;margin:.5em 0 1em}td,th{border:1px solid #ddd;padding:.25em .6em;text-align:right}
-th{background:#f4f4f4}td.l,th.l{text-align:left}.key{font-family:monospace;font-size:.85em;color:#555}
-.prov{font-size:.85em}pre{background:#f7f7f7;padding:.6em;overflow:auto;font-size:.8em}figure{margin:1em 0}
-figcaption{font-size:.85em;color:#555}.note{color:#555;font-size:.9em}
-"""
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, (float, np.floating)):
-        if not np.isfinite(v):
-            return str(v)
-        return f"{v:.6g}"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
-    return html.escape(str(v))
-
-
-def _table(rows: list[dict], caption: str = "", cls: str = "") -> str:
-    if not rows:
-        return "<p class='note'>(empty)</p>"
-    cols = list(rows[0])
-    head = "".join(f"<th class='l'>{html.escape(str(c))}</th>" if i == 0 else f"<th>{html.escape(str(c))}</th>" for i, c in enumerate(cols))
-    body = "".join("<tr>" + "".join((f"<td class='l'>{_fmt(r[c])}</td>" if i == 0 else f"<td>{_fmt(r[c])}</td>") for i, c in enumerate(cols)) + "</tr>" for r in rows)
-    cap = f"<caption class='key'>{caption}</caption>" if caption else ""
-    return f"<table class='{cls}'>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def _source(art) -> str:
-    state = "read from the store" if art.cached else f"computed in {art.summary.get('wall_time_s', float('nan')):.1f} s"
-    return f"{art.stage} artifact <a href='#prov-{art.stage}'>{art.key}</a> ({state})"
-
-
-def _matrix_rows(art, name: str) -> list[dict]:
-    t = art.table[art.table["matrix"] == name]
-    rows: dict[str, dict] = {}
-    for r, c, v in zip(t["row"], t["col"], t["value"]):
-        rows.setdefault(r, {"": r})[c] = v
-    return list(rows.values())
-
-
-def _svg(fig) -> str:
-    buf = io.StringIO()
-    fig.savefig(buf, format="svg", bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    svg = buf.getvalue()
-    svg = svg[svg.index("<svg"):]
-    return re.sub(r"<metadata>.*?</metadata>", "", svg, flags=re.S)  # RDF block: no value to a reader
-
-
-def _figure(fig, caption: str) -> str:
-    return f"<figure>{_svg(fig)}<figcaption>{caption}</figcaption></figure>"
-
+from .elements import figure, fmt, matrix_rows, page, provenance, run_note, source, table
 
 def _cmaes_figure(art) -> str:
     import matplotlib
@@ -101,7 +40,7 @@ def _cmaes_figure(art) -> str:
     graded = (art.config.get("cmaes") or {}).get("cost") == "graded_h"
     cost = ("1/h graded: each pattern's h raised, within its bisection bracket, by the share of the bout its first "
             "failing magnitude lasted (design.cmaes.cost=graded_h); h plotted" if graded else "1/h")
-    return _figure(fig, f"CMA-ES convergence: cost {cost}.{how} Source: {_source(art)}")
+    return figure(fig, f"CMA-ES convergence: cost {cost}.{how} Source: {source(art)}")
 
 
 def _bouts_figure(art, unit: str) -> str:
@@ -121,29 +60,13 @@ def _bouts_figure(art, unit: str) -> str:
     ax.set_ylabel("steps completed")
     ax.grid(alpha=0.3)
     ax.legend()
-    return _figure(fig, f"Tolerance search: every bout tried. Source: {_source(art)}")
-
-
-def _provenance(arts) -> str:
-    parts = ["<h2 id='provenance'>Provenance</h2>"]
-    for name, art in arts.items():
-        parts.append(f"<h3 id='prov-{name}'>{name}: <span class='key'>{art.key}</span></h3><div class='prov'>"
-                     f"<p>File <code>{html.escape(str(art.path))}</code>; "
-                     f"{'read from the store (not recomputed by this run)' if art.cached else 'computed by this run'}; "
-                     f"wall time {art.summary.get('wall_time_s', float('nan')):.2f} s; upstream "
-                     f"{_fmt(art.upstream) or '(none)'}.</p>"
-                     f"<pre>{html.escape(json.dumps(art.config, indent=1))}</pre>"
-                     f"<p class='note'>versions: {_fmt(art.versions)}</p></div>")
-    return "\n".join(parts)
+    return figure(fig, f"Tolerance search: every bout tried. Source: {source(art)}")
 
 
 def _inert_note(lin, study) -> str:
     """Names the section states whose gains CMA-ES searched and which do nothing (``pipeline.evaluation.inert_states``),
     if any."""
-    from pipeline.evaluation import inert_states
-    from pipeline.stages import matrix, sensor_mask
-
-    A, B, W = (matrix(lin, m) for m in ("A", "B", "W"))
+    A, B, W = (lin.matrix(m) for m in ("A", "B", "W"))
     states = list(dict.fromkeys(lin.table[lin.table["matrix"] == "A"]["row"]))
     if A.shape != (len(states), len(states)) or B.shape[0] != A.shape[0] or W.shape[0] != A.shape[0]:
         return ""  # not one square map (a law decided at two sections keeps its halves apart)
@@ -188,14 +111,14 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
     parts = []
     e = ev.summary
     parts.append("<h2 id='tolerance'>Tolerance per controller and design method</h2>")
-    parts.append(_table([{"controller": s.controller.name, "design": s.design.name, "gains from": e["gains_from"],
+    parts.append(table([{"controller": s.controller.name, "design": s.design.name, "gains from": e["gains_from"],
                           f"max. tolerable {s.disturbance.name} ({e['unit']})": e["h_mean"], "std over patterns": e["h_std"],
                           "per pattern": e["h_per_pattern"], "closed-loop max |Floquet|": e["closed_loop_max_multiplier"],
                           "gait sensitivity norm (20 steps after a 1 mm step down; step period)": e.get("gait_sensitivity_norm", "-"),
                           "its parts (s/m): the disturbed step's term / the norm of the rest": _sensitivity_parts(e),
                           "undisturbed from x* over the bout length": departure_text(e.get("undisturbed")),
                           "positive work per step at h (J)": e["positive_work_at_h_J"] or "-",
-                          "artifact": ev.key}], _source(ev)))
+                          "artifact": ev.key}], source(ev)))
     capped = capped_counts(e)
     if capped:
         parts.append("<p class='note'><b>Lower bounds, not tolerances:</b> the search met no fall at any magnitude "
@@ -219,28 +142,28 @@ def controller_sections(run) -> tuple[list[str], list[str]]:
                  f"{lin.summary['fd_step']:g} gave [A B W] within {lin.summary['halving_change']:.2e} (relative) of "
                  f"these.</p>")
     for name in ("A", "B", "W"):
-        parts.append(f"<h3>{name}</h3>" + _table(_matrix_rows(lin, name), _source(lin)))
-    parts.append(_table([{"open-loop |Floquet multipliers|": lin.summary["open_loop_multipliers_abs"]}], _source(lin)))
+        parts.append(f"<h3>{name}</h3>" + table(matrix_rows(lin, name), source(lin)))
+    parts.append(table([{"open-loop |Floquet multipliers|": lin.summary["open_loop_multipliers_abs"]}], source(lin)))
 
     parts.append("<h2 id='gains'>Gains</h2>")
     if "lqr" in arts:
         q = arts["lqr"]
-        parts.append(f"<h3>LQR (Q = diag{_fmt(q.summary['Q'])}, R = diag{_fmt(q.summary['R'])})</h3>")
-        parts.append(_table(_matrix_rows(q, "K"), _source(q)))
-        parts.append(_table([{"closed-loop |Floquet multipliers| (LQR)": q.summary["closed_loop_multipliers_abs"]}], _source(q)))
+        parts.append(f"<h3>LQR (Q = diag{fmt(q.summary['Q'])}, R = diag{fmt(q.summary['R'])})</h3>")
+        parts.append(table(matrix_rows(q, "K"), source(q)))
+        parts.append(table([{"closed-loop |Floquet multipliers| (LQR)": q.summary["closed_loop_multipliers_abs"]}], source(q)))
     if "cmaes" in arts:
         c = arts["cmaes"]
         K = np.asarray(c.summary["K"])
         parts.append("<h3>CMA-ES</h3>")
-        parts.append(_table([{"": u, **dict(zip(c.summary["states"], K[i]))} for i, u in enumerate(c.summary["inputs"])], _source(c)))
+        parts.append(table([{"": u, **dict(zip(c.summary["states"], K[i]))} for i, u in enumerate(c.summary["inputs"])], source(c)))
         parts.append(_cmaes_figure(c))
-        parts.append(_table(c.table.to_dict("records"), _source(c)))
-        parts.append(f"<p class='note'>Stopped by: {_fmt(c.summary['stop'])}.</p>")
+        parts.append(table(c.table.to_dict("records"), source(c)))
+        parts.append(f"<p class='note'>Stopped by: {fmt(c.summary['stop'])}.</p>")
         parts.append(_inert_note(lin, s))
 
     parts.append("<h2 id='evaluation'>Evaluation bouts</h2>")
     parts.append(_bouts_figure(ev, e["unit"]))
-    parts.append(_table(ev.table.to_dict("records"), _source(ev)))
+    parts.append(table(ev.table.to_dict("records"), source(ev)))
     if "convergence" in arts:
         parts.append(_convergence_section(arts["convergence"]))
     return head, parts
@@ -266,45 +189,34 @@ def _convergence_section(art) -> str:
     rows = [{"steps": int(k), "mean h": a, "std h": b, "mean / longest": r, "std / mean": q}
             for k, a, b, r, q in zip(n, m, sd, c["relative_to_longest"] or [float("nan")] * len(n), c["spread_relative"])]
     return ("<h2 id='convergence'>Convergence in the bout length</h2>"
-            + _figure(fig, f"Tolerance against the bout length: mean and spread over the random patterns (grey: each "
-                           f"pattern), like the study's Fig. 5. Source: {_source(art)}")
-            + _table(rows, _source(art)))
+            + figure(fig, f"Tolerance against the bout length: mean and spread over the random patterns (grey: each "
+                           f"pattern), like the study's Fig. 5. Source: {source(art)}")
+            + table(rows, source(art)))
 
 
 def build_html(run, overrides: list[str] | None = None) -> str:
-    if run.is_walker_study:
-        from .walker_report import build_walker_html
-
-        return build_walker_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance,
-                                 controller_sections(run) if "evaluate" in run.artifacts else None)
-    if run.is_gait_study:
-        from .gait_report import build_gait_html
-
-        return build_gait_html(run, overrides, CSS, _table, _fmt, _source, _figure, _provenance)
+    """The run's report page: its study's, where its study builds one, else the core's sections."""
+    if run.plugin is not None and run.plugin.report is not None:
+        return run.plugin.report(run, overrides)
     s, arts = run.study, run.artifacts
     lc = arts["limit_cycle"]
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} study</title>"
-             f"<style>{CSS}</style></head><body>"]
-    parts.append(f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>")
-    parts.append(_table([{"robot": s.robot.name, "controller": s.controller.name, "inputs": s.controller.inputs,
-                          "disturbance": s.disturbance.name, "design": s.design.name, "engine": s.engine.name,
-                          "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} pattern(s), seed {s.evaluation.seed})"}]))
-    parts.append(f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
-                 f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>")
-
+    parts = [f"<h1>Walking-controller study: {html.escape(s.robot.name)}</h1>"]
+    parts.append(table([{"robot": s.robot.name, "controller": s.controller.name, "inputs": s.controller.inputs,
+                         "disturbance": s.disturbance.name, "design": s.design.name, "engine": s.engine.name,
+                         "evaluation": f"{s.evaluation.name} ({s.evaluation.n_steps} steps, {s.evaluation.patterns} "
+                                       f"pattern(s), seed {s.evaluation.seed})"}]))
+    parts.append(run_note(s, overrides))
     tolerance_parts, detail_parts = controller_sections(run)
     parts += tolerance_parts
     L = lc.summary
     parts.append("<h2 id='limit-cycle'>Limit cycle</h2>")
-    parts.append(_table([{"state": r.state, "x* (post-impact)": r.x_star} for r in lc.table.itertuples()], _source(lc)))
-    parts.append(_table([{"quantity": k, "value": L[k]} for k in
-                         ("period_s", "speed_mps", "step_length_m", "step_width_m", "positive_work_J", "impact_loss_J",
-                          "u_star", "residual", "iterations")], _source(lc)))
-
+    parts.append(table([{"state": r.state, "x* (post-impact)": r.x_star} for r in lc.table.itertuples()], source(lc)))
+    parts.append(table([{"quantity": k, "value": L[k]} for k in
+                        ("period_s", "speed_mps", "step_length_m", "step_width_m", "positive_work_J", "impact_loss_J",
+                         "u_star", "residual", "iterations")], source(lc)))
     parts += detail_parts
-    parts.append(_provenance(arts))
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    parts.append(provenance(arts))
+    return page(f"{s.robot.name} study", parts)
 
 
 def write_report(run, path: Path, overrides: list[str] | None = None) -> Path:

@@ -17,15 +17,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pipeline.evaluation import how_it_ended, largest_magnitude_tried
-from pipeline.gait_design import unmet_text
-from pipeline.registry import DISTURBANCES
+from pipeline.evaluation import how_it_ended
+from pipeline.registry import STUDIES
+from pipeline.runs import CHECKED_DIR, SUMMARY_NAME, SUMMARY_SCHEMA
 from pipeline.store import atomic_write_bytes
 
-from .html import CSS, seed_tolerance
+from .elements import CSS
 
-SUMMARY_NAME = "summary.json"
-SUMMARY_SCHEMA = "legsim.job-summary/1"
 INDEX_NAME = "index.html"
 
 # Sortable headers: an arrow on the sorted column, a pointer on the others.
@@ -65,81 +63,23 @@ document.querySelectorAll("table.sortable").forEach(function (t) {
 
 
 def run_results(run) -> dict[str, Any]:
-    """The key results of a ``StudyRun`` (what a sweep index shows), JSON-ready."""
+    """The key results of a ``StudyRun`` (what a sweep index shows), JSON-ready: the tolerance of its gains where
+    it has an evaluate stage, with what its study adds (``Study.results``)."""
     arts = run.artifacts
-    if run.is_gait_study:
-        gd, lc, te = arts["gait_design"].summary, arts["limit_cycle"].summary, arts["terrain_evaluation"].summary
-        eff = arts["efficiency"].table
-        return {
-            "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
-            "disturbance": "terrain", "h": None, "unit": None, "gains_from": run.study.design.name,
-            "closed_loop_max_multiplier": lc["max_floquet"], "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
-            "gait": {"robust": gd["robust"], "optimized": gd.get("optimized", True), "J0_design_J_per_m": gd["J0_J_per_m"], "max_violation": gd["max_violation"],
-                     # the constraints the design missed (worst first; "" when it is feasible)
-                     "unmet": unmet_text(arts["gait_design"].table, run.study.design.gait),
-                     "status": gd["status"], "J0_J_per_m": lc["J0_J_per_m"], "statistics": te["statistics"],
-                     "evaluation_wall_s": te["evaluation_wall_s"], "max_steps": run.study.evaluation.terrain.max_steps,
-                     "efficiency": [{"step_change_m": r.step_change_m, "J0_J_per_m": r.J0_J_per_m, "stable": bool(r.stable)}
-                                    for r in eff.itertuples()]},
-            "artifacts": {name: art.key for name, art in arts.items()},
-        }
-    if run.is_walker_study and "evaluate" not in arts:  # a gait only (no controller ran)
-        lc = arts["limit_cycle"].summary
-        return {
-            "robot": run.study.robot.name, "design": "-", "engine": run.study.engine.name, "disturbance": "-",
-            # no once-per-step law ran: the gait's multiplier is the uncontrolled step map's, not a closed loop's
-            "h": None, "unit": None, "gains_from": "-", "closed_loop_max_multiplier": None,
-            "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
-            "walker_gait": {**{k: lc[k] for k in ("gait", "targets", "step_length_m", "step_width_m", "phase_durations_s",
-                                                  "positive_work_by_joint_J", "u_star")},
-                            "max_floquet_uncontrolled": lc["max_floquet"]},
-            "artifacts": {name: art.key for name, art in arts.items()},
-        }
-    ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
-    extra = {}
-    if run.is_walker_study:
-        from dataclasses import asdict
-
-        from .walker_study import variant
-
-        h_seed = seed_tolerance(arts["cmaes"].table) if "cmaes" in arts else ev["h_mean"]
-        extra["walker_control"] = {
-            "family": run.study.controller.name, "variant": variant(asdict(run.study.robot_params)),
-            "section": run.study.controller.section,
-            "gait": lc["gait"], "disturbance": run.study.disturbance.name, "h": ev["h_mean"], "unit": ev["unit"],
-            "gains_from": ev["gains_from"], "max_floquet": ev["closed_loop_max_multiplier"],
-            "gsn": ev.get("gait_sensitivity_norm"),
-            "undisturbed": ev.get("undisturbed"),  # None: an artifact from before it was recorded
-            # CMA-ES's seed (its generation 0), or the gains evaluated when CMA-ES did not run: the LQR gain, or for a
-            # reduced-order law (design=regression_cmaes) the regression's
-            "seed_from": "regression" if "regression" in arts else "lqr",
-            "h_lqr": h_seed,
-            # CMA-ES's seed on the design's pattern(s) met no fall on any of them: its mean is then the largest
-            # magnitude tried (the history keeps no searches, so a mean with some patterns capped goes unmarked)
-            "capped_seed": "cmaes" in arts and h_seed == largest_magnitude_tried(
-                run.study.evaluation, DISTURBANCES[run.study.disturbance.name]),
-            "generations": arts["cmaes"].summary["generations"] if "cmaes" in arts else 0,
-            "cmaes_seed": run.study.design.cmaes.seed if "cmaes" in arts else None,
-            "wall_s": {k: a.summary.get("wall_time_s") for k, a in arts.items()},
-            "fall_beyond": fall_beyond_tolerance(arts["evaluate"].table),
-            # the evaluation's own patterns whose search met no fall up to evaluation.max_magnitude (a lower bound)
-            "capped": int(sum(ev.get("capped", []))),
-            # on the evaluation's held-out patterns (none if evaluation.holdout_patterns = 0): the final gains, and
-            # the gains CMA-ES started from (LQR's or the regression's: seed_from)
-            "held_out": _held_out(ev.get("held_out")),
-            "held_out_lqr": _held_out(ev.get("held_out_seed") if "cmaes" in arts else ev.get("held_out")),
-        }
-    return {**extra,
-        "robot": run.study.robot.name, "design": run.study.design.name, "engine": run.study.engine.name,
-        "disturbance": run.study.disturbance.name,
-        "h": ev["h_mean"], "h_std": ev["h_std"], "h_per_pattern": list(ev["h_per_pattern"]), "unit": ev["unit"],
-        "gains_from": ev["gains_from"], "closed_loop_max_multiplier": ev["closed_loop_max_multiplier"],
-        "period_s": lc["period_s"], "speed_mps": lc["speed_mps"], "n_steps": ev["n_steps"],
-        "artifacts": {name: art.key for name, art in arts.items()},
-    }
+    out: dict[str, Any] = {"robot": run.study.robot.name, "design": run.study.design.name,
+                           "engine": run.study.engine.name, "artifacts": {name: art.key for name, art in arts.items()}}
+    if "evaluate" in arts:
+        ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
+        out.update({"disturbance": run.study.disturbance.name, "h": ev["h_mean"], "h_std": ev["h_std"],
+                    "h_per_pattern": list(ev["h_per_pattern"]), "unit": ev["unit"], "gains_from": ev["gains_from"],
+                    "closed_loop_max_multiplier": ev["closed_loop_max_multiplier"], "period_s": lc["period_s"],
+                    "speed_mps": lc["speed_mps"], "n_steps": ev["n_steps"]})
+    if run.plugin is not None and run.plugin.results is not None:
+        out.update(run.plugin.results(run))
+    return out
 
 
-def _held_out(h: dict | None) -> dict | None:
+def held_out_figures(h: dict | None) -> dict | None:
     """The evaluate summary's held-out figures as the index keeps them: mean, spread, count, how many searches met
     no fall up to evaluation.max_magnitude (``capped``: their figure a lower bound), and the tolerance per pattern
     (with the patterns' indices), which the walker findings pair between a CMA-ES gain and its seed."""
@@ -166,8 +106,6 @@ def checked_jobs(sweep_dir: str | os.PathLike) -> dict[int, list[str]] | None:
     """The sweep's jobs as its check at the start saw them (``pipeline.callbacks.ValidateSweep``): job number ->
     overrides; None for a sweep without that record (another sweeper, or one from before it)."""
     from omegaconf import OmegaConf
-
-    from pipeline.callbacks import CHECKED_DIR
 
     folder = Path(sweep_dir) / CHECKED_DIR
     if not folder.is_dir():
@@ -312,16 +250,13 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
     if jobs:
         parts.append(f"<div class='wide'><table class='sortable' id='jobs'><thead><tr>{head}</tr></thead>"
                      f"<tbody>{body}</tbody></table></div>")
-        from .gait_report import sweep_tables
-
-        # each job's overrides go with its results: the walker's findings compare jobs that differ in these alone
+        # each job's overrides go with its results: a study's findings compare jobs that differ in these alone
         done = [{**(s.get("results") or {}), "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []],
                  "job_num": (s.get("job") or {}).get("num")}
                 for _, s in jobs if s.get("status") == "completed"]
-        parts.append(sweep_tables(done))
-        from .walker_report import sweep_tables as walker_tables
-
-        parts.append(walker_tables(done))
+        for study in STUDIES.values():  # each study's tables of its own jobs (none where the sweep has none)
+            if study.sweep_tables is not None:
+                parts.append(study.sweep_tables(done))
     else:
         parts.append("<p class='note'>(no job has written a summary yet)</p>")
     parts.append("<p class='note'>Each row is read from the job's <code>summary.json</code>; every number is from the "

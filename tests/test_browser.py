@@ -28,7 +28,7 @@ import pytest
 from conftest import ROOT, compose
 from pipeline.callbacks import error_record, write_summary
 from pipeline.schema import validate
-from pipeline.stages import run_study
+from pipeline.orchestration import run_study
 from pipeline.store import ArtifactStore
 from reports import write_report
 from reports.sweep_index import run_results, write_index

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, compose
-from pipeline.design import DaskExecutor, EvaluationSpec, LocalExecutor
+from pipeline.design import EvaluationSpec, evaluate_gain
+from pipeline.executors import DaskExecutor, LocalExecutor
 from pipeline.schema import validate
-from pipeline.stages import run_study
+from pipeline.orchestration import run_study
 from pipeline.store import ArtifactStore
 
 
@@ -39,9 +40,9 @@ def _results(evaluations):
 
 def test_dask_local_cluster_matches_the_local_executor(spec_and_gains):
     spec, gains = spec_and_gains
-    with LocalExecutor(spec, workers=1) as local:
+    with LocalExecutor(spec, workers=1, fn=evaluate_gain) as local:
         expected = local.map(gains)
-    with DaskExecutor(spec, n_workers=2) as dask:
+    with DaskExecutor(spec, n_workers=2, fn=evaluate_gain) as dask:
         got = dask.map(gains)
     assert _results(got) == _results(expected)
 
@@ -55,7 +56,7 @@ def test_a_dead_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path
 
     spec, gains = spec_and_gains
     monkeypatch.setenv("LEGSIM_TEST_DIE_ONCE", str(tmp_path / "died"))
-    with LocalExecutor(spec, workers=1) as local:
+    with LocalExecutor(spec, workers=1, fn=evaluate_gain) as local:
         expected = local.map(gains)
     with make(spec, die_once_then_evaluate) as executor:
         got = executor.map(gains)
@@ -70,7 +71,7 @@ def test_submitit_sweep_shares_one_upstream_artifact(tmp_path):
            "design.cmaes.seed=1,2", f"store={tmp_path / 'store'}", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
-    logs = "".join(p.read_text() for p in (tmp_path / "sweep").glob("*/__main__.log"))
+    logs = "".join(p.read_text() for p in (tmp_path / "sweep").glob("*/legsim.log"))
     for stage in ("limit_cycle", "linearize", "lqr"):
         assert len(list((tmp_path / "store" / stage).glob("*.parquet"))) == 1
         assert logs.count(f"{stage}: computed artifact") == 1, logs
@@ -82,9 +83,9 @@ def test_dask_workers_restarted_between_generations_lose_nothing(spec_and_gains)
     """Every worker dies between two generations (as a nanny restarts one out of memory): the evaluation spec is a
     task result the scheduler can compute again, not scattered data that dies with the workers holding it."""
     spec, gains = spec_and_gains
-    with LocalExecutor(spec, workers=1) as local:
+    with LocalExecutor(spec, workers=1, fn=evaluate_gain) as local:
         expected = local.map(gains)
-    with DaskExecutor(spec, n_workers=2) as dask:
+    with DaskExecutor(spec, n_workers=2, fn=evaluate_gain) as dask:
         first = dask.map(gains[:2])
         dask.client.restart_workers(list(dask.client.scheduler_info()["workers"]))
         second = dask.map(gains[2:])

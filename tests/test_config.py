@@ -18,7 +18,7 @@ def test_default_config_validates():
 
 def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     study = validate(compose(["robot=walker3d"]))
-    assert not study.limit_cycle_only and study.robot_params.gait == "normal"
+    assert study.robot_params.gait == "normal"
     assert study.controller.name == "pushoff" and study.evaluation.name == "walker3d"
     assert study.controller.nominal is None and study.controller.section == "strike"
     assert study.input_limits == [(-150.0, 150.0)]
@@ -46,13 +46,13 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     (["robot=walker3d", "controller.limits_about=nominal", "controller.limits=[[10.0,150.0]]"],
      "offsets from u\\*, so each \\[low, high\\] must hold 0 .*'pushoff_torque' has \\[10, 150\\]"),
     (["robot=walker3d", "controller.limits_about=relative"], "'controller.limits_about' must be one of 'absolute', 'nominal'"),
-    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, split"),
+    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, per_input"),
     (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
     (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
     (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.section=midstance",
       "controller.sensors=[step_period]"], "measures at the strike: controller.section must be strike"),
     (["robot=walker3d", "controller=all_inputs", "design=regression_cmaes", "+controller.sensors=[ankle_roll]"],
-     "each at its own time"),
+     "decides its inputs at several"),
     (["controller.nominal=null"], "takes u\\* from the controller"),
     (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),
     (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),
@@ -216,7 +216,7 @@ def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, messa
 
 def test_a_number_written_as_int_or_float_gives_the_same_config():
     """-90 on the command line and -90.0 in a YAML are one value of a float field, so one artifact key."""
-    from pipeline.gait_stages import stage_configs
+    from studies.planar_biped.stages import stage_configs
 
     base = ["+experiment=planar_biped_gaits", "design=hzd_robust_scaled"]
     a = validate(compose(base + ["design.gait.min_retraction=-90", "design.gait.robust_heights=[1,-1]"]))
@@ -228,7 +228,7 @@ def test_a_number_written_as_int_or_float_gives_the_same_config():
 
 def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
     """The gait design never checks slip (nor runs the PD law): friction and law key the limit cycle on."""
-    from pipeline.gait_stages import stage_configs
+    from studies.planar_biped.stages import stage_configs
 
     base = ["+experiment=planar_biped_gaits", "design=hzd_nominal"]
     a = stage_configs(validate(compose(base)))
@@ -244,7 +244,7 @@ def test_the_toe_off_checked_table_preset_is_the_long_command(controller):
     so the one reads the other's artifacts; and it sweeps the same five families."""
     from omegaconf import OmegaConf
 
-    from pipeline.stages import stage_configs
+    from pipeline.orchestration import stage_configs
 
     long = ["+experiment=[walker3d_table2,walker3d_toe_off_checked]", "design.cmaes.patterns=per_generation",
             "design.cmaes.stable_only=true", "design.lqr.R=0.01"]
@@ -267,7 +267,7 @@ def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_
     from hydra import compose as hydra_compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from pipeline.stages import stage_configs
+    from pipeline.orchestration import stage_configs
 
     setting = [f"robot.params.gait={gait}", f"disturbance={disturbance}"]
     for controller in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
@@ -289,7 +289,7 @@ def test_the_reduced_order_preset_is_the_long_command(sensors):
     """+experiment=walker3d_reduced_toe_off_checked is, stage key for stage key, the long command the reduced-order
     figures were measured with (dvc.yaml's walker3d_figures_toe_off_checked before the preset), with each sensor set
     that stage runs, so it reads their artifacts."""
-    from pipeline.stages import stage_configs
+    from pipeline.orchestration import stage_configs
 
     extra = [] if sensors is None else [f"controller.sensors={sensors}"]
     long = ["+experiment=walker3d_toe_off_checked", "controller=pushoff_reduced", "design=regression_cmaes",

@@ -24,7 +24,7 @@ def _run(store, *overrides: str) -> dict:
     from conftest import compose
 
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
 
     study = validate(compose([*overrides, f"store={store}"]))
@@ -64,7 +64,7 @@ def test_walker3d_gait_sensitivity_norm_ranks_the_lqr_tolerances_where_the_study
     2026-12-23) the five families' norms fall exactly as their held-out tolerances rise (all inputs 0.565, push-off
     1.30, foot placement 2.73, step width 3.02, ankle roll 6.28 against 3.06, 2.83, 1.50, 1.00, 0.81 % of the leg):
     Spearman -1, p = 2/120; the multipliers' is -0.40."""
-    from reports.walker_report import spearman
+    from studies.walker3d.findings import spearman
 
     h, norm, mult = [], [], []
     for c in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
@@ -103,7 +103,7 @@ def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     cost, it walked 30.3 and 30.2 on that machine (53.2 and 54.6 on the first of 2026-12-22) from a design that
     breaks the friction-use constraint. The study's S_4cm survives thousands of steps: only the ratio is the finding
     checked here, over 5x."""
-    from pipeline.gait_design import describe_unmet, unmet_constraints
+    from studies.planar_biped.gait_design import describe_unmet, unmet_constraints
 
     store = tmp_path / "artifacts"
     runs = {design: _run(store, "+experiment=planar_biped_gaits", f"design={design}", "executor.workers=2")

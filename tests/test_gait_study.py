@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from conftest import compose, robot_from_conf
-from pipeline.terrain import Terrain, seeded_terrains
+from studies.planar_biped.terrain import Terrain, seeded_terrains
 from plants import Outcome
 from plants.engines import make_step_map
-from plants.kernel_lib import bernstein
-from plants.planar_biped import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
+from plants.planar_biped.bezier import bernstein
+from plants.planar_biped.robot import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
 
 ROBOT, U_GAIT = robot_from_conf("planar_biped")
 
@@ -46,7 +46,7 @@ def test_the_full_law_keeps_the_outputs_on_the_virtual_constraints(sm):
     """Design law (input-output linearization): after the reset y = 0, and it stays 0 along the step (the zero dynamics)."""
     from types import SimpleNamespace
 
-    from pipeline.gait_design import GaitProblem
+    from studies.planar_biped.gait_design import GaitProblem
 
     cfg = SimpleNamespace(sample_interval=0.01, Q_position=1.0, Q_velocity=0.1, R_torque=1e-4)
     problem = GaitProblem(sm, cfg)
@@ -167,7 +167,7 @@ def test_terrain_bout_hits_a_riser_where_the_foot_comes_down_on_an_edge(sm):
 def test_gait_design_reports_the_constraints_it_reached(sm):
     """A short design run: the constraint table is the problem's own evaluation at the solution, and
     the periodicity residual it reports is the step map's, re-simulated on the Drake reference engine."""
-    from pipeline.gait_design import GaitProblem, solve_gait
+    from studies.planar_biped.gait_design import GaitProblem, solve_gait
     from pipeline.schema import validate
 
     study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
@@ -201,7 +201,7 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
 def test_the_gradient_on_threads_is_the_gradient_in_sequence(sm):
     """The robust cost's central differences on two threads: bit for bit the sequential ones (and
     the simulated-step count), so a design does not depend on executor.workers."""
-    from pipeline.gait_design import GaitProblem
+    from studies.planar_biped.gait_design import GaitProblem
     from pipeline.schema import validate
 
     g = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled",
@@ -218,7 +218,7 @@ def test_the_gradient_on_threads_is_the_gradient_in_sequence(sm):
 
 def test_the_given_gait_is_reported_not_optimized(sm):
     """design=hzd_given: the starting gait as it is, with its cost and constraints on the design law."""
-    from pipeline.gait_design import GaitProblem, solve_gait
+    from studies.planar_biped.gait_design import GaitProblem, solve_gait
     from pipeline.schema import validate
 
     study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_given", "evaluation=terrain"]))
@@ -237,7 +237,7 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     the J0 of that step, and continuation reaches the same orbit."""
     import pandas as pd
 
-    from pipeline.gait_stages import follow_orbit, stage_efficiency
+    from studies.planar_biped.stages import follow_orbit, stage_efficiency
     from pipeline.limit_cycle import LimitCycleError, fixed_point
     from pipeline.schema import validate
     from pipeline.store import Artifact
@@ -271,9 +271,9 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
 
     import pandas as pd
 
-    from pipeline.gait_design import unmet_constraints
+    from studies.planar_biped.gait_design import unmet_constraints
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
     from reports import write_report
 
@@ -317,7 +317,7 @@ def test_unmet_constraints_are_the_ones_past_the_tolerance_worst_first():
     """What the report and the log name when a design stops outside its constraints."""
     import pandas as pd
 
-    from pipeline.gait_design import describe_unmet, unmet_constraints
+    from studies.planar_biped.gait_design import describe_unmet, unmet_constraints
 
     table = pd.DataFrame([
         {"name": "periodic_phase_rate", "value": -2.8e-5, "lower": 0.0, "upper": 0.0, "violation": 2.8e-5},
@@ -334,12 +334,12 @@ def test_unmet_constraints_are_the_ones_past_the_tolerance_worst_first():
 
 def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
     """design.gait.start = nominal: the robust design starts from the Nominal gait's design, an artifact of its own
-    that a Nominal job on the same store shares (read, not designed again); start = given, the default and the start
-    of every artifact stored before the option, is not hashed, so those keep their keys. start_perturbation scales
-    the start's Bezier coefficients, and is hashed only when it is not 0."""
-    from pipeline.gait_stages import STAGE_VERSIONS, stage_configs, stage_gait_design
+    that a Nominal job on the same store shares (read, not designed again); where a design starts is hashed only
+    for a robust design from the Nominal one (the only design that reads it). start_perturbation scales the start's
+    Bezier coefficients."""
+    from studies.planar_biped.stages import GAIT_STAGES, stage_configs, stage_gait_design
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore, stage_key
 
     base = ["robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain", "design.gait.max_iterations=1",
@@ -364,16 +364,10 @@ def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
     assert gd.summary["x_guess"] == start.summary["x0"]
     assert gd.summary["started_from"] == f"the Nominal gait's design (gait_design/{start.key})"
     assert gd.summary["robust"] == "scaled"
-    assert gd.key != stage_key("gait_design", stage_configs(given)["gait_design"], {}, STAGE_VERSIONS["gait_design"])
-
-    # the law's switch read split (the default) enters a robust gait's key only; sampled keeps the keys of before
-    assert stage_configs(given)["gait_design"]["design"]["gait"]["law_switch"] == "split"
-    assert "law_switch" not in stage_configs(nominal)["gait_design"]["design"]["gait"]
-    sampled = validate(compose([*base, "design=hzd_robust_scaled", "design.gait.law_switch=sampled"]))
-    assert "law_switch" not in stage_configs(sampled)["gait_design"]["design"]["gait"]
+    assert gd.key != stage_key("gait_design", stage_configs(given)["gait_design"], {}, GAIT_STAGES["gait_design"].version)
 
     # the start's beta times 1 + p, its phase range kept
-    assert "start_perturbation" not in stage_configs(given)["gait_design"]["design"]["gait"]
+    assert stage_configs(given)["gait_design"]["design"]["gait"]["start_perturbation"] == 0.0
     tiny = validate(compose([*base, "design=hzd_robust_scaled", "design.gait.start_perturbation=1e-12"]))
     assert stage_configs(tiny)["gait_design"]["design"]["gait"]["start_perturbation"] == 1e-12
     _, summary = stage_gait_design(sm, tiny)
@@ -386,14 +380,12 @@ def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     """Past tau = 1 the law holds its end posture, so its torque changes branch there. A step down from the starting
     gait runs past tau = 1: phase_series puts the interpolated state at tau = 1 in twice, with each branch's
     torque, each near the samples on its own side; the nominal ends there on the designed range's side. Read as
-    sampled (law_switch = sampled), a strike at tau = 1 carried either branch's torque as rounding put it, and every
-    robust design stopped on that jump of its cost (docs/planar_biped.md, "Where the designs stop")."""
-    from pipeline.gait_design import GaitProblem
+    sampled, a strike at tau = 1 would carry either branch's torque as rounding put it, and the cost would jump."""
+    from studies.planar_biped.gait_design import GaitProblem
     from pipeline.schema import validate
 
     g = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled",
                           "evaluation=terrain"])).design.gait
-    assert g.law_switch == "split"
     problem = GaitProblem(sm, g, robust="scaled")
     tr = problem.trace(ROBOT.x_guess(), U_GAIT, -0.03)
     tau0 = ROBOT.step_tau(tr.x[:, :5], U_GAIT)
@@ -414,10 +406,6 @@ def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     up = problem.trace(ROBOT.x_guess(), U_GAIT, 0.03)
     assert ROBOT.step_tau(up.x[:, :5], U_GAIT)[-1] < 1.0
     assert problem.phase_series(up, U_GAIT)[2] is up.torque
-    # law_switch = sampled (the cost before 2026-12-23) reads every trace as sampled
-    from dataclasses import replace
-
-    assert GaitProblem(sm, replace(g, law_switch="sampled"), robust="scaled").phase_series(tr, U_GAIT)[2] is tr.torque
 
 
 def test_the_stance_foot_slips_beyond_the_ground_friction():

@@ -18,7 +18,7 @@ import pytest
 from plants import make_robot
 from plants.engines import make_step_map
 from plants.engines.drake import PlantModel
-from plants.reference import C, DrakeCompassGaitMap, to_drake
+from plants.compass_gait.reference import C, DrakeCompassGaitMap, to_drake
 
 ROBOT = make_robot("compass_gait")
 PAR = ROBOT.params

@@ -17,8 +17,8 @@ from pipeline.evaluation import Policy, max_tolerable_disturbance, tolerance
 from pipeline.registry import DISTURBANCES
 from pipeline.schema import validate
 from plants import ConfigError
-from pipeline.stages import matrix, run_study
-from pipeline.store import ArtifactStore
+from pipeline.orchestration import run_study
+from pipeline.store import ArtifactStore, unseal
 from reports import write_report
 
 TINY = ["evaluation=quick", "evaluation.n_steps=8"]
@@ -43,8 +43,8 @@ def test_all_stages_run_and_agree(cmaes_run):
     assert list(arts) == ["limit_cycle", "linearize", "lqr", "cmaes", "evaluate"]
     assert arts["limit_cycle"].summary["residual"] <= s.limit_cycle.tolerance
     assert arts["limit_cycle"].summary["period_s"] == pytest.approx(0.73446, abs=1e-4)
-    A, B = matrix(arts["linearize"], "A"), matrix(arts["linearize"], "B")
-    K = matrix(arts["lqr"], "K")
+    A, B = arts["linearize"].matrix("A"), arts["linearize"].matrix("B")
+    K = arts["lqr"].matrix("K")
     assert A.shape == (4, 4) and B.shape == (4, 1) and K.shape == (1, 4)
     assert arts["linearize"].summary["halving_change"] < s.linearize.halving_tolerance
     # The LQR gain stabilizes the linear map (and the passive gait is already stable).
@@ -108,7 +108,7 @@ def test_graded_tolerance_lies_in_the_bracket_and_follows_the_falling_bout(cmaes
     from plants import Outcome
 
     s, run, _ = cmaes_run
-    lc, K = run.artifacts["limit_cycle"], matrix(run.artifacts["lqr"], "K")
+    lc, K = run.artifacts["limit_cycle"], run.artifacts["lqr"].matrix("K")
     sm = cached_step_map("compiled", **s.engine.settings)
     policy = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), K, tuple(s.controller.limits), np.array([0]))
     n = s.evaluation.n_steps
@@ -134,7 +134,7 @@ def test_common_random_numbers_give_the_same_tolerance(cmaes_run):
     from conftest import step_map as cached_step_map
 
     s, run, _ = cmaes_run
-    lc, K = run.artifacts["limit_cycle"], matrix(run.artifacts["lqr"], "K")
+    lc, K = run.artifacts["limit_cycle"], run.artifacts["lqr"].matrix("K")
     sm = cached_step_map("compiled", **s.engine.settings)
     policy = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), K, tuple(s.controller.limits), np.array([0]))
     a = max_tolerable_disturbance(sm, policy, DISTURBANCES["ground_height"], s.evaluation, 0)
@@ -161,7 +161,7 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
     assert all(not np.allclose(units[0], u) for u in units[1:])
     sm = cached_step_map("compiled", **s2.engine.settings)
     lc = run.artifacts["limit_cycle"]
-    for gains, summary in ((run.artifacts["cmaes"].summary["K"], held), (matrix(run.artifacts["lqr"], "K"), seed)):
+    for gains, summary in ((run.artifacts["cmaes"].summary["K"], held), (run.artifacts["lqr"].matrix("K"), seed)):
         law = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), np.asarray(gains), tuple(s2.controller.limits), np.array([0]))
         alone = [max_tolerable_disturbance(sm, law, dist, s2.evaluation, k).magnitude for k in (1, 2, 3)]
         assert summary["h_per_pattern"] == pytest.approx(alone, rel=1e-12)
@@ -210,7 +210,8 @@ def test_cmaes_stable_only_refuses_gains_that_destabilize_the_gait_unsimulated(c
     """design.cmaes.stable_only: a candidate under which the linearized closed loop has a Floquet multiplier of modulus
     1 or more scores as a fall (h = 0) and is never simulated; every simulated candidate is linearly stable. Off (the
     default), the key is the one artifacts were stored under before the field existed."""
-    from pipeline.stages import closed_loop_eigenvalues, stage_configs
+    from pipeline.orchestration import stage_configs
+    from pipeline.stages import closed_loop_eigenvalues
 
     s, first, store = cmaes_run
     simulated = []
@@ -228,8 +229,7 @@ def test_cmaes_stable_only_refuses_gains_that_destabilize_the_gait_unsimulated(c
     assert refused > 0, "the test needs a search that proposed an unstable gain"
     assert len(simulated) == 1 + int(hist["evaluations"].iloc[1:].sum())  # the seed, then the admitted candidates
     assert int(hist["evaluations"].iloc[1:].sum()) + refused == s2.design.cmaes.population * (len(hist) - 1)
-    # off, the field is not hashed: the keys of artifacts stored before it existed stand
-    assert "stable_only" not in stage_configs(study([over[0], *over[2:]], store))["cmaes"]["cmaes"]
+    assert stage_configs(study([over[0], *over[2:]], store))["cmaes"]["cmaes"]["stable_only"] is False
     assert stage_configs(s2)["cmaes"]["cmaes"]["stable_only"] is True
 
 
@@ -266,7 +266,8 @@ def test_cmaes_stable_only_holds_for_the_seed_and_the_result(tmp_path, monkeypat
     ex = _ScoredExecutor()
     monkeypatch.setattr(design_module, "make_executor", lambda *a, **k: ex)
     cfg = SimpleNamespace(population=6, sigma0=0.5, scale=None, scale_floor="mean", max_generations=4, seed=1,
-                          tolfun=0.0, tolflatfitness=10, tolfunhist=0.0, patterns=patterns, stable_only=True)
+                          tolfun=0.0, tolflatfitness=10, tolfunhist=0.0, patterns=patterns, stable_only=True,
+                          cost="h")
     spec = SimpleNamespace(evaluation={"patterns": 1})
 
     def run(name, admissible):
@@ -306,10 +307,10 @@ class _TiedExecutor(_ScoredExecutor):
 def test_cmaes_graded_cost_ranks_what_the_study_cost_ties(tmp_path, monkeypatch):
     """design.cmaes.cost=graded_h: CMA-ES is told 1/h_graded, so among candidates of equal h it climbs towards those
     whose falling bouts got further; the history and the result still report h. The default, the study's 1/h, sees
-    only the tie, and is not hashed (the artifacts stored before the field keep their keys)."""
+    only the tie."""
     from types import SimpleNamespace
 
-    from pipeline.stages import stage_configs
+    from pipeline.orchestration import stage_configs
 
     ex = _TiedExecutor()
     monkeypatch.setattr(design_module, "make_executor", lambda *a, **k: ex)
@@ -331,7 +332,7 @@ def test_cmaes_graded_cost_ranks_what_the_study_cost_ties(tmp_path, monkeypatch)
         design_module.scored({"h": 0.5}, "steps")
     over = ["design=cmaes", "design.cmaes.cost=graded_h"]
     assert stage_configs(study(over, tmp_path))["cmaes"]["cmaes"]["cost"] == "graded_h"
-    assert "cost" not in stage_configs(study(over[:1], tmp_path))["cmaes"]["cmaes"]
+    assert stage_configs(study(over[:1], tmp_path))["cmaes"]["cmaes"]["cost"] == "h"
     with pytest.raises(ConfigError, match="design.cmaes.cost"):
         study(["design=cmaes", "design.cmaes.cost=steps"], tmp_path)
 
@@ -356,10 +357,10 @@ def test_engine_build_time_is_counted_whichever_step_map_is_built_first(tmp_path
     building the bouts' step map first and then the study's must count both builds, not only the last."""
     import time as time_module
 
-    from pipeline import stages
+    from pipeline import orchestration
 
-    monkeypatch.setattr(stages, "make_step_map", lambda *a, **k: time_module.sleep(0.2) or object())
-    ctx = stages._Context(study(["+evaluation.engine_settings.compiled.tolerance=1e-8"], tmp_path))
+    monkeypatch.setattr(orchestration, "make_step_map", lambda *a, **k: time_module.sleep(0.2) or object())
+    ctx = orchestration.StageContext(study(["+evaluation.engine_settings.compiled.tolerance=1e-8"], tmp_path), None)
     ctx.eval_step_map
     ctx.step_map
     assert ctx.build_seconds >= 0.4
@@ -397,7 +398,7 @@ def test_killed_cmaes_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     np.testing.assert_array_equal(resumed["spread_max"].to_numpy(), full["spread_max"].to_numpy())
     # The per-gain spread is each gain's standard deviation in the search distribution, sigma sqrt(diag C), not sigma.
     with open(next((tmp_path / "a" / "cmaes").glob("*.ckpt.pkl")), "rb") as fh:
-        es = pickle.load(fh)["es"]
+        es = pickle.loads(unseal(fh.read()))["es"]
     stds = es.sigma * np.sqrt(np.diag(es.C))
     assert full["spread_max"].iloc[-1] == pytest.approx(stds.max(), rel=1e-9)
     assert full["spread_min"].iloc[-1] == pytest.approx(stds.min(), rel=1e-9)
@@ -521,7 +522,7 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
     script = tmp_path / "interrupted.py"
     script.write_text(textwrap.dedent("""
         import signal, time
-        from pipeline.design import LocalExecutor
+        from pipeline.executors import LocalExecutor
 
         def slow(spec, candidate):
             time.sleep(1.0)
@@ -559,7 +560,7 @@ from joblib.externals.loky import ProcessPoolExecutor
 
 def slow_start():  # the pool's initializer, reached only after the parent has gone
     time.sleep(2.0)
-    from pipeline.design import exit_with_parent
+    from pipeline.executors import exit_with_parent
     exit_with_parent(0.1)
 
 pool = ProcessPoolExecutor(max_workers=1, initializer=slow_start)
@@ -602,7 +603,7 @@ def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
     another thread's still reaches the hook, and the hook in place before is restored."""
     import threading
 
-    from pipeline.design import LocalExecutor, _quiet_loky_manager
+    from pipeline.executors import LocalExecutor, _quiet_loky_manager
 
     seen = []
     quiet = _quiet_loky_manager(lambda args: seen.append(args.thread.name))

@@ -11,8 +11,8 @@ from conftest import robot_from_conf
 from plants import make_robot
 from plants.engines import make_step_map
 from plants.engines.drake import PlantModel
-from plants.kernel_lib import bernstein
-from plants.planar_biped import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
+from plants.planar_biped.bezier import bernstein
+from plants.planar_biped.robot import H0, I_ALPHA0, I_ALPHA1, I_U, N_OUT, PHASE
 
 ROBOT, U_GAIT = robot_from_conf("planar_biped")
 MODEL = PlantModel(ROBOT)

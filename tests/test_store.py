@@ -8,7 +8,7 @@ import pytest
 
 from conftest import compose
 from pipeline.schema import validate
-from pipeline.stages import STAGE_VERSIONS, stage_configs
+from pipeline.orchestration import CORE_STAGES, stage_configs
 from pipeline.store import ArtifactStore, atomic_write_bytes, stage_key
 
 
@@ -17,7 +17,7 @@ def _keys(overrides):
     cfg = stage_configs(study)
     keys, up = {}, {}
     for name in ("limit_cycle", "linearize", "lqr", "cmaes", "evaluate"):
-        keys[name] = stage_key(name, cfg[name], dict(up), STAGE_VERSIONS[name])
+        keys[name] = stage_key(name, cfg[name], dict(up), CORE_STAGES[name].version)
         up = {"up": keys[name]}
     return keys
 
@@ -92,6 +92,7 @@ def test_get_or_compute_computes_once(tmp_path):
 def test_read_rejects_a_file_under_the_wrong_key(tmp_path):
     store = ArtifactStore(tmp_path)
     store.write("s", "k1", pd.DataFrame({"x": [1]}), {}, {}, {})
-    os.replace(store.path("s", "k1"), store.path("s", "k2"))
+    for suffix in (".parquet", ".parquet.sha256"):  # the file and its checksum, both under the other key
+        os.replace(store.path("s", "k1", suffix), store.path("s", "k2", suffix))
     with pytest.raises(ValueError, match="holds s/k1, not s/k2"):
         store.read("s", "k2")

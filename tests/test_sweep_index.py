@@ -17,7 +17,8 @@ import pytest
 
 from conftest import ROOT
 from pipeline.callbacks import write_summary
-from reports.sweep_index import SUMMARY_SCHEMA, read_summaries, write_index
+from pipeline.runs import SUMMARY_SCHEMA
+from reports.sweep_index import read_summaries, write_index
 
 
 def _cell_rows(page: str) -> list[list[str]]:
@@ -136,7 +137,7 @@ def test_each_job_leaves_a_machine_readable_summary(sweep):
         s = json.loads((sweep_dir / str(job) / "summary.json").read_text())
         assert s["schema"] == SUMMARY_SCHEMA and s["status"] == "completed" and s["error"] is None
         assert s["job"]["num"] == job and f"design={design}" in s["job"]["overrides"]
-        assert s["report"] == "report.html" and s["log"] == "__main__.log"
+        assert s["report"] == "report.html" and s["log"] == "legsim.log"
         r = s["results"]
         assert r["design"] == r["gains_from"] == design
         assert r["h"] == s["return_value"] > 0 and r["unit"] == "m"
@@ -161,10 +162,10 @@ def test_a_failed_job_is_listed_with_its_error(sweep):
     # No report: the error instead (its traceback folded), and the log.
     assert bad["report / error"].startswith("LimitCycleError: Newton did not reach")
     assert "Traceback (most recent call last):" in bad["report / error"] and "limit_cycle.py" in bad["report / error"]
-    assert bad["_links"] == ["0/__main__.log"] and (sweep_dir / bad["_links"][0]).is_file()
+    assert bad["_links"] == ["0/legsim.log"] and (sweep_dir / bad["_links"][0]).is_file()
     assert good["status"] == "completed" and good["_links"][0] == "1/report.html"
     # the good job is the first sweep's LQR job (max_iterations=20 is the default): read from the store, not recomputed
-    log = (sweep_dir / "1" / "__main__.log").read_text()
+    log = (sweep_dir / "1" / "legsim.log").read_text()
     assert "computed artifact" not in log and log.count("cached artifact") == 4  # limit_cycle, linearize, lqr, evaluate
     s = json.loads((sweep_dir / "0" / "summary.json").read_text())
     assert s["status"] == "failed" and s["error"]["type"] == "LimitCycleError" and "Traceback" in s["error"]["traceback"]
@@ -223,10 +224,10 @@ def test_a_sweep_runs_the_configs_it_checked_when_conf_changes_under_it(tmp_path
     assert s0["results"]["artifacts"] == s1["results"]["artifacts"]
     ran = (sweep_dir / "1" / ".hydra" / "config.yaml").read_text()
     assert "bisection_tolerance: 0.3" in ran and "growth: 3.0" in ran
-    log1 = (sweep_dir / "1" / "__main__.log").read_text()
+    log1 = (sweep_dir / "1" / "legsim.log").read_text()
     assert ("job 1: conf/ has changed since the sweep started (evaluation.bisection_tolerance, evaluation.growth); "
             "this job runs the config checked then") in log1
-    assert "conf/ has changed" not in (sweep_dir / "0" / "__main__.log").read_text()
+    assert "conf/ has changed" not in (sweep_dir / "0" / "legsim.log").read_text()
     # Without the checked configs, job 1 composes from conf/ as edited, and its own check refuses it.
     out = multirun(tmp_path, tmp_path / "again", "design=lqr", "+experiment=smoke", "+probe=tol",
                    "hydra/launcher=basic", f"hydra.searchpath=[file://{tmp_path / 'extra'}]")
@@ -278,7 +279,7 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     a gait twice (e.g. over friction) gets no check, since which rows to compare is not given."""
     import re
 
-    from reports.gait_report import sweep_tables
+    from studies.planar_biped.report import sweep_tables
 
     def job(robust, step, sloped, flat):
         stats = {k: {"mean": m, "median": m, "min": 1, "max": m, "coefficient_of_variation": 1.0, "finished": 0,
@@ -338,7 +339,7 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
 def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones(tmp_path):
     """The 3-D walker's sweep table: LQR and CMA-ES on the evaluation's pattern, then both on the held-out patterns
     (mean ± sd, n), in % of the leg for ground height; '-' where none were run."""
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     def job(family, held):
         return {"walker_control": {
@@ -392,7 +393,7 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
     CMA-ES; held-out only where run), jobs differing in the CMA-ES seed alone count by their mean with their range, a
     family whose CMA-ES falls below its LQR is a 'no', and a sweep over another setting (the speed, the bout length) is
     checked apart."""
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     def job(family, h_lqr, h=None, seed=1, extra=()):
         return {"walker_control": {
@@ -447,7 +448,7 @@ def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out
     per-pattern figures (an older index entry) is judged by the means, as before."""
     import numpy as np
 
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     rng = np.random.default_rng(0)
     patterns = list(range(1, 21))
@@ -494,7 +495,7 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
     (double support takes it: every search stops at evaluation.max_magnitude). The sweep table says 'at least' and
     that no bout fell; the findings call every comparison of such a figure undecided instead of a yes or a no;
     an uncensored setting beside it is judged as before."""
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     def job(family, h, capped, extra=()):
         held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
@@ -536,7 +537,7 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
     push-off's tolerance: push-off not first, decided. Push-off's bound a little above: first, but whether by 2x is
     open. CMA-ES's bound above LQR's tolerance on its own pattern: an improvement there; held out, where the verdict
     is a paired test that needs every pattern's figure, undecided. CMA-ES and its seed both bounds: undecided."""
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     def job(family, h, capped, case, cmaes=None):
         held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
@@ -588,7 +589,7 @@ def test_tolerances_of_zero_rank_nothing_and_a_refused_seed_is_no_measured_figur
     import pandas as pd
 
     from reports.html import seed_tolerance
-    from reports.walker_report import sweep_tables
+    from studies.walker3d.report import sweep_tables
 
     def job(family, h, case, extra=None):
         held = {"mean": h, "std": 0.0, "n": 20, "capped": 0}
@@ -628,7 +629,8 @@ def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_n
     correlation of -1: p = 2/120 over the 120 orderings) and whose multipliers are unrelated to them. The findings say
     the norm ranks them (where the study's +0.60 did not) and the multiplier does not; the study's figures are its
     published LQR ones. With four families the exact test cannot reach 0.05, and says so."""
-    from reports.walker_report import spearman, sweep_tables
+    from studies.walker3d.findings import spearman
+    from studies.walker3d.report import sweep_tables
 
     assert spearman([1, 2, 3], [3, 2, 1]) == (-1.0, 1 / 3)
     assert spearman([1, 2, 3, 4, 5], [1, 2, 3, 4, 5])[1] == 2 / 120

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pipeline.terrain import (
+from studies.planar_biped.terrain import (
     Terrain,
     seeded_terrains,
     sloped_terrain,

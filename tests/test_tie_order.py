@@ -1,4 +1,4 @@
-"""design.cmaes.tie_order: CMA-ES ranks candidates of equal cost the same way on every machine.
+"""CMA-ES ranks candidates of equal cost the same way on every machine (``pipeline.design.stable_ranking``).
 
 pycma ranks a generation with ``np.argsort`` and orders its first principal axes with ``ndarray.argsort``; NumPy's
 default sort orders equal values by the CPU's instruction set (its AVX2 / AVX-512 sorts, or an introsort). These
@@ -77,49 +77,36 @@ class Tied:  # every gain's h on a coarse grid of its sum: most candidates of a 
         return [{"h": 0.25 + 0.25 * float(np.floor(2 + np.tanh(np.sum(t) / 8))), "steps": 1, "seconds": 0.0} for t in tasks]
 
 design.make_executor = lambda *a, **k: Tied()
+if sys.argv[1] == "plain":  # pycma as it ranks on its own: NumPy's default sort of ties, and of the first axes
+    import contextlib
+    design.stable_ranking = contextlib.nullcontext
+    design.coordinate_axes = lambda es: None
 cfg = SimpleNamespace(population=30, sigma0=0.5, scale=None, scale_floor="mean", max_generations=8, seed=1, tolfun=0.0,
-                      tolflatfitness=50, tolfunhist=0.0, patterns="fixed", stable_only=False, cost="h",
-                      tie_order=sys.argv[1])
+                      tolflatfitness=50, tolfunhist=0.0, patterns="fixed", stable_only=False, cost="h")
 design.run_cmaes(SimpleNamespace(evaluation={"patterns": 1}), np.ones((1, 20)), cfg, sys.argv[2], None, lambda m: None)
 import pickle
-es = pickle.load(open(sys.argv[2], "rb"))["es"]
+from pipeline.store import unseal
+es = pickle.loads(unseal(open(sys.argv[2], "rb").read()))["es"]
 print(json.dumps({"mean": es.mean.tobytes().hex(), "sort": np.argsort(np.array([2.0, 1.0, 3.0] * 10)).tolist()}))
 """
 
 
-def _search(tmp_path, tie_order, env_extra):
+def _search(tmp_path, ranking, env_extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT), **env_extra}
-    ckpt = tmp_path / f"{tie_order}-{len(env_extra)}.pkl"
-    out = subprocess.run([sys.executable, "-c", _SEARCH, tie_order, str(ckpt)], env=env, capture_output=True,
+    ckpt = tmp_path / f"{ranking}-{len(env_extra)}.pkl"
+    out = subprocess.run([sys.executable, "-c", _SEARCH, ranking, str(ckpt)], env=env, capture_output=True,
                          text=True, timeout=300, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def test_a_tied_search_takes_the_same_path_with_numpys_simd_sorts_on_and_off(tmp_path):
     """The same 8-generation search of 20 gains, population 30, costs that tie, in two processes: one as NumPy runs
-    here, one with NumPy's AVX2 code disabled, as on a CPU without it. With tie_order=stable the final search
+    here, one with NumPy's AVX2 code disabled, as on a CPU without it. With the stable ranking the final search
     distributions' means are the same bit for bit. Where disabling the code changes how NumPy orders equal values
-    (it does on a CPU with AVX2), the numpy order's two searches part: the check has something to catch."""
+    (it does on a CPU with AVX2), pycma's own ranking's two searches part: the check has something to catch."""
     off = {"NPY_DISABLE_CPU_FEATURES": "X86_V3"}
     stable_here, stable_off = _search(tmp_path, "stable", {}), _search(tmp_path, "stable", off)
     assert stable_here["mean"] == stable_off["mean"]
-    numpy_here, numpy_off = _search(tmp_path, "numpy", {}), _search(tmp_path, "numpy", off)
-    if numpy_here["sort"] != numpy_off["sort"]:  # the two processes sort ties differently, as two machines would
-        assert numpy_here["mean"] != numpy_off["mean"]
-
-
-def test_the_tie_order_keys_its_stage_and_the_numpy_order_keeps_the_old_keys(tmp_path):
-    """The default (stable) enters the cmaes stage's key; numpy, the order of every artifact stored before the
-    option, is left out of it, so those artifacts keep their keys; anything else is a config error naming the key."""
-    from conftest import compose
-    from pipeline.schema import validate
-    from pipeline.stages import stage_configs
-    from plants import ConfigError
-
-    def cmaes_slice(*over):
-        return stage_configs(validate(compose(["design=cmaes", f"store={tmp_path}", *over])))["cmaes"]["cmaes"]
-
-    assert cmaes_slice()["tie_order"] == "stable"
-    assert "tie_order" not in cmaes_slice("design.cmaes.tie_order=numpy")
-    with pytest.raises(ConfigError, match="design.cmaes.tie_order"):
-        cmaes_slice("design.cmaes.tie_order=random")
+    plain_here, plain_off = _search(tmp_path, "plain", {}), _search(tmp_path, "plain", off)
+    if plain_here["sort"] != plain_off["sort"]:  # the two processes sort ties differently, as two machines would
+        assert plain_here["mean"] != plain_off["mean"]

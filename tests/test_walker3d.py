@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plants import Outcome, Walker3d
-from plants import walker3d_model as wm
+from plants import Outcome
+
+from plants.walker3d import Walker3d
+from plants.walker3d import model as wm
 from plants.engines import make_step_map
 
 TOL = 1e-10  # integrator tolerance of these tests
@@ -20,7 +22,7 @@ def walker():
 
 @pytest.fixture(scope="module")
 def gait(walker):
-    from pipeline.walker_stages import find_gait
+    from studies.walker3d.gait import find_gait
 
     robot, sm = walker
     x, u, info, r, n, _ = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
@@ -95,7 +97,7 @@ def test_constraints_hold_in_every_phase(gait, walker):
 
 
 def robot_slot(name):
-    from plants import walker3d
+    from plants.walker3d import robot as walker3d
 
     return getattr(walker3d, name)
 
@@ -229,7 +231,7 @@ def test_the_ball_toe_gives_double_support_the_studys_two_degrees_of_freedom(gai
     ball = Walker3d(Walker3d.Params(trailing_toe="ball"))
     assert len(ball.constraints[0]) == 3 and len(robot.constraints[0]) == 4
     bsm = make_step_map(ball, "compiled", tolerance=TOL)
-    from pipeline.walker_stages import find_gait, floquet
+    from studies.walker3d.gait import find_gait, floquet
 
     xb, ub, ib, *_ = find_gait(bsm, ball.x_guess(), ball.u_guess(), ball.targets, 1e-9)
     assert ib.ok and ib.speed == pytest.approx(1.25, rel=1e-6) and ib.step_length == pytest.approx(0.70, rel=1e-6)
@@ -321,7 +323,7 @@ def test_the_swing_foot_through_the_stance_foot_is_a_fall_of_the_variant_only(ga
         _, i_d = drake_on.step(x, uu, np.zeros(2))
         assert i_d.reason == reason and t_fall[0] <= i_d.time <= t_fall[1], (jump, i_d)
     # on the strike section the abduction is set at the mid-stance within the step: the same check there
-    from pipeline.walker_stages import strike_state
+    from studies.walker3d.gait import strike_state
 
     rs = Walker3d(type(robot.params)(section="strike", foot_collision=True))
     xs = strike_state(sm, x, u)
@@ -384,8 +386,8 @@ def test_large_disturbances_fall_with_a_reason(gait, walker, w):
 
 
 def test_slow_gait_and_wide_steps(walker):
-    from pipeline.walker_stages import find_gait
-    from plants import Walker3dParams
+    from studies.walker3d.gait import find_gait
+    from plants.walker3d import Walker3dParams
 
     for params, width in ((dict(gait="slow"), 0.15), (dict(target_step_width=0.20), 0.20)):
         robot = Walker3d(Walker3dParams(**params))
@@ -408,8 +410,8 @@ def test_slow_gait_and_wide_steps(walker):
 def test_the_toe_off_checked_slow_gait_is_found_at_the_presets_engine_tolerance():
     """conf/experiment/walker3d_toe_off_checked.yaml integrates the gait search at 1e-12: with the ankle spring at
     200 N m/rad the slow gait's search at 1e-10 stalled at 2.7e-10, the step map's own noise there (2026-12-21)."""
-    from pipeline.walker_stages import find_gait
-    from plants import Walker3dParams
+    from studies.walker3d.gait import find_gait
+    from plants.walker3d import Walker3dParams
 
     robot = Walker3d(Walker3dParams(gait="slow", ankle_stiffness=200.0, phase_start_falls=True))
     sm = make_step_map(robot, "compiled", tolerance=1e-12)
@@ -425,7 +427,7 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
     from types import SimpleNamespace
 
     from pipeline.limit_cycle import LimitCycleError
-    from pipeline.walker_stages import find_gait
+    from studies.walker3d.gait import find_gait
 
     robot = Walker3d()
     v, L, W = robot.targets
@@ -440,7 +442,8 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
         def step(self, x, u, w):
             # deterministic, rough below 1e-9, and never below 5e-9 on all three targets at once
             e = 1e-8 * np.sin(1e9 * (np.sum(x) + np.sum(u)) + np.arange(3))
-            info = SimpleNamespace(ok=not self.falls, speed=v + e[0], step_length=L + e[1], step_width=W + e[2])
+            info = SimpleNamespace(ok=not self.falls, reason="a fall" if self.falls else "", speed=v + e[0],
+                                   step_length=L + e[1], step_width=W + e[2])
             return 0.5 * (x + robot.x_guess()), info  # contracts to the guess: a gait there, within the noise
 
     with pytest.raises(LimitCycleError, match="tighten engine.settings.tolerance"):
@@ -458,7 +461,7 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
                                        speed=v + 0.1 - 0.1 * (u[4] - robot.u_guess()[4]), step_length=L, step_width=W)
 
     with pytest.raises(LimitCycleError, match=r"of its steps fell \(most: 'swing foot did not clear the ground', \d+\), "
-                                              r"so it may have stopped at the edge.*walker_continuation"):
+                                              r"so it may have stopped at the edge.*studies.walker3d.continuation"):
         find_gait(Edge(), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
 
 
@@ -521,7 +524,7 @@ def test_the_closed_loop_map_is_the_linear_one_near_the_cycle(controlled, walker
 def test_the_compiled_bout_is_the_generic_closed_loop(controlled, walker):
     """Per-input limits, the inputs not controlled at u_base, and the disturbance rows: the compiled bout
     takes the same steps as the step-by-step loop of StepMap.bout."""
-    from plants.hybrid import StepMap
+    from plants.contract import StepMap
 
     robot, sm = walker
     x, u, lin, gains = controlled
@@ -556,7 +559,7 @@ def test_lateral_impulse_acts_at_toe_off_in_both_engines(gait, walker):
 def at_strike(gait, walker):
     """The step map on the strike section (just before one heel strike's impact to just before the next)
     and the gait's state there."""
-    from pipeline.walker_stages import strike_state
+    from studies.walker3d.gait import strike_state
 
     robot, sm = walker
     rs = Walker3d(type(robot.params)(section="strike"))
@@ -595,7 +598,7 @@ def test_the_strike_section_walks_the_same_gait(gait, walker, at_strike):
     """The state just before the impact is a fixed point of the strike section's map, whose step has the
     mid-stance step's period, speed, length and work; the two sections' Floquet multipliers agree (the
     four the mid-stance state does not span are ~0)."""
-    from pipeline.walker_stages import floquet
+    from studies.walker3d.gait import floquet
 
     robot, sm = walker
     x, u, info = gait[:3]
@@ -618,7 +621,7 @@ def test_the_strike_section_is_the_same_walk_half_a_step_on(gait, walker, at_str
     """Under disturbances (patch heights, an impulse at toe-off), the strike map's states are the states just
     before the impacts of the mid-stance map's steps. The rows pair up as the strike section's docstring says:
     a step's patch is where it ends, its impulse acts after the impact it starts with."""
-    from pipeline.walker_stages import strike_state
+    from studies.walker3d.gait import strike_state
 
     robot, sm = walker
     x, u = gait[:2]
@@ -658,7 +661,7 @@ def test_swing_hip_settling_on_a_known_approach():
     and the trace read from mid-stance gives what the trace read from the strike does."""
     import pandas as pd
 
-    from pipeline.walker_stages import swing_hip_settling
+    from studies.walker3d.gait import swing_hip_settling
 
     T, ds, tc, phi, q0 = 0.6, 0.08, 0.07, 0.7, -0.6
     t = np.linspace(0.0, T, 6001)
@@ -682,7 +685,7 @@ def test_swing_hip_settling_on_a_known_approach():
 def test_swing_hip_settling_reads_the_same_from_either_section(gait, walker, at_strike):
     """The gait's swing hip crosses its target, overshoots and is back on it at the strike; the trace from
     mid-stance and the trace from the strike give the same settling time."""
-    from pipeline.walker_stages import swing_hip_settling
+    from studies.walker3d.gait import swing_hip_settling
 
     robot, sm = walker
     x, u, info = gait[:3]
@@ -705,7 +708,7 @@ def test_lqr_and_the_compiled_bout_on_the_strike_section(gait, at_strike):
     from pipeline.design import lqr_gain
     from pipeline.evaluation import inert_states
     from pipeline.limit_cycle import jacobian, linearize
-    from plants.hybrid import StepMap
+    from plants.contract import StepMap
 
     rs, ss, xs = at_strike
     u = gait[1]
@@ -774,25 +777,25 @@ def test_the_gait_sensitivity_norms_first_term_on_the_strike_section_is_the_stri
 
 @pytest.fixture(scope="module")
 def split_walker(gait, walker):
-    """The step map on section split (each input at its own time), the roll law's rest state from the cycle, the
+    """The step map on section per_input (each input at its own time), the roll law's rest state from the cycle, the
     gait's split state, and the half steps' linearization on all five inputs."""
-    from pipeline import split
+    from studies.walker3d import sections as split
 
     robot, sm = walker
     x, u, info, tr, p = gait
     ds = np.flatnonzero(tr[:, 1] == 0)[0]
-    rs = Walker3d(type(robot.params)(section="split", roll_rest_angle=tr[ds, 2 + wm.AI], roll_rest_rate=tr[ds, 2 + 8 + wm.AI]))
+    rs = Walker3d(type(robot.params)(section="per_input", roll_rest_angle=tr[ds, 2 + wm.AI], roll_rest_rate=tr[ds, 2 + 8 + wm.AI]))
     ss = make_step_map(rs, "compiled", tolerance=TOL)
     xs, half = ss.half_step(x, u, ss.zero_disturbance())
     assert half.ok
-    z = rs.split_state(x, xs, u)
+    z = rs.per_input_state(x, xs, u)
     scale = np.array([SCALE[n] for n in rs.input_names])
     a, b = split.half_linearizations(ss, z, u, list(range(5)), 1e-5, scale)
     return rs, ss, z, (a, b), scale
 
 
 def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
-    """One step of the split law in Python (the kernel's bout_split does this in compiled code): the mid-stance
+    """One step of the per-input law in Python (the kernel's bout_per_input does this in compiled code): the mid-stance
     inputs from [x_m, c_s], half a step, the strike inputs from [x_s, c_m], the other half. (z', info of each half)."""
     rs = ss.robot
     strike, mid = rs.input_groups()
@@ -809,7 +812,7 @@ def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
     u[list(strike)] = np.clip(u_star[list(strike)] - K[list(strike), na:] @ (zb - z_star[na:]), lo[list(strike)],
                               hi[list(strike)])
     xm, ib = ss.half_step(xs, u, w)
-    return (rs.split_state(xm, xs, u) if ib.ok else None), ia, ib
+    return (rs.per_input_state(xm, xs, u) if ib.ok else None), ia, ib
 
 
 def test_the_split_section_is_two_half_steps_of_the_same_walk(gait, walker, at_strike, split_walker):
@@ -841,7 +844,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
     """All five inputs each at its own time: the periodic Riccati gain stabilizes the period-2 model, no nearby gain
     of its structure costs less, the nonlinear closed loop's multipliers are the model's, and the compiled bout
     takes the Python loop's steps."""
-    from pipeline import split
+    from studies.walker3d import sections as split
     from pipeline.limit_cycle import jacobian
 
     u = gait[1]
@@ -885,7 +888,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
 
     lam = np.sort(np.abs(np.linalg.eigvals(jacobian(closed, z[:m.n_a], 1e-6))))[::-1]
     assert abs(lam[0] - rho) < 1e-3
-    # the compiled bout (bout_split) against the Python loop of the same law, with limits and disturbances
+    # the compiled bout (bout_per_input) against the Python loop of the same law, with limits and disturbances
     W = np.column_stack([0.012 * rng.uniform(-0.5, 0.5, 25), rng.uniform(-3.0, 3.0, 25)])
     lo = np.array([0.20, -0.40, -300.0, -30.0, -150.0])  # the robot's input order (conf/controller's limits)
     hi = np.array([1.30, 0.25, 300.0, 30.0, 150.0])
@@ -901,13 +904,13 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
 
 
 def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
-    """controller=all_inputs (section split) end to end on tiny budgets: the fixed point on both sections, the
+    """controller=all_inputs (section per_input) end to end on tiny budgets: the fixed point on both sections, the
     periodic LQR, CMA-ES searching only the gains of the split structure, the evaluation and the report's note."""
     from conftest import compose
 
-    from pipeline import split
+    from studies.walker3d import sections as split
     from pipeline.schema import validate
-    from pipeline.stages import matrix, run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
     from plants import ROBOTS
     from reports.html import build_html
@@ -916,15 +919,15 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     study = validate(compose([
         "robot=walker3d", "controller=all_inputs", "design=cmaes", "design.cmaes.max_generations=1",
         "design.cmaes.population=4", "executor.workers=1", "evaluation.n_steps=10", f"store={store}"]))
-    assert study.controller.section == "split" and len(study.state_names) == 21
-    assert study.design.cmaes.scale_floor == "row_column"  # auto: the split law's gains have several units
+    assert study.controller.section == "per_input" and len(study.state_names) == 21
+    assert study.design.cmaes.scale_floor == "row_column"  # auto: the per-input law's gains have several units
     assert [q for n, q in zip(study.state_names, study.design.lqr.Q) if n.startswith("held_")] == [0.0] * 5
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
     assert a["limit_cycle"].summary["residual"] < 1e-8
     assert {"A1", "B1", "W1", "A2", "B2", "W2"} <= set(a["linearize"].table["matrix"])
     assert a["lqr"].summary["closed_loop_max_multiplier"] < 1.0
-    K0, K = matrix(a["lqr"], "K"), np.asarray(a["cmaes"].summary["K"])
+    K0, K = a["lqr"].matrix("K"), np.asarray(a["cmaes"].summary["K"])
     index = [study.robot_inputs.index(n) for n in study.controller.inputs]
     outside = ~split.mask(ROBOTS["walker3d"](study.robot_params), index)
     # neither gain lets an input read the other section's state
@@ -947,7 +950,8 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     robot, sm = walker
     x, u, lin, gains = controlled
     cols, K = gains["pushoff"]
-    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=0.004, growth=2.0, bisection_tolerance=0.1, max_magnitude=1.0)
+    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=0.004, growth=2.0, bisection_tolerance=0.1, max_magnitude=1.0,
+                          initial_magnitude_by_disturbance={})
     r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
                                   DISTURBANCES["ground_height"], cfg, 0)
     assert 0.0 < r.magnitude < r.first_failure < np.inf and not r.capped
@@ -959,7 +963,7 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     walked = {m: b.steps for m, b in r.trials}
     found = {}
     for start in (0.016, 0.512):  # below the tolerance, and above it: halved down to it, each bout a fall
-        starts = SimpleNamespace(**vars(cfg), initial_magnitude_by_disturbance={"ground_height": start})
+        starts = SimpleNamespace(**{**vars(cfg), "initial_magnitude_by_disturbance": {"ground_height": start}})
         found[start] = s = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
                                                      DISTURBANCES["ground_height"], starts, 0)
         assert (s.magnitude, s.first_failure) == (r.magnitude, r.first_failure), start
@@ -994,7 +998,7 @@ def test_each_familys_tolerance_search_brackets_a_fall_under_each_disturbance(co
     d = DISTURBANCES[disturbance]
     start, cap = (0.004, 1.0) if d.unit == "m" else (0.5, 200.0)
     cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=start, growth=2.0, bisection_tolerance=0.1,
-                          max_magnitude=cap)
+                          max_magnitude=cap, initial_magnitude_by_disturbance={})
     r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-1e6, 1e6)] * len(cols), np.array(cols), u), d, cfg, 0)
     assert 0.0 < r.magnitude < r.first_failure <= cap and not r.capped, (r.magnitude, r.first_failure)
     assert r.first_failure - r.magnitude <= 0.1 * r.first_failure
@@ -1011,7 +1015,7 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     from conftest import compose
 
     from pipeline.schema import validate
-    from pipeline.stages import matrix, run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
@@ -1024,7 +1028,7 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
     states = list(study.state_names)  # the section state at pushoff_reduced's section (heel strike)
-    K_reg = matrix(a["regression"], "K")
+    K_reg = a["regression"].matrix("K")
     assert np.count_nonzero(K_reg) == 1 and K_reg[0, states.index("ankle_roll_rate")] != 0.0
     assert 0.0 < a["regression"].summary["rms_error_relative"] < 1.0 and a["regression"].summary["samples"] >= 20
     K = np.asarray(a["cmaes"].summary["K"])
@@ -1061,11 +1065,11 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     import html
     import re
 
-    from reports.html import _table
-    from reports.walker_report import _study_comparison
-    from reports.walker_study import LEG_M, published
+    from reports.elements import table as _table
+    from studies.walker3d.report import _study_comparison
+    from studies.walker3d.published import LEG_M, published
 
-    page = _study_comparison(run, _table)
+    page = _study_comparison(run)
     cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", page, re.S)]
     row = dict(zip(cells[:len(cells) // 2], cells[len(cells) // 2:]))
     assert row["study (% leg length)"] == "-" and row["ours (% leg length)"] == f"{ev['h_mean'] * 100 / LEG_M:.6g}"
@@ -1089,7 +1093,7 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
 
     from plants import ConfigError
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
@@ -1102,7 +1106,8 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
     # The same limits as offsets from u* (limits_about: nominal) follow the gait: the law's clip is u* + offsets,
     # u* = 0.7209 rad for hip_flexion_target (the message above: 0.4709 + 0.25), -0.0792 rad for hip_abduction (the
     # gait's 0.15 m step width), and the policy clips there
-    from pipeline.stages import law_limits, policy, stage_configs
+    from pipeline.orchestration import stage_configs
+    from pipeline.stages import law_limits, policy
     from pipeline.store import stage_key
 
     [lc_path] = (store / "limit_cycle").glob("*.parquet")
@@ -1120,11 +1125,11 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
 
 
 def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_guess(capsys):
-    """python -m pipeline.walker_continuation: each step's gait search starts from the last gait; each step prints
+    """python -m studies.walker3d.continuation: each step's gait search starts from the last gait; each step prints
     its work per step and the x_guess / u_guess a config needs; a path no search can follow ends with its error."""
     import re
 
-    from pipeline.walker_continuation import main, parse_path
+    from studies.walker3d.continuation import main, parse_path
 
     assert parse_path(["hip_kp=150,200", "hip_kd=20,25"]) == [{"hip_kp": 150.0, "hip_kd": 20.0}, {"hip_kp": 200.0, "hip_kd": 25.0}]
     for bad, says in ((["hip_kp=1,2", "hip_kd=3"], "as many values"), (["hip_kp"], "name=v1,v2"), (["hip_kp=a"], "numbers")):
@@ -1154,7 +1159,7 @@ def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     from conftest import compose
 
     from pipeline.schema import validate
-    from reports.walker_report import _study_work_note
+    from studies.walker3d.report import _study_work_note
 
     m = 0.029 * 1.09
     art = SimpleNamespace(table=pd.DataFrame({"magnitude": [0.0, m], "work_total_J": [80.0, 91.4],
@@ -1183,7 +1188,7 @@ def test_the_energy_section_sets_our_changes_beside_the_studys_energy_findings()
     from conftest import compose
 
     from pipeline.schema import validate
-    from reports.walker_report import study_energy_rows
+    from studies.walker3d.findings import study_energy_rows
 
     leg = 1.09
     # % of the leg; the 1.5 % level's bouts all fell (no work: NaN), so the levels' labels and positions part there
@@ -1226,7 +1231,7 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
     from conftest import compose
 
     from pipeline.schema import validate
-    from pipeline.stages import run_study
+    from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
@@ -1242,11 +1247,10 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
     assert 1.0 <= la["controllability_condition"] < np.inf
     # the figures from the stored linear model, by name: B's and W's columns on the centre-of-mass rows (angles
     # weighted 13.5 against rates), and [B, AB, A^2 B] on those rows
-    from pipeline.stages import matrix
-
+    
     t = a["linearize"].table
     names = {m: list(dict.fromkeys(t[t["matrix"] == m]["col"])) for m in ("B", "W")}
-    A, B, W = (matrix(a["linearize"], m) for m in ("A", "B", "W"))
+    A, B, W = (a["linearize"].matrix(m) for m in ("A", "B", "W"))
     rows = [list(study.state_names).index(n) for n in ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")]
     wt = np.array([13.5, 1.0, 1.0])[:, None]
     for key, value in la["alignment"].items():
@@ -1263,7 +1267,7 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
 
 def test_the_studys_percent_of_leg_is_of_the_hip_to_sole_leg():
     """Spec section 1: "% leg length" is of 1.09 m (7.8 % = 0.085 m, 1.5 % = 0.016 m); our model's hip to sole is the same."""
-    from reports.walker_study import LEG_M, percent_of_leg, published
+    from studies.walker3d.published import LEG_M, percent_of_leg, published
 
     p = Walker3d().params
     assert LEG_M == pytest.approx(p.leg_length + p.sole_to_ankle)

@@ -11,7 +11,7 @@ cmaes:
   scale: null             # per-gain scale; null = |K_lqr| + a floor (scale_floor)
   scale_floor: auto       # mean: 0.1 * mean |K_lqr| for every gain; row_column: 0.1 * sqrt(row mean * column
                           # mean) of |K_lqr|, a floor in each gain's own units (inputs and states of other units);
-                          # auto: row_column for a law decided at two sections (section split), else mean
+                          # auto: row_column for a law decided at two sections (section per_input), else mean
   max_generations: 12     # the study ran 150-300
   seed: 1
   tolfun: 0.0             # 0: no stop on a small cost range (h is quantized, equal costs are common)
@@ -23,5 +23,3 @@ cmaes:
                           # multiplier of modulus >= 1) scores as a fall, unsimulated; false: any gain that survives
   cost: h                 # the cost is 1/h (the study's); graded_h: 1/h with each pattern's h raised, within the
                           # bisection's bracket, by the fraction of the bout its first failing magnitude lasted
-  tie_order: stable       # candidates of equal cost ranked in the order asked, the same on every machine; numpy: as
-                          # NumPy's sort leaves them, which depends on the CPU (every run before 2026-12-22's session 26)

@@ -35,5 +35,3 @@ gait:
   start: given               # where a robust gait's design starts: given (controller.nominal and the robot's
                              # x_guess, as this gait's does) or nominal (this gait's design: docs/planar_biped.md)
   start_perturbation: 0.0    # the start's beta times 1 + this: how far the design's end moves with its start
-  law_switch: split          # robust deviations across the law's switch at tau = 1: split (each branch on its side)
-                             # or sampled (as sampled: every robust design before 2026-12-23)

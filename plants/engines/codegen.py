@@ -425,7 +425,7 @@ def _emit_function(g: Graph, out: _Output, decorator: str) -> str:
 
 # ---- plants -------------------------------------------------------------------------------
 def _normalize_points(points) -> list[tuple[str, tuple[float, float, float]]]:
-    """``(body_name, offset)`` pairs, from pairs or from ``plants.hybrid.Point``-like objects."""
+    """``(body_name, offset)`` pairs, from pairs or from ``plants.contract.Point``-like objects."""
     res = []
     for p in points:
         if hasattr(p, "body") and hasattr(p, "offset"):

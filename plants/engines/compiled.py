@@ -12,35 +12,15 @@ import hashlib
 import inspect
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..hybrid import Outcome, StepInfo, StepMap, StepTrace, WalkingRobot, input_limits
-from ..params import Interval, Options, param
+from ..contract import Outcome, StepInfo, StepMap, StepTrace, WalkingRobot, input_limits
 from . import codegen
+from .settings import CompiledEngineSettings
 
 _LOOP_SOURCE = Path(__file__).with_name("compiled_loop.py")
-
-
-@dataclass
-class CompiledEngineSettings:
-    """Settings of the compiled engine (its config group ``engine=compiled``)."""
-
-    tolerance: float = param(1e-10, "", Interval(0, 1, "neither"), "relative and absolute error tolerance of the integrator")
-    method: str = param("dop853", "", Options(("dp5", "dop853")), "integrator: dop853 (Dormand-Prince 8(5,3)) or dp5 (Dormand-Prince 5(4))")
-    first_step: float = param(0.05, "s", Interval(0, None, "neither"),
-                              "first integrator step of a walking step (with probe_first_step: of the probe step only)")
-    probe_first_step: bool = param(True, "", None,
-                                   "start every walking step with the integrator step size chosen on a probe step from the "
-                                   "robot's guess (fixed when the step map is made, so the step map stays a function)")
-    max_step: float = param(0.25, "s", Interval(0, None, "neither"),
-                            "largest integrator step (guards are checked at step ends, then located on the dense output)")
-    min_step: float = param(1e-12, "s", Interval(0, None, "neither"), "a step forced below this is a solver failure")
-    max_integrator_steps: int = param(100000, "", Interval(1, None), "integrator steps per walking step before it is a solver failure")
-    zeno_period: float = param(1e-3, "s", Interval(0, None), "a strike sooner than this after the previous one is Zeno (chattering)")
-    cache_dir: str | None = param(None, "", None, "generated-code cache (default $LEGSIM_CACHE or ~/.cache/legsim/codegen)")
 
 
 def _array(name: str, a: np.ndarray, dtype: str = "np.float64") -> str:
@@ -73,7 +53,7 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
          "# Stage bounds are passed as elements of this array, not as literals: numba compiles a",
          "# function once per distinct literal argument, and _stages inlines the whole dynamics.",
          "_ROWS = np.arange(32, dtype=np.int64)", "",
-         "# Without numba's reference counting (_nrt=False; see modal_loop.py's _HOT): it allocates nothing.",
+         "# Without numba's reference counting (_nrt=False; see plants/walker3d/engine_loop.py's _HOT): it allocates nothing.",
          "@njit(cache=True, error_model='numpy', nogil=True, _nrt=False)",
          "def _stages(t, y, h, p, K, first, last, ytmp, y1, D, tau, qb, vb):",
          "    m = y.shape[0]",
@@ -93,7 +73,7 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
 
 
 # The step and its size control, and the bouts' once-per-step law (the loop defines SAFETY, R_NONFINITE and R_MIN_STEP, the method's
-# aliases EXPO and FSAL). modal_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
+# aliases EXPO and FSAL). plants/walker3d/engine_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
 # which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
 _STEP_CONTROL = '''
 @njit(cache=True, error_model='numpy', nogil=True, _nrt=False)
@@ -321,6 +301,10 @@ def import_module_source(source: str, kernels_module, cache_dir: str | None, ste
     return codegen.import_source(path, f"_legsim_{stem}_{digest}")
 
 
+# the columns of a bout's per-step records (``bout_records``), before the positive work per actuated joint (J)
+RECORD_NAMES = ("period", "step_length", "step_width", "speed", "impact_loss", "min_angular_momentum")
+
+
 class CompiledStepMap(StepMap):
     """The step map on compiled code; ``bout`` runs a whole closed-loop bout in one call."""
 
@@ -336,6 +320,7 @@ class CompiledStepMap(StepMap):
         self._settings = np.array([s.tolerance, s.first_step, s.max_step, s.min_step, robot.max_step_time,
                                    float(s.max_integrator_steps), s.zeno_period, 0.0, float(robot.contact_friction)])
         self._nrec = self.module.N_REC_FIXED + self.module.NA
+        self.record_names = RECORD_NAMES + tuple(f"work_{j}" for j in robot.joint_names)
         t0 = time.perf_counter()
         # the probe step compiles (or loads) the machine code
         p = robot.kernel_params(np.asarray(self.zero_input(), float), np.asarray(self.zero_disturbance(), float))
@@ -447,7 +432,7 @@ class CompiledStepMap(StepMap):
 
     def bout_terrain(self, x0, x_star, u_star, K, limits, input_index, terrain, n_steps: int,
                      length_guess: float | None = None, disturbance: str = "ground_height", u_base=None):
-        """Closed-loop bout over a ground profile (``pipeline.terrain.Terrain``: edges, heights, profile).
+        """Closed-loop bout over a ground profile (``studies.planar_biped.terrain.Terrain``-like: edges, heights, profile).
 
         Returns (steps, Outcome, reason, records (steps x record), stance feet (steps x 2)).
         """
@@ -462,16 +447,6 @@ class CompiledStepMap(StepMap):
             np.asarray(K, float), *input_limits(limits, len(input_index)), np.asarray(input_index, np.int64),
             self._u_base(u_base), np.zeros(len(names)), names.index(disturbance),
             np.asarray(terrain.edges, float), np.asarray(terrain.heights, float),
-            getattr(terrain, "profile", "steps") == "linear", guess, int(n_steps),
+            terrain.profile == "linear", guess, int(n_steps),
             self._settings, records, feet)
         return steps, self._outcome(status), self._reason(status, reason), records[:steps], feet[:steps]
-
-
-def _register():
-    from . import ENGINES
-
-    if "compiled" not in ENGINES:
-        ENGINES.add("compiled")(CompiledStepMap)
-
-
-_register()

@@ -5,22 +5,11 @@ callback into the plant. The fast engine must agree with this one (parity tests)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from ..hybrid import Outcome, StepInfo, StepMap, WalkingRobot
-from ..params import Interval, Options, param
+from ..contract import Outcome, StepInfo, StepMap, WalkingRobot
+from .settings import DrakeEngineSettings
 
-@dataclass
-class DrakeEngineSettings:
-    """Integrator settings of the Drake engine (its config group ``engine=drake``)."""
-
-    integrator: str = param("runge_kutta5", "", Options(("runge_kutta3", "runge_kutta5")), "Drake's error-controlled integrator")
-    accuracy: float = param(1e-10, "", Interval(0, 1, "neither"), "integrator target accuracy (set on the integrator and the context)")
-    max_step: float = param(0.05, "s", Interval(0, None, "neither"), "largest integrator step")
-    min_step: float = param(1e-12, "s", Interval(0, None, "neither"), "a step forced below this is a solver failure")
-    max_integrator_steps: int = param(200000, "", Interval(1, None), "integrator steps per walking step before it is a solver failure")
 
 class PlantModel:
     """Dynamics, guard kinematics and the impact map of a robot, evaluated through its plants."""
@@ -154,7 +143,7 @@ class GuardedSimulation:
     """A Simulator over ``system`` (which has ``guard_values(ctx)``) whose monitor stops at the first
     armed guard that is non-positive after an integrator step (a guard that starts non-positive is
     armed once it is positive, as Drake's positive-then-non-positive witnesses), or at the step budget.
-    Shared by the single-phase and the modal Drake engines."""
+    Shared by the generic and the multi-phase (a robot's own) Drake engines."""
 
     def _simulate(self, system, s: DrakeEngineSettings, n_guards: int):
         from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -264,13 +253,3 @@ class DrakeStepMap(GuardedSimulation, StepMap):
             impact_loss=float(strike_info["ke_before"] - strike_info["ke_after"]),
             time=period,
         )
-
-ENGINES_ENTRY = DrakeStepMap
-
-def _register():
-    from . import ENGINES
-
-    if "drake" not in ENGINES:
-        ENGINES.add("drake")(DrakeStepMap)
-
-_register()

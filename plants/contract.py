@@ -13,14 +13,16 @@ A robot describes its hybrid dynamics as data plus small array kernels:
   compiled engine can compile the very same functions.
 
 Engines (``plants.engines``) turn a description into a ``StepMap`` with
-``step(x, u, w) -> (x_next, StepInfo)`` from one Poincare section to the next.
+``step(x, u, w) -> (x_next, StepInfo)`` from one Poincare section to the next. A robot
+whose step has several contact phases brings its own engine pair (``WalkingRobot.engines``).
+What a step map may offer beyond ``step`` is a declared protocol (``RecordsSteps``).
 """
 from __future__ import annotations
 
 import enum
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -116,10 +118,17 @@ class WalkingRobot(ABC):
     impact_rows: tuple[int, ...]  # which translational directions (0 x, 1 y, 2 z) stick
     guards_spec: tuple[Guard, ...]
     strike_fall_reasons: tuple[str, ...] = ()  # falls that ``strike_check`` can report at a strike
-    swing_start_falls: tuple[str, ...] = ()  # modal robots: fall guards that are falls already <= 0 where the swing starts
-    phase_start_fall_guards: tuple[str, ...] = ()  # modal robots: the same where any phase starts (if the robot asks)
     control_uses_dynamics: bool = False  # control reads D; if False an engine may pass D unfilled
     max_step_time: float  # s; no strike by then is a stall
+    # where the once-per-step inputs can be decided (the step map's Poincare sections); a robot with more than
+    # one takes the chosen one as its parameter ``section`` (``configure``)
+    sections: ClassVar[tuple[str, ...]] = ("post_impact",)
+    # finite-difference steps of the linearization per disturbance channel, relative to linearize.fd_step
+    # (None: 1 for every channel)
+    disturbance_scale: ClassVar[tuple[float, ...] | None] = None
+    # engine name -> "module:StepMap class" of the robot's own engine for that name; empty: the generic
+    # engines of ``plants.engines`` run it (a single-support plant, one strike per step)
+    engines: ClassVar[dict[str, str]] = {}
 
     def __init__(self, params: Any):
         self.params = params
@@ -207,6 +216,13 @@ class WalkingRobot(ABC):
         """The weight of section state ``name`` when design.lqr.Q is a number (times this)."""
         return 1.0
 
+    @classmethod
+    def configure(cls, params: Any, *, section: str, sensors: list[str] | None, engine: str) -> dict[str, Any]:
+        """The robot parameters a study's choices set (the controller's section, the sensors it reads), as a
+        mapping of updates; raises ``ConfigError`` where this robot cannot do what the config asks (e.g. a
+        feature one engine lacks). Called by the config's validation, before any plant is built."""
+        return {}
+
 
 class StepMap(ABC):
     """``step(x, u, w) -> (x_next, info)``: one step from a Poincare section to the next."""
@@ -262,6 +278,16 @@ class StepMap(ABC):
         return np.zeros(self.nw)
 
 
+@runtime_checkable
+class RecordsSteps(Protocol):
+    """A step map whose closed-loop bout returns a record of every step it completed (compiled engines)."""
+
+    record_names: tuple[str, ...]  # the records' columns: period, step_length, ..., work_<joint> per actuated joint
+
+    def bout_records(self, x0, x_star, u_star, K, limits, input_index, W, u_base=None):
+        """As ``StepMap.bout``: (steps completed, Outcome, reason, records (steps x record_names))."""
+
+
 def closed_loop_input(x, x_star, u_star, K, lo, hi, input_index, u_base) -> np.ndarray:
     """The robot's whole input vector of the once-per-step law at section state x: u_base with the
     controlled entries clip(u* - K (x - x*), lo, hi) (what the compiled bouts' _policy_into computes)."""
@@ -278,33 +304,6 @@ def input_limits(limits, n: int) -> tuple[np.ndarray, np.ndarray]:
     if a.shape != (n, 2):
         raise ValueError(f"input limits must be one (low, high) pair or {n} pairs (one per controlled input), got {limits!r}")
     return np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1])
-
-
-def pinned_plant(add_robot):
-    """A finalized continuous MultibodyPlant with ``add_robot(plant, world_frame)``: single
-    support rooted at the stance foot."""
-    from pydrake.multibody.plant import MultibodyPlant
-
-    plant = MultibodyPlant(0.0)
-    add_robot(plant, plant.world_frame())
-    plant.Finalize()
-    return plant
-
-
-def planar_impact_plant(add_robot):
-    """The same robot on a massless planar base (x and z translation) at the stance foot: the
-    open chain of a planar strike, with the base's two coordinates first."""
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
-
-    plant = MultibodyPlant(0.0)
-    base_x = plant.AddRigidBody("base_x", SpatialInertia.Zero())
-    base_z = plant.AddRigidBody("base_z", SpatialInertia.Zero())
-    plant.AddJoint(PrismaticJoint("x", plant.world_frame(), base_x.body_frame(), [1.0, 0.0, 0.0]))
-    plant.AddJoint(PrismaticJoint("z", base_x.body_frame(), base_z.body_frame(), [0.0, 0.0, 1.0]))
-    add_robot(plant, base_z.body_frame())
-    plant.Finalize()
-    return plant
 
 
 def _per_step(total: dict[str, float], n: int) -> dict[str, float]:

@@ -1,7 +1,7 @@
 """The 3-D walker of the once-per-step balance study as a Drake MultibodyPlant (robot ``walker3d``).
 
 One tree serves every phase of a step; a phase is a set of locked coordinates and
-holonomic constraints on it (``plants.engines.modal``). The tree is rooted at the toe of
+holonomic constraints on it (``plants.walker3d.engine``). The tree is rooted at the toe of
 the stance foot (world origin; x forward along the stance foot, y left, z up; the stance
 leg is always the right one, the swing leg the left: the leg swap mirrors y):
 
@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from .hybrid import Point
+from ..contract import Point
 
 # Coordinates of the tree (the table above).
 TP, AP, AI, J1, HF, J2, C1, C2 = range(8)

@@ -1,4 +1,4 @@
-"""The reference engine for robots whose step has several contact phases (``robot.modal``).
+"""The walker's reference engine: a step of several contact phases on Drake's Simulator.
 
 Drake's Simulator integrates a LeafSystem whose derivatives come from the robot's
 MultibodyPlants evaluated in double precision (mass matrix, bias, gravity, the constraint
@@ -6,25 +6,26 @@ points' Jacobians and Jdot v), with the phase's constrained equations solved by 
 every guard is a witness function that isolates its crossing; every transition (heel rise,
 strike, toe-off, ...) is applied in Python between simulations. The robot's kernels (control,
 guards, the strike's coordinates) are the same plain functions the compiled engine compiles.
-Nothing here is generated or compiled: it is the independent check of ``modal`` (parity tests).
+Nothing here is generated or compiled: it is the independent check of ``plants.walker3d.engine`` (parity tests).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..hybrid import Outcome, StepInfo, StepMap
-from .drake import DrakeEngineSettings, GuardedSimulation
+from ..contract import Outcome, StepInfo, StepMap
+from ..engines.drake import GuardedSimulation
+from ..engines.settings import DrakeEngineSettings
 
 DS, SS1, SS2 = 0, 1, 2
 A_END, A_STRIKE, A_TO_SS2, A_TO_SS1, A_HEEL_DOWN, A_FALL, A_PASSED, A_CLEARS = 0, 1, 2, 3, 4, 5, 6, 7
 
 
-class ModalPlantModel:
+class MultiPhasePlantModel:
     """The phases' constrained dynamics, forces and the strike, through Drake's double plants."""
 
     def __init__(self, robot):
-        from .. import walker3d_model as wm
-        from .modal import _actions
+        from . import model as wm
+        from .engine import _actions
 
         self.robot, self.wm = robot, wm
         self.dyn, self.kin = robot.build_plant(False), robot.build_plant(True)
@@ -39,7 +40,7 @@ class ModalPlantModel:
         self.nq, self.nvd, self.na = self.kin.num_positions(), self.dyn.num_velocities(), len(robot.act)
         self.act = list(robot.act)
         self.actions = _actions(robot)
-        from .modal import ACTIVATIONS
+        from .engine import ACTIVATIONS
 
         self.activation = [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec]
         self.active = np.array(robot.active, bool)
@@ -112,7 +113,7 @@ class ModalPlantModel:
         rhs_c = -bc
         stab = self.robot.params.constraint_stabilization
         if nc and stab > 0.0:
-            from ..walker3d import I_TOE
+            from .robot import I_TOE
 
             rhs_c = rhs_c - 2.0 * stab * (Jc @ v) - stab * stab * (Pc - p[I_TOE:I_TOE + nc])
         A = np.block([[M[np.ix_(F, F)], -Jc[:, F].T], [Jc[:, F], np.zeros((nc, nc))]])
@@ -140,7 +141,7 @@ class ModalPlantModel:
         return g
 
     def is_active(self, mode, k, struck, passed, cleared):
-        """As modal_loop._is_active."""
+        """As engine_loop._is_active."""
         if not self.active[mode, k]:
             return False
         a = self.activation[k]
@@ -170,7 +171,7 @@ class ModalPlantModel:
 
     def strike(self, y, p, hold_trailing=True):
         """The strike: the new tree's [q, v], the phase after it, the kinetic energy lost."""
-        from ..walker3d import I_IMPULSE, I_PUSH_AT_TOE_OFF
+        from .robot import I_IMPULSE, I_PUSH_AT_TOE_OFF
 
         nq, nvd = self.nq, self.nvd
         q, v = y[:nq].copy(), y[nq:2 * nq].copy()
@@ -217,13 +218,13 @@ class ModalPlantModel:
         return np.concatenate([q, vn])
 
 
-def _make_system(model: ModalPlantModel, n_params: int):
+def _make_system(model: MultiPhasePlantModel, n_params: int):
     from pydrake.systems.framework import BasicVector, LeafSystem, WitnessFunctionDirection
 
     robot = model.robot
     ny = 2 * model.nq + 2 * model.na
 
-    class ModalWalker(LeafSystem):
+    class MultiPhaseWalker(LeafSystem):
         """Continuous state y = [q, v, positive work, net work]; parameter p (with the phase in it)."""
 
         def __init__(self):
@@ -241,7 +242,7 @@ def _make_system(model: ModalPlantModel, n_params: int):
 
         def guard_values(self, ctx):
             """All guards at the context (memoized: Drake asks each witness function separately)."""
-            from ..walker3d import I_MODE
+            from .robot import I_MODE
 
             p = self._p(ctx)
             y = ctx.get_continuous_state_vector().CopyToVector()
@@ -258,7 +259,7 @@ def _make_system(model: ModalPlantModel, n_params: int):
             return g
 
         def DoCalcTimeDerivatives(self, ctx, derivatives):
-            from ..walker3d import I_MODE
+            from .robot import I_MODE
 
             y = ctx.get_continuous_state_vector().CopyToVector()
             p = self._p(ctx)
@@ -270,27 +271,27 @@ def _make_system(model: ModalPlantModel, n_params: int):
         def DoGetWitnessFunctions(self, ctx):
             return self._witnesses
 
-    return ModalWalker()
+    return MultiPhaseWalker()
 
 
-class DrakeModalStepMap(GuardedSimulation, StepMap):
-    """One step (section to section) of a modal robot on Drake's Simulator: the reference engine."""
+class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
+    """One step (section to section) of the walker on Drake's Simulator: the reference engine."""
 
     Settings = DrakeEngineSettings
 
     def __init__(self, robot, **settings):
         from ..params import from_mapping
 
-        section = getattr(robot.params, "section", "midstance")
+        section = robot.params.section
         if section != "midstance":
             raise ValueError(f"{robot.name}: the Drake engine's step runs from mid-stance to mid-stance; section "
                              f"{section!r} is built in the compiled engine only (engine=compiled)")
-        if getattr(robot.params, "lateral_impulse_at", "toe_off") == "before_strike":
+        if robot.params.lateral_impulse_at == "before_strike":
             raise ValueError(f"{robot.name}: lateral_impulse_at='before_strike' is built in the compiled engine only "
                              "(engine=compiled); the Drake engine has 'strike' and 'toe_off'")
         self.robot = robot
         self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
-        self.model = ModalPlantModel(robot)
+        self.model = MultiPhasePlantModel(robot)
         n_params = len(robot.kernel_params(robot.u_guess(), np.zeros(len(robot.disturbance_names))))
         self._simulate(_make_system(self.model, n_params), self.settings, len(robot.guards_spec))
 
@@ -312,7 +313,7 @@ class DrakeModalStepMap(GuardedSimulation, StepMap):
         return self._fired, ctx.get_time(), yy
 
     def step(self, x, u, w):
-        from ..walker3d import I_CLEARED, I_IMPULSE, I_MODE, I_PASSED, I_PHASE_START_FALLS, I_PUSH_AT_TOE_OFF, I_STRUCK
+        from .robot import I_CLEARED, I_IMPULSE, I_MODE, I_PASSED, I_PHASE_START_FALLS, I_PUSH_AT_TOE_OFF, I_STRUCK
 
         robot, model = self.robot, self.model
         nq, na = model.nq, model.na

@@ -1,6 +1,6 @@
-"""The 3-D walker's stages: its gait (limit cycle at the target speed, step length and width) and a
-traced step of it. ``python -m pipeline robot=walker3d`` runs these, then the controller family's stages
-(``pipeline.stages.run_study``; push-off by default).
+"""The 3-D walker study's gait: the limit cycle at the target speed, step length and width, and a traced
+step of it. ``legsim robot=walker3d`` runs these in place of the core's limit cycle, then the controller
+family's stages (``pipeline.orchestration.run_study``; push-off by default).
 
 The spec's nested search (a Newton search for the fixed point inside an outer search over the
 hip flexion target phi_hf and the push-off offset tau_p that meets speed and step length) is
@@ -16,12 +16,14 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
+from dataclasses import asdict
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .limit_cycle import LimitCycleError, fixed_point, jacobian
+from pipeline.limit_cycle import LimitCycleError, fixed_point, jacobian
+from pipeline.orchestration import StageDef, model_config
 
 log = logging.getLogger("pipeline")
 
@@ -33,7 +35,7 @@ _SCALE = np.array([0.1, 0.3, 0.5, 0.5, 1.0, 0.3, 20.0, 0.05])
 _FAILED = 10.0  # residual entries of a step that falls (the solver backs off)
 
 
-def _split(z: np.ndarray, u_rest: np.ndarray):
+def _unpack(z: np.ndarray, u_rest: np.ndarray):
     x = np.empty(6)
     x[list(_X_FREE)] = z[:5]
     x[2] = z[7]
@@ -55,11 +57,11 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
     falls: Counter = Counter()  # the search's steps that fell, by reason (where they cluster, the gait may end)
 
     def residual(z):
-        x, u = _split(z, u_rest)
+        x, u = _unpack(z, u_rest)
         xn, info = step_map.step(x, u, w)
         n[0] += 1
         if not info.ok:
-            falls[getattr(info, "reason", None) or "a fall"] += 1
+            falls[info.reason or "a fall"] += 1
             return np.full(8, _FAILED)
         d = xn - x
         return np.array([*d[list(_X_FREE)], info.speed - v_t, info.step_length - L_t, info.step_width - W_t])
@@ -70,7 +72,7 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
     sol = least_squares(residual, z0, method="trf", bounds=(_LOWER, _UPPER), x_scale=_SCALE, diff_step=1e-7,
                         xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_evaluations)
     seconds = time.perf_counter() - t0
-    x, u = _split(sol.x, u_rest)
+    x, u = _unpack(sol.x, u_rest)
     xn, info = step_map.step(x, u, w)
     r = float(np.max(np.abs(residual(sol.x))))
     if not info.ok or r > tolerance:
@@ -86,10 +88,10 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
             hint = (f"{sum(falls.values())} of its steps fell (most: '{reason}', {k}), so it may have stopped at the "
                     f"edge of the region where the step falls, and these parameters may have no gait at the targets; "
                     f"continue a gait towards them in small steps to find where it ends (python -m "
-                    f"pipeline.walker_continuation), or give a guess nearer the gait (robot.params.x_guess, u_guess)")
+                    f"studies.walker3d.continuation), or give a guess nearer the gait (robot.params.x_guess, u_guess)")
         else:
             hint = "give a guess nearer the gait (robot.params.x_guess, u_guess)" + (
-                f"; its last step fell ('{getattr(info, 'reason', None) or reason}')" if not info.ok else "")
+                f"; its last step fell ('{info.reason or reason}')" if not info.ok else "")
         raise LimitCycleError(f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
                               f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); {hint}")
     return x, u, info, r, n[0], seconds
@@ -184,16 +186,16 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
     sm = ctx.step_map
     robot = sm.robot
     targets = robot.targets
-    at_strike, split = robot.params.section == "strike", robot.params.section == "split"
-    search = _midstance_step_map(ctx) if at_strike or split else sm
+    at_strike, per_input = robot.params.section == "strike", robot.params.section == "per_input"
+    search = _midstance_step_map(ctx) if at_strike or per_input else sm
     x, u, info, r, n, seconds = find_gait(search, search.robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
     extra = {}
-    if split:
+    if per_input:
         # the state just before the impact is the first half step's end from the mid-stance fixed point
         xs, half = sm.half_step(x, u, sm.zero_disturbance())
         if not half.ok:
             raise LimitCycleError(f"the gait's step from mid-stance to the strike failed: {half.reason}")
-        z = robot.split_state(x, xs, u)
+        z = robot.per_input_state(x, xs, u)
         zn, info = sm.step(z, u, sm.zero_disturbance())
         extra = {"x_star_midstance": x.tolist(), "residual_midstance": r}
         x, r = z, float(np.max(np.abs(zn - z)))
@@ -235,7 +237,7 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     sm = ctx.step_map
     robot = sm.robot
     x, u = np.asarray(lc.summary["x_star"]), np.asarray(lc.summary["u_star"])
-    if not hasattr(sm, "trace"):  # the Drake reference engine has no trace: trace on the compiled engine
+    if ctx.study.engine.name != "compiled":  # only the compiled engine traces a step
         from plants.engines import make_step_map
 
         sm = make_step_map(robot, "compiled")
@@ -257,7 +259,7 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     after = {"ankle_roll": float(table["q_ankle_roll"].iloc[ds[0]]), "ankle_roll_rate": float(table["v_ankle_roll"].iloc[ds[0]]),
              "t": float(table["t"].iloc[ds[0]])} if len(ds) else None
     summary = {"rows": len(table), "period_s": info.period, "x_next": x_next.tolist(),
-               # (on section split the traced step is a whole step from the mid-stance part of x)
+               # (on section per_input the traced step is a whole step from the mid-stance part of x)
                "residual_after_one_step": float(np.max(np.abs(x_next - x[:len(x_next)]))), "n_actuators": na,
                "after_strike": after}
     return table, summary
@@ -278,20 +280,16 @@ def apply_cycle_params(ctx, trace) -> None:
                  after["ankle_roll"], after["ankle_roll_rate"])
 
 
-WALKER_STAGE_VERSIONS = {"limit_cycle": 2, "gait_trace": 2}
+_CODE = ("studies.walker3d.gait", "pipeline.limit_cycle")
+GAIT_STAGES = {"limit_cycle": StageDef("limit_cycle", 3, _CODE, model=True), "gait_trace": StageDef("gait_trace", 3, _CODE)}
 
 
-def walker_stage_configs(s) -> dict[str, dict]:
-    """Exactly the config each walker stage's key hashes."""
-    from dataclasses import asdict
-
-    return {"limit_cycle": {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
-                            "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
-                            "limit_cycle": asdict(s.limit_cycle)},
-            "gait_trace": {}}
-
-
-def run_walker_study(study, store, run, ctx, stage):
-    """The gait and a traced step of it: (limit_cycle, gait_trace) artifacts."""
-    lc = stage("limit_cycle", {}, lambda k: stage_walker_limit_cycle(ctx))
-    return lc, stage("gait_trace", {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))
+def limit_cycle(ctx):
+    """The gait and a traced step of it (artifacts limit_cycle and gait_trace); the roll law's rest state from the
+    trace. The limit_cycle artifact is the one the controller's stages read."""
+    s = ctx.study
+    lc = ctx.stage(GAIT_STAGES["limit_cycle"], {**model_config(s), "limit_cycle": asdict(s.limit_cycle)}, {},
+                   lambda k: stage_walker_limit_cycle(ctx))
+    trace = ctx.stage(GAIT_STAGES["gait_trace"], {}, {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))
+    apply_cycle_params(ctx, trace)
+    return lc

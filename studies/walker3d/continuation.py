@@ -1,10 +1,10 @@
 """Continue the 3-D walker's gait along a path of robot parameters, each gait search starting from the last one's.
 
-A gait search (``pipeline.walker_stages.find_gait``) from the config's guess converges only near the gait it was
+A gait search (``studies.walker3d.gait.find_gait``) from the config's guess converges only near the gait it was
 found with; for parameters far from it (a stiff hip, another ankle spring) this walks there in steps and prints,
 per step, the gait's work per step and the ``x_guess`` / ``u_guess`` a config needs to start from it:
 
-    python -m pipeline.walker_continuation --set hip_kp=150,300,600,800 --set hip_kd=20,30,60,80 -- \\
+    python -m studies.walker3d.continuation --set hip_kp=150,300,600,800 --set hip_kd=20,30,60,80 -- \\
         +experiment=walker3d_study_like
 
 Each ``--set name=v1,v2,...`` gives one robot parameter's values along the path (all the same length); the
@@ -36,17 +36,17 @@ def parse_path(sets: list[str]) -> list[dict[str, float]]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     i = argv.index("--") if "--" in argv else len(argv)
-    parser = argparse.ArgumentParser(prog="python -m pipeline.walker_continuation", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m studies.walker3d.continuation", description=__doc__.splitlines()[0])
     parser.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...", required=True)
     parser.add_argument("--tolerance", type=float, default=1e-10, help="the gait search's residual (limit_cycle.tolerance)")
     args = parser.parse_args(argv[:i])
     path = parse_path(args.set)
 
+    from pipeline.orchestration import StageContext
+    from pipeline.schema import _compose, check_overrides, validate
     from plants import ConfigError
 
-    from .schema import _compose, check_overrides, validate
-    from .stages import _Context
-    from .walker_stages import _midstance_step_map, find_gait
+    from .gait import _midstance_step_map, find_gait
 
     overrides = ["robot=walker3d", "design=lqr", *argv[i + 1:]]
     try:  # the same checks and messages as python -m pipeline's
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in path[0]:
         if name not in robot_params.__dataclass_fields__:
             raise SystemExit(f"--set {name}: not a walker3d robot parameter (robot.params.*)")
-    sm = _midstance_step_map(_Context(study))
+    sm = _midstance_step_map(StageContext(study, store=None))
     robot = sm.robot
     x, u = robot.x_guess(), robot.u_guess()
     for values in path:

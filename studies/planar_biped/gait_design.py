@@ -36,8 +36,8 @@ x0, a step ending at height d_j, then one step on ground at that new height; J_j
 phase-synchronized deviation (dx' Q dx + du' R du, compared at equal tau with the nominal
 step, the nominal's end values outside its range) averaged over each step's phase range,
 weighted by (tau - tau+) / (tau- - tau+) in the scaled variant. Past tau = 1 the law holds its end posture, so its
-torque changes branch there; the deviations read that switch with each branch on its own side (``law_switch: split``,
-``GaitProblem.phase_series``), so that a strike at tau = 1 does not make the cost jump. A perturbed step that
+torque changes branch there; the deviations read that switch with each branch on its own side
+(``GaitProblem.phase_series``), so that a strike at tau = 1 does not make the cost jump. A perturbed step that
 falls (typically: stalls after a step up) costs ``fall_penalty`` (1.1 - the phase it
 reached) on top of its deviation so far: graded, so the optimizer can follow it out of a
 falling gait.
@@ -57,7 +57,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plants.hybrid import StepTrace
+from plants.contract import StepTrace
+from plants.planar_biped.robot import I_DEGREE, I_LAW, I_TORQUE_LIMIT, I_U, N_OUT
 
 EQ_NAMES = ("start_at_tau_0", "strike_at_tau_1", "periodic_phase_rate")
 GRID_NAMES = ("motor_torque_stance_knee", "motor_torque_stance_hip", "motor_torque_swing_hip", "motor_torque_swing_knee",
@@ -101,8 +102,7 @@ class GaitProblem:
     ``robot`` must expose ``phase(q)`` (the phase variable theta), ``tau(q, u)`` (the designed
     phase), ``step_tau(q, u)`` (the phase the law uses along a step from its start), ``knee_bend(q)``
     (stance, swing; rad), inputs ending in theta_min, theta_max, ``params.gear_ratio``,
-    ``params.motor_torque_limit`` and the kernel layout of ``plants.planar_biped``
-    (p[2]: law, p[3]: joint torque limit).
+    ``params.motor_torque_limit`` and the kernel layout of ``plants.planar_biped.robot``.
     """
 
     def __init__(self, step_map, cfg, robust: str = "none", threads: int = 1):
@@ -123,8 +123,8 @@ class GaitProblem:
     # ---- simulation -----------------------------------------------------------------------
     def kernel_params(self, u: np.ndarray, d: float) -> np.ndarray:
         p = self.robot.kernel_params(np.asarray(u, float), np.array([d]))
-        p[2] = 1.0  # the design law: input-output linearization (the zero dynamics)
-        p[3] = 1e9  # no clipping: the torque limit is a constraint
+        p[I_LAW] = 1.0  # the design law: input-output linearization (the zero dynamics)
+        p[I_TORQUE_LIMIT] = 1e9  # no clipping: the torque limit is a constraint
         return p
 
     def trace(self, x0, u, d: float = 0.0) -> StepTrace:
@@ -196,25 +196,22 @@ class GaitProblem:
         """(tau, x, torque) of a trace as the robust deviations read it.
 
         Past the designed range (tau > 1) the law holds its end posture and zeroes the desired rates
-        (``plants.planar_biped.control``), so its torque changes branch there. With ``law_switch = split`` (the
-        default), where a sample interval holds tau = 1 its state there (interpolated) is put in twice, with the torque
-        of each branch, so that a switch at the very end of a step weighs nothing and the deviations are continuous in
-        the gait; ``keep_past=False`` (the nominal, whose end value the spec compares a step past its range with) ends
-        the trace there, on the designed range's side. ``sampled``: the trace as sampled (the cost before
-        2026-12-23), where a strike at tau = 1 carries either branch's torque as rounding puts it, so that the cost
-        jumped by ~100 within 1e-10 of the stored robust designs we probed (docs/planar_biped.md)."""
-        from plants.planar_biped import I_U, N_OUT
-
+        (``plants.planar_biped.robot.control``), so its torque changes branch there. Where a sample interval holds
+        tau = 1 its state there (interpolated) is put in twice, with the torque of each branch, so that a switch at
+        the very end of a step weighs nothing and the deviations are continuous in the gait (read as sampled, a
+        strike at tau = 1 carries either branch's torque as rounding puts it, and the cost jumps);
+        ``keep_past=False`` (the nominal, whose end value the spec compares a step past its range with) ends the
+        trace there, on the designed range's side."""
         nq = self.nx // 2
         tau = self.robot.step_tau(tr.x[:, :nq], u)
         past = np.flatnonzero(tau >= 1.0)
-        if self.cfg.law_switch != "split" or len(past) == 0 or past[0] == 0:  # nothing to split (or starts past it)
+        if len(past) == 0 or past[0] == 0:  # nothing to split (or starts past it)
             return tau, tr.x, tr.torque
         k = past[0]  # tau[k - 1] < 1 <= tau[k]
         f = (1.0 - tau[k - 1]) / (tau[k] - tau[k - 1])
         row = (1.0 - f) * np.r_[tr.t[k - 1], tr.x[k - 1], tr.work[k - 1]] + f * np.r_[tr.t[k], tr.x[k], tr.work[k]]
         p = np.array(tr.p, float)
-        o = I_U + N_OUT * (int(p[4]) - 1)  # this step's theta_min, theta_max (plants.planar_biped._phase_range)
+        o = I_U + N_OUT * (int(p[I_DEGREE]) - 1)  # this step's theta_min, theta_max (robot._phase_range)
         theta = float(self.robot.phase(row[1:1 + nq]))
         m = self.sm.module
         torques = []

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hybrid import Guard, Point, WalkingRobot, pinned_plant, planar_impact_plant
-from .params import Interval, param
-from .registry import ROBOTS
+from ..contract import Guard, Point, WalkingRobot
+from ..multibody import pinned_plant, planar_impact_plant
+from ..params import Interval, param
+from ..registry import ROBOTS
 
 
 @dataclass
@@ -42,11 +43,16 @@ class CompassGaitParams:
 
 
 
-# Kernels over p = [tan(slope), min hip height (m), min strike distance (m), hip torque (N m),
-# ground height (m)]: plain NumPy, self-contained, so that the compiled engine compiles these
-# very functions (a helper would have to be compiled too).
+# Kernels over p = [constants (slots below), u = [hip torque (N m)], w = [ground height (m)]]: plain NumPy,
+# self-contained, so that the compiled engine compiles these very functions (a helper would have to be
+# compiled too).
+P_TAN_SLOPE, P_MIN_HIP_HEIGHT, P_MIN_STRIKE_DISTANCE = 0, 1, 2  # constants: tan(slope), m, m
+P_HIP_TORQUE = 3  # input, N m
+P_GROUND_HEIGHT = 4  # disturbance, m
+
+
 def control(t, q, v, p, D, tau):
-    tau[0] = p[3]
+    tau[0] = p[P_HIP_TORQUE]
 
 
 def step_start(q, v, p):
@@ -57,15 +63,16 @@ def guards(q, v, points, p, g):
     # With equal legs the swing foot passes through the ground as it swings past the stance
     # foot (Drake's CompassGait ignores that scuff the same way): it can strike only once it
     # is min_strike_distance ahead, where the landing patch begins.
-    above_ground = points[0, 2] - (p[4] - p[0] * points[0, 0])  # ramp through the stance foot, raised by w
-    g[0] = max(above_ground, p[2] - points[0, 0])  # strike
+    # ramp through the stance foot, raised by w
+    above_ground = points[0, 2] - (p[P_GROUND_HEIGHT] - p[P_TAN_SLOPE] * points[0, 0])
+    g[0] = max(above_ground, p[P_MIN_STRIKE_DISTANCE] - points[0, 0])  # strike
     g[1] = v[0]  # stance rate: falling backward when it reaches zero
-    g[2] = points[1, 2] - p[1]  # hip height above the fall threshold
+    g[2] = points[1, 2] - p[P_MIN_HIP_HEIGHT]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
     """0 for a landing; 1 ('tripped') when the foot is under the landing patch as it reaches it."""
-    above_ground = points[0, 2] - (p[4] - p[0] * points[0, 0])
+    above_ground = points[0, 2] - (p[P_GROUND_HEIGHT] - p[P_TAN_SLOPE] * points[0, 0])
     return 1 if above_ground < -1e-6 else 0
 
 

@@ -1,17 +1,17 @@
-"""The stages of a gait study (gait design -> limit cycle -> terrain evaluation -> efficiency).
+"""The stages of the planar biped's gait study (gait design -> limit cycle -> terrain evaluation -> efficiency).
 
-Used by the virtual-constraint designs (``design=hzd_nominal|hzd_robust_scaled|
-hzd_robust_unscaled``, registered with ``gait=True``) instead of the feedback-gain chain:
+Run by the virtual-constraint designs (``design=hzd_nominal|hzd_robust_scaled|hzd_robust_unscaled|hzd_given``,
+registered with their own chain, ``DesignMethod.run``) instead of the feedback-gain chain:
 the design is the gait itself (its inputs u: the Bezier coefficients beta and the phase
 range, held from step to step), so
 there is no step-to-step feedback to linearize or tune; the low-level law (robot.params.law,
 the study's PD law by default) keeps the outputs on the virtual constraints within a step.
 
-- ``gait_design``: SNOPT (or IPOPT) over [u, pre-impact phase rate] (pipeline/gait_design.py) on
+- ``gait_design``: SNOPT (or IPOPT) over [u, pre-impact phase rate] (``gait_design``) on
   the design law.
 - ``limit_cycle``: the designed gait's fixed point under the evaluation law (Newton from
   the design's x0), its Floquet multipliers, speed and work.
-- ``terrain_evaluation``: each terrain type's seeded terrains (pipeline/terrain.py) walked
+- ``terrain_evaluation``: each terrain type's seeded terrains (``terrain``) walked
   from the fixed point until ``max_steps`` or a fall, the fall's reason, the statistics of
   the spec's table; trials run in parallel worker processes (``executor.workers``).
 - ``efficiency``: J0 (positive joint work per distance) on the periodic orbit under a
@@ -30,18 +30,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.executors import LocalExecutor, worker_step_map
+from pipeline.limit_cycle import LimitCycleError, fixed_point, jacobian
+from pipeline.orchestration import StageDef, model_config
+from pipeline.schema import StudyConfig
+from pipeline.store import Artifact
 from plants import Outcome
 
-from .design import LocalExecutor, _step_map_for
 from .gait_design import GaitProblem, solve_gait, unmet_text
-from .limit_cycle import LimitCycleError, fixed_point, jacobian
-from .schema import StudyConfig
-from .store import Artifact, ArtifactStore
 from .terrain import seeded_terrains, steps_to_fall_statistics, terrain_from_csv
 
 log = logging.getLogger("pipeline")
 
-STAGE_VERSIONS = {"gait_design": 3, "limit_cycle": 4, "terrain_evaluation": 5, "efficiency": 5}
+_CODE = ("studies.planar_biped.stages", "pipeline.limit_cycle")
+GAIT_STAGES = {
+    "gait_design": StageDef("gait_design", 4, (*_CODE, "studies.planar_biped.gait_design"), model=True),
+    "limit_cycle": StageDef("limit_cycle", 5, _CODE),
+    "terrain_evaluation": StageDef("terrain_evaluation", 6, (*_CODE, "studies.planar_biped.terrain")),
+    "efficiency": StageDef("efficiency", 6, _CODE),
+}
 
 
 @dataclass(frozen=True)
@@ -62,7 +69,7 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
     """Walk terrain ``task = (kind, index)`` from the fixed point: steps, outcome, reason, and per step the
     minimum angular momentum about the stance foot (kg m^2/s) and the energy lost at its impact (J)."""
     kind, index = task
-    sm = _step_map_for(spec)
+    sm = worker_step_map(spec)
     t = spec.terrain
     x = np.array(spec.x_star)
     u = np.array(spec.u)
@@ -103,23 +110,6 @@ def _file_digest(path: str | None) -> str | None:
 EVALUATION_ONLY_PARAMS = ("law", "ground_friction")
 
 
-def _gait_key_config(g) -> dict:
-    """design.gait as the gait_design stage's key hashes it: ``start`` enters only when a robust gait starts from the
-    Nominal design (every artifact stored before it started from controller.nominal, and the Nominal gait always
-    does), ``start_perturbation`` only when it is not 0, and ``law_switch`` only for a robust gait read split, so
-    those artifacts keep their keys."""
-    c = asdict(g)
-    if not _designs_robust(g) or c["start"] == "given":
-        del c["start"]
-    if c["start_perturbation"] == 0.0:  # likewise: no artifact stored before it was perturbed
-        del c["start_perturbation"]
-    # the robust deviations' reading of the law's switch: the Nominal gait has none, and every robust artifact stored
-    # before the option read the traces as sampled, so that (no longer the default) keeps their keys
-    if not _designs_robust(g) or c["law_switch"] == "sampled":
-        del c["law_switch"]
-    return c
-
-
 def _designs_robust(g) -> bool:
     """Whether design.gait ``g`` optimizes a robust gait (the options only a robust design reads apply)."""
     return g.robust != "none" and g.optimize
@@ -152,10 +142,13 @@ def stage_configs(s: StudyConfig) -> dict:
     # parameters enter from the limit cycle on, so one gait serves every evaluation law and friction.
     params = asdict(s.robot_params)
     evaluation_only = {k: params.pop(k) for k in EVALUATION_ONLY_PARAMS if k in params}
-    design_model = {"robot": {"name": s.robot.name, "params": params},
-                    "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
-                    "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
-    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": _gait_key_config(s.design.gait)}},
+    model = model_config(s)
+    model["robot"]["params"] = params
+    design_model = {**model, "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal}}
+    gait = asdict(s.design.gait)
+    if not starts_from_nominal(s.design.gait):  # where the design starts is read only by a robust one from Nominal
+        del gait["start"]
+    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": gait}},
             "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), **evaluation_only},
             "terrain_evaluation": {"terrain": t},
             "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)}}
@@ -332,19 +325,20 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
     return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes), "increment_m": inc, "tolerance": tol}
 
 
-def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
-    """Run (or read from the store) the gait-study stages into ``run.artifacts``."""
-    from .stages import stage_runner
-
-    stage = stage_runner(store, ctx, run, stage_configs(study), STAGE_VERSIONS)
+def run_gait_study(ctx) -> None:
+    """Run (or read from the store) the gait-study stages into ``ctx.run.artifacts``."""
+    study, run = ctx.study, ctx.run
+    configs = stage_configs(study)
     upstream, start = {}, None
     if starts_from_nominal(study.design.gait):
         # the Nominal gait first (read from the store when a sweep's Nominal job has designed it), then this one from it
-        nominal = stage_runner(store, ctx, run, nominal_gait_configs(study), STAGE_VERSIONS)
-        start = nominal("gait_design", {}, lambda k: stage_gait_design(ctx.step_map, _nominal_study(study)))
+        nominal = _nominal_study(study)
+        start = ctx.stage(GAIT_STAGES["gait_design"], stage_configs(nominal)["gait_design"], {},
+                          lambda k: stage_gait_design(ctx.step_map, nominal))
         run.artifacts["nominal_gait_design"] = run.artifacts.pop("gait_design")
         upstream = {"start": start}
-    gd = stage("gait_design", upstream, lambda k: stage_gait_design(ctx.step_map, study, start))
+    gd = ctx.stage(GAIT_STAGES["gait_design"], configs["gait_design"], upstream,
+                   lambda k: stage_gait_design(ctx.step_map, study, start))
     unmet = unmet_text(gd.table, study.design.gait)
     if unmet:  # on every run, from the store too: the trials below walk this gait, not one the constraints admit
         log.warning("the gait %s (%s, artifact gait_design/%s) %s outside its constraints: %s. %s. The limit cycle "
@@ -352,6 +346,9 @@ def run_gait_study(study: StudyConfig, store: ArtifactStore, run, ctx) -> None:
                     "(design.gait.constraint_tolerance = %g)", "design" if study.design.gait.optimize else "as given",
                     study.design.name, gd.key, "stopped" if study.design.gait.optimize else "(not optimized) lies",
                     unmet, gd.summary["status"], study.design.gait.constraint_tolerance)
-    lc = stage("limit_cycle", {"gait_design": gd}, lambda k: stage_limit_cycle(ctx.step_map, study, gd))
-    stage("terrain_evaluation", {"limit_cycle": lc}, lambda k: stage_terrain_evaluation(study, lc))
-    stage("efficiency", {"limit_cycle": lc}, lambda k: stage_efficiency(ctx.step_map, study, lc))
+    lc = ctx.stage(GAIT_STAGES["limit_cycle"], configs["limit_cycle"], {"gait_design": gd},
+                   lambda k: stage_limit_cycle(ctx.step_map, study, gd))
+    ctx.stage(GAIT_STAGES["terrain_evaluation"], configs["terrain_evaluation"], {"limit_cycle": lc},
+              lambda k: stage_terrain_evaluation(study, lc))
+    ctx.stage(GAIT_STAGES["efficiency"], configs["efficiency"], {"limit_cycle": lc},
+              lambda k: stage_efficiency(ctx.step_map, study, lc))

@@ -1,6 +1,6 @@
 """The compiled loop of a walker whose step has several contact phases (robot ``walker3d``).
 
-Not imported on its own: ``plants.engines.modal`` appends this source to a generated module
+Not imported on its own: ``plants.walker3d.engine`` appends this source to a generated module
 that defines, for one robot,
 
     NQ, NVD                       coordinates of the tree (NQ), of its massive part (the first NVD)
@@ -26,8 +26,9 @@ that defines, for one robot,
     kin_points_into, kin_point_jacobians_into, kin_point_bias_into
                                   the constraint points on the whole tree (codegen)
     control, guards, start_state, section_state, strike_coordinates, strike_check, step_geometry
-                                  the robot's kernels (plants/walker3d.py documents them)
-    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U, I_PHASE_START_FALLS
+                                  the robot's kernels (plants/walker3d/robot.py documents them)
+    I_MODE, I_STRUCK, I_CLEARED, I_PASSED, I_TOE, I_D, I_IMPULSE, I_PUSH_AT_TOE_OFF, I_U, I_PHI_HA,
+    I_PHASE_START_FALLS
                                   slots of the kernels' parameter vector p
     HEEL_GUARD, PASSED_GUARD, CLEARS_GUARD, STRIKE_GUARD          indices of those guards
 
@@ -649,7 +650,7 @@ def _step(x, p, settings, record, x_next, wsall, tracing, half):
             if not _lateral_push(y, -p[I_IMPULSE], ws, mode):
                 return SOLVER_FAILURE, R_SINGULAR, steps
         if act == A_END and at_strike and not half:  # mid-stance within the step: the swing hip's abduction is set
-            y[5] = p[I_U + 1]
+            y[5] = p[I_PHI_HA]
             struck = False
             p[I_STRUCK] = 0.0
             if not _guard_values(t, y, p, mode, W, tau, qb, vb, Pd, Jd, bd, F, g0):
@@ -811,9 +812,9 @@ def _decide(p, nc, z, n, off, u_star, K, lo, hi, input_index, rows):
 
 
 @njit(**_JIT)
-def bout_split(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, at_strike, strike_group, mid_group, W,
+def bout_per_input(x0, p_head, u_base, x_star, u_star, K, lo, hi, input_index, at_strike, strike_group, mid_group, W,
                settings, records):
-    """The closed loop with each input decided at its own time (section ``split``): every step runs from
+    """The closed loop with each input decided at its own time (section ``per_input``): every step runs from
     mid-stance to the strike and from the strike to mid-stance. x = [x_mid, c_strike, x_strike, c_mid]: the
     mid-stance state, the robot's strike-decided inputs in force there (strike_group), the state just before the
     impact, the mid-stance-decided inputs in force there (mid_group). At mid-stance the controller rows j with

@@ -32,10 +32,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .hybrid import Guard, Point, WalkingRobot, pinned_plant, planar_impact_plant
-from .kernel_lib import bernstein, solve_inplace
-from .params import Interval, Options, param
-from .registry import ROBOTS
+from ..contract import Guard, Point, WalkingRobot
+from ..kernel_lib import solve_inplace
+from ..multibody import pinned_plant, planar_impact_plant
+from ..params import Interval, Options, param
+from ..registry import ROBOTS
+from .bezier import bernstein
 
 N_OUT = 4  # LA_st, LA_sw, KA_st, KA_sw
 H0 = np.array([[0.0, -0.5, -1.0, 0.0, 0.0],
@@ -86,6 +88,7 @@ class PlanarBipedParams:
 # Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, M, min hip height, min strike
 #               distance, phase start (0 designed, 1 impact), alpha0 (4), alpha1 (4), beta (4 x (M - 1)),
 #               theta_min, theta_max, d, workspace (kernel_scratch)]
+I_KP, I_KD, I_LAW, I_TORQUE_LIMIT, I_DEGREE, I_MIN_HIP_HEIGHT, I_MIN_STRIKE_DISTANCE = 0, 1, 2, 3, 4, 5, 6
 I_PHASE_START = 7
 I_ALPHA0 = 8  # alpha0, alpha1: re-fitted by step_start
 I_ALPHA1 = I_ALPHA0 + N_OUT
@@ -137,7 +140,7 @@ def control(t, q, v, p, D, tau):
     BLAS for each matrix product and allocate each temporary: more than the arithmetic
     costs at these sizes).
     """
-    M = int(p[4])
+    M = int(p[I_DEGREE])
     th_min, th_max = _phase_range(p, M)
     dth = th_max - th_min
     theta = q[0] + 0.5 * q[1]
@@ -194,16 +197,16 @@ def control(t, q, v, p, D, tau):
         for j in range(5):
             lf2 += Jy[i, j] * X[j, 4]
         lf2 -= ddhd[i] * theta_dot * theta_dot / (dth * dth)
-        r[i, 0] = p[2] * lf2 + p[0] * y[i] + p[1] * ydot[i]
+        r[i, 0] = p[I_LAW] * lf2 + p[I_KP] * y[i] + p[I_KD] * ydot[i]
     solve_inplace(L, r)
     for i in range(4):
-        tau[i] = min(p[3], max(-p[3], -r[i, 0]))
+        tau[i] = min(p[I_TORQUE_LIMIT], max(-p[I_TORQUE_LIMIT], -r[i, 0]))
 
 
 def step_start(q, v, p):
     """Recompute alpha0, alpha1 so that y = 0 and ydot = 0 at the start of the step (in p); with
     phase_start = impact first move theta_min (in p) to this state's theta, so the step starts at tau = 0."""
-    M = int(p[4])
+    M = int(p[I_DEGREE])
     if p[I_PHASE_START] > 0.5:
         p[I_U + N_OUT * (M - 1)] = q[0] + 0.5 * q[1]
     th_min, th_max = _phase_range(p, M)
@@ -229,7 +232,7 @@ def step_start(q, v, p):
 
 @njit(**_HELPER)
 def _ground(p):
-    return p[I_U + N_OUT * (int(p[4]) - 1) + 2]  # d: after u
+    return p[I_U + N_OUT * (int(p[I_DEGREE]) - 1) + 2]  # d: after u
 
 
 def guards(q, v, points, p, g):
@@ -246,11 +249,11 @@ def guards(q, v, points, p, g):
     # that starts non-positive is armed once it is positive.
     g[0] = foot_z - _ground(p) + max(0.0, -foot_x)
     g[1] = v[0] + 0.5 * v[1]  # phase rate: the stance leg stopped (fell backward)
-    g[2] = points[1, 2] - p[5]  # hip height above the fall threshold
+    g[2] = points[1, 2] - p[I_MIN_HIP_HEIGHT]  # hip height above the fall threshold
 
 
 def strike_check(points, p):
-    return 1 if points[0, 0] < p[6] else 0  # the foot came down behind min_strike_distance: it scuffed
+    return 1 if points[0, 0] < p[I_MIN_STRIKE_DISTANCE] else 0  # the foot came down behind min_strike_distance: it scuffed
 
 
 def step_geometry(points):

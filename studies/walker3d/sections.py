@@ -1,4 +1,4 @@
-"""Each input decided at its own time (controller.section = split): the linear model and its LQR.
+"""Each input decided at its own time (controller.section = per_input): the walker study's two-section law.
 
 The study's all-inputs law decides step length and width at mid-stance and the ankle's roll law and
 push-off just after heel strike. A step is then two half steps with a decision before each:
@@ -9,7 +9,7 @@ push-off just after heel strike. A step is then two half steps with a decision b
 where the inputs in force in the first half are the mid-stance decision and the strike decision of
 the step before, in the second half both of this step's. The state at each decision is therefore
 the section state with the inputs decided at the other section, which the controller holds:
-z_a = [x_m, c_s] at mid-stance, z_b = [x_s, c_m] at the strike (robot.split_state stacks both).
+z_a = [x_m, c_s] at mid-stance, z_b = [x_s, c_m] at the strike (robot.per_input_state stacks both).
 The LQR gain of this period-2 system comes from its periodic Riccati equation; the closed loop's
 Floquet multipliers are the eigenvalues of the product of the two halves' closed-loop maps.
 """
@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .limit_cycle import Linearization, linearize
+from pipeline.limit_cycle import Linearization, linearize
 
 
 class HalfStepMap:
-    """A step map view of a split step map's half steps (for ``linearize``): mid-stance <-> strike."""
+    """A step map view of a per-input step map's half steps (for ``linearize``): mid-stance <-> strike."""
 
     def __init__(self, step_map):
         self.step_map, self.robot = step_map, step_map.robot
@@ -36,8 +36,8 @@ class HalfStepMap:
 
 
 @dataclass
-class SplitModel:
-    """The period-2 linear model of a split law: z_b = Fa z_a + Ga u_a, z_a' = Fb z_b + Gb u_b."""
+class TwoSectionModel:
+    """The period-2 linear model of a per-input law: z_b = Fa z_a + Ga u_a, z_a' = Fb z_b + Gb u_b."""
 
     Fa: np.ndarray
     Ga: np.ndarray
@@ -57,7 +57,7 @@ def layout(robot, input_index) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
 
 
 def half_linearizations(step_map, x_star, u_full, input_index, h, input_scale) -> tuple[Linearization, Linearization]:
-    """Each half step's A, B (the controller's inputs in force), W at the fixed point x_star (robot.split_state)."""
+    """Each half step's A, B (the controller's inputs in force), W at the fixed point x_star (robot.per_input_state)."""
     nm = len(step_map.robot.midstance_state_names)
     ngs = len(step_map.robot.input_groups()[0])
     ns = len(step_map.robot.strike_state_names)
@@ -68,7 +68,7 @@ def half_linearizations(step_map, x_star, u_full, input_index, h, input_scale) -
     return a, b
 
 
-def model(robot, input_index, A1, B1, A2, B2) -> SplitModel:
+def model(robot, input_index, A1, B1, A2, B2) -> TwoSectionModel:
     """The period-2 model of the halves (B1, B2 over the controller's inputs)."""
     mid_rows, strike_rows, strike, mid = layout(robot, input_index)
     index = list(input_index)
@@ -91,11 +91,11 @@ def model(robot, input_index, A1, B1, A2, B2) -> SplitModel:
     Ga = np.vstack([B1[:, mid_rows], Em])
     Fb = np.block([[A2, C2], [np.zeros((ngs, ns + ngm))]])
     Gb = np.vstack([B2[:, strike_rows], Es])
-    return SplitModel(Fa, Ga, Fb, Gb, mid_rows, strike_rows, nm + ngs)
+    return TwoSectionModel(Fa, Ga, Fb, Gb, mid_rows, strike_rows, nm + ngs)
 
 
 def lifted(robot, input_index, A1, B1, W1, A2, B2, W2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The whole step on the split state with the inputs open loop (what ModalStepMap.step does on section
+    """The whole step on the per-input state with the inputs open loop (what MultiPhaseStepMap.step does on section
     split): z' = A z + B u + W w, u all of the controller's inputs (mid-stance ones from the start, strike ones
     from the strike on)."""
     m = model(robot, input_index, A1, B1, A2, B2)
@@ -115,10 +115,10 @@ def lifted(robot, input_index, A1, B1, W1, A2, B2, W2) -> tuple[np.ndarray, np.n
     return A, B, W
 
 
-def periodic_lqr(m: SplitModel, Q: np.ndarray, R: np.ndarray, max_iterations: int = 100_000,
+def periodic_lqr(m: TwoSectionModel, Q: np.ndarray, R: np.ndarray, max_iterations: int = 100_000,
                  tolerance: float = 1e-13) -> np.ndarray:
-    """K (controller inputs x split state) minimizing sum z_a'Q_a z_a + u_a'R_a u_a + z_b'Q_b z_b + u_b'R_b u_b
-    (Q, R: diagonals over the split state and the controller's inputs), by the periodic Riccati recursion
+    """K (controller inputs x per-input state) minimizing sum z_a'Q_a z_a + u_a'R_a u_a + z_b'Q_b z_b + u_b'R_b u_b
+    (Q, R: diagonals over the per-input state and the controller's inputs), by the periodic Riccati recursion
     run backwards to its fixed point."""
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     Qa, Qb = np.diag(Q[:m.n_a]), np.diag(Q[m.n_a:])
@@ -142,7 +142,7 @@ def periodic_lqr(m: SplitModel, Q: np.ndarray, R: np.ndarray, max_iterations: in
             break
     else:
         raise RuntimeError(f"the periodic Riccati recursion did not converge in {max_iterations} iterations "
-                           f"(relative change {change:.1e}): is the split system stabilizable?")
+                           f"(relative change {change:.1e}): is the per-input system stabilizable?")
     K = np.zeros((len(R), m.n_a + m.Fb.shape[1]))
     K[m.mid_rows, :m.n_a] = Ka
     K[m.strike_rows, m.n_a:] = Kb
@@ -150,18 +150,47 @@ def periodic_lqr(m: SplitModel, Q: np.ndarray, R: np.ndarray, max_iterations: in
 
 
 def mask(robot, input_index) -> np.ndarray:
-    """K's entries a split law has: the mid-stance rows on z_a = [x_m, c_s], the strike rows on z_b = [x_s, c_m]."""
+    """K's entries a per-input law has: the mid-stance rows on z_a = [x_m, c_s], the strike rows on z_b = [x_s, c_m]."""
     mid_rows, strike_rows, strike, _ = layout(robot, input_index)
-    n_a, n = len(robot.midstance_state_names) + len(strike), len(robot.split_state_names)
+    n_a, n = len(robot.midstance_state_names) + len(strike), len(robot.per_input_state_names)
     out = np.zeros((len(input_index), n), bool)
     out[np.ix_(mid_rows, np.arange(n_a))] = True
     out[np.ix_(strike_rows, np.arange(n_a, n))] = True
     return out
 
 
-def closed_loop_multipliers(m: SplitModel, K: np.ndarray) -> np.ndarray:
+def closed_loop_multipliers(m: TwoSectionModel, K: np.ndarray) -> np.ndarray:
     """Eigenvalues of the closed loop over a whole step (z_a to z_a), largest modulus first."""
     Ka, Kb = K[m.mid_rows, :m.n_a], K[m.strike_rows, m.n_a:]
     M = (m.Fb - m.Gb @ Kb) @ (m.Fa - m.Ga @ Ka)
     eig = np.linalg.eigvals(M)
     return eig[np.argsort(-np.abs(eig))]
+
+
+class PerInputSections:
+    """The section law of ``controller.section = per_input`` (``pipeline.sections.SectionLaw``): each half step
+    linearized, the whole step composed from them, LQR by the periodic Riccati equation, the closed loop's
+    multipliers over a whole step, and K's structure (each input on the state where it is decided)."""
+
+    def linearize(self, step_map, x_star, u_full, input_index, h, input_scale):
+        r = step_map.robot
+        a, b = half_linearizations(step_map, x_star, u_full, input_index, h, input_scale)
+        lin = Linearization(*lifted(r, input_index, a.A, a.B, a.W, b.A, b.B, b.W), max(a.halving_change, b.halving_change))
+        mid, strike = list(r.midstance_state_names), [f"strike_{n}" for n in r.strike_state_names]
+        inputs = [r.input_names[i] for i in input_index]
+        dists = list(r.disturbance_names)
+        return lin, [("A1", a.A, strike, mid), ("B1", a.B, strike, inputs), ("W1", a.W, strike, dists),
+                     ("A2", b.A, mid, strike), ("B2", b.B, mid, inputs), ("W2", b.W, mid, dists)]
+
+    @staticmethod
+    def _model(robot, input_index, lin) -> TwoSectionModel:
+        return model(robot, input_index, lin.matrix("A1"), lin.matrix("B1"), lin.matrix("A2"), lin.matrix("B2"))
+
+    def gain(self, robot, input_index, lin, Q, R):
+        return periodic_lqr(self._model(robot, input_index, lin), Q, R)
+
+    def multipliers(self, robot, input_index, lin, K):
+        return closed_loop_multipliers(self._model(robot, input_index, lin), K)
+
+    def mask(self, robot, input_index):
+        return mask(robot, input_index)

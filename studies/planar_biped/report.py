@@ -8,35 +8,14 @@ provenance of every artifact.
 from __future__ import annotations
 
 import html
-import time
-from pathlib import Path
 
 import numpy as np
 
-from pipeline.gait_design import unmet_text
+from reports.elements import figure, fmt, page, provenance, run_note, source, table
 
-# Griffin & Grizzle's published figures (../shared/spec/planar_biped.md, section 5).
-GAIT_NAMES = {"none": "Nominal", "unscaled": "NS_4cm", "scaled": "S_4cm"}
-GIVEN = "starting gait (not optimized)"  # design=hzd_given: the study has no such row
-
-
-def gait_name(summary: dict) -> str:
-    """The study's name of a gait design's result (its robust variant), or GIVEN for design=hzd_given."""
-    if not summary.get("optimized", True):
-        return GIVEN
-    return GAIT_NAMES.get(summary["robust"], summary["robust"])
-STUDY_STEPS = {  # (terrain, gait) -> mean, median, min, max, coefficient of variation, finished (of 50)
-    ("step", "Nominal"): (192, 112, 6, 1157, 1.22, 0), ("step", "NS_4cm"): (85, 67, 5, 404, 0.96, 0),
-    ("step", "S_4cm"): (4616, 4499, 165, 10000, 0.73, 4), ("sloped", "Nominal"): (481, 331, 17, 2224, 0.93, 0),
-    ("sloped", "NS_4cm"): (218, 178, 15, 740, 0.79, 0), ("sloped", "S_4cm"): (4543, 3335, 40, 10000, 0.71, 8),
-}
-STUDY_EFFICIENCY = {  # step change (m) -> J0 (J/m) per gait; None = unstable
-    0.03: {"Nominal": None, "NS_4cm": None, "S_4cm": 58.5}, 0.02: {"Nominal": 41.2, "NS_4cm": 42.4, "S_4cm": 55.7},
-    0.0: {"Nominal": 35.6, "NS_4cm": 39.6, "S_4cm": 52.5}, -0.02: {"Nominal": 35.2, "NS_4cm": 37.8, "S_4cm": 48.4},
-    -0.04: {"Nominal": 42.3, "NS_4cm": 36.0, "S_4cm": 39.7},
-}
-STAT_KEYS = ("mean", "median", "min", "max", "coefficient_of_variation", "finished")
-
+from .findings import finding_rows
+from .gait_design import unmet_text
+from .published import GIVEN, STAT_KEYS, STUDY_EFFICIENCY, STUDY_STEPS, gait_name
 
 def _ratio(ours, theirs) -> str:
     if ours is None or theirs is None or not np.isfinite(ours) or theirs == 0:
@@ -44,7 +23,7 @@ def _ratio(ours, theirs) -> str:
     return f"{ours / theirs:.2f}"
 
 
-def _history_figure(art, figure, source) -> str:
+def _history_figure(art) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,7 +45,7 @@ def _history_figure(art, figure, source) -> str:
     return figure(fig, f"Gait optimization: cost and largest constraint violation at each cost evaluation. Source: {source(art)}")
 
 
-def _trace_figure(art, figure, source) -> str:
+def _trace_figure(art) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,7 +80,7 @@ def _trace_figure(art, figure, source) -> str:
                   f"{', angular momentum about the stance foot' if momentum else ''}. Source: {source(art)}")
 
 
-def _steps_figure(art, figure, source) -> str:
+def _steps_figure(art) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,7 +98,7 @@ def _steps_figure(art, figure, source) -> str:
     return figure(fig, f"Steps before falling on each terrain. Source: {source(art)}")
 
 
-def _replay_figure(art, figure, source) -> str:
+def _replay_figure(art) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -153,22 +132,21 @@ def _replay_figure(art, figure, source) -> str:
                   f"Source: {source(art)}")
 
 
-def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance) -> str:
+def report(run, overrides: list[str] | None = None) -> str:
+    """The gait run's page: the design and its constraints, the optimizer, the evaluation law's limit cycle, the
+    terrain trials and the efficiency table beside the study's, provenance."""
     s, arts = run.study, run.artifacts
     gd, lc, te, ef = arts["gait_design"], arts["limit_cycle"], arts["terrain_evaluation"], arts["efficiency"]
     gait = gait_name(gd.summary)
     tcfg = s.evaluation.terrain
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{s.robot.name} gait study</title>"
-             f"<style>{css}</style></head><body>",
-             f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} ({'the study&#39;s ' + gait if gait != GIVEN else gait})</h1>",
+    parts = [f"<h1>Gait study: {html.escape(s.robot.name)}, {html.escape(s.design.name)} ({'the study&#39;s ' + gait if gait != GIVEN else gait})</h1>",
              table([{"robot": s.robot.name, "controller": s.controller.name, "design": s.design.name,
                      "evaluation law": s.robot_params.law,
-                     **({"phase start (tau = 0 at)": {"impact": "each step's impact", "designed": "the gait's theta_min"}[
-                         s.robot_params.phase_start]} if hasattr(s.robot_params, "phase_start") else {}),
+                     "phase start (tau = 0 at)": {"impact": "each step's impact", "designed": "the gait's theta_min"}[
+                         s.robot_params.phase_start],
                      "engine": f"{s.engine.name} {fmt(dict(s.engine.settings))}",
                      "terrains": f"{tcfg.n_terrains} x {', '.join(tcfg.kinds)}, up to {tcfg.max_steps} steps, seed {tcfg.seed}"}]),
-             f"<p class='note'>Command-line overrides: <code>{html.escape(' '.join(overrides or []) or '(none)')}</code>. "
-             f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Artifact store: <code>{html.escape(str(Path(s.store).resolve()))}</code>.</p>"]
+             run_note(s, overrides)]
     unmet = unmet_text(gd.table, s.design.gait)
     if unmet:
         what = "The gait design stopped" if s.design.gait.optimize else "The gait as given (not optimized) lies"
@@ -203,8 +181,8 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                  f"{tcfg.n_terrains}. Sloped terrain: the landing height is the course's height where the foot lands "
                  f"(a step is retaken when the foot lands past an edge); the swing foot is not checked against risers "
                  f"before it lands.</p>")
-    parts.append(_steps_figure(te, figure, source))
-    parts.append(_replay_figure(te, figure, source))
+    parts.append(_steps_figure(te))
+    parts.append(_replay_figure(te))
 
     # ---- efficiency
     parts.append("<h2 id='efficiency'>Periodic efficiency J0 (J/m) under a constant step change</h2>")
@@ -244,7 +222,7 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
                          "solver": g["solver"]}], source(gd)))
     parts.append("<h3>Constraints at the solution</h3>")
     parts.append("<p class='note'>Path constraints are imposed at the midpoints of equal phase cells "
-                 "(design.gait.constraint_points; not at tau = 0 or 1, pipeline/gait_design.py); the peak motor torque above is over every trace sample, so it can "
+                 "(design.gait.constraint_points; not at tau = 0 or 1, studies/planar_biped/gait_design.py); the peak motor torque above is over every trace sample, so it can "
                  "exceed the limit between grid points.</p>")
     parts.append(table(gd.table.to_dict("records"), source(gd)))
     beta = g["u"][:-2]  # u = [beta, theta_min, theta_max]
@@ -252,7 +230,7 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
     parts.append("<h3>Bezier coefficients beta (columns 2..M; alpha0, alpha1 are re-fitted after every impact)</h3>")
     parts.append(table([{"output": o, **{f"k={k + 2}": beta[i * M + k] for k in range(M)}}
                         for i, o in enumerate(("LA_st", "LA_sw", "KA_st", "KA_sw"))], source(gd)))
-    parts.append(_history_figure(gd, figure, source))
+    parts.append(_history_figure(gd))
 
     # ---- limit cycle
     L = lc.summary
@@ -260,16 +238,32 @@ def build_gait_html(run, overrides, css, table, fmt, source, figure, provenance)
     parts.append(table([{"period (s)": L["period_s"], "speed (m/s)": L["speed_mps"], "step length (m)": L["step_length_m"],
                          "J0 (J/m)": L["J0_J_per_m"], "impact loss (J)": L["impact_loss_J"],
                          "max |Floquet|": L["max_floquet"], "|P(x) - x|": L["residual"]}], source(lc)))
-    parts.append(_trace_figure(lc, figure, source))
+    parts.append(_trace_figure(lc))
     parts.append(provenance(arts))
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    return page(f"{s.robot.name} gait study", parts)
+
+
+def run_results(run) -> dict:
+    """What a gait run's ``summary.json`` holds for its sweep index (``Study.results``)."""
+    arts = run.artifacts
+    gd, lc, te = arts["gait_design"].summary, arts["limit_cycle"].summary, arts["terrain_evaluation"].summary
+    eff = arts["efficiency"].table
+    return {
+        "disturbance": "terrain", "h": None, "unit": None, "gains_from": run.study.design.name,
+        "closed_loop_max_multiplier": lc["max_floquet"], "period_s": lc["period_s"], "speed_mps": lc["speed_mps"],
+        "gait": {"robust": gd["robust"], "optimized": gd["optimized"], "J0_design_J_per_m": gd["J0_J_per_m"],
+                 "max_violation": gd["max_violation"],
+                 # the constraints the design missed (worst first; "" when it is feasible)
+                 "unmet": unmet_text(arts["gait_design"].table, run.study.design.gait),
+                 "status": gd["status"], "J0_J_per_m": lc["J0_J_per_m"], "statistics": te["statistics"],
+                 "evaluation_wall_s": te["evaluation_wall_s"], "max_steps": run.study.evaluation.terrain.max_steps,
+                 "efficiency": [{"step_change_m": r.step_change_m, "J0_J_per_m": r.J0_J_per_m, "stable": bool(r.stable)}
+                                for r in eff.itertuples()]},
+    }
 
 
 def sweep_tables(jobs: list[dict]) -> str:
     """Steps-to-fall and efficiency tables over the gait jobs of a sweep, ours beside the study's."""
-    from .html import _table
-
     rows, eff, gaits = [], {}, []
     named = [(res, gait_name(res["gait"])) for res in jobs if res.get("gait")]
     for res, name in named:
@@ -303,65 +297,19 @@ def sweep_tables(jobs: list[dict]) -> str:
             row[f"{label} (ours)"] = "unstable" if o is None else o
             row[f"{label} (study)"] = "unstable" if t is None else t
         erows.append(row)
-    return ("<h2>Gait study: steps before falling</h2>" + _table(rows)
-            + "<h2>Gait study: periodic efficiency J0 (J/m)</h2>" + _table(erows)
+    return ("<h2>Gait study: steps before falling</h2>" + table(rows)
+            + "<h2>Gait study: periodic efficiency J0 (J/m)</h2>" + table(erows)
             + "<p class='note'>Study values: Griffin and Grizzle (spec section 5). Our J0 is positive joint work per "
               "distance on a MARLO-like model, see each job's report.</p>"
             + finding_checks(rows, eff, gaits))
 
 
 def finding_checks(rows: list[dict], eff: dict, gaits: list[str]) -> str:
-    """The study's finding, ours beside theirs: the ratios of mean steps between the gaits per terrain type,
-    whether S_4cm reaches at least 10x Nominal's, and which gait is the most efficient on flat ground.
-    Empty unless the sweep holds each of Nominal, NS_4cm and S_4cm exactly once."""
-    from .html import _table
-
-    names = ("Nominal", "NS_4cm", "S_4cm")
-    if any(gaits.count(n) != 1 for n in names):
-        return ""
-    mean = {(r["terrain"], r["gait"]): r["mean (ours)"] for r in rows}
-    design = {r["gait"]: r["design within its constraints"] for r in rows}
-    outside = [n for n in names if design[n].startswith("no:")]
-
-    checks = []
-    for kind in dict.fromkeys(r["terrain"] for r in rows):
-        # a replayed course has no study figures to compare with
-        if not all((kind, n) in mean and (kind, n) in STUDY_STEPS for n in names):
-            continue
-        for a, b in (("S_4cm", "Nominal"), ("S_4cm", "NS_4cm"), ("NS_4cm", "Nominal")):
-            theirs = STUDY_STEPS[kind, a][0] / STUDY_STEPS[kind, b][0]
-            if mean[kind, b] <= 0:  # every trial fell in its first step: no ratio
-                ours, holds = "-", f"- ({b} took no step)"
-            else:
-                ours = mean[kind, a] / mean[kind, b]
-                if (a, b) == ("S_4cm", "Nominal"):
-                    holds = "yes (at least 10x)" if ours >= 10.0 else "no (below 10x)"
-                    if {a, b} & set(outside):  # the figure is of a design the constraints do not admit
-                        holds += f", of {' and '.join(n for n in (a, b) if n in outside)} designed outside its constraints"
-                else:
-                    holds = "same side of 1" if (ours > 1.0) == (theirs > 1.0) else "no: the other side of 1"
-            checks.append({"terrain": kind, "quantity": f"mean steps, {a} / {b}", "ours": ours, "study": theirs,
-                           "holds?": holds})
-        ours = mean[kind, "S_4cm"] / STUDY_STEPS[kind, "S_4cm"][0]
-        checks.append({"terrain": kind, "quantity": "mean steps of S_4cm, ours / the study's", "ours": ours,
-                       "study": 1.0, "holds?": "-"})
-    checks.append({"terrain": "-", "quantity": "every gait designed within its constraints (design.gait.constraint_tolerance)",
-                   "ours": "; ".join(f"{n}: {design[n]}" for n in names), "study": "yes (the study's gaits are feasible)",
-                   "holds?": f"no: {', '.join(outside)} outside, so the figures above are of "
-                             f"{'that design as it' if len(outside) == 1 else 'those designs as they'} stopped"
-                   if outside else "yes" if all(design[n] == "yes" for n in names) else "not recorded"})
-    flat = eff.get(0.0, {})
-    if all(flat.get(n) is not None for n in names):
-        best = min(names, key=lambda n: flat[n])
-        checks.append({"terrain": "flat", "quantity": "most efficient gait (least J0 at 0 cm per step)", "ours": best,
-                       "study": "Nominal", "holds?": "yes" if best == "Nominal" else "no"})
-        for n in ("NS_4cm", "S_4cm"):
-            theirs = STUDY_EFFICIENCY[0.0][n] / STUDY_EFFICIENCY[0.0]["Nominal"]
-            checks.append({"terrain": "flat", "quantity": f"J0, {n} / Nominal", "ours": flat[n] / flat["Nominal"],
-                           "study": theirs, "holds?": "above 1, as in the study" if flat[n] > flat["Nominal"] else "no"})
+    """The study's finding checked on the sweep's gaits (``findings.finding_rows``), as a table with its legend."""
+    checks = finding_rows(rows, eff, gaits)
     if not checks:
         return ""
-    return ("<h2>Gait study: the study's finding, checked</h2>" + _table(checks)
+    return ("<h2>Gait study: the study's finding, checked</h2>" + table(checks)
             + "<p class='note'>Computed from the tables above. The study's finding: S_4cm survives far longer than "
               "Nominal and NS_4cm on both terrain types (the issue asks for at least 10x Nominal's mean steps), "
               "Nominal is the most efficient on flat ground, and S_4cm pays for its robustness with energy. Rows "

@@ -1,8 +1,8 @@
 """The 3-D walker of Kim & Collins' once-per-step balance study (robot ``walker3d``).
 
-The model (its tree, coordinates and sign convention) is in ``plants.walker3d_model``; this
+The model (its tree, coordinates and sign convention) is in ``plants.walker3d.model``; this
 module holds its parameters, the phases of a step, the low-level control and the kernels the
-modal engine (``plants.engines.modal``) compiles.
+walker's multi-phase engine (``plants.walker3d.engine``) compiles.
 
 A step runs from mid-stance (the Poincare section: the hip over the stance ankle, the stance
 foot flat) to the next mid-stance of the other leg:
@@ -37,21 +37,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import walker3d_model as model
-from .hybrid import Guard, WalkingRobot
-from .params import Interval, Options, param
-from .registry import ROBOTS
+from ..contract import Guard, WalkingRobot
+from ..params import ConfigError, Interval, Options, param
+from ..registry import ROBOTS
+from . import model
 
 TP, AP, AI, J1, HF, J2, C1, C2 = range(8)
 ACT = (AP, AI, HF, C1, C2)  # coordinates the actuators act on
 DS, SS1, SS2 = 0, 1, 2
 
-# p = [constants (N_CONST), u (5), w (2), scratch]
+# p = [constants (N_CONST), u (5), w (2), scratch]: the constants' slots in the order of Walker3d.constants
+I_HIP_KP, I_HIP_KD, I_ANKLE_STIFFNESS, I_ANKLE_REST_ANGLE, I_PUSHOFF_RATE_WIDTH = 0, 1, 2, 3, 4
+I_ROLL_REST_ANGLE, I_ROLL_REST_RATE = 5, 6
+I_HEEL_TO_TOE, I_ANKLE_TO_TOE, I_SOLE_TO_ANKLE, I_HALF_FOOT_WIDTH = 7, 8, 9, 10
+I_MIN_PELVIS_HEIGHT, I_MIN_STRIKE_DISTANCE, I_GRAVITY, I_SWING_CLEARANCE = 11, 12, 13, 14
 N_CONST = 18
 I_PUSH_AT_TOE_OFF = 15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
 I_FOOT_COLLISION = 16  # constant: 1.0 if the swing foot passing through the stance foot is a fall (params.foot_collision)
 I_PHASE_START_FALLS = 17  # constant: 1.0 if a fall guard already <= 0 where a phase starts is a fall (params.phase_start_falls)
-I_U = N_CONST
+I_U = N_CONST  # the inputs, in input_names order
+I_PHI_HF, I_PHI_HA, I_ROLL_KP, I_ROLL_KD, I_TAU_P = I_U, I_U + 1, I_U + 2, I_U + 3, I_U + 4
 I_D = I_U + 5
 I_IMPULSE = I_D + 1
 I_MODE = I_D + 2
@@ -76,7 +81,7 @@ class Walker3dParams:
 
     pelvis_mass: float = param(54.0, "kg", Interval(0, None, "neither"), "head, arms and trunk")
     pelvis_inertia: float = param(10.0, "kg m^2", Interval(0, None, "neither"),
-                                  "about the roll and yaw axes; none about the hip axis (chosen: see plants/walker3d_model.py)")
+                                  "about the roll and yaw axes; none about the hip axis (chosen: see plants/walker3d/model.py)")
     hip_width: float = param(0.30, "m", Interval(0, None, "neither"), "between the hip joints")
     leg_mass: float = param(10.0, "kg", Interval(0, None, "neither"), "")
     leg_length: float = param(1.0, "m", Interval(0, None, "neither"), "hip to ankle")
@@ -136,11 +141,11 @@ class Walker3dParams:
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
-    section: str = param("midstance", "", Options(("midstance", "strike", "split")),
+    section: str = param("midstance", "", Options(("midstance", "strike", "per_input")),
                          "the step map's Poincare section (the pipeline sets it from controller.section): midstance, the "
                          "hip over the stance ankle, foot flat (6 states); strike, the state just before the heel strike's "
                          "impact (10 states: the study's 'just after heel strike' but for an impulse at the strike itself); "
-                         "split, each input at its own time (Walker3d.strike_inputs at the strike, the others at mid-stance; "
+                         "per_input, each input at its own time (Walker3d.strike_inputs at the strike, the others at mid-stance; "
                          "the state is both sections' with the inputs each holds, 21 numbers)")
     x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
     period_in_state: bool = param(False, "", None,
@@ -157,16 +162,17 @@ _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "alwa
 
 def control(t, q, v, p, mode, tau):
     """Efforts on [ankle pitch, ankle roll, hip flexion, trailing roll, trailing pitch] (N m)."""
-    kp, kd, k_ank, th0, width = p[0], p[1], p[2], p[3], p[4]
-    tau[2] = -kp * (q[4] - p[I_U]) - kd * v[4]
+    kp, kd, k_ank = p[I_HIP_KP], p[I_HIP_KD], p[I_ANKLE_STIFFNESS]
+    th0, width = p[I_ANKLE_REST_ANGLE], p[I_PUSHOFF_RATE_WIDTH]
+    tau[2] = -kp * (q[4] - p[I_PHI_HF]) - kd * v[4]
     # stance ankle: plantarflexion angle -ap; the plantarflexor torque acts on the leg along -ap
     rate = -v[1]
-    tpf = -k_ank * (-q[1] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_U + 4]
+    tpf = -k_ank * (-q[1] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_TAU_P]
     tau[0] = -tpf
-    tau[1] = -p[I_U + 2] * (q[2] - p[5]) - p[I_U + 3] * (v[2] - p[6])
+    tau[1] = -p[I_ROLL_KP] * (q[2] - p[I_ROLL_REST_ANGLE]) - p[I_ROLL_KD] * (v[2] - p[I_ROLL_REST_RATE])
     if mode == 0:  # double support: the trailing ankle (plantarflexion angle c2) pushes too
         rate = v[7]
-        tau[4] = -k_ank * (q[7] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_U + 4]
+        tau[4] = -k_ank * (q[7] - th0) + 0.5 * (1.0 + math.tanh(rate / width)) * p[I_TAU_P]
         tau[3] = 0.0
     else:
         tau[3] = 0.0
@@ -176,12 +182,12 @@ def control(t, q, v, p, mode, tau):
 def guards(mode, q, v, P, lam, F, tau, p, g):
     """Guard values (fire going from > 0 to <= 0), in the order of Walker3d.guards_spec."""
     g[0] = P[1, 0] - P[2, 0]  # mid-stance: the hip passes over the stance ankle
-    g[1] = P[3, 2] - p[9] - p[I_D]  # swing sole (held level) above the ground patch
-    heel = lam[4 + 0] / p[7]  # the force holding the toe pitch at 0, as the heel's vertical force
+    g[1] = P[3, 2] - p[I_SOLE_TO_ANKLE] - p[I_D]  # swing sole (held level) above the ground patch
+    heel = lam[4 + 0] / p[I_HEEL_TO_TOE]  # the force holding the toe pitch at 0, as the heel's vertical force
     g[2] = heel
     g[3] = lam[2]  # double support: the trailing toe's vertical force
     g[4] = q[0]  # on the toe: the heel's pitch back to 0 (the heel lands)
-    g[5] = P[1, 0] + p[12] - P[3, 0]  # the swing ankle gets min_strike_distance ahead of the stance ankle
+    g[5] = P[1, 0] + p[I_MIN_STRIKE_DISTANCE] - P[3, 0]  # the swing ankle gets min_strike_distance ahead of the stance ankle
     g[6] = F[2] - heel  # foot flat: the toe's share of the vertical force
     g[7] = F[2]  # any load at all on the stance foot
     # lateral centre of pressure under the stance foot from the ankle roll torque (the foot is massless)
@@ -189,10 +195,10 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     ex, ez = math.cos(pitch), -math.sin(pitch)
     den = ex * F[2] - ez * F[0]
     cop = (tau[1] - ex * P[1, 2] * F[1]) / den if den > 0.0 else 1e9
-    g[8] = p[10] - abs(cop)
-    g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[11]
+    g[8] = p[I_HALF_FOOT_WIDTH] - abs(cop)
+    g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[I_MIN_PELVIS_HEIGHT]
     g[10] = v[4]  # the swing leg stops advancing (active only while its foot has not cleared the ground)
-    g[11] = p[I_D] + p[14] - (P[3, 2] - p[9])  # the swing sole rises swing_clearance above the ground patch
+    g[11] = p[I_D] + p[I_SWING_CLEARANCE] - (P[3, 2] - p[I_SOLE_TO_ANKLE])  # the swing sole rises swing_clearance above the ground patch
     # > 0 while the swing foot is clear of the stance foot, <= 0 inside it (params.foot_collision; else 1). Each
     # foot is a box heel_to_toe long, foot_width wide, centred sideways on its ankle, from its sole up to its
     # ankle's height, both along the walking direction (their relative yaw, under 0.007 rad on the gait, is
@@ -204,7 +210,8 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     if p[I_FOOT_COLLISION] == 0.0:
         g[12] = 1.0
     else:
-        g[12] = max(abs(P[3, 0] - P[1, 0]) - p[7], P[3, 1] - P[1, 1] - 2.0 * p[10], P[3, 2] - p[9] - P[1, 2])
+        g[12] = max(abs(P[3, 0] - P[1, 0]) - p[I_HEEL_TO_TOE], P[3, 1] - P[1, 1] - 2.0 * p[I_HALF_FOOT_WIDTH],
+                    P[3, 2] - p[I_SOLE_TO_ANKLE] - P[1, 2])
 
 
 def start_state(x, p, y):
@@ -218,7 +225,7 @@ def start_state(x, p, y):
         y[8 + 0], y[8 + 1], y[8 + 2], y[8 + 4] = x[6], x[7], x[8], x[9]
         return
     y[2], y[4], y[3] = x[0], x[1], x[2]
-    y[5] = p[I_U + 1]  # the swing hip abduction is set at mid-stance
+    y[5] = p[I_PHI_HA]  # the swing hip abduction is set at mid-stance
     y[8 + 1], y[8 + 2], y[8 + 4] = x[3], x[4], x[5]
 
 
@@ -247,7 +254,7 @@ def strike_coordinates(q, P, p, qn, T):
     T[0, 0], T[0, 1], T[0, 2] = c, s, 0.0
     T[1, 0], T[1, 1], T[1, 2] = s, -c, 0.0
     T[2, 0], T[2, 1], T[2, 2] = 0.0, 0.0, 1.0
-    tx, tz = p[8], -p[9]
+    tx, tz = p[I_ANKLE_TO_TOE], -p[I_SOLE_TO_ANKLE]
     toe0, toe1, toe2 = P[3, 0] + c * tx, P[3, 1] + s * tx, P[3, 2] + tz
     for r in range(3):  # the old stance toe (the old origin) in the new frame
         p[I_TOE + r] = -(T[r, 0] * toe0 + T[r, 1] * toe1 + T[r, 2] * toe2)
@@ -274,11 +281,12 @@ def step_geometry(P):
 
 @ROBOTS.add("walker3d")
 class Walker3d(WalkingRobot):
-    """Kim & Collins' 3-D walker; simulated by the modal engine (``engine=compiled``)."""
+    """Kim & Collins' 3-D walker; its step has three contact phases, so it runs on its own engines."""
 
     Params = Walker3dParams
     name = "walker3d"
-    modal = True
+    engines = {"compiled": "plants.walker3d.engine:MultiPhaseStepMap",
+               "drake": "plants.walker3d.drake_engine:DrakeMultiPhaseStepMap"}
     act = ACT
     midstance_state_names = ("ankle_roll", "hip_flexion", "stance_abduction",
                              "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
@@ -312,13 +320,10 @@ class Walker3d(WalkingRobot):
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
     reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
     disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
-    sections = ("midstance", "strike", "split")
-    # section split (each input at its own time, the study's all-inputs law): these are decided just after heel
+    sections = ("midstance", "strike", "per_input")
+    # section per_input (each input at its own time, the study's all-inputs law): these are decided just after heel
     # strike (from the state just before the impact), the others (step length and width) at mid-stance
     strike_inputs = ("ankle_roll_kp", "ankle_roll_kd", "pushoff_torque")
-    # the study's linear analyses: the centre-of-mass states of the section and how angles weigh against rates
-    com_states = ("ankle_roll", "ankle_pitch_rate", "ankle_roll_rate")
-    com_angle_weight = 13.5  # where once-per-step inputs are decided (the step map's Poincare section)
     strike_fall_reasons = ()
     extra_fall_reasons = ("heel raised at mid-stance (no section state)",)
     # per phase (DS, SS1, SS2): which guards are active
@@ -334,6 +339,28 @@ class Walker3d(WalkingRobot):
         super().__init__(params or Walker3dParams())
         self.max_step_time = self.params.max_step_time
 
+    @classmethod
+    def configure(cls, given, *, section, sensors, engine):
+        """The step map runs between the controller's sections (``params.section``); a strike-section sensor of
+        the step period adds it to the section state (``params.period_in_state``). Sections other than
+        mid-stance and the impulse an instant before the strike are built in the compiled engine only."""
+        if given.get("section") is not None and given["section"] != section:
+            raise ConfigError(f"'robot.params.section' is '{given['section']}' but the controller decides its inputs at "
+                              f"'{section}': set controller.section (the robot's section follows it)")
+        if section != "midstance" and engine != "compiled":
+            raise ConfigError(f"controller.section={section} is built in the compiled engine only: use engine=compiled, "
+                              f"not engine={engine} (or a family decided at mid-stance)")
+        if given.get("lateral_impulse_at") == "before_strike" and engine != "compiled":
+            raise ConfigError(f"robot.params.lateral_impulse_at=before_strike is built in the compiled engine only: use "
+                              f"engine=compiled, not engine={engine} (or lateral_impulse_at=strike|toe_off)")
+        updates = {"section": section}
+        if sensors and "step_period" in sensors:
+            if section != "strike":
+                raise ConfigError(f"'controller.sensors' names step_period, which the walker measures at the strike: "
+                                  f"controller.section must be strike, not {section}")
+            updates["period_in_state"] = True  # the strike state carries the period
+        return updates
+
     @property
     def constraints(self) -> tuple:
         """Per phase, the holonomic constraints (rows (a, b): point coordinate a minus b, -1 none) of the
@@ -345,40 +372,40 @@ class Walker3d(WalkingRobot):
     @property
     def state_names(self) -> tuple[str, ...]:
         """The section state's names: at mid-stance, at the strike or both (``params.section``)."""
-        if self.params.section == "split":
-            return self.split_state_names
+        if self.params.section == "per_input":
+            return self.per_input_state_names
         if self.params.section == "strike":
             return self.strike_state_names + (("step_period",) if self.params.period_in_state else ())
         return self.midstance_state_names
 
     def lqr_state_weight(self, name: str) -> float:
         """The weight of a section state in a scalar LQR Q: 1, but 0 for what the controller holds or measures
-        (held_* inputs of section split, the step period) rather than the walker's own state."""
+        (held_* inputs of section per_input, the step period) rather than the walker's own state."""
         return 0.0 if name.startswith("held_") or name == "step_period" else 1.0
 
     @property
-    def split_state_names(self) -> tuple[str, ...]:
-        """Section ``split``: [mid-stance state, the strike-decided inputs in force there, the state just before the
+    def per_input_state_names(self) -> tuple[str, ...]:
+        """Section ``per_input``: [mid-stance state, the strike-decided inputs in force there, the state just before the
         impact (prefixed ``strike_``), the mid-stance-decided inputs in force there (prefixed ``held_``)]."""
         strike, mid = self.input_groups()
         return (*self.midstance_state_names, *(f"held_{self.input_names[i]}" for i in strike),
                 *(f"strike_{n}" for n in self.strike_state_names), *(f"held_{self.input_names[i]}" for i in mid))
 
     def input_groups(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
-        """Section ``split``: (indices of the inputs decided at the strike, of those decided at mid-stance)."""
+        """Section ``per_input``: (indices of the inputs decided at the strike, of those decided at mid-stance)."""
         strike = tuple(self.input_names.index(n) for n in self.strike_inputs)
         return strike, tuple(i for i in range(len(self.input_names)) if i not in strike)
 
-    def split_state(self, x_mid, x_strike, u) -> np.ndarray:
-        """The ``split`` section state from the two sections' states and the robot's whole input vector u."""
+    def per_input_state(self, x_mid, x_strike, u) -> np.ndarray:
+        """The ``per_input`` section state from the two sections' states and the robot's whole input vector u."""
         strike, mid = self.input_groups()
         u = np.asarray(u, float)
         return np.concatenate([np.asarray(x_mid, float), u[list(strike)], np.asarray(x_strike, float), u[list(mid)]])
 
     def x_guess(self) -> np.ndarray:
         p = self.params
-        if p.section == "split":
-            return self.split_state(p.x_guess, p.x_guess_strike, p.u_guess)
+        if p.section == "per_input":
+            return self.per_input_state(p.x_guess, p.x_guess_strike, p.u_guess)
         if p.section == "strike":
             return np.asarray(p.x_guess_strike + ([self.period_guess] if p.period_in_state else []), float)
         return np.asarray(p.x_guess, float)

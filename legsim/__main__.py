@@ -1,0 +1,4 @@
+"""``python -m legsim``: the command line."""
+from legsim.cli import main
+
+main()
