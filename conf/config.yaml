@@ -1,6 +1,6 @@
-# The default study: the compass gait, its hip-torque once-per-step controller, random
-# ground-height patches, LQR refined by a small CMA-ES run, on the compiled engine. Every key is validated against
-# the typed schemas in pipeline/schema.py before any simulation.
+# The default study: the compass gait, its hip-torque once-per-step controller, random ground-height patches,
+# LQR refined by a small CMA-ES run, on the compiled engine. Every key is validated against the typed schemas
+# (pipeline/schema.py, docs/configuration.md) before any simulation.
 defaults:
   - controller: hip_torque   # controller and evaluation before robot: a robot's config may choose its own
   - evaluation: default      #   defaults for them (conf/robot/walker3d.yaml); the command line wins

@@ -43,7 +43,7 @@ def exit_with_parent(poll_s: float = 1.0) -> bool:
     The parent's pid is the one the pool gave this process when it started it, not ``os.getppid()`` now: a parent
     killed while its worker is still starting up (importing, before the pool's initializer runs this) has already
     left the worker to another parent (init, or a subreaper), and watching that one would keep the worker forever
-    (seen on a loaded machine, 2026-12-21)."""
+    (seen on a loaded machine)."""
     import multiprocessing
 
     started_by = multiprocessing.parent_process()
@@ -98,7 +98,7 @@ class LocalExecutor:
                 # submit and wait, not Executor.map: map cancels the pending futures when the wait is interrupted
                 # (Ctrl-C, SIGTERM's SystemExit), and loky's (3.6.0, in joblib 1.6.0) shutdown(kill_workers=True)
                 # then dies setting an exception on a cancelled future (InvalidStateError) before it kills the
-                # workers, so the exiting run hung joining them (seen 2026-12-18)
+                # workers, so the exiting run hung joining them
                 futures = [self._pool.submit(self.fn, self.spec, c) for c in candidates]
                 return [f.result() for f in futures]
             except (TerminatedWorkerError, BrokenProcessPool) as err:
@@ -111,7 +111,7 @@ class LocalExecutor:
     def close(self, interrupted: bool = False):
         """Shut the pool down and kill its workers. ``interrupted``: the run is ending on Ctrl-C or SIGTERM, and
         loky's manager thread may then race the kill (loky 3.6.0: ``KeyError`` on a work item the shutdown has just
-        dropped, seen once in CI on 2026-12-18); its traceback is logged at debug level instead of printed, so an
+        dropped, seen once in CI); its traceback is logged at debug level instead of printed, so an
         interrupted run ends on the resume message alone."""
         if self._pool is None:
             return
@@ -150,8 +150,8 @@ class DaskExecutor(LocalExecutor):
 
     The evaluation spec is sent once, as the result of a task (``_spec_task``) every evaluation depends on; each
     worker process builds the compiled step map on its first task and keeps it (``_WORKER_CACHE``). A task whose
-    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it (CI on
-    2026-12-22: "Removing worker ... caused the cluster to lose scattered data, which can't be recovered"), and
+    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it ("Removing worker ...
+    caused the cluster to lose scattered data, which can't be recovered"), and
     ``scatter(broadcast=True)`` reaches only the workers already running, so a LocalCluster's second worker can start
     without it. A task's result is computed again instead. Results come back in candidate order, so a run equals
     ``LocalExecutor``'s for the same seed.

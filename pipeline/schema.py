@@ -205,7 +205,9 @@ def _controller_robot(option: str) -> str | None:
 
 
 def group_options(group: str) -> list[str]:
-    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    """The options of config group ``group``, those in subfolders by their path (``walker3d/lqr``)."""
+    folder = CONF_DIR / group
+    return sorted(p.relative_to(folder).with_suffix("").as_posix() for p in folder.rglob("*.yaml"))
 
 
 def _check_name(group: str, name: str, registry) -> None:

@@ -97,7 +97,7 @@ def seed_tolerance(history) -> float | None:
 def _sensitivity_parts(summary: dict) -> str:
     """The gait sensitivity norm's two parts: the disturbed step's own term (about 1 / v_z where the step ends at the
     lowered landing) and the norm of the steps after it (the controller's recovery); '-' for an artifact computed
-    before the parts were recorded (2026-12-23) or a robot without a ground-height channel."""
+    before the parts were recorded or a robot without a ground-height channel."""
     g = summary.get("gait_sensitivity")
     if not g or not np.isfinite(g["norm"]):
         return "-"

@@ -186,7 +186,8 @@ def test_every_yaml_in_conf_is_one_a_test_composes():
 
     stray = [str(p.relative_to(CONF)) for p in CONF.rglob("*.yaml")
              if p.relative_to(CONF).as_posix() != "config.yaml"
-             and p.parent.relative_to(CONF).as_posix() not in (*CHECKED_GROUPS, "hydra/launcher")]
+             and p.relative_to(CONF).parts[0] not in CHECKED_GROUPS
+             and p.parent.relative_to(CONF).as_posix() != "hydra/launcher"]
     assert not stray, f"YAML files no test composes: {stray}"
     launchers = group_options("hydra/launcher")
     assert set(launchers) == {"parallel", "local_cluster", "slurm"}
@@ -218,7 +219,7 @@ def test_a_number_written_as_int_or_float_gives_the_same_config():
     """-90 on the command line and -90.0 in a YAML are one value of a float field, so one artifact key."""
     from studies.planar_biped.stages import stage_configs
 
-    base = ["+experiment=planar_biped_gaits", "design=hzd_robust_scaled"]
+    base = ["+experiment=planar_biped/gaits", "design=hzd_robust_scaled"]
     a = validate(compose(base + ["design.gait.min_retraction=-90", "design.gait.robust_heights=[1,-1]"]))
     b = validate(compose(base + ["design.gait.min_retraction=-90.0", "design.gait.robust_heights=[1.0,-1.0]"]))
     assert type(a.design.gait.min_retraction) is float and all(type(h) is float for h in a.design.gait.robust_heights)
@@ -230,7 +231,7 @@ def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
     """The gait design never checks slip (nor runs the PD law): friction and law key the limit cycle on."""
     from studies.planar_biped.stages import stage_configs
 
-    base = ["+experiment=planar_biped_gaits", "design=hzd_nominal"]
+    base = ["+experiment=planar_biped/gaits", "design=hzd_nominal"]
     a = stage_configs(validate(compose(base)))
     b = stage_configs(validate(compose(base + ["robot.params.ground_friction=0.8", "robot.params.law=full"])))
     assert a["gait_design"] == b["gait_design"]
@@ -239,31 +240,30 @@ def test_the_design_key_leaves_out_what_only_the_evaluation_reads():
 
 
 @pytest.mark.parametrize("controller", ["step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"])
-def test_the_toe_off_checked_table_preset_is_the_long_command(controller):
-    """+experiment=walker3d_table2_toe_off_checked is the README's status-table command, stage key for stage key,
-    so the one reads the other's artifacts; and it sweeps the same five families."""
+def test_the_phase_start_falls_table_preset_is_its_parts(controller):
+    """+experiment=walker3d/table2_phase_start_falls is the table on the phase-start-falls model with its design
+    settings, stage for stage, and it sweeps the five families."""
     from omegaconf import OmegaConf
 
     from pipeline.orchestration import stage_configs
 
-    long = ["+experiment=[walker3d_table2,walker3d_toe_off_checked]", "design.cmaes.patterns=per_generation",
+    long = ["+experiment=[walker3d/table2,walker3d/phase_start_falls]", "design.cmaes.patterns=per_generation",
             "design.cmaes.stable_only=true", "design.lqr.R=0.01"]
-    preset = stage_configs(validate(compose(["+experiment=walker3d_table2_toe_off_checked", f"controller={controller}"])))
+    preset = stage_configs(validate(compose(["+experiment=walker3d/table2_phase_start_falls", f"controller={controller}"])))
     assert preset == stage_configs(validate(compose([*long, f"controller={controller}"])))
     assert preset["cmaes"]["cmaes"]["max_generations"] == 300 and set(preset["lqr"]["lqr"]["R"]) == {0.01}
     from hydra import compose as hydra_compose, initialize_config_dir
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        sweep = hydra_compose("config", overrides=["+experiment=walker3d_table2_toe_off_checked"], return_hydra_config=True)
+        sweep = hydra_compose("config", overrides=["+experiment=walker3d/table2_phase_start_falls"], return_hydra_config=True)
     assert OmegaConf.select(sweep, "hydra.sweeper.params.controller") == "step_width,foot_placement,ankle_roll,pushoff,all_inputs"
 
 
 @pytest.mark.parametrize("gait, disturbance", [("normal", "ground_height"), ("slow", "ground_height"),
                                                ("normal", "lateral_impulse"), ("slow", "lateral_impulse")])
 def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_and_disturbances(gait, disturbance):
-    """+experiment=walker3d_fig6_toe_off_checked is, job by job, the status table's preset at 80 generations with
-    the speed and the disturbance swept (docs/walker3d.md's four sweeps of session 27), so it reads their artifacts;
-    and it sweeps the five families at both speeds under both disturbances."""
+    """+experiment=walker3d/fig6_phase_start_falls is, job by job, the table preset at 80 generations with the speed
+    and the disturbance swept, and it sweeps the five families at both speeds under both disturbances."""
     from hydra import compose as hydra_compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -272,12 +272,12 @@ def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_
     setting = [f"robot.params.gait={gait}", f"disturbance={disturbance}"]
     for controller in ("step_width", "foot_placement", "ankle_roll", "pushoff", "all_inputs"):
         job = [*setting, f"controller={controller}"]
-        preset = stage_configs(validate(compose(["+experiment=walker3d_fig6_toe_off_checked", *job])))
-        table = ["+experiment=walker3d_table2_toe_off_checked", "design.cmaes.max_generations=80", *job]
+        preset = stage_configs(validate(compose(["+experiment=walker3d/fig6_phase_start_falls", *job])))
+        table = ["+experiment=walker3d/table2_phase_start_falls", "design.cmaes.max_generations=80", *job]
         assert preset == stage_configs(validate(compose(table))), controller
         assert preset["cmaes"]["cmaes"]["max_generations"] == 80
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        sweep = hydra_compose("config", overrides=["+experiment=walker3d_fig6_toe_off_checked"], return_hydra_config=True)
+        sweep = hydra_compose("config", overrides=["+experiment=walker3d/fig6_phase_start_falls"], return_hydra_config=True)
     assert OmegaConf.to_container(sweep.hydra.sweeper.params) == {
         "controller": "step_width,foot_placement,ankle_roll,pushoff,all_inputs",
         "robot.params.gait": "normal,slow", "disturbance": "ground_height,lateral_impulse"}
@@ -286,16 +286,15 @@ def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_
 @pytest.mark.parametrize("sensors", [None, "[step_period,ankle_roll_rate]",
                                      "[step_period,toe_pitch,ankle_pitch,ankle_roll,toe_pitch_rate,ankle_pitch_rate,ankle_roll_rate]"])
 def test_the_reduced_order_preset_is_the_long_command(sensors):
-    """+experiment=walker3d_reduced_toe_off_checked is, stage key for stage key, the long command the reduced-order
-    figures were measured with (dvc.yaml's walker3d_figures_toe_off_checked before the preset), with each sensor set
-    that stage runs, so it reads their artifacts."""
+    """+experiment=walker3d/reduced_pushoff is, stage for stage, the long command its header describes, with each
+    sensor set dvc.yaml's figures stage runs."""
     from pipeline.orchestration import stage_configs
 
     extra = [] if sensors is None else [f"controller.sensors={sensors}"]
-    long = ["+experiment=walker3d_toe_off_checked", "controller=pushoff_reduced", "design=regression_cmaes",
+    long = ["+experiment=walker3d/phase_start_falls", "controller=pushoff_reduced", "design=regression_cmaes",
             "design.lqr.R=0.01", "design.cmaes.population=30", "design.cmaes.max_generations=30",
             "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true", *extra]
-    study = validate(compose(["+experiment=walker3d_reduced_toe_off_checked", *extra]))
+    study = validate(compose(["+experiment=walker3d/reduced_pushoff", *extra]))
     assert stage_configs(study) == stage_configs(validate(compose(long)))
     assert (study.controller.name, study.design.name, study.design.cmaes.population) == (
         "pushoff_reduced", "regression_cmaes", 30)
@@ -318,8 +317,8 @@ def _dvc_stage_overrides():
         cmds = stage["cmd"] if isinstance(stage["cmd"], list) else [stage["cmd"]]  # a stage may run several
         for cmd in cmds:
             words = shlex.split(cmd)
-            assert words[:3] == ["python", "-m", "pipeline"], name
-            kept = [w for w in words[3:] if w != "-m" and not w.startswith(("store=", "hydra."))]
+            assert words[0] == "legsim", name
+            kept = [w for w in words[1:] if w != "-m" and not w.startswith(("store=", "hydra."))]
             choices = [[f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
                        if "=" in w and "[" not in w else [w] for w in kept]
             for combination in itertools.product(*choices):

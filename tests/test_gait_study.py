@@ -21,7 +21,7 @@ def sm():
 
 @pytest.fixture(scope="module")
 def sm_designed():
-    """The step map with phase_start = designed (tau = 0 at the gait's theta_min), the law before 2026-12-17."""
+    """The step map with phase_start = designed (tau = 0 at the gait's theta_min)."""
     from dataclasses import replace
 
     from plants import make_robot

@@ -20,23 +20,24 @@ TIGHT = {"drake": {"accuracy": 1e-12, "min_step": 1e-14}, "compiled": {"toleranc
 
 # A robot with several contact phases (walker3d) runs the Drake reference at accuracy 1e-10:
 # its Python phases cost about 2 s a step there (1e-12: several times that).
-TIGHT_MODAL = {"drake": {"accuracy": 1e-10}, "compiled": {"tolerance": 1e-12}}
+TIGHT_MULTI_PHASE = {"drake": {"accuracy": 1e-10}, "compiled": {"tolerance": 1e-12}}
 
 
-def _modal(robot) -> bool:
-    return getattr(robot, "modal", False)
+def _multi_phase(robot) -> bool:
+    """A robot that runs on its own engines: a step of several contact phases."""
+    return bool(robot.engines)
 
 
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def engines(request):
-    if getattr(ROBOTS[request.param], "modal", False):
+    if _multi_phase(ROBOTS[request.param]):
         import yaml
 
         from conftest import CONF
 
         robot = make_robot(request.param, yaml.safe_load((CONF / "robot" / f"{request.param}.yaml").read_text())["params"])
         u = robot.u_guess()
-        return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT_MODAL.items()}, u
+        return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT_MULTI_PHASE.items()}, u
     robot, u = robot_from_conf(request.param)
     return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT.items()}, u
 
@@ -48,7 +49,7 @@ def fixed_points(engines):
     x0 = robot.x_guess()
     for name in ("compiled", "drake"):  # the reference starts from the compiled engine's fixed point
         sm = maps[name]
-        tol = 1e-10 if _modal(robot) and name == "drake" else 1e-11
+        tol = 1e-10 if _multi_phase(robot) and name == "drake" else 1e-11
         out[name] = fixed_point(sm, x0, u, sm.zero_disturbance(), tolerance=tol, max_iterations=20, fd_step=1e-6)
         x0 = out[name].x
     return out
@@ -62,11 +63,11 @@ def test_same_fixed_point(engines, fixed_points):
     assert d.info.impact_loss == pytest.approx(c.info.impact_loss, rel=1e-8)
     work = d.info.positive_work
     robot, _, u = engines
-    if _modal(robot):
+    if _multi_phase(robot):
         # The work per step is an integral over the step, and the Drake reference's 1e-10 is not accurate to 1e-8 J
         # in it: from the compiled fixed point the walker's hip work was 44.48606453457 J at accuracy 1e-10,
         # 44.48606441136 at 1e-11 and 44.48606441079 at 1e-12 (the compiled engine 44.48606441210 at 1e-12 and
-        # 44.48606441082 at 1e-13; 2026-12-22). So the work is compared on one reference step at 1e-12 from there.
+        # 44.48606441082 at 1e-13). So the work is compared on one reference step at 1e-12 from there.
         ref = make_step_map(robot, "drake", accuracy=1e-12)
         _, info = ref.step(c.x, u, ref.zero_disturbance())
         work = info.positive_work
@@ -109,7 +110,7 @@ def test_same_outcome_on_a_seeded_bout(engines, fixed_points):
     # engine's integrator steps: Drake's shorter steps see the scuff, ours do not; guards are checked at
     # step ends in both engines), and there the engines need not agree. So each is inside a range of magnitudes
     # that fall in the same step the same way (planar biped: 0.13 and 0.14 m both scuff in step 5 on the compiled
-    # engine, 2026-12-21), and the bouts are short: the planar biped's Drake reference costs seconds a step here.
+    # engine), and the bouts are short: the planar biped's Drake reference costs seconds a step here.
     n, big = {"walker3d": (6, 0.12), "planar_biped": (12, 0.135)}.get(robot.name, (30, 0.09))
     unit = GroundHeight().unit_pattern(seed=3, pattern=0, n_steps=n)
     results = {}

@@ -577,8 +577,8 @@ os._exit(0)  # the parent gone at once, as under SIGKILL: no clean-up
 def test_a_worker_whose_parent_dies_while_it_starts_exits_too(tmp_path):
     """A parent killed while its pool's worker is still starting up (before the initializer that starts the watch
     runs): the worker, left to another parent by then, still sees its own parent gone. It used to watch
-    ``os.getppid()`` as it found it then, its new parent, and waited for work forever (seen 2026-12-21, the SIGKILL
-    test on a loaded machine)."""
+    ``os.getppid()`` as it found it then, its new parent, and waited for work forever (seen in the SIGKILL test on a
+    loaded machine)."""
     import psutil
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -598,8 +598,8 @@ def test_a_worker_whose_parent_dies_while_it_starts_exits_too(tmp_path):
 
 
 def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
-    """On Ctrl-C, loky's manager thread can race the pool's kill and end on a KeyError (seen once in CI, 2026-12-18,
-    as a traceback after the resume message). During an interrupted close its exception goes to the debug log;
+    """On Ctrl-C, loky's manager thread can race the pool's kill and end on a KeyError (seen once in CI, as
+    a traceback after the resume message). During an interrupted close its exception goes to the debug log;
     another thread's still reaches the hook, and the hook in place before is restored."""
     import threading
 

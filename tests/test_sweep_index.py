@@ -182,9 +182,9 @@ def test_a_sweep_with_one_bad_job_fails_before_any_job_runs(tmp_path):
     assert "'evaluation.n_steps' must be a number in [1, inf) steps, got 0" in out.stderr
     assert "no job was run (the 3 jobs' configs are checked" in out.stderr
     assert not (tmp_path / "store").exists() and not (tmp_path / "sweep").exists()
-    # a preset's sweep params are expanded as Hydra's sweeper expands them (walker3d_lqr: 20 jobs), the command
+    # a preset's sweep params are expanded as Hydra's sweeper expands them (walker3d/lqr: 20 jobs), the command
     # line's value of a key replacing the preset's
-    out = multirun(tmp_path, tmp_path / "sweep", "+experiment=walker3d_lqr", "controller=pushoff", "robot.params.gait=fast")
+    out = multirun(tmp_path, tmp_path / "sweep", "+experiment=walker3d/lqr", "controller=pushoff", "robot.params.gait=fast")
     assert out.returncode == 2 and "config error in sweep job 0 (controller=pushoff" in out.stderr
     assert "'robot.params.gait' must be one of 'slow', 'normal', got 'fast'" in out.stderr and "the 2 jobs'" in out.stderr
 
@@ -274,7 +274,7 @@ def test_a_sweep_folder_given_again_indexes_the_later_sweep_only(tmp_path):
 
 
 def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
-    """No simulation: three gait jobs by hand (this session's figures, rounded). The ratios come from the rows,
+    """No simulation: three gait jobs by hand (measured figures, rounded). The ratios come from the rows,
     S_4cm's 10x is judged per terrain type, the flat-ground ranking from the efficiency table; a sweep that holds
     a gait twice (e.g. over friction) gets no check, since which rows to compare is not given."""
     import re
@@ -307,8 +307,8 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     # two Nominal jobs (a sweep over friction) keep a column each in the efficiency table, named by the override
     # they differ in, both beside the study's Nominal
     a, b = job("none", 2.8, 3.1, 28.4), job("none", 2.0, 2.0, 99.0)
-    a["job_overrides"] = ["+experiment=planar_biped_gaits", "robot.params.ground_friction=0"]
-    b["job_overrides"] = ["+experiment=planar_biped_gaits", "robot.params.ground_friction=0.8"]
+    a["job_overrides"] = ["+experiment=planar_biped/gaits", "robot.params.ground_friction=0"]
+    b["job_overrides"] = ["+experiment=planar_biped/gaits", "robot.params.ground_friction=0.8"]
     page = sweep_tables([a, b])
     eff = page.split("periodic efficiency")[1]
     assert "Nominal (robot.params.ground_friction=0) (ours)" in eff and "Nominal (robot.params.ground_friction=0.8) (ours)" in eff
@@ -403,7 +403,7 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
             "generations": 0 if h is None else 80, "cmaes_seed": None if h is None else seed,
             "wall_s": {}, "fall_beyond": []},
             "artifacts": {"evaluate": "k"},
-            "job_overrides": [f"controller={family}", "+experiment=walker3d_table2", *extra]
+            "job_overrides": [f"controller={family}", "+experiment=walker3d/table2", *extra]
                              + ([] if h is None else [f"design.cmaes.seed={seed}"])}
 
     jobs = [job("pushoff", 0.05, 0.06, seed=1), job("pushoff", 0.05, 0.08, seed=2), job("foot_placement", 0.02, 0.05),
@@ -464,7 +464,7 @@ def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out
             "generations": 80, "cmaes_seed": seed, "wall_s": {}, "fall_beyond": [],
             "held_out": held(cma_h), "held_out_lqr": held(seed_h)},
             "artifacts": {"evaluate": "k"},
-            "job_overrides": [f"controller={family}", "+experiment=walker3d_table2", f"design.cmaes.seed={seed}"]}
+            "job_overrides": [f"controller={family}", "+experiment=walker3d/table2", f"design.cmaes.seed={seed}"]}
 
     # push-off: 1 mm better on every pattern; foot placement: the mean 0.1 mm higher, the patterns scattered by 2 mm
     # either way; step width: lower on every pattern; ankle roll: two CMA-ES seeds, +3 mm and -1 mm on each pattern

@@ -408,8 +408,8 @@ def test_slow_gait_and_wide_steps(walker):
 
 
 def test_the_toe_off_checked_slow_gait_is_found_at_the_presets_engine_tolerance():
-    """conf/experiment/walker3d_toe_off_checked.yaml integrates the gait search at 1e-12: with the ankle spring at
-    200 N m/rad the slow gait's search at 1e-10 stalled at 2.7e-10, the step map's own noise there (2026-12-21)."""
+    """conf/experiment/walker3d/phase_start_falls.yaml integrates the gait search at 1e-12: with the ankle spring at
+    200 N m/rad the slow gait's search at 1e-10 stalled at 2.7e-10, the step map's own noise there."""
     from studies.walker3d.gait import find_gait
     from plants.walker3d import Walker3dParams
 
@@ -465,7 +465,7 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
         find_gait(Edge(), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
 
 
-# ---- once-per-step control (issue 5): families, LQR, bouts, disturbances --------------------------
+# ---- once-per-step control: families, LQR, bouts, disturbances ----------- --------------------------
 FAMILIES = {"step_width": ["hip_abduction"], "foot_placement": ["hip_abduction", "hip_flexion_target"],
             "ankle_roll": ["ankle_roll_kp", "ankle_roll_kd"], "pushoff": ["pushoff_torque"]}
 SCALE = {"hip_abduction": 0.02, "hip_flexion_target": 0.05, "ankle_roll_kp": 50.0, "ankle_roll_kd": 5.0, "pushoff_torque": 5.0}
@@ -1144,8 +1144,8 @@ def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_gues
     assert x == pytest.approx([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], abs=2e-6)
     with pytest.raises(SystemExit, match="not a walker3d robot parameter"):
         main(["--set", "hip_kq=1"])
-    with pytest.raises(SystemExit, match="Did you mean 'walker3d_study_like'"):  # the overrides checked as the CLI does
-        main(["--set", "hip_kp=150", "--", "+experiment=walker3d_study_lik"])
+    with pytest.raises(SystemExit, match="Did you mean 'walker3d/ball_toe'"):  # the overrides checked as the CLI does
+        main(["--set", "hip_kp=150", "--", "+experiment=walker3d/ball_tow"])
     assert main(["--set", "hip_kp=150,5000", "--set", "hip_kd=20,20"]) == 1
     assert "hip_kp=5000 hip_kd=20: no gait" in capsys.readouterr().out
 
@@ -1167,7 +1167,7 @@ def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     normal = validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr"]))
     note = _study_work_note(art, normal)
     assert "182.8 J" in note and "91.4 J" in note and "0.50x" in note and "fell (steps walked: 20)" in note
-    wide = validate(compose(["robot=walker3d", "+experiment=walker3d_wide", "controller=pushoff", "design=lqr"]))
+    wide = validate(compose(["robot=walker3d", "+experiment=walker3d/wide_steps", "controller=pushoff", "design=lqr"]))
     assert "188.8 J" in _study_work_note(art, wide)
     art.table = art.table.iloc[:1]
     assert "evaluation.energy_magnitudes=[0.0316]" in _study_work_note(art, normal)

@@ -2,7 +2,7 @@
 # distance J0 subject to periodicity and the gait constraints of spec section 3, by SNOPT
 # (Drake's MathematicalProgram) over the Bezier coefficients beta, the phase range and the pre-impact phase rate,
 # starting from controller.nominal and the robot's x_guess. Needs robot=planar_biped,
-# controller=hzd_bezier, evaluation=terrain. See pipeline/gait_design.py.
+# controller=hzd_bezier, evaluation=terrain. See studies/planar_biped/gait_design.py.
 name: hzd_nominal
 gait:
   robust: none
@@ -21,8 +21,7 @@ gait:
   min_retraction: 7.0        # deg
   max_retraction_rate: -0.5  # dimensionless
   phase_range: fixed         # fixed: theta_min, theta_max (so the step length) held at controller.nominal's;
-                             # free: design variables too (the study's fixed point includes them), but from our
-                             # starting gait SNOPT then stops infeasible for Nominal (docs/planar_biped.md)
+                             # free: design variables too (the study's fixed point includes them)
   phase_bounds: [0.05, 0.6]  # rad: a free range keeps -theta_min and theta_max each in [lo, hi] (chosen)
   sample_interval: 0.005     # s between trace samples of a step
   constraint_points: 41      # midpoints of 41 phase cells: where torque, ground reaction, phase rate and knees are constrained
@@ -33,5 +32,5 @@ gait:
   constraint_tolerance: 1.0e-6
   fall_penalty: 1000.0
   start: given               # where a robust gait's design starts: given (controller.nominal and the robot's
-                             # x_guess, as this gait's does) or nominal (this gait's design: docs/planar_biped.md)
+                             # x_guess, as this gait's does) or nominal (this gait's design)
   start_perturbation: 0.0    # the start's beta times 1 + this: how far the design's end moves with its start

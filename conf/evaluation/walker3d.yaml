@@ -1,7 +1,7 @@
-# The 3-D walker's maximum tolerable disturbance (spec section 6): the largest magnitude survived for
-# 100 steps, grown from initial_magnitude until a fall, then bisected. The bouts run on DP5 at tolerance
-# 5e-7 (a step-map error of 6.3e-7, <= 1e-6, in benchmarks/steps_per_second.py --robot walker3d: its
-# fastest setting there); the limit cycle and the linearization keep engine.settings (DOP853, 1e-10).
+# The 3-D walker's maximum tolerable disturbance (spec section 6): the largest magnitude survived for 100 steps,
+# grown from initial_magnitude until a fall, then bisected. The bouts run on DP5 at tolerance 5e-7 (a step-map
+# error under 1e-6: benchmarks/steps_per_second.py --robot walker3d); the limit cycle and the linearization keep
+# engine.settings.
 defaults:
   - default
   - _self_
@@ -9,14 +9,9 @@ name: walker3d
 n_steps: 100              # the study's
 patterns: 1               # chosen: one random pattern per evaluation, as we read the study (a pattern per bout)
 initial_magnitude: 0.004  # m (or N s); chosen: the study's tolerances are 0.1-8 % of the leg length
-initial_magnitude_by_disturbance:  # chosen (2026-12-22): where the random disturbances' searches start
-  ground_height: 0.032    # m, 0.004 * 2^3
+initial_magnitude_by_disturbance:  # chosen: where the random disturbances' searches start, on the grid 0.004 * 2^k
+  ground_height: 0.032    # m, 0.004 * 2^3      (so a search tries what one from 0.004 tries from its first fall on)
   lateral_impulse: 0.512  # N s, 0.004 * 2^7
-# Both are on the grid 0.004 * 2^k that growth 2 walks from 0.004, so a search tries what the search from 0.004 tries
-# from its first fall on; the magnitudes below the start are not walked (pipeline/evaluation.py). On the LQR gains at
-# R = 0.01 (toe-off-checked model, 5 families, both gaits, both disturbances: 20 runs) each run's pattern 0 and all
-# 400 held-out patterns gave the same tolerance as from 0.004; pattern 0's searches took 18-55 % fewer steps under
-# ground height, 40-46 % under the lateral impulse (docs/performance.md).
 bisection_tolerance: 0.05
 holdout_patterns: 20      # chosen: the evaluate stage's second figure, h on 20 patterns no design saw (7 s a gain)
 energy_levels: 6          # the energy stage: bouts at 6 magnitudes from 0 to h (the study's Fig. 7)

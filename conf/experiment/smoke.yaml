@@ -1,5 +1,5 @@
 # @package _global_
-# Every stage in about a minute: checks an installation (and is what the DVC test runs).
+# Every stage of the default study on tiny budgets (about a minute): checks an installation.
 defaults:
   - override /design: cmaes
   - override /evaluation: quick

@@ -1,7 +1,6 @@
-# A MARLO-like planar five-link biped (plants/planar_biped.py). The study gives the total mass
-# (about 55 kg), 1 m legs, 50:1 harmonic drives and the 2.5 N m motor torque limit; every
-# other value is chosen (marked) and may be changed here.
-# Use it with its controller family: python -m pipeline robot=planar_biped controller=hzd_bezier
+# A MARLO-like planar five-link biped (plants/planar_biped/). The study gives the total mass (about 55 kg),
+# 1 m legs, 50:1 harmonic drives and the 2.5 N m motor torque limit; every other value is chosen (marked).
+# Use it with its controller family: legsim robot=planar_biped controller=hzd_bezier
 name: planar_biped
 params:
   mass_torso: 35.0          # kg; chosen
@@ -23,13 +22,13 @@ params:
   kd: 60.0                  # 1/s, the study's
   law: pd                   # pd (the study's evaluation law) or full (input-output linearization)
   bezier_degree: 5          # M
-  phase_start: impact       # impact: theta_min re-set to the post-impact theta each step (tau = 0 after every impact,
-                            # spec section 2; theta_max stays); designed: tau = 0 at the gait's theta_min. See docs/planar_biped.md.
+  phase_start: impact       # impact: theta_min re-set to the post-impact theta each step (tau = 0 after every
+                            # impact; theta_max stays); designed: tau = 0 at the gait's theta_min
   min_hip_height: 0.6       # m; chosen: a lower hip is a fall
   min_strike_distance: 0.1  # m; chosen: a strike nearer the stance foot than this is a scuff (a fall)
   max_step_time: 2.0        # s; chosen: no strike by then is a stall
-  ground_friction: 0.0      # > 0: the stance foot slips beyond this friction use, lifts off if it would pull (e.g. 0.8); 0 = not checked.
-                            # Off by default: at 0.8 the no-retraction S_4cm slips within a few hundred steps (docs/planar_biped.md)
+  ground_friction: 0.0      # > 0: the stance foot slips beyond this friction use, lifts off if it would pull (e.g. 0.8);
+                            # 0: not checked
   # The hand-designed gait's fixed point (pd law), found by Newton on the step map:
   x_guess: [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
             2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984]

@@ -76,9 +76,9 @@ class PlanarBipedParams:
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
     phase_start: str = param("impact", "", Options(("designed", "impact")),
                              "impact: theta_min is re-set to the post-impact theta at every step start, so tau = 0 after "
-                             "every impact (the spec's wording; theta_max stays); designed: tau = 0 at the gait's theta_min "
-                             "every step (before 2026-12-17)")
-    ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips (a fall) beyond it, lifts off if it would pull; 0: not checked (the default, see docs/planar_biped.md)")
+                             "every impact (theta_max stays); designed: tau = 0 at the gait's theta_min every step")
+    ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips "
+                                   "(a fall) beyond it, lifts off if it would pull; 0: not checked")
     x_guess: list[float] = param(
         [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
          2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984],

@@ -63,8 +63,8 @@ _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 # The functions of the right-hand side and the guards run without numba's reference counting (its private but
 # long-standing ``_nrt`` option): they allocate nothing, and with it every call and inlined call increfs and decrefs
 # each array argument (the scratch tuple's nine each time) with atomic instructions, calls between them keep
-# numba's pruning pass from removing the pairs, and that was half the walker's time (perf and gdb on a bout,
-# 2026-12-18); the bouts' steps per second rose 1.8x with the same numbers bit for bit.
+# numba's pruning pass from removing the pairs, and that was half the walker's time (perf and gdb on a bout);
+# without it the bouts' steps per second rose 1.8x with the same numbers bit for bit.
 _HOT = {**_JIT, "_nrt": False}
 
 

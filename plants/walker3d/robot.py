@@ -81,80 +81,59 @@ class Walker3dParams:
 
     pelvis_mass: float = param(54.0, "kg", Interval(0, None, "neither"), "head, arms and trunk")
     pelvis_inertia: float = param(10.0, "kg m^2", Interval(0, None, "neither"),
-                                  "about the roll and yaw axes; none about the hip axis (chosen: see plants/walker3d/model.py)")
+                                  "about the roll and yaw axes; chosen: none about the hip axis (plants/walker3d/model.py)")
     hip_width: float = param(0.30, "m", Interval(0, None, "neither"), "between the hip joints")
-    leg_mass: float = param(10.0, "kg", Interval(0, None, "neither"), "")
+    leg_mass: float = param(10.0, "kg", Interval(0, None, "neither"), "each leg")
     leg_length: float = param(1.0, "m", Interval(0, None, "neither"), "hip to ankle")
-    leg_com_from_hip: float = param(0.30, "m", Interval(0, None), "")
+    leg_com_from_hip: float = param(0.30, "m", Interval(0, None), "hip to the leg's centre of mass")
     leg_inertia: float = param(10.0 / 12.0, "kg m^2", Interval(0, None, "neither"),
-                               "chosen: transverse, about the leg's centre of mass, that of a uniform slender rod of the leg's mass "
-                               "and length (m L^2 / 12); none about the leg's own axis")
-    heel_to_toe: float = param(0.25, "m", Interval(0, None, "neither"), "")
+                               "transverse, about the leg's centre of mass; chosen: a uniform rod (m L^2 / 12)")
+    heel_to_toe: float = param(0.25, "m", Interval(0, None, "neither"), "the foot's length")
     ankle_to_toe: float = param(0.19, "m", Interval(0, None, "neither"), "horizontal")
-    sole_to_ankle: float = param(0.09, "m", Interval(0, None, "neither"), "")
-    foot_width: float = param(0.10, "m", Interval(0, None, "neither"),
-                              "for the centre-of-pressure check (and foot_collision's, when on)")
-    gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "")
-    hip_kp: float = param(150.0, "N m/rad", Interval(0, None), "chosen: hip flexion PD toward phi_hf, the high-gain law")
-    hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen")
+    sole_to_ankle: float = param(0.09, "m", Interval(0, None, "neither"), "the ankle's height above the sole")
+    foot_width: float = param(0.10, "m", Interval(0, None, "neither"), "for the centre-of-pressure check")
+    gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "gravitational acceleration")
+    hip_kp: float = param(150.0, "N m/rad", Interval(0, None), "chosen: stiffness of the hip flexion PD toward phi_hf")
+    hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen: damping of the hip flexion PD")
     ankle_stiffness: float = param(400.0, "N m/rad", Interval(0, None), "chosen: k_ank of the push-off law")
     ankle_rest_angle: float = param(0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)")
     pushoff_rate_width: float = param(1.0, "rad/s", Interval(0, None, "neither"),
-                                      "chosen: max(0, sign(rate)) of the push-off law is smoothed as (1 + tanh(rate / this)) / 2")
-    roll_rest_angle: float | None = param(None, "rad", Interval(-1, 1), "theta0 of the ankle roll law; null: the limit cycle's "
-                                          "stance ankle roll just after heel strike (the spec's; set by the pipeline after the gait search, 0 before)")
-    roll_rest_rate: float | None = param(None, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law; null: the cycle's, as above")
-    min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall (the pelvis or a leg reaches the ground)")
-    min_strike_distance: float = param(0.05, "m", Interval(0, None),
-                                       "chosen: scuffing is ignored until the swing ankle is this far ahead of the stance ankle "
-                                       "(straight legs pass the swing sole through the ground's height under the hip)")
-    swing_clearance: float = param(0.005, "m", Interval(0, None),
-                                   "chosen: past that point the swing sole must rise this far above the ground patch before it "
-                                   "can strike (without it, a sole grazing the ground there strikes or not by 1e-6 rad)")
+                                      "chosen: the push-off law's max(0, sign(rate)) is (1 + tanh(rate / this)) / 2")
+    roll_rest_angle: float | None = param(None, "rad", Interval(-1, 1), "theta0 of the ankle roll law; null: the cycle's "
+                                          "stance ankle roll just after heel strike (set after the gait search)")
+    roll_rest_rate: float | None = param(None, "rad/s", Interval(None, None),
+                                         "thetadot0 of the ankle roll law; null: the cycle's, likewise")
+    min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall")
+    min_strike_distance: float = param(0.05, "m", Interval(0, None), "chosen: scuffing is ignored until the swing ankle "
+                                       "is this far ahead of the stance ankle")
+    swing_clearance: float = param(0.005, "m", Interval(0, None), "chosen: from there the sole must rise this far above "
+                                   "the ground patch before it can strike")
     lateral_impulse_at: str = param("toe_off", "", Options(("strike", "toe_off", "before_strike")),
-                                    "chosen: when the lateral_impulse disturbance acts. The study: at heel strike; in our double "
-                                    "support (1 DOF) the two feet take nearly all of it (100 N s a strike does not topple the "
-                                    "uncontrolled gait), so by default it acts at toe-off, the end of double support (~0.08 s later); "
-                                    "before_strike: in single support an instant before the impact, so the strike section's state "
-                                    "(and a decision there, as the study's just after heel strike) includes it (compiled engine only)")
-    foot_collision: bool = param(False, "", None,
-                                 "a fall when the swing foot passes through the stance foot (boxes heel_to_toe x foot_width "
-                                 "from sole to ankle, plan-view overlap with the swing sole below the stance ankle; see "
-                                 "the guard feet_collide), checked over single support and where the swing abduction is set at "
-                                 "mid-stance. Not in the spec's list of falls (its foot width serves the centre-of-pressure "
-                                 "check only), so off by default: a measured variant")
-    trailing_toe: str = param("hinge", "", Options(("hinge", "ball")),
-                              "the trailing foot's toe in double support: hinge, pitch and yaw about the toe line (the "
-                              "spec's joints: double support then has 1 DOF); ball, pitch, yaw and roll about the toe's "
-                              "middle (a measured variant, not the spec's joints: 2 DOF, the study's count)")
-    phase_start_falls: bool = param(False, "", None,
-                                    "a fall when a fall guard (centre of pressure, the stance foot tipping back or lifting "
-                                    "off, the pelvis low) is already inside its region where a phase starts (the step's "
-                                    "start, the strike, toe-off, heel rise or the heel landing, the swing's events): a "
-                                    "guard fires only on crossing into its region, so without this a centre of pressure "
-                                    "already off the foot at toe-off (ankle roll gains Kp >= 150 N m/rad on the normal "
-                                    "gait) was not a fall. The spec's reading; off by default so that the stored figures "
-                                    "stand (docs/walker3d.md: found 2026-12-18)")
+                                    "chosen: when the lateral impulse acts: at the strike, at toe-off (the end of double "
+                                    "support) or an instant before the strike (compiled engine only)")
+    foot_collision: bool = param(False, "", None, "the swing foot passing through the stance foot is a fall (guard "
+                                 "feet_collide; not one of the spec's falls)")
+    trailing_toe: str = param("hinge", "", Options(("hinge", "ball")), "the trailing toe in double support: hinge, "
+                              "pitch and yaw about the toe line (1 DOF); ball, roll too (2 DOF, the study's count)")
+    phase_start_falls: bool = param(False, "", None, "a fall guard already inside its region where a phase starts is a "
+                                    "fall (a guard otherwise fires only on crossing into it)")
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
     constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
     gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
-    target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "the study's gaits")
-    target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "")
-    target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "0.20 in the wide-step variant")
+    target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "per gait, the study's")
+    target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "per gait, the study's")
+    target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "the study's (0.20 with wide steps)")
     section: str = param("midstance", "", Options(("midstance", "strike", "per_input")),
-                         "the step map's Poincare section (the pipeline sets it from controller.section): midstance, the "
-                         "hip over the stance ankle, foot flat (6 states); strike, the state just before the heel strike's "
-                         "impact (10 states: the study's 'just after heel strike' but for an impulse at the strike itself); "
-                         "per_input, each input at its own time (Walker3d.strike_inputs at the strike, the others at mid-stance; "
-                         "the state is both sections' with the inputs each holds, 21 numbers)")
-    x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None, "section state guess")
-    period_in_state: bool = param(False, "", None,
-                                  "the strike section's state also carries the period of the step that ended at it "
-                                  "(state step_period: a sensor of reduced-order laws, not a dynamic state; the pipeline "
-                                  "sets it when controller.sensors names step_period)")
+                         "the step map's Poincare section, set from controller.section: midstance (6 states), strike "
+                         "(just before the impact, 10 states) or per_input (each input at its own section, 21 numbers)")
+    x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None,
+                                 "guess of the mid-stance section state")
+    period_in_state: bool = param(False, "", None, "the strike state carries the period of the step that ended there "
+                                  "(a sensor, set when controller.sensors names step_period)")
     x_guess_strike: list[float] = param([0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791,
-                                         -0.284567, -0.602661], "rad, rad/s", None, "section state guess at the strike")
-    u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None, "inputs guess")
+                                         -0.284567, -0.602661], "rad, rad/s", None, "guess of the strike section state")
+    u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None,
+                                 "guess of the inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]")
 
 
 _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}

@@ -5,7 +5,7 @@ found with; for parameters far from it (a stiff hip, another ankle spring) this 
 per step, the gait's work per step and the ``x_guess`` / ``u_guess`` a config needs to start from it:
 
     python -m studies.walker3d.continuation --set hip_kp=150,300,600,800 --set hip_kd=20,30,60,80 -- \\
-        +experiment=walker3d_study_like
+        +experiment=walker3d/ball_toe
 
 Each ``--set name=v1,v2,...`` gives one robot parameter's values along the path (all the same length); the
 arguments after ``--`` are the usual config overrides. A step that does not converge ends the walk with its error.

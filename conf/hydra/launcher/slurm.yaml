@@ -1,4 +1,4 @@
-# Sweeps on a SLURM cluster through submitit: `python -m pipeline -m hydra/launcher=slurm
+# Sweeps on a SLURM cluster through submitit: `legsim -m hydra/launcher=slurm
 # hydra.launcher.partition=<yours> ...`. Every job reads and writes the shared artifact store
 # (`store=` must be on a file system all nodes see); a job that needs an artifact another
 # job is computing waits for it (a file lock on the key) instead of computing it again.

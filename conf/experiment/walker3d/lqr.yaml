@@ -1,8 +1,6 @@
 # @package _global_
-# The 3-D walker study's LQR designs for both disturbances at both speeds (spec walker3d.md sections
-# 5-7, Fig. 6 with LQR): the five families x ground height, lateral impulse x slow, normal gait.
-#   python -m pipeline -m +experiment=walker3d_lqr
-# 20 jobs, two at a time; the sweep's index.html has the table beside the study's and the bar chart.
+# The walker study's LQR designs (its Fig. 6 with LQR): the five families under both disturbances at both
+# speeds, 20 jobs, two at a time:  legsim -m +experiment=walker3d/lqr
 defaults:
   - override /robot: walker3d
   - override /design: lqr
