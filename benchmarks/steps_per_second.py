@@ -7,7 +7,8 @@ Simulator (given its best: integrator target accuracy set, RK3 and RK5 both trie
 Every engine's bout is compiled / warmed up before it is timed; each engine's figure is its
 fastest timed call (calls of tens of milliseconds or more, repeated for the time per
 setting). Our compiled engine runs at its defaults (max step 0.25 s) with both of its
-integrators, DOP853 and DP5; it and Drake's C++ get the same grid of tolerances / target accuracies. Achieved accuracy is the largest
+integrators, DOP853 and DP5; it and Drake's C++ get the same grid of tolerances / target accuracies. Achieved
+accuracy is the largest
 error of the state after the strike, over several starts near the limit cycle, against our
 Drake engine at accuracy 1e-13. Prints one table and the ratios.
 
@@ -21,6 +22,7 @@ over 30-step bouts of its compiled closed loop (``bout``, as the pipeline's eval
 zero gain) on random ground-height patches of 1 cm range. Our Drake engine is timed over two steps
 per setting (it takes seconds a step).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,7 +42,10 @@ from plants.engines import make_step_map  # noqa: E402
 def starts_and_references(robot, x_star, n=6, seed=0):
     ref = make_step_map(robot, "drake", accuracy=1e-13)
     rng = np.random.default_rng(seed)
-    starts = [x_star + 1e-3 * rng.standard_normal(robot.nx) * np.array([1, 1, 5, 5][: robot.nx] if robot.nx == 4 else 1) for _ in range(n)]
+    starts = [
+        x_star + 1e-3 * rng.standard_normal(robot.nx) * np.array([1, 1, 5, 5][: robot.nx] if robot.nx == 4 else 1)
+        for _ in range(n)
+    ]
     refs = []
     for x in starts:
         x1, info = ref.step(x, ref.zero_input(), ref.zero_disturbance())
@@ -125,8 +130,12 @@ def walker3d(seconds: float) -> None:
     t0 = time.perf_counter()
     ref = make_step_map(robot, "compiled", tolerance=1e-13)
     info = ref.module.BUILD_INFO
-    print(f"modal compiled engine for walker3d: build (generation + compile, or cache load) {time.perf_counter() - t0:.1f} s; "
-          f"generation {info['dynamics']['generate_seconds'] + info['constraints']['generate_seconds']:.2f} s (0 = from the cache)")
+    print(
+        f"multi-phase compiled engine for walker3d: build (generation + compile, or cache load) "
+        f"{time.perf_counter() - t0:.1f} s; "
+        f"generation {info['dynamics']['generate_seconds'] + info['constraints']['generate_seconds']:.2f} s (0 = "
+        "from the cache)"
+    )
     sm = make_step_map(robot, "compiled")  # the engine's default tolerance, as the pipeline's limit-cycle stage
     x, u, gi, r, n, sec = find_gait(sm, robot.x_guess(), robot.u_guess(), robot.targets, 1e-9)
     print(f"gait search from the config's guess: {sec:.2f} s, {n} steps simulated, residual {r:.1e}")
@@ -141,12 +150,14 @@ def walker3d(seconds: float) -> None:
     rows = []
     # tolerances 5, 2, 1 per decade (finer than the compass gait's half decades: the walker's figure is
     # quoted at the loosest tolerance that reaches 1e-6, and half decades jump from 1.4e-6 to 4.5e-7)
-    for method, tol in [(mt, m * 10.0 ** -k) for mt in ("dop853", "dp5") for k in range(4, 11) for m in (5.0, 2.0, 1.0)]:
+    for method, tol in [(mt, m * 10.0**-k) for mt in ("dop853", "dp5") for k in range(4, 11) for m in (5.0, 2.0, 1.0)]:
         e = make_step_map(robot, "compiled", tolerance=tol, method=method)
         err = achieved_error(lambda z: e.step(z, u, w)[0], starts, refs)
 
         def bout(n=30, e=e):  # the closed-loop bout in compiled code (the pipeline's), zero gain, off the cycle
-            steps = e.bout(x, x, u, np.zeros((len(u), len(x))), (-1e9, 1e9), np.arange(len(u)), W_bench[:n], u_base=u)[0]
+            steps = e.bout(x, x, u, np.zeros((len(u), len(x))), (-1e9, 1e9), np.arange(len(u)), W_bench[:n], u_base=u)[
+                0
+            ]
             assert steps == n, steps
             return n
 
@@ -156,20 +167,31 @@ def walker3d(seconds: float) -> None:
         print(f"{r_['setting']:28s} {r_['error']:15.2e} {r_['steps_per_s']:12.1f}")
     for target in (1e-6, 1e-8):
         b = best_at(rows, target)
-        print(f"at achieved accuracy <= {target:g}: " + (f"{b['steps_per_s']:.0f} steps/s ({b['setting']}, error {b['error']:.1e})" if b else "not reached"))
+        print(
+            f"at achieved accuracy <= {target:g}: "
+            + (f"{b['steps_per_s']:.0f} steps/s ({b['setting']}, error {b['error']:.1e})" if b else "not reached")
+        )
     drake_rows = []
     for acc in (1e-6, 1e-8):  # our Drake reference engine (Python phases): a few steps per setting
         d = make_step_map(robot, "drake", accuracy=acc)
         err = achieved_error(lambda z: d.step(z, u, w)[0], starts[:2], refs[:2])
-        drake_rows.append({"setting": f"runge_kutta5 acc {acc:g}", "error": err,
-                           "steps_per_s": timed(lambda: (d.step(x, u, w), 1)[1], 0.0, 2)})
+        drake_rows.append(
+            {
+                "setting": f"runge_kutta5 acc {acc:g}",
+                "error": err,
+                "steps_per_s": timed(lambda: (d.step(x, u, w), 1)[1], 0.0, 2),
+            }
+        )
     for r_ in drake_rows:
         print(f"drake (ours, MultibodyPlant)  {r_['setting']:28s} {r_['error']:15.2e} {r_['steps_per_s']:12.2f}")
     for target in (1e-6, 1e-8):
         b, d = best_at(rows, target), best_at(drake_rows, target)
         if b and d:
-            print(f"at <= {target:g}: compiled {b['steps_per_s']:.0f} steps/s, Drake engine {d['steps_per_s']:.2f} steps/s: "
-                  f"{b['steps_per_s'] / d['steps_per_s']:.0f}x")
+            print(
+                f"at <= {target:g}: compiled {b['steps_per_s']:.0f} steps/s, Drake engine {d['steps_per_s']:.2f} "
+                "steps/s: "
+                f"{b['steps_per_s'] / d['steps_per_s']:.0f}x"
+            )
 
 
 def main():
@@ -189,30 +211,48 @@ def main():
     t0 = time.perf_counter()
     compiled = make_step_map(robot, "compiled", tolerance=1e-12)
     info = compiled.module.BUILD_INFO
-    print(f"compiled engine for {robot.name}: build (generation + compile, or cache load) {time.perf_counter() - t0:.1f} s; "
-          f"generation {info['single_support']['generate_seconds'] + info['impact']['generate_seconds']:.2f} s "
-          f"(0 = from the cache); first step {info['seconds_to_first_step']:.2f} s")
+    print(
+        f"compiled engine for {robot.name}: build (generation + compile, or cache load) "
+        f"{time.perf_counter() - t0:.1f} s; "
+        f"generation {info['single_support']['generate_seconds'] + info['impact']['generate_seconds']:.2f} s "
+        f"(0 = from the cache); first step {info['seconds_to_first_step']:.2f} s"
+    )
     fp = fixed_point(compiled, robot.x_guess(), compiled.zero_input(), compiled.zero_disturbance(), 1e-11, 20, 1e-6)
     starts, refs = starts_and_references(robot, fp.x)
 
     rows = []
     # the same grid of tolerances (half decades) for our compiled engine and Drake's C++ CompassGait
-    grid = [m * 10.0 ** -k for k in range(5, 12) for m in (3.0, 1.0)][1:]
+    grid = [m * 10.0**-k for k in range(5, 12) for m in (3.0, 1.0)][1:]
     for method in ("dop853", "dp5"):  # max_step etc. at the engine's defaults
         for tol in grid:
             err, rate = ours(robot, "compiled", {"tolerance": tol, "method": method}, fp.x, starts, refs, seconds)
-            rows.append({"engine": "compiled (ours)", "setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": rate})
+            rows.append(
+                {"engine": "compiled (ours)", "setting": f"{method} tol {tol:g}", "error": err, "steps_per_s": rate}
+            )
     for integ in ("runge_kutta3", "runge_kutta5"):
         for acc in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
             err, rate = ours(robot, "drake", {"accuracy": acc, "integrator": integ}, fp.x, starts, refs, seconds)
-            rows.append({"engine": "drake (ours, MultibodyPlant)", "setting": f"{integ} acc {acc:g}", "error": err, "steps_per_s": rate})
+            rows.append(
+                {
+                    "engine": "drake (ours, MultibodyPlant)",
+                    "setting": f"{integ} acc {acc:g}",
+                    "error": err,
+                    "steps_per_s": rate,
+                }
+            )
     if robot.name == "compass_gait":
         for max_step in (0.05, 0.25):  # Drake's usual max step and ours; the fastest that is accurate enough counts
             for integ in ("runge_kutta3", "runge_kutta5"):
                 for acc in grid:
                     err, rate = drake_cpp(fp.x, integ, acc, starts, refs, seconds, max_step)
-                    rows.append({"engine": "Drake C++ CompassGait", "setting": f"{integ} acc {acc:g} h<={max_step:g}",
-                                 "error": err, "steps_per_s": rate})
+                    rows.append(
+                        {
+                            "engine": "Drake C++ CompassGait",
+                            "setting": f"{integ} acc {acc:g} h<={max_step:g}",
+                            "error": err,
+                            "steps_per_s": rate,
+                        }
+                    )
 
     print(f"\n{'engine':30s} {'setting':28s} {'achieved error':>15s} {'steps/s':>12s}")
     for r in rows:
@@ -222,7 +262,14 @@ def main():
         print(f"\nat achieved accuracy <= {target:g} (fastest setting of each engine):")
         best = {e: best_at([r for r in rows if r["engine"] == e], target) for e in engines}
         for e, b in best.items():
-            print(f"  {e:30s} " + (f"{b['steps_per_s']:10.1f} steps/s  ({b['setting']}, error {b['error']:.1e})" if b else "not reached"))
+            print(
+                f"  {e:30s} "
+                + (
+                    f"{b['steps_per_s']:10.1f} steps/s  ({b['setting']}, error {b['error']:.1e})"
+                    if b
+                    else "not reached"
+                )
+            )
         c = best.get("compiled (ours)")
         for e, b in best.items():
             if c and b and e != "compiled (ours)":

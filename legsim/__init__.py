@@ -4,6 +4,7 @@ The thin front of the project: the command line (``legsim``, ``legsim.cli``). Th
 ``pipeline`` (stages, store, orchestration), the robots in ``plants`` and the published studies in
 ``studies``.
 """
+
 from importlib import metadata
 
 try:

@@ -1,4 +1,5 @@
 """``python -m legsim``: the command line."""
+
 from legsim.cli import main
 
 main()

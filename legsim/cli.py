@@ -5,6 +5,7 @@ install=bash`` for tab completion). The composed config is validated before any 
 value or option exits with status 2 and a message that names it, the allowed values and the nearest
 valid one.
 """
+
 from __future__ import annotations
 
 import logging
@@ -56,11 +57,17 @@ def app(cfg: DictConfig) -> float | None:
         evaluate = run.artifacts["evaluate"].summary
         held = evaluate.get("held_out")
         capped = capped_counts(evaluate)
-        print(f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
-              f"({run.gains_stage} gains)" + (f"; on {len(held['patterns'])} held-out patterns {held['h_mean']:.4g} "
-                                              f"+- {held['h_std']:.2g}" if held else "")
-              + (f" (lower bounds: no fall up to evaluation.max_magnitude on {capped_text(capped)})" if capped else "")
-              + f"; artifacts in {store.root.resolve()}")
+        print(
+            f"maximum tolerable {study.disturbance.name}: {evaluate['h_mean']:.4g} {evaluate['unit']} "
+            f"({run.gains_stage} gains)"
+            + (
+                f"; on {len(held['patterns'])} held-out patterns {held['h_mean']:.4g} +- {held['h_std']:.2g}"
+                if held
+                else ""
+            )
+            + (f" (lower bounds: no fall up to evaluation.max_magnitude on {capped_text(capped)})" if capped else "")
+            + f"; artifacts in {store.root.resolve()}"
+        )
         value = float(evaluate["h_mean"]) if value is None else value
     print(f"report: {path}")
     return value
@@ -84,8 +91,11 @@ def main() -> None:
     try:
         app()
     except KeyboardInterrupt:  # Ctrl-C: the same clean-up as SIGTERM's, and a word instead of a traceback
-        print("interrupted: the stages finished so far are in the store (CMA-ES up to its last whole generation); "
-              "the same command resumes from them", file=sys.stderr)
+        print(
+            "interrupted: the stages finished so far are in the store (CMA-ES up to its last whole generation); "
+            "the same command resumes from them",
+            file=sys.stderr,
+        )
         sys.exit(130)
 
 

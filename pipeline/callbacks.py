@@ -18,6 +18,7 @@ folder (``<sweep dir>/.legsim/jobs/<num>.yaml``), and each job runs that config
 (``run_checked_config``): Hydra composes a job from ``conf/`` only when the job starts, so without it a
 YAML edited while a sweep runs would reach the later jobs, unchecked.
 """
+
 from __future__ import annotations
 
 import logging
@@ -79,16 +80,21 @@ class SweepIndex(Callback):
     # ---- helpers -----------------------------------------------------------------------------
     @staticmethod
     def _job(config: DictConfig) -> dict[str, Any]:
-        return {"num": _sel(config, "hydra.job.num"), "id": _sel(config, "hydra.job.id"),
-                "name": _sel(config, "hydra.job.name"),
-                "overrides": [str(o) for o in (_sel(config, "hydra.overrides.task") or [])]}
+        return {
+            "num": _sel(config, "hydra.job.num"),
+            "id": _sel(config, "hydra.job.id"),
+            "name": _sel(config, "hydra.job.name"),
+            "overrides": [str(o) for o in (_sel(config, "hydra.overrides.task") or [])],
+        }
 
     @staticmethod
     def _files(config: DictConfig, run_dir: Path) -> dict[str, str | None]:
         report = str(_sel(config, "report_name", "report.html"))
         log_name = f"{_sel(config, 'hydra.job.name', '')}.log"
-        return {"report": report if (run_dir / report).is_file() else None,
-                "log": log_name if (run_dir / log_name).is_file() else None}
+        return {
+            "report": report if (run_dir / report).is_file() else None,
+            "log": log_name if (run_dir / log_name).is_file() else None,
+        }
 
     @staticmethod
     def _sweep_dir(config: DictConfig) -> Path | None:
@@ -111,9 +117,19 @@ class SweepIndex(Callback):
         try:
             run_dir = Path(str(_sel(config, "hydra.runtime.output_dir")))
             self._started[str(run_dir)] = time.time()
-            write_summary(run_dir, {"status": "running", "job": self._job(config), "return_value": None,
-                                    "started": _stamp(), "report": None, "log": None,
-                                    "results": None, "error": None})
+            write_summary(
+                run_dir,
+                {
+                    "status": "running",
+                    "job": self._job(config),
+                    "return_value": None,
+                    "started": _stamp(),
+                    "report": None,
+                    "log": None,
+                    "results": None,
+                    "error": None,
+                },
+            )
         except Exception:  # never fail a job for its summary
             log.warning("could not write the job summary", exc_info=True)
 
@@ -121,9 +137,16 @@ class SweepIndex(Callback):
         try:
             run_dir = Path(str(_sel(config, "hydra.runtime.output_dir")))
             t0 = self._started.pop(str(run_dir), None)
-            summary: dict[str, Any] = {"status": None, "job": self._job(config), "return_value": None,
-                                       "results": None, "error": None, "started": _stamp(t0) if t0 else None,
-                                       "ended": _stamp(), "wall_time_s": time.time() - t0 if t0 else None}
+            summary: dict[str, Any] = {
+                "status": None,
+                "job": self._job(config),
+                "return_value": None,
+                "results": None,
+                "error": None,
+                "started": _stamp(t0) if t0 else None,
+                "ended": _stamp(),
+                "wall_time_s": time.time() - t0 if t0 else None,
+            }
             if job_return.status == JobStatus.COMPLETED:
                 summary["status"] = "completed"
                 summary["return_value"] = job_return.return_value
@@ -137,8 +160,11 @@ class SweepIndex(Callback):
             else:
                 summary["status"] = "failed"
                 err = job_return._return_value  # the exception (``return_value`` would raise it)
-                summary["error"] = error_record(err) if isinstance(err, BaseException) else {
-                    "type": "unknown", "message": repr(err), "traceback": ""}
+                summary["error"] = (
+                    error_record(err)
+                    if isinstance(err, BaseException)
+                    else {"type": "unknown", "message": repr(err), "traceback": ""}
+                )
             summary.update(self._files(config, run_dir))
             write_summary(run_dir, summary)
         except Exception:
@@ -212,8 +238,11 @@ class ValidateSweep(Callback):
             try:
                 validate(cfg)
             except ConfigError as err:
-                print(f"config error in sweep job {num} ({' '.join(overrides)}): {err}\n"
-                      f"no job was run (the {len(jobs)} jobs' configs are checked before the first starts)", file=sys.stderr)
+                print(
+                    f"config error in sweep job {num} ({' '.join(overrides)}): {err}\n"
+                    f"no job was run (the {len(jobs)} jobs' configs are checked before the first starts)",
+                    file=sys.stderr,
+                )
                 raise SystemExit(2) from None  # not an Exception: Hydra's callback runner lets it end the sweep
             checked.append((list(overrides), cfg))
         for num, (overrides, cfg) in enumerate(checked):  # only once all are good: a bad sweep leaves no folder
@@ -251,8 +280,13 @@ def run_checked_config(cfg: DictConfig) -> list[str]:
     record = OmegaConf.load(path)
     overrides = [str(o) for o in hc.overrides.task]
     if [str(o) for o in record.overrides] != overrides:
-        log.warning("job %s: %s was checked for the overrides %s, not this job's %s; running the config composed "
-                    "now", hc.job.num, path, list(record.overrides), overrides)
+        log.warning(
+            "job %s: %s was checked for the overrides %s, not this job's %s; running the config composed now",
+            hc.job.num,
+            path,
+            list(record.overrides),
+            overrides,
+        )
         return []
     now = _leaves(OmegaConf.to_container(cfg, resolve=False))
     then = _leaves(OmegaConf.to_container(record.config, resolve=False))
@@ -264,9 +298,14 @@ def run_checked_config(cfg: DictConfig) -> list[str]:
             cfg.pop(key)
         for key, value in record.config.items():
             cfg[key] = value
-    log.warning("job %s: conf/ has changed since the sweep started (%s); this job runs the config checked then "
-                "(%s)", hc.job.num, ", ".join(changed), path)
+    log.warning(
+        "job %s: conf/ has changed since the sweep started (%s); this job runs the config checked then (%s)",
+        hc.job.num,
+        ", ".join(changed),
+        path,
+    )
     if hc.output_subdir is not None:  # Hydra's record of the job's config: what it ran
-        atomic_write_bytes(Path(hc.runtime.output_dir) / str(hc.output_subdir) / "config.yaml",
-                           OmegaConf.to_yaml(cfg).encode("utf-8"))
+        atomic_write_bytes(
+            Path(hc.runtime.output_dir) / str(hc.output_subdir) / "config.yaml", OmegaConf.to_yaml(cfg).encode("utf-8")
+        )
     return changed

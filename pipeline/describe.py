@@ -3,6 +3,7 @@
 ``python -m pipeline.describe`` prints it as Markdown; ``docs/configuration.md`` is its output (a test keeps
 the two the same).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -49,10 +50,14 @@ def _table(cls) -> list[str]:
 
 def reference() -> str:
     """The whole reference as Markdown."""
-    out = ["# Configuration reference", "",
-           "Every key of a composed config, as the schemas declare it (written by `python -m pipeline.describe`).",
-           "A config is validated against these before any simulation: an unknown key, a value of the wrong type or",
-           "outside its range fails with the key, the value and what is allowed.", ""]
+    out = [
+        "# Configuration reference",
+        "",
+        "Every key of a composed config, as the schemas declare it (written by `python -m pipeline.describe`).",
+        "A config is validated against these before any simulation: an unknown key, a value of the wrong type or",
+        "outside its range fails with the key, the value and what is allowed.",
+        "",
+    ]
     for group, cls, what in _GROUPS:
         out += [f"## `{group}`", "", f"{what[0].upper()}{what[1:]}.", "", *_table(cls), ""]
     for name in ROBOTS:

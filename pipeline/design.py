@@ -4,6 +4,7 @@ CMA-ES is driven by ask/tell: each generation's candidates go to an executor
 (``pipeline.executors``: parallel worker processes, each holding one step map), the strategy and
 its history are checkpointed after every generation, and a killed run resumes from the checkpoint.
 """
+
 from __future__ import annotations
 
 import logging
@@ -57,19 +58,30 @@ def evaluate_gain(spec: EvaluationSpec, K_flat: np.ndarray, patterns: list[int] 
     t0 = time.perf_counter()
     step_map = worker_step_map(spec)
     nu = len(spec.u_star)
-    policy = Policy(np.array(spec.x_star), np.array(spec.u_star), np.asarray(K_flat, float).reshape(nu, -1),
-                    spec.limits, np.array(spec.input_index), None if spec.u_base is None else np.array(spec.u_base))
+    policy = Policy(
+        np.array(spec.x_star),
+        np.array(spec.u_star),
+        np.asarray(K_flat, float).reshape(nu, -1),
+        spec.limits,
+        np.array(spec.input_index),
+        None if spec.u_base is None else np.array(spec.u_base),
+    )
     results = tolerance(step_map, policy, DISTURBANCES[spec.disturbance], SimpleNamespace(**spec.evaluation), patterns)
     h = float(np.mean([r.magnitude for r in results]))
     h_graded = float(np.mean([r.graded(spec.evaluation["n_steps"]) for r in results]))
-    return {"h": h, "h_graded": h_graded, "per_pattern": [r.magnitude for r in results],
-            "bouts": sum(len(r.trials) for r in results),
-            "steps": sum(t.steps for r in results for _, t in r.trials),
-            "seconds": time.perf_counter() - t0}  # the evaluation's own time, where it ran (a worker's step map built once)
+    return {
+        "h": h,
+        "h_graded": h_graded,
+        "per_pattern": [r.magnitude for r in results],
+        "bouts": sum(len(r.trials) for r in results),
+        "steps": sum(t.steps for r in results for _, t in r.trials),
+        "seconds": time.perf_counter() - t0,
+    }  # the evaluation's own time, where it ran (a worker's step map built once)
 
 
 def evaluate_gain_on(spec: EvaluationSpec, task: tuple) -> dict:
-    """``evaluate_gain`` of a (K_flat, pattern indices) task: an executor's function for CMA-ES's per-generation draws."""
+    """``evaluate_gain`` of a (K_flat, pattern indices) task: an executor's function for CMA-ES's per-generation "
+    "draws."""
     K_flat, patterns = task
     return evaluate_gain(spec, K_flat, list(patterns))
 
@@ -121,8 +133,10 @@ def stable_ranking():
     import cma.evolution_strategy as module
 
     if module.np is not np:
-        raise RuntimeError("pycma's evolution_strategy module no longer holds numpy as `np`: "
-                           "pipeline.design.stable_ranking needs updating for this pycma")
+        raise RuntimeError(
+            "pycma's evolution_strategy module no longer holds numpy as `np`: "
+            "pipeline.design.stable_ranking needs updating for this pycma"
+        )
     module.np = _StableArgsort(np)
     try:
         yield
@@ -155,8 +169,12 @@ def _read_checkpoint(path: str) -> dict | None:
             return pickle.loads(unseal(fh.read(), path))
     except (CorruptArtifact, pickle.UnpicklingError, EOFError, AttributeError, ValueError) as err:
         os.replace(path, f"{path}.corrupt")
-        log.warning("CMA-ES checkpoint %s is unreadable (%s); moved it to %s.corrupt and starting the search again",
-                    path, err, path)
+        log.warning(
+            "CMA-ES checkpoint %s is unreadable (%s); moved it to %s.corrupt and starting the search again",
+            path,
+            err,
+            path,
+        )
         return None
 
 
@@ -169,8 +187,10 @@ def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndar
     if kind == "mean":
         return 0.1 * max(np.mean(A.ravel()[where]), 1e-3)
     if kind != "row_column":
-        raise ValueError(f"design.cmaes.scale_floor must be 'mean' or 'row_column' here ('auto' is resolved by the "
-                         f"config's validation), got {kind!r}")
+        raise ValueError(
+            f"design.cmaes.scale_floor must be 'mean' or 'row_column' here ('auto' is resolved by the "
+            f"config's validation), got {kind!r}"
+        )
     W = np.asarray(where, bool).reshape(A.shape)
     count_r, count_c = np.maximum(W.sum(axis=1), 1), np.maximum(W.sum(axis=0), 1)
     row = np.where(W, A, 0.0).sum(axis=1) / count_r
@@ -178,9 +198,16 @@ def gain_floor(K0: np.ndarray, where: np.ndarray, kind: str = "mean") -> np.ndar
     return np.maximum(0.1 * np.sqrt(np.outer(row, col)), 1e-4).ravel()[W.ravel()]
 
 
-def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike, executor_cfg,
-              progress: Callable[[str], None] = log.info, mask: np.ndarray | None = None,
-              admissible: Callable[[np.ndarray], bool] | None = None) -> dict:
+def run_cmaes(
+    spec: EvaluationSpec,
+    K0: np.ndarray,
+    cfg,
+    checkpoint: os.PathLike,
+    executor_cfg,
+    progress: Callable[[str], None] = log.info,
+    mask: np.ndarray | None = None,
+    admissible: Callable[[np.ndarray], bool] | None = None,
+) -> dict:
     """CMA-ES over the gains from ``K0``; resumes from ``checkpoint`` if it exists.
 
     ``mask`` (K's shape, bool): the gains searched (a reduced-order law's sensors); the others stay 0.
@@ -234,19 +261,43 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             seed_eval = executor.map([task(full(k0))])[0] if seed_ok else {"h": 0.0, "steps": 0, "seconds": 0.0}
             best = {"K": full(k0), "h": seed_eval["h"], "f": scored(seed_eval, kind), "generation": 0}
             last_admissible = full(k0) if seed_ok else None
-            history = [{"generation": 0, "f_best": best["f"], "f_median": best["f"], "h_best": best["h"],
-                        "h_best_so_far": best["h"], "sigma": cfg.sigma0, "spread_min": cfg.sigma0,
-                        "spread_max": cfg.sigma0, "evaluations": int(seed_ok), "refused": int(not seed_ok),
-                        "steps": seed_eval["steps"], "evaluation_s": seed_eval["seconds"],
-                        "wall_time_s": time.perf_counter() - t0}]
-            es = cma.CMAEvolutionStrategy(k0 / scale, cfg.sigma0, {
-                "popsize": cfg.population, "seed": cfg.seed, "maxiter": cfg.max_generations,
-                "tolfun": cfg.tolfun, "tolflatfitness": cfg.tolflatfitness, "tolfunhist": cfg.tolfunhist, "verbose": -9,
-            })
+            history = [
+                {
+                    "generation": 0,
+                    "f_best": best["f"],
+                    "f_median": best["f"],
+                    "h_best": best["h"],
+                    "h_best_so_far": best["h"],
+                    "sigma": cfg.sigma0,
+                    "spread_min": cfg.sigma0,
+                    "spread_max": cfg.sigma0,
+                    "evaluations": int(seed_ok),
+                    "refused": int(not seed_ok),
+                    "steps": seed_eval["steps"],
+                    "evaluation_s": seed_eval["seconds"],
+                    "wall_time_s": time.perf_counter() - t0,
+                }
+            ]
+            es = cma.CMAEvolutionStrategy(
+                k0 / scale,
+                cfg.sigma0,
+                {
+                    "popsize": cfg.population,
+                    "seed": cfg.seed,
+                    "maxiter": cfg.max_generations,
+                    "tolfun": cfg.tolfun,
+                    "tolflatfitness": cfg.tolflatfitness,
+                    "tolfunhist": cfg.tolfunhist,
+                    "verbose": -9,
+                },
+            )
             coordinate_axes(es)
-            progress(f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}" if seed_ok else
-                     "CMA-ES seed (the LQR or regression gain): refused unsimulated (design.cmaes.stable_only: the "
-                     "designed gait is not linearly stable under it), scored as a fall")
+            progress(
+                f"CMA-ES seed (the LQR or regression gain): h = {best['h']:.4g}"
+                if seed_ok
+                else "CMA-ES seed (the LQR or regression gain): refused unsimulated (design.cmaes.stable_only: the "
+                "designed gait is not linearly stable under it), scored as a fall"
+            )
         while not es.stop() and len(history) <= cfg.max_generations:
             t0 = time.perf_counter()
             thetas = es.ask()
@@ -260,43 +311,84 @@ def run_cmaes(spec: EvaluationSpec, K0: np.ndarray, cfg, checkpoint: os.PathLike
             i = int(np.argmin(fs))
             if any(ok):
                 last_admissible = gains[min((j for j, a in enumerate(ok) if a), key=lambda j: fs[j])]
-            if fs[i] < best["f"] and ok[i] and not per_generation:  # scores on other draws do not compare across generations
+            if (
+                fs[i] < best["f"] and ok[i] and not per_generation
+            ):  # scores on other draws do not compare across generations
                 best = {"K": full(thetas[i] * scale), "h": evals[i]["h"], "f": fs[i], "generation": len(history)}
-            history.append({"generation": len(history), "f_best": float(fs[i]), "f_median": float(np.median(fs)),
-                            "h_best": evals[i]["h"], "h_best_so_far": np.nan if per_generation else best["h"],
-                            # sigma alone says little: pycma's C can shrink as sigma grows. The spread is each
-                            # searched gain's standard deviation in the search distribution, in units of its scale.
-                            "sigma": float(es.sigma), "spread_min": float(np.min(es.result.stds)),
-                            "spread_max": float(np.max(es.result.stds)),
-                            "evaluations": int(sum(ok)), "refused": len(ok) - int(sum(ok)),
-                            "steps": int(sum(e["steps"] for e in evals)),
-                            # the evaluations' time summed over the workers: over the wall time, how many cores'
-                            # worth the generation kept busy (the rest: waiting for its slowest evaluation, and CMA-ES)
-                            "evaluation_s": float(sum(e["seconds"] for e in evals)),
-                            "wall_time_s": time.perf_counter() - t0})
-            atomic_write_bytes(checkpoint, seal(pickle.dumps({"es": es, "history": history, "best": best,
-                                                              "last_admissible": last_admissible,
-                                                              "numpy_random": np.random.get_state()})))
-            progress(f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
-                     + (f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)" if per_generation
-                        else f", best so far {best['h']:.4g}") + f", sigma {es.sigma:.3g} (per-gain spread "
-                     f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s "
-                     f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)"
-                     + (f", {history[-1]['refused']} of {len(ok)} refused unsimulated (design.cmaes.stable_only)" if history[-1]["refused"] else ""))
+            history.append(
+                {
+                    "generation": len(history),
+                    "f_best": float(fs[i]),
+                    "f_median": float(np.median(fs)),
+                    "h_best": evals[i]["h"],
+                    "h_best_so_far": np.nan if per_generation else best["h"],
+                    # sigma alone says little: pycma's C can shrink as sigma grows. The spread is each
+                    # searched gain's standard deviation in the search distribution, in units of its scale.
+                    "sigma": float(es.sigma),
+                    "spread_min": float(np.min(es.result.stds)),
+                    "spread_max": float(np.max(es.result.stds)),
+                    "evaluations": int(sum(ok)),
+                    "refused": len(ok) - int(sum(ok)),
+                    "steps": int(sum(e["steps"] for e in evals)),
+                    # the evaluations' time summed over the workers: over the wall time, how many cores'
+                    # worth the generation kept busy (the rest: waiting for its slowest evaluation, and CMA-ES)
+                    "evaluation_s": float(sum(e["seconds"] for e in evals)),
+                    "wall_time_s": time.perf_counter() - t0,
+                }
+            )
+            atomic_write_bytes(
+                checkpoint,
+                seal(
+                    pickle.dumps(
+                        {
+                            "es": es,
+                            "history": history,
+                            "best": best,
+                            "last_admissible": last_admissible,
+                            "numpy_random": np.random.get_state(),
+                        }
+                    )
+                ),
+            )
+            progress(
+                f"CMA-ES generation {len(history) - 1}/{cfg.max_generations}: best h = {evals[i]['h']:.4g}"
+                + (
+                    f" (median {np.median([e['h'] for e in evals]):.4g}, on this generation's draw)"
+                    if per_generation
+                    else f", best so far {best['h']:.4g}"
+                )
+                + f", sigma {es.sigma:.3g} (per-gain spread "
+                f"{history[-1]['spread_min']:.2g}-{history[-1]['spread_max']:.2g}), {history[-1]['wall_time_s']:.1f} s "
+                f"({history[-1]['evaluation_s'] / history[-1]['wall_time_s']:.2f} cores busy)"
+                + (
+                    f", {history[-1]['refused']} of {len(ok)} refused unsimulated (design.cmaes.stable_only)"
+                    if history[-1]["refused"]
+                    else ""
+                )
+            )
         if per_generation:  # the result: the search distribution's mean, scored on the evaluation's own patterns
             K_mean, what = full(np.asarray(es.result.xfavorite) * scale), "the search's mean"
             if admissible is not None and not admissible(K_mean):
-                K_mean, what = last_admissible, ("the last generation's best linearly stable candidate (the search's "
-                                                 "mean is not: design.cmaes.stable_only)")
+                K_mean, what = (
+                    last_admissible,
+                    (
+                        "the last generation's best linearly stable candidate (the search's "
+                        "mean is not: design.cmaes.stable_only)"
+                    ),
+                )
             if K_mean is not None:
                 mean_eval = executor.map([task(K_mean)])[0]
                 h_mean = mean_eval["h"]
                 best = {"K": K_mean, "h": h_mean, "f": scored(mean_eval, kind), "generation": len(history) - 1}
-                progress(f"CMA-ES result, {what} after generation {len(history) - 1}: h = {h_mean:.4g} on the "
-                         f"evaluation's patterns")
+                progress(
+                    f"CMA-ES result, {what} after generation {len(history) - 1}: h = {h_mean:.4g} on the "
+                    f"evaluation's patterns"
+                )
         if admissible is not None and not admissible(best["K"]):  # the refused seed, and nothing admissible better
-            raise CMAESError("design.cmaes.stable_only: no gain the search scored, the seed included, keeps the designed "
-                             f"gait linearly stable and tolerates any disturbance (checkpoint {checkpoint}); widen the "
-                             "search (design.cmaes.sigma0) or seed it with a stable gain")
+            raise CMAESError(
+                "design.cmaes.stable_only: no gain the search scored, the seed included, keeps the designed "
+                f"gait linearly stable and tolerates any disturbance (checkpoint {checkpoint}); widen the "
+                "search (design.cmaes.sigma0) or seed it with a stable gain"
+            )
     stop = {k: (float(v) if isinstance(v, (int, float)) else str(v)) for k, v in es.stop().items()}
     return {"history": history, "best": best, "stop": stop}

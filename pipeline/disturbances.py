@@ -1,4 +1,5 @@
 """Seeded disturbance patterns: a unit pattern drawn once per bout, scaled by the magnitude."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -81,7 +82,7 @@ class Probe:
         if self.repeat:
             return np.resize(np.asarray(self.profile, float), n_steps)
         out = np.zeros(n_steps)
-        out[:len(self.profile)] = self.profile[:n_steps]
+        out[: len(self.profile)] = self.profile[:n_steps]
         return out
 
     def sequence(self, unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
@@ -94,7 +95,9 @@ DISTURBANCES.add("steps_down")(Probe("steps_down", "ground_height", "m", (-1.0,)
 DISTURBANCES.add("single_impulse")(Probe("single_impulse", "lateral_impulse", "N s", (1.0,)))
 
 
-def disturbance_matrix(disturbance, channels: tuple[str, ...], unit_pattern: np.ndarray, magnitude: float) -> np.ndarray:
+def disturbance_matrix(
+    disturbance, channels: tuple[str, ...], unit_pattern: np.ndarray, magnitude: float
+) -> np.ndarray:
     """Per-step disturbance vectors (n_steps x len(channels)) for the step map."""
     w = np.zeros((len(unit_pattern), len(channels)))
     w[:, channels.index(disturbance.channel)] = disturbance.sequence(unit_pattern, magnitude)

@@ -4,6 +4,7 @@ The once-per-step controller is ``u_n = clip(u* - K (x_n - x*))`` with ``x_n`` t
 the Poincare section; a bout iterates the step map under a disturbance sequence until
 ``n_steps`` steps, a fall or a solver failure.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -54,8 +55,9 @@ def run_bout(step_map: StepMap, policy: Policy, w: np.ndarray, x0: np.ndarray | 
     """Iterate the closed loop over the disturbance rows ``w`` (one per step), in the engine's own loop."""
     x0 = policy.x_star if x0 is None else np.asarray(x0, float)
     index = _index(step_map, policy)
-    steps, outcome, reason, work, speed = step_map.bout(x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w,
-                                                        u_base=policy.u_base)
+    steps, outcome, reason, work, speed = step_map.bout(
+        x0, policy.x_star, policy.u_star, policy.K, policy.limits, index, w, u_base=policy.u_base
+    )
     return BoutResult(steps, outcome, reason, work, speed)
 
 
@@ -104,8 +106,9 @@ def largest_magnitude_tried(cfg, disturbance) -> float:
     return float(list(growth_magnitudes(cfg, disturbance))[-1])
 
 
-def max_tolerable_disturbance(step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int,
-                              undisturbed: BoutResult | None = None) -> ToleranceResult:
+def max_tolerable_disturbance(
+    step_map: StepMap, policy: Policy, disturbance, cfg, pattern: int, undisturbed: BoutResult | None = None
+) -> ToleranceResult:
     """Grow the magnitude by ``cfg.growth`` from ``initial_magnitude(cfg, disturbance)`` until a bout fails, then
     bisect the bracket ([0, start] when the first magnitude fails).
 
@@ -157,8 +160,11 @@ def tolerance(step_map: StepMap, policy: Policy, disturbance, cfg, patterns=None
     indices = range(cfg.patterns) if patterns is None else patterns
     results: list[ToleranceResult] = []
     for k in indices:  # the undisturbed bout is walked once, not once per pattern
-        results.append(max_tolerable_disturbance(step_map, policy, disturbance, cfg, k,
-                                                 results[0].trials[0][1] if results else None))
+        results.append(
+            max_tolerable_disturbance(
+                step_map, policy, disturbance, cfg, k, results[0].trials[0][1] if results else None
+            )
+        )
     return results
 
 
@@ -226,10 +232,14 @@ def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_
     periods, nominal = closed_loop_periods(step_map, policy, W)
     walked = len(periods) == n_steps and np.isfinite(nominal)
     terms = (periods - nominal) / step_down
-    return {"norm": float(np.sqrt(np.sum(terms ** 2))) if walked else float("nan"),
-            "period_change_s": (periods - nominal).tolist(), "step_down_m": float(step_down), "n_steps": int(n_steps),
-            "first_term": float(terms[0]) if walked else float("nan"),
-            "norm_after_first": float(np.sqrt(np.sum(terms[1:] ** 2))) if walked else float("nan")}
+    return {
+        "norm": float(np.sqrt(np.sum(terms**2))) if walked else float("nan"),
+        "period_change_s": (periods - nominal).tolist(),
+        "step_down_m": float(step_down),
+        "n_steps": int(n_steps),
+        "first_term": float(terms[0]) if walked else float("nan"),
+        "norm_after_first": float(np.sqrt(np.sum(terms[1:] ** 2))) if walked else float("nan"),
+    }
 
 
 # an undisturbed closed loop whose step period strays further than this from the designed gait's has left it
@@ -246,9 +256,13 @@ def undisturbed_departure(step_map: StepMap, policy: Policy, n_steps: int) -> di
     periods, nominal = closed_loop_periods(step_map, policy, np.zeros((n_steps, len(step_map.robot.disturbance_names))))
     walked = len(periods) > 0 and np.isfinite(nominal)
     change = float(np.max(np.abs(periods - nominal))) if walked else float("nan")
-    return {"steps": int(len(periods)), "n_steps": int(n_steps), "max_period_change_s": change,
-            "alternation_s": float(abs(periods[-1] - periods[-2])) if len(periods) > 1 else float("nan"),
-            "left_gait": bool(not walked or change > LEFT_GAIT_S or len(periods) < n_steps)}
+    return {
+        "steps": int(len(periods)),
+        "n_steps": int(n_steps),
+        "max_period_change_s": change,
+        "alternation_s": float(abs(periods[-1] - periods[-2])) if len(periods) > 1 else float("nan"),
+        "left_gait": bool(not walked or change > LEFT_GAIT_S or len(periods) < n_steps),
+    }
 
 
 def departure_kind(d: dict | None) -> str:
@@ -268,8 +282,11 @@ def capped_counts(summary: dict) -> dict[str, tuple[int, int]]:
     figure the largest magnitude tried: a lower bound) and of how many, by where they ran (the evaluation's patterns,
     the held-out patterns, the seed's gains on them); only where some did. Summaries from before the flags were
     recorded give none."""
-    where = (("the evaluation's patterns", summary), ("held-out patterns", summary.get("held_out") or {}),
-             ("held-out patterns, the seed's gains", summary.get("held_out_seed") or {}))
+    where = (
+        ("the evaluation's patterns", summary),
+        ("held-out patterns", summary.get("held_out") or {}),
+        ("held-out patterns, the seed's gains", summary.get("held_out_seed") or {}),
+    )
     counts = {label: (int(sum(h.get("capped", []))), len(h.get("capped", []))) for label, h in where}
     return {label: kn for label, kn in counts.items() if kn[0]}
 
@@ -285,12 +302,19 @@ def departure_text(d: dict | None) -> str:
     if kind == "-":
         return kind
     if kind == "keeps":
-        return f"keeps the designed gait over {d['n_steps']} steps (step period within {d['max_period_change_s']:.1e} s)"
+        return (
+            f"keeps the designed gait over {d['n_steps']} steps (step period within {d['max_period_change_s']:.1e} s)"
+        )
     if not np.isfinite(d["max_period_change_s"]):
         return f"falls undisturbed, in step {d['steps'] + 1}"
-    limp = f", successive steps {d['alternation_s']:.3g} s apart at the end (a period-2 gait)" if kind == "period-2" else ""
+    limp = (
+        f", successive steps {d['alternation_s']:.3g} s apart at the end (a period-2 gait)"
+        if kind == "period-2"
+        else ""
+    )
     fell = f", falls in step {d['steps'] + 1}" if kind == "falls" else ""
-    return f"leaves the designed gait (step period up to {d['max_period_change_s']:.3g} s off over {d['steps']} steps){limp}{fell}"
+    off = f"step period up to {d['max_period_change_s']:.3g} s off over {d['steps']} steps"
+    return f"leaves the designed gait ({off}){limp}{fell}"
 
 
 def floquet_multipliers(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 processes, or on a Dask cluster. Every executor maps a module-level function ``fn(spec, task)`` over
 tasks and returns the results in task order, so the result does not depend on where they ran.
 """
+
 from __future__ import annotations
 
 import logging
@@ -25,7 +26,9 @@ def worker_step_map(spec):
     key = (spec.robot, repr(sorted(spec.robot_params.items())), spec.engine, repr(sorted(spec.engine_settings.items())))
     if key not in _WORKER_CACHE:
         _WORKER_CACHE.clear()
-        _WORKER_CACHE[key] = make_step_map(make_robot(spec.robot, spec.robot_params), spec.engine, **spec.engine_settings)
+        _WORKER_CACHE[key] = make_step_map(
+            make_robot(spec.robot, spec.robot_params), spec.engine, **spec.engine_settings
+        )
     return _WORKER_CACHE[key]
 
 
@@ -137,8 +140,11 @@ def _quiet_loky_manager(hook):
 
     def quiet(args):
         if args.thread is not None and args.thread.name == "ExecutorManagerThread":
-            log.debug("loky's manager thread ended on %s during an interrupted shutdown", args.exc_type.__name__,
-                      exc_info=(args.exc_type, args.exc_value, args.exc_traceback))
+            log.debug(
+                "loky's manager thread ended on %s during an interrupted shutdown",
+                args.exc_type.__name__,
+                exc_info=(args.exc_type, args.exc_value, args.exc_traceback),
+            )
             return
         hook(args)
 
@@ -150,15 +156,23 @@ class DaskExecutor(LocalExecutor):
 
     The evaluation spec is sent once, as the result of a task (``_spec_task``) every evaluation depends on; each
     worker process builds the compiled step map on its first task and keeps it (``_WORKER_CACHE``). A task whose
-    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it ("Removing worker ...
+    worker dies is re-run by the scheduler (``retries``). Scattered data dies with the workers holding it ("Removing
+    worker ...
     caused the cluster to lose scattered data, which can't be recovered"), and
     ``scatter(broadcast=True)`` reaches only the workers already running, so a LocalCluster's second worker can start
     without it. A task's result is computed again instead. Results come back in candidate order, so a run equals
     ``LocalExecutor``'s for the same seed.
     """
 
-    def __init__(self, spec, address: str | None = None, n_workers: int = 2,
-                 threads_per_worker: int = 1, retries: int = 2, fn: Callable = None):
+    def __init__(
+        self,
+        spec,
+        address: str | None = None,
+        n_workers: int = 2,
+        threads_per_worker: int = 1,
+        retries: int = 2,
+        fn: Callable = None,
+    ):
         from dask.distributed import Client, LocalCluster
 
         self.spec, self.retries, self._cluster = spec, retries, None
@@ -166,14 +180,16 @@ class DaskExecutor(LocalExecutor):
         if address:
             self.client = Client(address)
         else:
-            self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
-                                         processes=True, dashboard_address=None)
+            self._cluster = LocalCluster(
+                n_workers=n_workers, threads_per_worker=threads_per_worker, processes=True, dashboard_address=None
+            )
             self.client = Client(self._cluster)
         self._spec_future = self.client.submit(_spec_task, spec, pure=False)
 
     def map(self, candidates: list) -> list:
-        futures = self.client.map(self.fn, [self._spec_future] * len(candidates), candidates,
-                                  retries=self.retries, pure=False)
+        futures = self.client.map(
+            self.fn, [self._spec_future] * len(candidates), candidates, retries=self.retries, pure=False
+        )
         return self.client.gather(futures)
 
     def close(self, interrupted: bool = False):

@@ -1,4 +1,5 @@
 """Fixed points of the step map (Newton) and its finite-difference linearization."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,7 +25,10 @@ class FixedPoint:
 def _step_ok(step_map: StepMap, x, u, w) -> tuple[np.ndarray, StepInfo]:
     x1, info = step_map.step(x, u, w)
     if not info.ok:
-        raise LimitCycleError(f"the step map did not take a step ({info.outcome.value}: {info.reason}) from x = {np.array2string(x, precision=6)}")
+        raise LimitCycleError(
+            f"the step map did not take a step ({info.outcome.value}: {info.reason}) from "
+            f"x = {np.array2string(x, precision=6)}"
+        )
     return x1, info
 
 
@@ -39,8 +43,15 @@ def jacobian(f, x0: np.ndarray, h) -> np.ndarray:
     return np.column_stack(cols) if cols else np.zeros((len(f(x0)), 0))
 
 
-def fixed_point(step_map: StepMap, x0: np.ndarray, u: np.ndarray, w: np.ndarray, tolerance: float,
-                max_iterations: int, fd_step: float) -> FixedPoint:
+def fixed_point(
+    step_map: StepMap,
+    x0: np.ndarray,
+    u: np.ndarray,
+    w: np.ndarray,
+    tolerance: float,
+    max_iterations: int,
+    fd_step: float,
+) -> FixedPoint:
     """Newton's method on P(x) - x = 0 with a central-difference Jacobian and a backtracking line search."""
     x = np.asarray(x0, float).copy()
     P = lambda z: _step_ok(step_map, z, u, w)[0]
@@ -68,8 +79,10 @@ def fixed_point(step_map: StepMap, x0: np.ndarray, u: np.ndarray, w: np.ndarray,
         history.append(float(np.max(np.abs(r))))
     if history[-1] <= tolerance:
         return FixedPoint(x, history[-1], max_iterations, info, history)
-    raise LimitCycleError(f"Newton did not reach |P(x) - x| <= {tolerance:g} in {max_iterations} iterations "
-                          f"(residuals {', '.join(f'{h:.1e}' for h in history)}); try a better robot.params.x_guess")
+    raise LimitCycleError(
+        f"Newton did not reach |P(x) - x| <= {tolerance:g} in {max_iterations} iterations "
+        f"(residuals {', '.join(f'{h:.1e}' for h in history)}); try a better robot.params.x_guess"
+    )
 
 
 @dataclass
@@ -107,6 +120,9 @@ def linearize(step_map: StepMap, x_star, u_star_full, input_index, h: float, inp
 
     A, B, W = blocks(h)
     A2, B2, W2 = blocks(h / 2)
-    full, half = np.hstack([A, B * u_scale, W * w_scale]), np.hstack([A2, B2 * u_scale, W2 * w_scale])  # in scaled units
+    full, half = (
+        np.hstack([A, B * u_scale, W * w_scale]),
+        np.hstack([A2, B2 * u_scale, W2 * w_scale]),
+    )  # in scaled units
     change = float(np.max(np.abs(full - half)) / max(np.max(np.abs(half)), 1e-300))
     return Linearization(A2, B2, W2, change)

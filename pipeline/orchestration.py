@@ -9,6 +9,7 @@ artifacts' keys and that code (``pipeline.store.stage_key``). The core chain is
 A study plug-in (``pipeline.registry.Study``) may give the limit cycle its own stages and add stages after
 the linearization; a design method may run a chain of its own (``DesignMethod.run``).
 """
+
 from __future__ import annotations
 
 import logging
@@ -23,8 +24,17 @@ from plants.engines import implementation, make_step_map
 from .evaluation import initial_magnitude
 from .registry import DESIGNS, DISTURBANCES, Study, study_of
 from .schema import StudyConfig
-from .stages import (check_nominal_within_limits, stage_cmaes, stage_convergence, stage_energy, stage_evaluate,
-                     stage_limit_cycle, stage_linearize, stage_lqr, stage_regression)
+from .stages import (
+    check_nominal_within_limits,
+    stage_cmaes,
+    stage_convergence,
+    stage_energy,
+    stage_evaluate,
+    stage_limit_cycle,
+    stage_linearize,
+    stage_lqr,
+    stage_regression,
+)
 from .store import Artifact, ArtifactStore, code_digest, stage_key
 
 log = logging.getLogger("pipeline")
@@ -42,8 +52,13 @@ class StageDef:
     model: bool = False
 
 
-_STAGES = ("pipeline.stages", "pipeline.limit_cycle", "pipeline.evaluation", "pipeline.disturbances",
-           "pipeline.sections")
+_STAGES = (
+    "pipeline.stages",
+    "pipeline.limit_cycle",
+    "pipeline.evaluation",
+    "pipeline.disturbances",
+    "pipeline.sections",
+)
 CORE_STAGES = {
     "limit_cycle": StageDef("limit_cycle", 3, _STAGES, model=True),
     "linearize": StageDef("linearize", 3, _STAGES),
@@ -74,8 +89,15 @@ def model_packages(study: StudyConfig) -> tuple[str, ...]:
     contract both share."""
     robot_cls = ROBOTS[study.robot.name]
     engine_module = implementation(robot_cls, study.engine.name).partition(":")[0]
-    return (robot_cls.__module__.rpartition(".")[0], engine_module, "plants.engines", "plants.contract",
-            "plants.kernel_lib", "plants.multibody", "plants.params")
+    return (
+        robot_cls.__module__.rpartition(".")[0],
+        engine_module,
+        "plants.engines",
+        "plants.contract",
+        "plants.kernel_lib",
+        "plants.multibody",
+        "plants.params",
+    )
 
 
 class StageContext:
@@ -88,7 +110,9 @@ class StageContext:
         self._step_map = None
         self._eval_step_map = None
         self.build_seconds = 0.0  # generating, compiling or loading the engine (not a stage's work)
-        self.param_overrides: dict[str, Any] = {}  # robot parameters an upstream stage set (walker3d: the roll law's rest state)
+        self.param_overrides: dict[
+            str, Any
+        ] = {}  # robot parameters an upstream stage set (walker3d: the roll law's rest state)
 
     def robot_params(self) -> dict[str, Any]:
         """The robot's parameters as the stages use them: the config's, with the upstream stages' settings."""
@@ -130,8 +154,13 @@ class StageContext:
             self._eval_step_map, _ = self._build(self.eval_engine_settings())
         return self._eval_step_map
 
-    def stage(self, defn: StageDef, config: dict[str, Any], upstream: dict[str, Artifact],
-              compute: Callable[[str], tuple[Any, dict]]) -> Artifact:
+    def stage(
+        self,
+        defn: StageDef,
+        config: dict[str, Any],
+        upstream: dict[str, Artifact],
+        compute: Callable[[str], tuple[Any, dict]],
+    ) -> Artifact:
         """The artifact of one stage, read from the store or computed: ``compute(key) -> (table, summary)``. Its
         wall time (without building the engine) goes into the summary; the artifact lands in ``run.artifacts``."""
         up_keys = {k: a.key for k, a in upstream.items()}
@@ -157,38 +186,66 @@ class StageContext:
 def search_config(s: StudyConfig) -> dict[str, Any]:
     """What a tolerance search reads: the evaluation settings (its first magnitude as the one this disturbance's
     search starts at), the disturbance and the law's limits."""
-    skip = ("name", "energy_levels", "energy_magnitudes", "convergence_steps", "convergence_patterns",
-            "holdout_patterns", "initial_magnitude_by_disturbance", "terrain")
+    skip = (
+        "name",
+        "energy_levels",
+        "energy_magnitudes",
+        "convergence_steps",
+        "convergence_patterns",
+        "holdout_patterns",
+        "initial_magnitude_by_disturbance",
+        "terrain",
+    )
     evaluation = {k: v for k, v in asdict(s.evaluation).items() if k not in skip}
     evaluation["initial_magnitude"] = initial_magnitude(s.evaluation, DISTURBANCES[s.disturbance.name])
-    return {"evaluation": evaluation, "disturbance": s.disturbance.name, "limits": s.input_limits,
-            "limits_about": s.controller.limits_about}
+    return {
+        "evaluation": evaluation,
+        "disturbance": s.disturbance.name,
+        "limits": s.input_limits,
+        "limits_about": s.controller.limits_about,
+    }
 
 
 def model_config(s: StudyConfig) -> dict[str, Any]:
     """The robot and engine as validated: what every simulation of the study runs."""
-    return {"robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
-            "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)}}
+    return {
+        "robot": {"name": s.robot.name, "params": asdict(s.robot_params)},
+        "engine": {"name": s.engine.name, "settings": asdict(s.engine_settings)},
+    }
 
 
 def stage_configs(s: StudyConfig) -> dict[str, dict[str, Any]]:
     """Exactly the config each core stage's key hashes (upstream stages enter through their keys)."""
     search = search_config(s)
     return {
-        "limit_cycle": {**model_config(s), "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal},
-                        "limit_cycle": asdict(s.limit_cycle)},
-        "linearize": {"linearize": asdict(s.linearize), "inputs": s.controller.inputs, "input_scale": s.controller.input_scale,
-                      "section": s.controller.section},
+        "limit_cycle": {
+            **model_config(s),
+            "controller": {"inputs": s.controller.inputs, "nominal": s.controller.nominal},
+            "limit_cycle": asdict(s.limit_cycle),
+        },
+        "linearize": {
+            "linearize": asdict(s.linearize),
+            "inputs": s.controller.inputs,
+            "input_scale": s.controller.input_scale,
+            "section": s.controller.section,
+        },
         "lqr": {"lqr": asdict(s.design.lqr)},
-        "regression": {"regression": asdict(s.design.regression) if s.design.regression else None,
-                       "sensors": s.controller.sensors, "disturbance": s.disturbance.name, "limits": s.input_limits,
-                       "limits_about": s.controller.limits_about, "engine_settings": s.evaluation.engine_settings},
+        "regression": {
+            "regression": asdict(s.design.regression) if s.design.regression else None,
+            "sensors": s.controller.sensors,
+            "disturbance": s.disturbance.name,
+            "limits": s.input_limits,
+            "limits_about": s.controller.limits_about,
+            "engine_settings": s.evaluation.engine_settings,
+        },
         # no design sees the held-out patterns: they enter the evaluate stage's key only
         "cmaes": {"cmaes": asdict(s.design.cmaes) if s.design.cmaes else None, **search},
         "evaluate": {**search, "holdout_patterns": s.evaluation.holdout_patterns},
         "energy": {"energy_levels": s.evaluation.energy_levels, "energy_magnitudes": s.evaluation.energy_magnitudes},
-        "convergence": {"convergence_steps": s.evaluation.convergence_steps,
-                        "convergence_patterns": s.evaluation.convergence_patterns},
+        "convergence": {
+            "convergence_steps": s.evaluation.convergence_steps,
+            "convergence_patterns": s.evaluation.convergence_patterns,
+        },
     }
 
 

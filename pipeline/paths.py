@@ -1,5 +1,6 @@
 """Where the project's configs are: the checkout's top-level ``conf/``, or the copy an installed wheel carries
 (``legsim/conf``)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -12,8 +13,10 @@ def conf_dir() -> Path:
     for candidate in (_HERE / "conf", _HERE / "legsim" / "conf"):
         if (candidate / "config.yaml").is_file():
             return candidate
-    raise FileNotFoundError(f"legsim's configs (conf/config.yaml) are in neither {_HERE / 'conf'} nor "
-                            f"{_HERE / 'legsim' / 'conf'}: reinstall the package")
+    raise FileNotFoundError(
+        f"legsim's configs (conf/config.yaml) are in neither {_HERE / 'conf'} nor "
+        f"{_HERE / 'legsim' / 'conf'}: reinstall the package"
+    )
 
 
 CONF_DIR = conf_dir()

@@ -4,6 +4,7 @@ The core reads these and nothing else of a plug-in: each study under ``studies/`
 when a registry is first looked up (``plants.registry.Registry``'s discovery), and the core's own
 disturbances and design methods register the same way.
 """
+
 from __future__ import annotations
 
 import importlib

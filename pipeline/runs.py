@@ -1,5 +1,6 @@
 """A run folder's records: each job's ``summary.json`` (its status, results and error) and, in a sweep folder, the
 configs its jobs were checked with. Written by ``pipeline.callbacks``, read by ``reports.sweep_index``."""
+
 from __future__ import annotations
 
 import json

@@ -5,6 +5,7 @@ A law decided at one Poincare section has the step map's own linearization,
 eig(A - B K). A study whose law decides its inputs at several sections registers a law of its own
 in ``SECTION_LAWS`` under that section's name; every other section is ``SingleSection``.
 """
+
 from __future__ import annotations
 
 from typing import Any, Protocol
@@ -21,8 +22,9 @@ from .store import Artifact
 class SectionLaw(Protocol):
     """What the linearize and design stages need of a law's sections."""
 
-    def linearize(self, step_map, x_star, u_full, input_index, h: float,
-                  input_scale) -> tuple[Linearization, list[tuple[str, np.ndarray, list, list]]]:
+    def linearize(
+        self, step_map, x_star, u_full, input_index, h: float, input_scale
+    ) -> tuple[Linearization, list[tuple[str, np.ndarray, list, list]]]:
         """The whole step's linear model, and further matrices (name, M, row names, column names) to store."""
 
     def gain(self, robot, input_index, lin: Artifact, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -57,4 +59,3 @@ SINGLE_SECTION = SingleSection()
 def section_law(section: str) -> Any:
     """The law registered for ``section``, else ``SINGLE_SECTION``."""
     return SECTION_LAWS[section] if section in SECTION_LAWS else SINGLE_SECTION
-

@@ -12,6 +12,7 @@ Files are written to a temporary name in the same folder and renamed into place,
 sees a half-written file; a per-key file lock keeps two processes (a sweep's jobs) from computing the
 same artifact twice.
 """
+
 from __future__ import annotations
 
 import ast
@@ -62,9 +63,16 @@ def stage_key(stage: str, config: Mapping[str, Any], upstream: Mapping[str, str]
     """The artifact key: a hash of exactly the stage's inputs (16 hex digits); ``code`` is ``code_digest`` of the
     modules it runs."""
     payload = json.dumps(
-        {"stage": stage, "config": _canonical(config), "upstream": _canonical(upstream), "version": version,
-         "code": code, "format": STORE_FORMAT},
-        sort_keys=True, separators=(",", ":"),
+        {
+            "stage": stage,
+            "config": _canonical(config),
+            "upstream": _canonical(upstream),
+            "version": version,
+            "code": code,
+            "format": STORE_FORMAT,
+        },
+        sort_keys=True,
+        separators=(",", ":"),
     )
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
@@ -87,11 +95,18 @@ def _code_tokens(path: Path, mtime_ns: int) -> str:
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
             first = node.body[0]
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+            if (
+                isinstance(first, ast.Expr)
+                and isinstance(first.value, ast.Constant)
+                and isinstance(first.value.value, str)
+            ):
                 docstrings.add((first.lineno, first.col_offset))
     skip = (tokenize.COMMENT, tokenize.NL, tokenize.ENCODING)
-    return "\x1f".join(t.string for t in tokenize.generate_tokens(io.StringIO(text).readline)
-                        if t.type not in skip and not (t.type == tokenize.STRING and t.start in docstrings))
+    return "\x1f".join(
+        t.string
+        for t in tokenize.generate_tokens(io.StringIO(text).readline)
+        if t.type not in skip and not (t.type == tokenize.STRING and t.start in docstrings)
+    )
 
 
 def code_digest(modules: Iterable[str]) -> str:
@@ -109,10 +124,19 @@ def code_revision() -> dict[str, Any]:
     """The git commit of the code that ran (and whether its tree had changes), where it runs from a checkout."""
     root = Path(__file__).resolve().parent.parent
     try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip() != ""
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = (
+            subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+                check=True,
+            ).stdout.strip()
+            != ""
+        )
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
     return {"commit": commit, "dirty": dirty}
@@ -185,8 +209,13 @@ class Artifact:
 
 def matrix_table(name: str, M, rows, cols) -> pd.DataFrame:
     """Matrix ``M`` in the long form artifacts store it in (``Artifact.matrix`` reads it back)."""
-    return pd.DataFrame([{"matrix": name, "row": r, "col": c, "value": float(M[i, j])}
-                         for i, r in enumerate(rows) for j, c in enumerate(cols)])
+    return pd.DataFrame(
+        [
+            {"matrix": name, "row": r, "col": c, "value": float(M[i, j])}
+            for i, r in enumerate(rows)
+            for j, c in enumerate(cols)
+        ]
+    )
 
 
 def _umask() -> int:
@@ -252,7 +281,7 @@ def seal(data: bytes) -> bytes:
 def unseal(blob: bytes, where: str = "data") -> bytes:
     """The data ``seal`` wrapped, or ``CorruptArtifact`` if it does not match its checksum."""
     head, sep, data = blob.partition(b"\n")
-    if not sep or not head.startswith(_SEALED) or head[len(_SEALED):].decode(errors="replace") != _digest(data):
+    if not sep or not head.startswith(_SEALED) or head[len(_SEALED) :].decode(errors="replace") != _digest(data):
         raise CorruptArtifact(f"{where} does not match its checksum (truncated or changed after it was written)")
     return data
 
@@ -287,10 +316,23 @@ class ArtifactStore:
         log.warning("%s; moved it to %s and computing it again", why, dest)
         return dest
 
-    def write(self, stage: str, key: str, table: pd.DataFrame, summary: Mapping[str, Any],
-              config: Mapping[str, Any], upstream: Mapping[str, str]) -> Path:
-        meta = {"stage": stage, "key": key, "summary": _canonical(summary), "config": _canonical(config),
-                "upstream": dict(upstream), "versions": package_versions()}
+    def write(
+        self,
+        stage: str,
+        key: str,
+        table: pd.DataFrame,
+        summary: Mapping[str, Any],
+        config: Mapping[str, Any],
+        upstream: Mapping[str, str],
+    ) -> Path:
+        meta = {
+            "stage": stage,
+            "key": key,
+            "summary": _canonical(summary),
+            "config": _canonical(config),
+            "upstream": dict(upstream),
+            "versions": package_versions(),
+        }
         arrow = pa.Table.from_pandas(table, preserve_index=False)
         arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), META_KEY: json.dumps(meta).encode()})
         sink = pa.BufferOutputStream()
@@ -311,8 +353,18 @@ class ArtifactStore:
             raise CorruptArtifact(f"{path} does not parse as an artifact ({type(err).__name__}: {err})") from err
         if meta["key"] != key or meta["stage"] != stage:
             raise CorruptArtifact(f"{path} holds {meta['stage']}/{meta['key']}, not {stage}/{key}")
-        return Artifact(stage, key, arrow.to_pandas(), meta["summary"], meta["config"], meta["upstream"],
-                        meta["versions"], path, cached=True, wall_time=meta["summary"].get("wall_time_s", float("nan")))
+        return Artifact(
+            stage,
+            key,
+            arrow.to_pandas(),
+            meta["summary"],
+            meta["config"],
+            meta["upstream"],
+            meta["versions"],
+            path,
+            cached=True,
+            wall_time=meta["summary"].get("wall_time_s", float("nan")),
+        )
 
     def _read_or_quarantine(self, stage: str, key: str) -> Artifact | None:
         """Under the key's lock: the verified artifact, or None (nothing there, or quarantined just now)."""
@@ -329,8 +381,14 @@ class ArtifactStore:
         path.parent.mkdir(parents=True, exist_ok=True)
         return FileLock(str(path))
 
-    def get_or_compute(self, stage: str, key: str, config: Mapping[str, Any], upstream: Mapping[str, str],
-                       compute: Callable[[], tuple[pd.DataFrame, dict[str, Any]]]) -> Artifact:
+    def get_or_compute(
+        self,
+        stage: str,
+        key: str,
+        config: Mapping[str, Any],
+        upstream: Mapping[str, str],
+        compute: Callable[[], tuple[pd.DataFrame, dict[str, Any]]],
+    ) -> Artifact:
         """The stored artifact, or ``compute()`` it under the key's lock and store it (a stored one that fails its
         check is quarantined and computed again)."""
         if self.exists(stage, key):

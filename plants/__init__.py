@@ -3,13 +3,23 @@
 The contract every robot and engine shares is ``plants.contract``; each robot is a folder
 (``plants/<robot>/``) that registers itself in ``ROBOTS`` when first looked up.
 """
+
 from .contract import Guard, Outcome, Point, RecordsSteps, StepInfo, StepMap, WalkingRobot, check_step_map
 from .params import ConfigError
 from .registry import ROBOTS
 
 __all__ = [
-    "ROBOTS", "ConfigError", "Guard", "Outcome", "Point", "RecordsSteps", "StepInfo", "StepMap", "WalkingRobot",
-    "check_step_map", "make_robot",
+    "ROBOTS",
+    "ConfigError",
+    "Guard",
+    "Outcome",
+    "Point",
+    "RecordsSteps",
+    "StepInfo",
+    "StepMap",
+    "WalkingRobot",
+    "check_step_map",
+    "make_robot",
 ]
 
 

@@ -17,6 +17,7 @@ Engines (``plants.engines``) turn a description into a ``StepMap`` with
 whose step has several contact phases brings its own engine pair (``WalkingRobot.engines``).
 What a step map may offer beyond ``step`` is a declared protocol (``RecordsSteps``).
 """
+
 from __future__ import annotations
 
 import enum
@@ -190,7 +191,9 @@ class WalkingRobot(ABC):
     def kernel_params(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """p = [constants, u, w, scratch]: the kernels' parameter vector (scratch: kernel_scratch zeros,
         so that a kernel allocates nothing per call)."""
-        return np.concatenate([self.constants(), np.asarray(u, float), np.asarray(w, float), np.zeros(self.kernel_scratch)])
+        return np.concatenate(
+            [self.constants(), np.asarray(u, float), np.asarray(w, float), np.zeros(self.kernel_scratch)]
+        )
 
     # Kernels are plain, self-contained functions (staticmethod-wrapped module-level functions)
     # that write into their last argument, so that compiled code allocates nothing per call:
@@ -230,8 +233,7 @@ class StepMap(ABC):
     robot: WalkingRobot
 
     @abstractmethod
-    def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, StepInfo]:
-        ...
+    def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, StepInfo]: ...
 
     @property
     def nx(self) -> int:
@@ -302,7 +304,9 @@ def input_limits(limits, n: int) -> tuple[np.ndarray, np.ndarray]:
     if a.shape == (2,):
         a = np.tile(a, (n, 1))
     if a.shape != (n, 2):
-        raise ValueError(f"input limits must be one (low, high) pair or {n} pairs (one per controlled input), got {limits!r}")
+        raise ValueError(
+            f"input limits must be one (low, high) pair or {n} pairs (one per controlled input), got {limits!r}"
+        )
     return np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1])
 
 
@@ -321,7 +325,9 @@ def check_step_map(step_map: StepMap, x0: np.ndarray | None = None, u: np.ndarra
     assert len(robot.state_names) % 2 == 0, "state_names must list q then v"
     assert len({g.name for g in robot.guards_spec}) == len(robot.guards_spec), "guard names repeat"
     assert sum(g.kind == "strike" for g in robot.guards_spec) == 1, "exactly one strike guard"
-    assert all(g.kind in ("strike", "fall", "section", "phase") for g in robot.guards_spec), "guard kind: strike|fall|section|phase"
+    assert all(g.kind in ("strike", "fall", "section", "phase") for g in robot.guards_spec), (
+        "guard kind: strike|fall|section|phase"
+    )
     x0 = robot.x_guess() if x0 is None else np.asarray(x0, float)
     assert x0.shape == (robot.nx,), f"x has shape {x0.shape}, expected ({robot.nx},)"
     u = step_map.zero_input() if u is None else np.asarray(u, float)

@@ -3,6 +3,7 @@
 Robot kernels must be self-contained so the compiled engine can compile them; a helper
 they call must be compiled as well, so the shared ones live here, already ``njit``-ed.
 """
+
 from __future__ import annotations
 
 from numba import njit

@@ -1,5 +1,6 @@
 """MultibodyPlant builders shared by planar robots: single support rooted at the stance foot, and the open
 chain of the strike on a massless planar base."""
+
 from __future__ import annotations
 
 

@@ -4,6 +4,7 @@ A field declares its unit and constraint once (``param(10.0, "kg", Interval(0, N
 ``from_mapping`` builds the dataclass from a config mapping and raises ``ConfigError``
 naming the key, the value given, what would be right and the nearest valid key.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -113,6 +114,7 @@ def _type_name(tp: Any) -> str:
 def from_mapping(cls: type, data: Mapping[str, Any], path: str) -> Any:
     """Build dataclass ``cls`` from ``data``; ``path`` names the config node in errors as an override would write it
     ("" for the root: its keys are named bare, 'evaluation.n_steps')."""
+
     def dotted(name):
         return f"{path}.{name}" if path else str(name)
 
@@ -163,5 +165,7 @@ def describe(cls: type) -> list[tuple[str, Any, str, str, str]]:
     rows = []
     for f in dataclasses.fields(cls):
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        rows.append((f.name, default, f.metadata.get("unit", ""), str(f.metadata.get("check") or ""), f.metadata.get("doc", "")))
+        rows.append(
+            (f.name, default, f.metadata.get("unit", ""), str(f.metadata.get("check") or ""), f.metadata.get("doc", ""))
+        )
     return rows

@@ -4,6 +4,7 @@ A registry may name a ``discover`` step: on its first lookup it imports the plug
 register into it (every robot folder under ``plants/``, every study under ``studies/``), so the code
 that reads a registry never imports, or names, what fills it.
 """
+
 from __future__ import annotations
 
 import difflib

@@ -7,6 +7,7 @@ results, the artifact keys behind them and a relative link to the job's ``report
 Failed jobs appear with their error. The page has the report's look (its CSS) and a few
 lines of inline JavaScript that sort the table by a clicked header; nothing is fetched.
 """
+
 from __future__ import annotations
 
 import html
@@ -31,7 +32,8 @@ _SORT_CSS = """
 th[data-sort]{cursor:pointer;user-select:none}th[aria-sort=ascending]::after{content:" \\25B2"}
 th[aria-sort=descending]::after{content:" \\25BC"}td.ok{color:#1a7f37}td.bad{color:#b3261e}
 .ov{font-family:monospace;font-size:.85em}.nw{white-space:nowrap}.wide{overflow-x:auto}.ov .common{color:#888}
-body{max-width:96em}.err{color:#b3261e;min-width:12em;max-width:22em}details pre{max-width:40em;white-space:pre-wrap;text-align:left}
+body{max-width:96em}.err{color:#b3261e;min-width:12em;max-width:22em}
+details pre{max-width:40em;white-space:pre-wrap;text-align:left}
 """
 
 # Sort the rows of each table.sortable by the clicked header's column: numbers numerically,
@@ -56,7 +58,9 @@ document.querySelectorAll("table.sortable").forEach(function (t) {
       rows.forEach(function (r) { body.appendChild(r); });
     }
     th.addEventListener("click", sort);
-    th.addEventListener("keydown", function (e) { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); sort(); } });
+    th.addEventListener("keydown", function (e) {
+      if (e.key === "Enter" || e.key === " ") { e.preventDefault(); sort(); }
+    });
   });
 });
 """
@@ -66,14 +70,28 @@ def run_results(run) -> dict[str, Any]:
     """The key results of a ``StudyRun`` (what a sweep index shows), JSON-ready: the tolerance of its gains where
     it has an evaluate stage, with what its study adds (``Study.results``)."""
     arts = run.artifacts
-    out: dict[str, Any] = {"robot": run.study.robot.name, "design": run.study.design.name,
-                           "engine": run.study.engine.name, "artifacts": {name: art.key for name, art in arts.items()}}
+    out: dict[str, Any] = {
+        "robot": run.study.robot.name,
+        "design": run.study.design.name,
+        "engine": run.study.engine.name,
+        "artifacts": {name: art.key for name, art in arts.items()},
+    }
     if "evaluate" in arts:
         ev, lc = arts["evaluate"].summary, arts["limit_cycle"].summary
-        out.update({"disturbance": run.study.disturbance.name, "h": ev["h_mean"], "h_std": ev["h_std"],
-                    "h_per_pattern": list(ev["h_per_pattern"]), "unit": ev["unit"], "gains_from": ev["gains_from"],
-                    "closed_loop_max_multiplier": ev["closed_loop_max_multiplier"], "period_s": lc["period_s"],
-                    "speed_mps": lc["speed_mps"], "n_steps": ev["n_steps"]})
+        out.update(
+            {
+                "disturbance": run.study.disturbance.name,
+                "h": ev["h_mean"],
+                "h_std": ev["h_std"],
+                "h_per_pattern": list(ev["h_per_pattern"]),
+                "unit": ev["unit"],
+                "gains_from": ev["gains_from"],
+                "closed_loop_max_multiplier": ev["closed_loop_max_multiplier"],
+                "period_s": lc["period_s"],
+                "speed_mps": lc["speed_mps"],
+                "n_steps": ev["n_steps"],
+            }
+        )
     if run.plugin is not None and run.plugin.results is not None:
         out.update(run.plugin.results(run))
     return out
@@ -129,13 +147,20 @@ def read_summaries(sweep_dir: str | os.PathLike) -> list[tuple[Path, dict]]:
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError) as err:
-            data = {"schema": SUMMARY_SCHEMA, "status": "unreadable", "job": {"num": None, "overrides": []},
-                    "error": {"type": type(err).__name__, "message": f"{path}: {err}", "traceback": ""}}
+            data = {
+                "schema": SUMMARY_SCHEMA,
+                "status": "unreadable",
+                "job": {"num": None, "overrides": []},
+                "error": {"type": type(err).__name__, "message": f"{path}: {err}", "traceback": ""},
+            }
         if not (isinstance(data, dict) and data.get("schema") == SUMMARY_SCHEMA):
             continue
         job = data.get("job") or {}
-        if current is not None and job.get("num") is not None and (
-                current.get(job["num"]) != [str(o) for o in job.get("overrides") or []]):
+        if (
+            current is not None
+            and job.get("num") is not None
+            and (current.get(job["num"]) != [str(o) for o in job.get("overrides") or []])
+        ):
             continue
         found.append((path.parent, data))
 
@@ -196,7 +221,9 @@ def _row(run_dir: Path, s: dict, sweep_dir: Path, common: set[str]) -> str:
         sort = sort or first
         parts.append(f"<div class='err'>{html.escape(first if len(first) <= 300 else first[:297] + '...')}</div>")
         if err.get("traceback"):
-            parts.append(f"<details><summary class='key'>traceback</summary><pre>{html.escape(err['traceback'])}</pre></details>")
+            parts.append(
+                f"<details><summary class='key'>traceback</summary><pre>{html.escape(err['traceback'])}</pre></details>"
+            )
     if not parts:
         parts.append("(no report)")
     log = run_dir / s["log"] if s.get("log") else None
@@ -204,29 +231,40 @@ def _row(run_dir: Path, s: dict, sweep_dir: Path, common: set[str]) -> str:
         rel_log = Path(os.path.relpath(log, sweep_dir)).as_posix()
         parts.append(f"<a class='key' href='{html.escape(rel_log, quote=True)}'>log</a>")
     arts = res.get("artifacts") or {}
-    art_text = "<br>".join(f"<span class='nw'>{html.escape(k)}: {html.escape(str(v))}</span>" for k, v in arts.items()) or "-"
+    art_text = (
+        "<br>".join(f"<span class='nw'>{html.escape(k)}: {html.escape(str(v))}</span>" for k, v in arts.items()) or "-"
+    )
     cls = {"completed": "ok", "failed": "bad", "unreadable": "bad"}.get(status, "")
-    return ("<tr>"
-            + _cell(_fmt(num), _num(num), "l")
-            + _cell(html.escape(status), status, f"l {cls}".strip())
-            + f"<td class='l ov' data-v='{html.escape(' '.join(overrides), quote=True)}'>{ov or '(none)'}</td>"
-            + _cell(f"{_fmt(h)} {html.escape(str(unit))}" if h is not None and unit else _fmt(h), _num(h))
-            + _cell(_fmt(res.get("gains_from")), str(res.get("gains_from") or ""))
-            + _cell(_fmt(res.get("closed_loop_max_multiplier")), _num(res.get("closed_loop_max_multiplier")))
-            + _cell(_fmt(res.get("period_s")), _num(res.get("period_s")))
-            + f"<td class='l key' data-v='{html.escape(' '.join(map(str, arts.values())), quote=True)}'>{art_text}</td>"
-            + f"<td class='l' data-v='{html.escape(sort, quote=True)}'>{' '.join(parts)}</td>"
-            + "</tr>")
+    return (
+        "<tr>"
+        + _cell(_fmt(num), _num(num), "l")
+        + _cell(html.escape(status), status, f"l {cls}".strip())
+        + f"<td class='l ov' data-v='{html.escape(' '.join(overrides), quote=True)}'>{ov or '(none)'}</td>"
+        + _cell(f"{_fmt(h)} {html.escape(str(unit))}" if h is not None and unit else _fmt(h), _num(h))
+        + _cell(_fmt(res.get("gains_from")), str(res.get("gains_from") or ""))
+        + _cell(_fmt(res.get("closed_loop_max_multiplier")), _num(res.get("closed_loop_max_multiplier")))
+        + _cell(_fmt(res.get("period_s")), _num(res.get("period_s")))
+        + f"<td class='l key' data-v='{html.escape(' '.join(map(str, arts.values())), quote=True)}'>{art_text}</td>"
+        + f"<td class='l' data-v='{html.escape(sort, quote=True)}'>{' '.join(parts)}</td>"
+        + "</tr>"
+    )
 
 
-_HEADERS = [("job", "l", "job number (hydra.job.num)"),
-            ("status", "l", "completed, failed, or running (not ended: still running or killed)"),
-            ("overrides", "l", "the job's command-line overrides; grey: common to every job"),
-            ("max. tolerable disturbance h", "", "mean over patterns of the largest disturbance magnitude survived for n_steps"),
-            ("gains from", "", "stage whose gains were evaluated"),
-            ("closed-loop max |Floquet|", "", "largest closed-loop Floquet multiplier of the linearized step map"),
-            ("period (s)", "", "limit-cycle period"), ("artifacts", "l", "stage: artifact key"),
-            ("report / error", "l", "the job's report (relative link), or why the job failed; its log")]
+_HEADERS = [
+    ("job", "l", "job number (hydra.job.num)"),
+    ("status", "l", "completed, failed, or running (not ended: still running or killed)"),
+    ("overrides", "l", "the job's command-line overrides; grey: common to every job"),
+    (
+        "max. tolerable disturbance h",
+        "",
+        "mean over patterns of the largest disturbance magnitude survived for n_steps",
+    ),
+    ("gains from", "", "stage whose gains were evaluated"),
+    ("closed-loop max |Floquet|", "", "largest closed-loop Floquet multiplier of the linearized step map"),
+    ("period (s)", "", "limit-cycle period"),
+    ("artifacts", "l", "stage: artifact key"),
+    ("report / error", "l", "the job's report (relative link), or why the job failed; its log"),
+]
 
 
 def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], overrides: list[str] | None = None) -> str:
@@ -237,30 +275,46 @@ def build_index(sweep_dir: str | os.PathLike, jobs: list[tuple[Path, dict]], ove
     counts: dict[str, int] = {}
     for _, s in jobs:
         counts[str(s.get("status", "unknown"))] = counts.get(str(s.get("status", "unknown")), 0) + 1
-    head = "".join(f"<th{' class=' + repr(c) if c else ''} data-sort tabindex='0' title='{html.escape(t, quote=True)}'>"
-                   f"{html.escape(n)}</th>" for n, c, t in _HEADERS)
+    head = "".join(
+        f"<th{' class=' + repr(c) if c else ''} data-sort tabindex='0' title='{html.escape(t, quote=True)}'>"
+        f"{html.escape(n)}</th>"
+        for n, c, t in _HEADERS
+    )
     body = "".join(_row(Path(d).resolve(), s, sweep_dir, common) for d, s in jobs)
     sweep = " ".join(overrides) if overrides is not None else "(multirun.yaml not found)"
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Sweep index: {html.escape(sweep_dir.name)}</title>"
-             f"<style>{CSS}{_SORT_CSS}</style></head><body>",
-             f"<h1>Sweep index: {html.escape(sweep_dir.name)}</h1>",
-             f"<p class='note'>Sweep <code>{html.escape(sweep)}</code> in <code>{html.escape(str(sweep_dir))}</code>; "
-             f"{len(jobs)} job(s): {html.escape(', '.join(f'{n} {k}' for k, n in sorted(counts.items())) or 'none yet')}. "
-             f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Click a column header to sort by it.</p>"]
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Sweep index: "
+        f"{html.escape(sweep_dir.name)}</title>"
+        f"<style>{CSS}{_SORT_CSS}</style></head><body>",
+        f"<h1>Sweep index: {html.escape(sweep_dir.name)}</h1>",
+        f"<p class='note'>Sweep <code>{html.escape(sweep)}</code> in <code>{html.escape(str(sweep_dir))}</code>; "
+        f"{len(jobs)} job(s): {html.escape(', '.join(f'{n} {k}' for k, n in sorted(counts.items())) or 'none yet')}. "
+        f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')}. Click a column header to sort by it.</p>",
+    ]
     if jobs:
-        parts.append(f"<div class='wide'><table class='sortable' id='jobs'><thead><tr>{head}</tr></thead>"
-                     f"<tbody>{body}</tbody></table></div>")
+        parts.append(
+            f"<div class='wide'><table class='sortable' id='jobs'><thead><tr>{head}</tr></thead>"
+            f"<tbody>{body}</tbody></table></div>"
+        )
         # each job's overrides go with its results: a study's findings compare jobs that differ in these alone
-        done = [{**(s.get("results") or {}), "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []],
-                 "job_num": (s.get("job") or {}).get("num")}
-                for _, s in jobs if s.get("status") == "completed"]
+        done = [
+            {
+                **(s.get("results") or {}),
+                "job_overrides": [str(o) for o in (s.get("job") or {}).get("overrides") or []],
+                "job_num": (s.get("job") or {}).get("num"),
+            }
+            for _, s in jobs
+            if s.get("status") == "completed"
+        ]
         for study in STUDIES.values():  # each study's tables of its own jobs (none where the sweep has none)
             if study.sweep_tables is not None:
                 parts.append(study.sweep_tables(done))
     else:
         parts.append("<p class='note'>(no job has written a summary yet)</p>")
-    parts.append("<p class='note'>Each row is read from the job's <code>summary.json</code>; every number is from the "
-                 "artifacts listed beside it, shown in full with their provenance in the job's report.</p>")
+    parts.append(
+        "<p class='note'>Each row is read from the job's <code>summary.json</code>; every number is from the "
+        "artifacts listed beside it, shown in full with their provenance in the job's report.</p>"
+    )
     parts.append(f"<script>{_SORT_JS}</script></body></html>")
     return "\n".join(parts)
 
@@ -269,5 +323,7 @@ def write_index(sweep_dir: str | os.PathLike) -> Path:
     """Write ``<sweep_dir>/index.html`` from the job summaries found there (atomically) and return its path."""
     sweep_dir = Path(sweep_dir)
     path = sweep_dir / INDEX_NAME
-    atomic_write_bytes(path, build_index(sweep_dir, read_summaries(sweep_dir), sweep_overrides(sweep_dir)).encode("utf-8"))
+    atomic_write_bytes(
+        path, build_index(sweep_dir, read_summaries(sweep_dir), sweep_overrides(sweep_dir)).encode("utf-8")
+    )
     return path

@@ -1,4 +1,5 @@
 """Module-level functions that worker processes can import by name (for tests/test_cluster.py)."""
+
 from __future__ import annotations
 
 import os

@@ -1,4 +1,5 @@
 """Shared fixtures: composed configs, a temporary artifact store, and cached step maps."""
+
 from __future__ import annotations
 
 import functools

@@ -17,6 +17,7 @@ of the repository (git-ignored).
 Skipped, with the reason, when ``/usr/bin/chromium`` or the playwright package is missing,
 unless the environment variable ``CI`` is set (non-empty): then missing ones fail the test.
 """
+
 from __future__ import annotations
 
 import io
@@ -34,8 +35,16 @@ from reports import write_report
 from reports.sweep_index import run_results, write_index
 
 CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 TINY = ["evaluation=quick", "evaluation.n_steps=8"]
 TINY_CMAES = ["design.cmaes.population=4", "design.cmaes.max_generations=2", "executor.workers=1"]
 
@@ -75,13 +84,30 @@ def site(browser, tmp_path_factory):
         run = run_study(validate(compose([*TINY, f"store={store}", *overrides])), ArtifactStore(store))
         write_report(run, sweep / str(num) / "report.html", overrides=overrides)
         res = run_results(run)
-        write_summary(sweep / str(num), {"status": "completed", "job": {"num": num, "overrides": overrides},
-                                         "return_value": res["h"], "results": res, "error": None, "report": "report.html"})
+        write_summary(
+            sweep / str(num),
+            {
+                "status": "completed",
+                "job": {"num": num, "overrides": overrides},
+                "return_value": res["h"],
+                "results": res,
+                "error": None,
+                "report": "report.html",
+            },
+        )
     failing = ["design=lqr", "limit_cycle.max_iterations=1"]
     with pytest.raises(Exception) as err:
         run_study(validate(compose([*TINY, f"store={store}", *failing])), ArtifactStore(store))
-    write_summary(sweep / "2", {"status": "failed", "job": {"num": 2, "overrides": failing}, "results": None,
-                                "error": error_record(err.value), "report": None})
+    write_summary(
+        sweep / "2",
+        {
+            "status": "failed",
+            "job": {"num": 2, "overrides": failing},
+            "results": None,
+            "error": error_record(err.value),
+            "report": None,
+        },
+    )
     return write_index(sweep), sweep
 
 
@@ -160,14 +186,18 @@ def test_walker3d_report_renders_offline_with_its_figures(browser, tmp_path):
     try:
         page = v.page
         assert page.locator("h1").inner_text().startswith("3-D walker")
-        _check_figures(page, 4)  # the phase timeline, one step's angles, torques and forces, the tolerance search, energy
+        _check_figures(
+            page, 4
+        )  # the phase timeline, one step's angles, torques and forces, the tolerance search, energy
         assert page.locator("#study").count() == 1 and page.locator("#tolerance").count() == 1
         assert page.locator("#energy").count() == 1 and page.locator("#linear").count() == 1
         assert "ours / target" in page.locator("h2#gait + table").inner_text()
         assert "ours / study" in page.locator("h2#study + table").inner_text()
         assert "ours, held-out patterns" in page.locator("h2#study + table").inner_text()
         assert "(20)" in page.locator("h2#study + table").inner_text()  # conf/evaluation/walker3d.yaml's 20 patterns
-        assert "decides its inputs at heel strike" in page.content()  # the push-off family's section, said beside the study
+        assert (
+            "decides its inputs at heel strike" in page.content()
+        )  # the push-off family's section, said beside the study
         assert page.locator("#provenance").count() == 1
         page.evaluate("window.scrollTo(0, 0)")
         page.screenshot(path=str(artifacts_dir() / "browser_walker3d_report.png"))
@@ -198,7 +228,7 @@ def test_sweep_index_renders_offline_links_reports_and_sorts(browser, site):
         reports = [(rel, url) for rel, url in hrefs if rel.endswith("report.html")]
         assert sorted(rel for rel, _ in reports) == ["0/report.html", "1/report.html", "10/report.html"]
         for _, url in reports:
-            assert url.startswith("file://") and Path(url[len("file://"):]).is_file()
+            assert url.startswith("file://") and Path(url[len("file://") :]).is_file()
 
         th = page.locator("#jobs thead th")
         th.nth(job).click()  # already in that order: ascending
@@ -236,8 +266,10 @@ def test_sweep_index_renders_offline_links_reports_and_sorts(browser, site):
 def test_the_browser_blocks_and_records_network_requests(browser, tmp_path):
     """The harness itself: a page that reaches out is caught (so an empty list above means something)."""
     page = tmp_path / "leaky.html"
-    page.write_text("<!DOCTYPE html><html><head><meta charset='utf-8'><title>x</title></head><body>"
-                    "<img src='http://example.invalid/x.png' alt=''></body></html>")
+    page.write_text(
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>x</title></head><body>"
+        "<img src='http://example.invalid/x.png' alt=''></body></html>"
+    )
     v = Visit(browser, page.as_uri())
     try:
         v.page.wait_for_timeout(200)

@@ -1,4 +1,5 @@
 """Beyond one machine: Dask executor parity, worker deaths, and a submitit sweep sharing artifacts."""
+
 from __future__ import annotations
 
 import os
@@ -24,10 +25,18 @@ def spec_and_gains(tmp_path_factory):
     run = run_study(s, ArtifactStore(store))
     lc = run.artifacts["limit_cycle"]
     K = run.artifacts["lqr"].table["value"].to_numpy()
-    spec = EvaluationSpec(robot=s.robot.name, robot_params=dict(s.robot.params), engine=s.engine.name,
-                          engine_settings=dict(s.engine.settings), disturbance=s.disturbance.name,
-                          evaluation=asdict(s.evaluation), x_star=tuple(lc.table["x_star"]), u_star=(0.0,),
-                          input_index=(0,), limits=tuple(s.controller.limits))
+    spec = EvaluationSpec(
+        robot=s.robot.name,
+        robot_params=dict(s.robot.params),
+        engine=s.engine.name,
+        engine_settings=dict(s.engine.settings),
+        disturbance=s.disturbance.name,
+        evaluation=asdict(s.evaluation),
+        x_star=tuple(lc.table["x_star"]),
+        u_star=(0.0,),
+        input_index=(0,),
+        limits=tuple(s.controller.limits),
+    )
     rng = np.random.default_rng(0)
     return spec, [K * (1 + 0.3 * rng.standard_normal(K.shape)) for _ in range(4)]
 
@@ -47,10 +56,14 @@ def test_dask_local_cluster_matches_the_local_executor(spec_and_gains):
     assert _results(got) == _results(expected)
 
 
-@pytest.mark.parametrize("make", [
-    lambda spec, fn: LocalExecutor(spec, workers=2, fn=fn),
-    lambda spec, fn: DaskExecutor(spec, n_workers=2, fn=fn),
-], ids=["local", "dask"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda spec, fn: LocalExecutor(spec, workers=2, fn=fn),
+        lambda spec, fn: DaskExecutor(spec, n_workers=2, fn=fn),
+    ],
+    ids=["local", "dask"],
+)
 def test_a_dead_worker_costs_a_rerun_not_the_generation(spec_and_gains, tmp_path, monkeypatch, make):
     from cluster_helpers import die_once_then_evaluate
 
@@ -67,8 +80,17 @@ def test_submitit_sweep_shares_one_upstream_artifact(tmp_path):
     """Two jobs through the submitit launcher (the SLURM code path, run locally) need the same
     limit cycle, linearization and LQR gain: one job computes each, the other waits and reads it."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "pipeline", "-m", "hydra/launcher=local_cluster", "+experiment=smoke",
-           "design.cmaes.seed=1,2", f"store={tmp_path / 'store'}", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipeline",
+        "-m",
+        "hydra/launcher=local_cluster",
+        "+experiment=smoke",
+        "design.cmaes.seed=1,2",
+        f"store={tmp_path / 'store'}",
+        f"hydra.sweep.dir={tmp_path / 'sweep'}",
+    ]
     out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
     logs = "".join(p.read_text() for p in (tmp_path / "sweep").glob("*/legsim.log"))

@@ -6,6 +6,7 @@ compared with the corresponding MultibodyPlant call at random states, to 1e-12 r
 to the quantity's size. The cache is checked too: a second load in this process, and a
 load in a fresh process, reuse the source and numba's compiled code.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,8 +44,11 @@ def make_chain3():
     for i, (m, com, dims, tilt, rpy, off) in enumerate(specs):
         inertia = (UnitInertia.SolidBox(*dims) * m).ReExpress(RollPitchYaw(tilt).ToRotationMatrix())
         body = plant.AddRigidBody(f"link{i}", SpatialInertia.MakeFromCentralInertia(m, com, inertia))
-        frame = parent if i == 0 else plant.AddFrame(
-            FixedOffsetFrame(f"joint{i}_on_parent", parent, RigidTransform(RollPitchYaw(rpy), off)))
+        frame = (
+            parent
+            if i == 0
+            else plant.AddFrame(FixedOffsetFrame(f"joint{i}_on_parent", parent, RigidTransform(RollPitchYaw(rpy), off)))
+        )
         axis = np.eye(3)[i]
         plant.AddJoint(RevoluteJoint(f"joint{i}", frame, body.body_frame(), axis))
         parent = body.body_frame()
@@ -73,10 +77,15 @@ def reference(plant, points, rows, q, v):
         "bias": plant.CalcBiasTerm(ctx),
         "gravity": plant.CalcGravityGeneralizedForces(ctx),
         "points": np.array([plant.CalcPointsPositions(ctx, f, p, W)[:, 0] for f, p in frames]),
-        "point_jacobians": np.vstack([
-            plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, p, W, W)[rows] for f, p in frames]),
-        "point_bias": np.concatenate([
-            plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, W, W)[rows, 0] for f, p in frames]),
+        "point_jacobians": np.vstack(
+            [plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, p, W, W)[rows] for f, p in frames]
+        ),
+        "point_bias": np.concatenate(
+            [
+                plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, W, W)[rows, 0]
+                for f, p in frames
+            ]
+        ),
     }
 
 
@@ -154,7 +163,9 @@ def test_second_load_is_a_cache_hit(robot, cache_dir):
     first = codegen.load_plant_functions(plant, robot.guard_points, None, cache_dir, "cg_single")
     path = Path(first.CODEGEN_INFO["path"])
     mtime, generated = path.stat().st_mtime_ns, codegen.STATS["generated"]
-    again = codegen.load_plant_functions(robot.build_single_support_plant(), robot.guard_points, None, cache_dir, "cg_single")
+    again = codegen.load_plant_functions(
+        robot.build_single_support_plant(), robot.guard_points, None, cache_dir, "cg_single"
+    )
     assert again.CODEGEN_INFO["cache_hit"] and again.CODEGEN_INFO["generate_seconds"] == 0.0
     assert codegen.STATS["generated"] == generated
     assert path.stat().st_mtime_ns == mtime
@@ -173,13 +184,16 @@ def test_key_follows_the_model(robot):
 
 
 def test_fresh_process_reuses_source_and_machine_code(robot, cache_dir):
-    codegen.load_plant_functions(robot.build_impact_plant(), robot.impact_points, robot.impact_rows, cache_dir, "cg_impact")
+    codegen.load_plant_functions(
+        robot.build_impact_plant(), robot.impact_points, robot.impact_rows, cache_dir, "cg_impact"
+    )
     script = textwrap.dedent(f"""
         import json
         from plants import make_robot
         from plants.engines import codegen
         r = make_robot("compass_gait")
-        mod = codegen.load_plant_functions(r.build_impact_plant(), r.impact_points, r.impact_rows, {str(cache_dir)!r}, "cg_impact")
+        mod = codegen.load_plant_functions(r.build_impact_plant(), r.impact_points, r.impact_rows,
+        {str(cache_dir)!r}, "cg_impact")
         fns = [getattr(mod, f) for f in codegen.FUNCTIONS]  # warmed up; each links its *_into
         print(json.dumps({{"hit": mod.CODEGEN_INFO["cache_hit"], "generated": codegen.STATS["generated"],
                            "numba_hits": sum(sum(f.stats.cache_hits.values()) for f in fns),
@@ -223,10 +237,28 @@ def test_every_supported_kind_evaluates_like_drake():
 
     x, y, z = (sym.Variable(n) for n in "xyz")
     exprs = [
-        x + 2 * y - 3.5 * z + 1.25, x * y * z * -2.0, x / y, (x + y) / (z - 4.0), x ** 2, x ** 3, y ** -2, x ** -1,
-        sym.pow(y, 0.5), sym.pow(y, 1.5), sym.pow(y, x), sym.sin(x) * sym.cos(y) - sym.tan(z), sym.sqrt(y * y + 1),
-        sym.abs(x - y), sym.exp(-x * x), sym.log(y + 3), sym.atan2(x, z), -sym.sin(x), sym.atan(x) + sym.asin(z / 4),
-        sym.acos(z / 5) + sym.tanh(x) + sym.sinh(y) - sym.cosh(z), sym.max(x, y) - sym.min(x, z), sym.Expression(7.0),
+        x + 2 * y - 3.5 * z + 1.25,
+        x * y * z * -2.0,
+        x / y,
+        (x + y) / (z - 4.0),
+        x**2,
+        x**3,
+        y**-2,
+        x**-1,
+        sym.pow(y, 0.5),
+        sym.pow(y, 1.5),
+        sym.pow(y, x),
+        sym.sin(x) * sym.cos(y) - sym.tan(z),
+        sym.sqrt(y * y + 1),
+        sym.abs(x - y),
+        sym.exp(-x * x),
+        sym.log(y + 3),
+        sym.atan2(x, z),
+        -sym.sin(x),
+        sym.atan(x) + sym.asin(z / 4),
+        sym.acos(z / 5) + sym.tanh(x) + sym.sinh(y) - sym.cosh(z),
+        sym.max(x, y) - sym.min(x, z),
+        sym.Expression(7.0),
     ]
     f, _ = _compile_plain(exprs, [x, y, z])
     for vals in ([0.3, 1.7, -0.4], [-1.2, 0.6, 2.2]):

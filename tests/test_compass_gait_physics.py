@@ -15,6 +15,7 @@ classification), not recorded trajectories:
 Coordinates: x = [stance, hip, stance_rate, hip_rate] (hip = swing - stance), taken just
 after the strike and the leg swap. Units: rad, rad/s, m, s, J.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -67,8 +68,7 @@ def integrate_to_strike(x0, w=0.0, t_max=2.0):
     """Single-support flight with u = 0 until the strike guard goes positive -> zero."""
     event = lambda t, x: strike_guard(x, w)
     event.terminal, event.direction = True, -1
-    sol = solve_ivp(rhs, (0.0, t_max), x0, method="DOP853", rtol=1e-12, atol=1e-12,
-                    events=event, dense_output=True)
+    sol = solve_ivp(rhs, (0.0, t_max), x0, method="DOP853", rtol=1e-12, atol=1e-12, events=event, dense_output=True)
     assert sol.status == 1 and len(sol.t_events[0]) == 1, "no strike within t_max"
     return sol, float(sol.t_events[0][0]), sol.y_events[0][0]
 
@@ -83,8 +83,9 @@ def swing_foot_jacobian(ip, ic):
     from pydrake.multibody.tree import JacobianWrtVariable
 
     frame = ip.GetBodyByName("swing_leg").body_frame()
-    J = ip.CalcJacobianTranslationalVelocity(ic, JacobianWrtVariable.kV, frame, np.zeros(3),
-                                             ip.world_frame(), ip.world_frame())
+    J = ip.CalcJacobianTranslationalVelocity(
+        ic, JacobianWrtVariable.kV, frame, np.zeros(3), ip.world_frame(), ip.world_frame()
+    )
     return J[[0, 2]]  # planar: x and z
 
 
@@ -305,14 +306,18 @@ def test_small_raised_ground_outcome_does_not_depend_on_accuracy():
 
 def test_hip_guard_point_is_the_hip():
     q = np.array([0.3, 0.2])
-    np.testing.assert_allclose(MODEL.points(q)[1], PAR.length_leg * np.array([np.sin(0.3), 0.0, np.cos(0.3)]), atol=1e-14)
+    np.testing.assert_allclose(
+        MODEL.points(q)[1], PAR.length_leg * np.array([np.sin(0.3), 0.0, np.cos(0.3)]), atol=1e-14
+    )
 
 
 def test_every_guard_armed_after_reset(step_map):
     x1, info = step_map.step(X_FP, ZERO_U, ZERO_W)
     assert info.ok
     g = guards(x1)
-    assert np.all(g > 0), f"every guard must be armed right after a reset: {dict(zip([s.name for s in ROBOT.guards_spec], g))}"
+    assert np.all(g > 0), (
+        f"every guard must be armed right after a reset: {dict(zip([s.name for s in ROBOT.guards_spec], g))}"
+    )
 
 
 # ---- outcomes ------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
 """Config schemas: every option of every group composes and validates; bad input fails clearly."""
+
 from __future__ import annotations
 
 import pytest
@@ -25,40 +26,82 @@ def test_the_walker_selects_its_own_controller_and_evaluation_unless_told():
     chosen = validate(compose(["robot=walker3d", "controller=foot_placement", "evaluation=quick"]))
     assert chosen.controller.name == "foot_placement" and chosen.evaluation.name == "quick"
     assert chosen.input_limits == [(-0.40, 0.25), (0.20, 1.30)]  # one [low, high] per input
-    # the reference engine steps from mid-stance only: the default push-off family (decided at the strike) is refused there
+    # the reference engine steps from mid-stance only: the default push-off family (decided at the strike) is refused
+    # there
     assert validate(compose(["robot=walker3d", "engine=drake", "controller=foot_placement"])).engine.name == "drake"
     with pytest.raises(ConfigError, match="compiled engine only"):
         validate(compose(["robot=walker3d", "engine=drake"]))
     at_strike = validate(compose(["robot=walker3d"]))
-    assert at_strike.robot_params.section == "strike" and len(at_strike.state_names) == 10 == len(at_strike.design.lqr.Q)
+    assert at_strike.robot_params.section == "strike" and len(at_strike.state_names) == 10 == len(
+        at_strike.design.lqr.Q
+    )
     assert validate(compose(["robot=walker3d", "design=cmaes"])).design.cmaes.scale_floor == "mean"  # auto, one section
-    reduced = validate(compose(["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes",
-                                "controller.sensors=[step_period,ankle_roll_rate]"]))
+    reduced = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=pushoff_reduced",
+                "design=regression_cmaes",
+                "controller.sensors=[step_period,ankle_roll_rate]",
+            ]
+        )
+    )
     assert reduced.robot_params.period_in_state and reduced.state_names[-1] == "step_period"
     assert reduced.design.lqr.Q == [1.0] * 10 + [0.0]  # a number weighs the walker's states, not the sensor
     with pytest.raises(ConfigError, match="'robot.params.gait' must be one of 'slow', 'normal'"):
         validate(compose(["robot=walker3d", "robot.params.gait=fast"]))
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
-    (["robot=walker3d", "controller.limits=[[1.0,0.0]]"], "for 'pushoff_torque' must be \\[low, high\\] with low < high"),
-    (["robot=walker3d", "controller.limits_about=nominal", "controller.limits=[[10.0,150.0]]"],
-     "offsets from u\\*, so each \\[low, high\\] must hold 0 .*'pushoff_torque' has \\[10, 150\\]"),
-    (["robot=walker3d", "controller.limits_about=relative"], "'controller.limits_about' must be one of 'absolute', 'nominal'"),
-    (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, per_input"),
-    (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
-    (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
-    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.section=midstance",
-      "controller.sensors=[step_period]"], "measures at the strike: controller.section must be strike"),
-    (["robot=walker3d", "controller=all_inputs", "design=regression_cmaes", "+controller.sensors=[ankle_roll]"],
-     "decides its inputs at several"),
-    (["controller.nominal=null"], "takes u\\* from the controller"),
-    (["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"], "evaluation.engine_settings.compiled.method"),
-    (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),
-    (["robot=walker3d", "controller=foot_placement", "engine=drake", "robot.params.lateral_impulse_at=before_strike"],
-     "before_strike is built in the compiled engine only"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["robot=walker3d", "controller.limits=[[0.0,1.0],[0.0,1.0]]"], "needs one per input"),
+        (
+            ["robot=walker3d", "controller.limits=[[1.0,0.0]]"],
+            "for 'pushoff_torque' must be \\[low, high\\] with low < high",
+        ),
+        (
+            ["robot=walker3d", "controller.limits_about=nominal", "controller.limits=[[10.0,150.0]]"],
+            "offsets from u\\*, so each \\[low, high\\] must hold 0 .*'pushoff_torque' has \\[10, 150\\]",
+        ),
+        (
+            ["robot=walker3d", "controller.limits_about=relative"],
+            "'controller.limits_about' must be one of 'absolute', 'nominal'",
+        ),
+        (["robot=walker3d", "controller.section=post_impact"], "decides its inputs at: midstance, strike, per_input"),
+        (["robot=walker3d", "+robot.params.section=midstance"], "set controller.section"),
+        (["robot=walker3d", "controller.input_scale=[1.0,2.0]"], "'controller.input_scale' needs 1 values"),
+        (
+            [
+                "robot=walker3d",
+                "controller=pushoff_reduced",
+                "design=regression_cmaes",
+                "controller.section=midstance",
+                "controller.sensors=[step_period]",
+            ],
+            "measures at the strike: controller.section must be strike",
+        ),
+        (
+            ["robot=walker3d", "controller=all_inputs", "design=regression_cmaes", "+controller.sensors=[ankle_roll]"],
+            "decides its inputs at several",
+        ),
+        (["controller.nominal=null"], "takes u\\* from the controller"),
+        (
+            ["robot=walker3d", "evaluation.engine_settings.compiled.method=rk4"],
+            "evaluation.engine_settings.compiled.method",
+        ),
+        (["robot=walker3d", "+evaluation.engine_settings.fast={}"], "keyed by engine name"),
+        (
+            [
+                "robot=walker3d",
+                "controller=foot_placement",
+                "engine=drake",
+                "robot.params.lateral_impulse_at=before_strike",
+            ],
+            "before_strike is built in the compiled engine only",
+        ),
+    ],
+)
 def test_walker_controller_errors_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(overrides))
@@ -84,21 +127,68 @@ def _with_its_robot(group: str, option: str) -> list[str]:
     return [f"{group}={option}"]
 
 
-@pytest.mark.parametrize("overrides, expected", [
-    (["design=hzd_nominal"], "needs robot=planar_biped"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier"], "use evaluation=terrain"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "evaluation.terrain.kinds=[steep]"], "must list step and/or sloped"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "evaluation.terrain.replay_csv=/nonexistent/course.csv"], "replay_csv.*course.csv"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "design.gait.robust=maybe"], "must be one of 'none', 'scaled', 'unscaled'"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "design.gait.phase_bounds=[0.3,0.1]"], r"phase_bounds' must be \[lo, hi\] with 0 < lo < hi"),
-    (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain",
-      "design.gait.phase_range=free", "design.gait.phase_bounds=[0.3,0.5]"], r"phase range .*-0.28, 0.28.* outside design.gait.phase_bounds"),
-    (["robot=planar_biped", "controller=hzd_bezier", "+robot.params.theta_max=0.3"], "Unknown key 'robot.params.theta_max'"),
-])
+@pytest.mark.parametrize(
+    "overrides, expected",
+    [
+        (["design=hzd_nominal"], "needs robot=planar_biped"),
+        (["design=hzd_nominal", "robot=planar_biped", "controller=hzd_bezier"], "use evaluation=terrain"),
+        (
+            [
+                "design=hzd_nominal",
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "evaluation=terrain",
+                "evaluation.terrain.kinds=[steep]",
+            ],
+            "must list step and/or sloped",
+        ),
+        (
+            [
+                "design=hzd_nominal",
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "evaluation=terrain",
+                "evaluation.terrain.replay_csv=/nonexistent/course.csv",
+            ],
+            "replay_csv.*course.csv",
+        ),
+        (
+            [
+                "design=hzd_nominal",
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "evaluation=terrain",
+                "design.gait.robust=maybe",
+            ],
+            "must be one of 'none', 'scaled', 'unscaled'",
+        ),
+        (
+            [
+                "design=hzd_nominal",
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "evaluation=terrain",
+                "design.gait.phase_bounds=[0.3,0.1]",
+            ],
+            r"phase_bounds' must be \[lo, hi\] with 0 < lo < hi",
+        ),
+        (
+            [
+                "design=hzd_nominal",
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "evaluation=terrain",
+                "design.gait.phase_range=free",
+                "design.gait.phase_bounds=[0.3,0.5]",
+            ],
+            r"phase range .*-0.28, 0.28.* outside design.gait.phase_bounds",
+        ),
+        (
+            ["robot=planar_biped", "controller=hzd_bezier", "+robot.params.theta_max=0.3"],
+            "Unknown key 'robot.params.theta_max'",
+        ),
+    ],
+)
 def test_gait_study_configs_fail_before_simulating(overrides, expected):
     with pytest.raises(ConfigError, match=expected):
         validate(compose(overrides))
@@ -113,34 +203,53 @@ def test_every_option_of_every_group_validates(group):
 
 
 def test_a_controller_for_another_robot_names_the_right_ones():
-    with pytest.raises(ConfigError, match="controller 'hip_torque' is for robot 'compass_gait', not 'planar_biped'.*hzd_bezier"):
+    with pytest.raises(
+        ConfigError, match="controller 'hip_torque' is for robot 'compass_gait', not 'planar_biped'.*hzd_bezier"
+    ):
         validate(compose(["robot=planar_biped"]))
 
 
-@pytest.mark.parametrize("group, registry", [("robot", ROBOTS), ("engine", ENGINES), ("disturbance", DISTURBANCES), ("design", DESIGNS)])
+@pytest.mark.parametrize(
+    "group, registry", [("robot", ROBOTS), ("engine", ENGINES), ("disturbance", DISTURBANCES), ("design", DESIGNS)]
+)
 def test_conf_options_and_registries_agree(group, registry):
     assert set(group_options(group)) == set(registry), f"conf/{group}/*.yaml and the {group} registry differ"
 
 
-@pytest.mark.parametrize("override, expected", [
-    (["robot.params.mass_hip=-1"], "'robot.params.mass_hip' must be a number in (0, inf) kg, got -1"),
-    (["+robot.params.mass_hipp=3"], "Did you mean 'robot.params.mass_hip'?"),
-    (["evaluation.n_steps=0"], "'evaluation.n_steps' must be a number in [1, inf) steps, got 0"),
-    (["evaluation.n_steps=ten"], "'evaluation.n_steps' must be int, got 'ten'"),
-    (["engine.settings.integrator=rk4"], "must be one of 'runge_kutta3', 'runge_kutta5'"),
-    (["controller.inputs=[hip_torq]"], "Did you mean 'hip_torque'?"),
-    (["controller.nominal=[0.0,1.0]"], "'controller.nominal' needs 1 values"),
-    (["design.lqr.Q=[1.0,2.0]"], "'design.lqr.Q' must have 4 entries"),
-    (["+design.cmaes.populaton=3"], "Did you mean 'design.cmaes.population'?"),
-    (["design.cmaes.sigma0=0"], "'design.cmaes.sigma0' must be a number in (0, inf)"),
-    (["+evaluation.initial_magnitude_by_disturbance.ground_hight=0.01"],
-     "'evaluation.initial_magnitude_by_disturbance' is keyed by disturbance name (ground_height, lateral_impulse"),
-    (["+evaluation.initial_magnitude_by_disturbance.ground_height=2.0"],
-     "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, evaluation.max_magnitude = 1.0], got 2.0"),
-    (["+evaluation.initial_magnitude_by_disturbance.ground_height=high"],
-     "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, evaluation.max_magnitude = 1.0], got 'high'"),
-    (["evaluation.initial_magnitude=1.5"], "'evaluation.initial_magnitude' must be a number in (0, evaluation.max_magnitude = 1.0], got 1.5"),
-])
+@pytest.mark.parametrize(
+    "override, expected",
+    [
+        (["robot.params.mass_hip=-1"], "'robot.params.mass_hip' must be a number in (0, inf) kg, got -1"),
+        (["+robot.params.mass_hipp=3"], "Did you mean 'robot.params.mass_hip'?"),
+        (["evaluation.n_steps=0"], "'evaluation.n_steps' must be a number in [1, inf) steps, got 0"),
+        (["evaluation.n_steps=ten"], "'evaluation.n_steps' must be int, got 'ten'"),
+        (["engine.settings.integrator=rk4"], "must be one of 'runge_kutta3', 'runge_kutta5'"),
+        (["controller.inputs=[hip_torq]"], "Did you mean 'hip_torque'?"),
+        (["controller.nominal=[0.0,1.0]"], "'controller.nominal' needs 1 values"),
+        (["design.lqr.Q=[1.0,2.0]"], "'design.lqr.Q' must have 4 entries"),
+        (["+design.cmaes.populaton=3"], "Did you mean 'design.cmaes.population'?"),
+        (["design.cmaes.sigma0=0"], "'design.cmaes.sigma0' must be a number in (0, inf)"),
+        (
+            ["+evaluation.initial_magnitude_by_disturbance.ground_hight=0.01"],
+            "'evaluation.initial_magnitude_by_disturbance' is keyed by disturbance name (ground_height, "
+            "lateral_impulse",
+        ),
+        (
+            ["+evaluation.initial_magnitude_by_disturbance.ground_height=2.0"],
+            "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, "
+            "evaluation.max_magnitude = 1.0], got 2.0",
+        ),
+        (
+            ["+evaluation.initial_magnitude_by_disturbance.ground_height=high"],
+            "'evaluation.initial_magnitude_by_disturbance.ground_height' must be a number in (0, "
+            "evaluation.max_magnitude = 1.0], got 'high'",
+        ),
+        (
+            ["evaluation.initial_magnitude=1.5"],
+            "'evaluation.initial_magnitude' must be a number in (0, evaluation.max_magnitude = 1.0], got 1.5",
+        ),
+    ],
+)
 def test_bad_values_name_key_value_and_allowed(override, expected):
     if "engine.settings.integrator" in override[0]:
         override = ["engine=drake", *override]
@@ -150,7 +259,9 @@ def test_bad_values_name_key_value_and_allowed(override, expected):
 
 
 def test_misspelt_group_option_names_the_nearest():
-    with pytest.raises(ConfigError, match=r"Unknown robot 'compas_gait'.*Allowed: compass_gait.*Did you mean 'compass_gait'"):
+    with pytest.raises(
+        ConfigError, match=r"Unknown robot 'compas_gait'.*Allowed: compass_gait.*Did you mean 'compass_gait'"
+    ):
         check_overrides(["robot=compas_gait"])
     with pytest.raises(ConfigError, match="Did you mean 'cmaes'"):
         check_overrides(["design=lqr,cmaess"])
@@ -158,7 +269,9 @@ def test_misspelt_group_option_names_the_nearest():
 
 
 def test_misspelt_override_key_names_the_nearest():
-    with pytest.raises(ConfigError, match=r"Unknown key 'robot.params.mass_hipp'.*Did you mean 'robot.params.mass_hip'"):
+    with pytest.raises(
+        ConfigError, match=r"Unknown key 'robot.params.mass_hipp'.*Did you mean 'robot.params.mass_hip'"
+    ):
         check_overrides(["robot.params.mass_hipp=3"])
     with pytest.raises(ConfigError, match=r"Did you mean 'design.cmaes.population'"):
         check_overrides(["design=cmaes", "design.cmaes.populaton=3"])
@@ -184,10 +297,13 @@ def test_every_yaml_in_conf_is_one_a_test_composes():
 
     from pipeline.schema import group_options
 
-    stray = [str(p.relative_to(CONF)) for p in CONF.rglob("*.yaml")
-             if p.relative_to(CONF).as_posix() != "config.yaml"
-             and p.relative_to(CONF).parts[0] not in CHECKED_GROUPS
-             and p.parent.relative_to(CONF).as_posix() != "hydra/launcher"]
+    stray = [
+        str(p.relative_to(CONF))
+        for p in CONF.rglob("*.yaml")
+        if p.relative_to(CONF).as_posix() != "config.yaml"
+        and p.relative_to(CONF).parts[0] not in CHECKED_GROUPS
+        and p.parent.relative_to(CONF).as_posix() != "hydra/launcher"
+    ]
     assert not stray, f"YAML files no test composes: {stray}"
     launchers = group_options("hydra/launcher")
     assert set(launchers) == {"parallel", "local_cluster", "slurm"}
@@ -200,16 +316,31 @@ def test_every_yaml_in_conf_is_one_a_test_composes():
     assert targets["local_cluster"].endswith("LocalLauncher") and targets["slurm"].endswith("SlurmLauncher")
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["robot=walker3d", "controller=pushoff_reduced"], "design it with design=regression_cmaes"),
-    (["robot=walker3d", "design=regression_cmaes"], "must list its 'controller.sensors'"),
-    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "controller.sensors=[ankle_speed]"],
-     "must name section states"),
-    (["disturbance=single_impulse"], "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down"),
-    # the regression's patterns on the evaluation's seed would be the evaluation's own and held-out patterns
-    (["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "design.regression.seed=0"],
-     r"'design.regression.seed' must differ from 'evaluation.seed' \(both 0\)"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["robot=walker3d", "controller=pushoff_reduced"], "design it with design=regression_cmaes"),
+        (["robot=walker3d", "design=regression_cmaes"], "must list its 'controller.sensors'"),
+        (
+            [
+                "robot=walker3d",
+                "controller=pushoff_reduced",
+                "design=regression_cmaes",
+                "controller.sensors=[ankle_speed]",
+            ],
+            "must name section states",
+        ),
+        (
+            ["disturbance=single_impulse"],
+            "not accepted by robot 'compass_gait'; allowed: ground_height, step_down, step_up, steps_down",
+        ),
+        # the regression's patterns on the evaluation's seed would be the evaluation's own and held-out patterns
+        (
+            ["robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "design.regression.seed=0"],
+            r"'design.regression.seed' must differ from 'evaluation.seed' \(both 0\)",
+        ),
+    ],
+)
 def test_reduced_order_and_probe_configs_fail_before_simulating(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(overrides))
@@ -247,20 +378,38 @@ def test_the_phase_start_falls_table_preset_is_its_parts(controller):
 
     from pipeline.orchestration import stage_configs
 
-    long = ["+experiment=[walker3d/table2,walker3d/phase_start_falls]", "design.cmaes.patterns=per_generation",
-            "design.cmaes.stable_only=true", "design.lqr.R=0.01"]
-    preset = stage_configs(validate(compose(["+experiment=walker3d/table2_phase_start_falls", f"controller={controller}"])))
+    long = [
+        "+experiment=[walker3d/table2,walker3d/phase_start_falls]",
+        "design.cmaes.patterns=per_generation",
+        "design.cmaes.stable_only=true",
+        "design.lqr.R=0.01",
+    ]
+    preset = stage_configs(
+        validate(compose(["+experiment=walker3d/table2_phase_start_falls", f"controller={controller}"]))
+    )
     assert preset == stage_configs(validate(compose([*long, f"controller={controller}"])))
     assert preset["cmaes"]["cmaes"]["max_generations"] == 300 and set(preset["lqr"]["lqr"]["R"]) == {0.01}
     from hydra import compose as hydra_compose, initialize_config_dir
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        sweep = hydra_compose("config", overrides=["+experiment=walker3d/table2_phase_start_falls"], return_hydra_config=True)
-    assert OmegaConf.select(sweep, "hydra.sweeper.params.controller") == "step_width,foot_placement,ankle_roll,pushoff,all_inputs"
+        sweep = hydra_compose(
+            "config", overrides=["+experiment=walker3d/table2_phase_start_falls"], return_hydra_config=True
+        )
+    assert (
+        OmegaConf.select(sweep, "hydra.sweeper.params.controller")
+        == "step_width,foot_placement,ankle_roll,pushoff,all_inputs"
+    )
 
 
-@pytest.mark.parametrize("gait, disturbance", [("normal", "ground_height"), ("slow", "ground_height"),
-                                               ("normal", "lateral_impulse"), ("slow", "lateral_impulse")])
+@pytest.mark.parametrize(
+    "gait, disturbance",
+    [
+        ("normal", "ground_height"),
+        ("slow", "ground_height"),
+        ("normal", "lateral_impulse"),
+        ("slow", "lateral_impulse"),
+    ],
+)
 def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_and_disturbances(gait, disturbance):
     """+experiment=walker3d/fig6_phase_start_falls is, job by job, the table preset at 80 generations with the speed
     and the disturbance swept, and it sweeps the five families at both speeds under both disturbances."""
@@ -277,27 +426,48 @@ def test_the_fig6_preset_is_the_table_preset_at_80_generations_over_both_speeds_
         assert preset == stage_configs(validate(compose(table))), controller
         assert preset["cmaes"]["cmaes"]["max_generations"] == 80
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        sweep = hydra_compose("config", overrides=["+experiment=walker3d/fig6_phase_start_falls"], return_hydra_config=True)
+        sweep = hydra_compose(
+            "config", overrides=["+experiment=walker3d/fig6_phase_start_falls"], return_hydra_config=True
+        )
     assert OmegaConf.to_container(sweep.hydra.sweeper.params) == {
         "controller": "step_width,foot_placement,ankle_roll,pushoff,all_inputs",
-        "robot.params.gait": "normal,slow", "disturbance": "ground_height,lateral_impulse"}
+        "robot.params.gait": "normal,slow",
+        "disturbance": "ground_height,lateral_impulse",
+    }
 
 
-@pytest.mark.parametrize("sensors", [None, "[step_period,ankle_roll_rate]",
-                                     "[step_period,toe_pitch,ankle_pitch,ankle_roll,toe_pitch_rate,ankle_pitch_rate,ankle_roll_rate]"])
+@pytest.mark.parametrize(
+    "sensors",
+    [
+        None,
+        "[step_period,ankle_roll_rate]",
+        "[step_period,toe_pitch,ankle_pitch,ankle_roll,toe_pitch_rate,ankle_pitch_rate,ankle_roll_rate]",
+    ],
+)
 def test_the_reduced_order_preset_is_the_long_command(sensors):
     """+experiment=walker3d/reduced_pushoff is, stage for stage, the long command its header describes, with each
     sensor set dvc.yaml's figures stage runs."""
     from pipeline.orchestration import stage_configs
 
     extra = [] if sensors is None else [f"controller.sensors={sensors}"]
-    long = ["+experiment=walker3d/phase_start_falls", "controller=pushoff_reduced", "design=regression_cmaes",
-            "design.lqr.R=0.01", "design.cmaes.population=30", "design.cmaes.max_generations=30",
-            "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true", *extra]
+    long = [
+        "+experiment=walker3d/phase_start_falls",
+        "controller=pushoff_reduced",
+        "design=regression_cmaes",
+        "design.lqr.R=0.01",
+        "design.cmaes.population=30",
+        "design.cmaes.max_generations=30",
+        "design.cmaes.patterns=per_generation",
+        "design.cmaes.stable_only=true",
+        *extra,
+    ]
     study = validate(compose(["+experiment=walker3d/reduced_pushoff", *extra]))
     assert stage_configs(study) == stage_configs(validate(compose(long)))
     assert (study.controller.name, study.design.name, study.design.cmaes.population) == (
-        "pushoff_reduced", "regression_cmaes", 30)
+        "pushoff_reduced",
+        "regression_cmaes",
+        30,
+    )
     if sensors is None:  # the study's one-gain law
         assert list(study.controller.sensors) == ["ankle_roll_rate"]
 
@@ -319,8 +489,12 @@ def _dvc_stage_overrides():
             words = shlex.split(cmd)
             assert words[0] == "legsim", name
             kept = [w for w in words[1:] if w != "-m" and not w.startswith(("store=", "hydra."))]
-            choices = [[f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
-                       if "=" in w and "[" not in w else [w] for w in kept]
+            choices = [
+                [f"{w.split('=', 1)[0]}={v}" for v in w.split("=", 1)[1].split(",")]
+                if "=" in w and "[" not in w
+                else [w]
+                for w in kept
+            ]
             for combination in itertools.product(*choices):
                 yield name, list(combination)
 

@@ -4,6 +4,7 @@ These run the real studies on their real budgets (100-step bouts, 20 held-out pa
 not in the default run. Each asserts a finding of the study that our runs reproduce, with the figure we measured in the
 docstring; a change to the model, the engine or the design that loses the finding fails here.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -33,9 +34,15 @@ def _run(store, *overrides: str) -> dict:
 
 def _lqr_evaluation(store, controller: str, *overrides: str) -> dict:
     """The evaluate summary of the LQR gain on the toe-off-checked walker, ground height, normal speed."""
-    return _run(store, "+experiment=[walker3d/lqr,walker3d/phase_start_falls]", f"controller={controller}",
-                "disturbance=ground_height", "robot.params.gait=normal", "evaluation.energy_levels=0",
-                *overrides)["evaluate"].summary
+    return _run(
+        store,
+        "+experiment=[walker3d/lqr,walker3d/phase_start_falls]",
+        f"controller={controller}",
+        "disturbance=ground_height",
+        "robot.params.gait=normal",
+        "evaluation.energy_levels=0",
+        *overrides,
+    )["evaluate"].summary
 
 
 def _held_out_lqr(store, controller: str, *overrides: str) -> float:
@@ -49,8 +56,10 @@ def test_walker3d_lqr_pushoff_is_the_best_single_family_at_r_001(walker_store):
     """The study's LQR column (spec section 7): push-off 2.94 % of the leg, foot placement 1.50, step width 0.96,
     ankle roll 0.12. On the phase-start-falls model with LQR's input weight at R = 0.01 (docs/studies/walker3d.md)
     we hold out 2.83, 1.50, 1.00 and 0.81: push-off first, 1.89x foot placement."""
-    h = {c: _held_out_lqr(walker_store, c, "design.lqr.R=0.01")
-         for c in ("pushoff", "foot_placement", "step_width", "ankle_roll")}
+    h = {
+        c: _held_out_lqr(walker_store, c, "design.lqr.R=0.01")
+        for c in ("pushoff", "foot_placement", "step_width", "ankle_roll")
+    }
     others = {c: v for c, v in h.items() if c != "pushoff"}
     assert h["pushoff"] > 1.5 * max(others.values()), h
     # near the study's LQR figures where ours are (docs/studies/walker3d.md)
@@ -80,19 +89,30 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     """CMA-ES improves on LQR (the study: push-off 2.94 to 7.80 % of the leg). The table's CMA-ES (population 30,
     a new draw each generation, stable gains only) from the R = 0.01 seed, cut to 20 generations: 5.94 % of the leg
     held out against the seed's 2.83, 2.10x."""
-    a = _run(walker_store, "+experiment=[walker3d/table2,walker3d/phase_start_falls]", "controller=pushoff",
-             "design.lqr.R=0.01", "design.cmaes.patterns=per_generation", "design.cmaes.stable_only=true",
-             "design.cmaes.max_generations=20", "evaluation.energy_levels=0")
+    a = _run(
+        walker_store,
+        "+experiment=[walker3d/table2,walker3d/phase_start_falls]",
+        "controller=pushoff",
+        "design.lqr.R=0.01",
+        "design.cmaes.patterns=per_generation",
+        "design.cmaes.stable_only=true",
+        "design.cmaes.max_generations=20",
+        "evaluation.energy_levels=0",
+    )
     assert a["cmaes"].summary["generations"] == 20
     held, seed = a["evaluate"].summary["held_out"], a["evaluate"].summary["held_out_seed"]
     assert seed["gains_from"] == "lqr" and held["patterns"] == seed["patterns"]
     assert held["h_mean"] > 1.5 * seed["h_mean"], (held["h_mean"], seed["h_mean"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not reproduced: the preset's S_4cm walks 1.8x / 2.6x Nominal's mean steps (5.02 / 8.06 against 2.82 / 3.08), "
-    "its design 2.6e-5 outside its constraints (docs/studies/planar_biped.md). strict: a pass fails, so that this "
-    "mark goes when it holds"))
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "not reproduced: the preset's S_4cm walks 1.8x / 2.6x Nominal's mean steps (5.02 / 8.06 against 2.82 / 3.08), "
+        "its design 2.6e-5 outside its constraints (docs/studies/planar_biped.md). strict: a pass fails, so that this "
+        "mark goes when it holds"
+    ),
+)
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
     +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait, each designed within the spec's
@@ -102,8 +122,10 @@ def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
     from studies.planar_biped.gait_design import describe_unmet, unmet_constraints
 
     store = tmp_path / "artifacts"
-    runs = {design: _run(store, "+experiment=planar_biped/gaits", f"design={design}", "executor.workers=2")
-            for design in ("hzd_nominal", "hzd_robust_scaled")}
+    runs = {
+        design: _run(store, "+experiment=planar_biped/gaits", f"design={design}", "executor.workers=2")
+        for design in ("hzd_nominal", "hzd_robust_scaled")
+    }
     for design, arts in runs.items():
         unmet = unmet_constraints(arts["gait_design"].table, 1e-6)  # design.gait.constraint_tolerance
         assert not unmet, (design, describe_unmet(unmet))

@@ -1,4 +1,5 @@
 """The planar biped gait study: zero dynamics, the gait design's constraints, terrain bouts, the stages."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,24 +27,31 @@ def sm_designed():
 
     from plants import make_robot
 
-    return make_step_map(make_robot("planar_biped", vars(replace(ROBOT.params, phase_start="designed"))), "compiled",
-                         tolerance=1e-11)
+    return make_step_map(
+        make_robot("planar_biped", vars(replace(ROBOT.params, phase_start="designed"))), "compiled", tolerance=1e-11
+    )
 
 
 def _outputs(x, p):
     par = ROBOT.params
     M = par.bezier_degree
-    th_min, th_max = p[I_U + N_OUT * (M - 1):I_U + N_OUT * (M - 1) + 2]
+    th_min, th_max = p[I_U + N_OUT * (M - 1) : I_U + N_OUT * (M - 1) + 2]
     s = (PHASE @ x[:5] - th_min) / (th_max - th_min)
     b0, b1, b2 = np.empty(M + 1), np.empty(M + 1), np.empty(M + 1)
     bernstein(M, min(1.0, max(0.0, s)), b0, b1, b2)
-    alpha = np.column_stack([p[I_ALPHA0:I_ALPHA0 + N_OUT], p[I_ALPHA1:I_ALPHA1 + N_OUT],
-                             np.asarray(p[I_U:I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    alpha = np.column_stack(
+        [
+            p[I_ALPHA0 : I_ALPHA0 + N_OUT],
+            p[I_ALPHA1 : I_ALPHA1 + N_OUT],
+            np.asarray(p[I_U : I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1),
+        ]
+    )
     return H0 @ x[:5] - alpha @ b0
 
 
 def test_the_full_law_keeps_the_outputs_on_the_virtual_constraints(sm):
-    """Design law (input-output linearization): after the reset y = 0, and it stays 0 along the step (the zero dynamics)."""
+    """Design law (input-output linearization): after the reset y = 0, and it stays 0 along the step (the zero "
+    "dynamics)."""
     from types import SimpleNamespace
 
     from studies.planar_biped.gait_design import GaitProblem
@@ -133,7 +141,9 @@ def test_terrain_bout_lands_every_foot_on_the_profile(sm):
     terrain = seeded_terrains("sloped", 1, 3, length=40.0, max_change=0.02, min_interval=0.25, max_interval=0.75)[0]
     K = np.zeros((len(U_GAIT), ROBOT.nx))
     x = ROBOT.x_guess()
-    steps, outcome, reason, records, feet = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 30)
+    steps, outcome, reason, records, feet = sm.bout_terrain(
+        x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 30
+    )
     assert steps >= 5, (steps, outcome, reason)
     np.testing.assert_allclose(feet[:, 1], terrain.height_at(feet[:, 0]), atol=2e-9)
     assert np.ptp(feet[:, 1]) > 0.005  # it did walk up and down
@@ -148,7 +158,9 @@ def test_terrain_bout_finds_the_landing_where_a_fixed_point_update_oscillates(sm
     terrain = seeded_terrains("sloped", 5, 0, length=300.0, max_change=0.04, min_interval=0.25, max_interval=0.75)[4]
     K = np.zeros((len(U_GAIT), ROBOT.nx))
     x = ROBOT.x_guess()
-    steps, outcome, reason, _, feet = sm.bout_terrain(x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 300)
+    steps, outcome, reason, _, feet = sm.bout_terrain(
+        x, x, U_GAIT, K, (-1e9, 1e9), np.arange(len(U_GAIT)), terrain, 300
+    )
     assert steps == 300 and outcome is Outcome.STEP, (steps, reason)
     np.testing.assert_allclose(feet[:, 1], terrain.height_at(feet[:, 0]), atol=1e-9)
 
@@ -170,8 +182,17 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     from studies.planar_biped.gait_design import GaitProblem, solve_gait
     from pipeline.schema import validate
 
-    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
-                              "design.gait.max_iterations=5"]))
+    study = validate(
+        compose(
+            [
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "design=hzd_nominal",
+                "evaluation=terrain",
+                "design.gait.max_iterations=5",
+            ]
+        )
+    )
     problem = GaitProblem(sm, study.design.gait)
     sol = solve_gait(problem, U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
     lo, hi = problem.bounds()
@@ -183,8 +204,18 @@ def test_gait_design_reports_the_constraints_it_reached(sm):
     # the phase range is held (fixed, the default), or a design variable within its bounds (free)
     np.testing.assert_array_equal(sol.u[-2:], U_GAIT[-2:])
     assert np.any(sol.u[:-2] != U_GAIT[:-2])
-    free = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_nominal", "evaluation=terrain",
-                             "design.gait.max_iterations=2", "design.gait.phase_range=free"]))
+    free = validate(
+        compose(
+            [
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "design=hzd_nominal",
+                "evaluation=terrain",
+                "design.gait.max_iterations=2",
+                "design.gait.phase_range=free",
+            ]
+        )
+    )
     sol_free = solve_gait(GaitProblem(sm, free.design.gait), U_GAIT, ROBOT.x_guess(), log=lambda *_: None)
     a, b = free.design.gait.phase_bounds
     assert a <= -sol_free.u[-2] <= b and a <= sol_free.u[-1] <= b and np.any(sol_free.u[-2:] != U_GAIT[-2:])
@@ -204,8 +235,9 @@ def test_the_gradient_on_threads_is_the_gradient_in_sequence(sm):
     from studies.planar_biped.gait_design import GaitProblem
     from pipeline.schema import validate
 
-    g = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled",
-                          "evaluation=terrain"])).design.gait
+    g = validate(
+        compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain"])
+    ).design.gait
     one, two = GaitProblem(sm, g, robust="scaled", threads=1), GaitProblem(sm, g, robust="scaled", threads=2)
     z = one.initial_guess(U_GAIT, ROBOT.x_guess())
     J1 = one.jacobian(z)
@@ -242,8 +274,18 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     from pipeline.schema import validate
     from pipeline.store import Artifact
 
-    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_given", "evaluation=terrain",
-                              "evaluation.terrain.efficiency_changes=[0.015,0.0]", "evaluation.terrain.efficiency_increment=0.01"]))
+    study = validate(
+        compose(
+            [
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "design=hzd_given",
+                "evaluation=terrain",
+                "evaluation.terrain.efficiency_changes=[0.015,0.0]",
+                "evaluation.terrain.efficiency_increment=0.01",
+            ]
+        )
+    )
     fp = fixed_point(sm, ROBOT.x_guess(), U_GAIT, np.zeros(1), 1e-10, 30, 1e-6)
     lc = Artifact("limit_cycle", "test", pd.DataFrame({"x_star": fp.x}), {"u": list(U_GAIT)}, {}, {}, {}, None)
     table, summary = stage_efficiency(sm, study, lc)
@@ -260,7 +302,9 @@ def test_efficiency_follows_the_orbit_of_each_step_change_from_the_flat_one(sm):
     # continuation from the flat orbit in steps of 0.5 cm reaches the same orbit
     cont = follow_orbit(sm, fp.x, U_GAIT, 0.015, 0.005, 1e-8, 20, 1e-6)
     np.testing.assert_allclose(cont.x, up.x_orbit, atol=1e-6)
-    with pytest.raises(LimitCycleError, match=r"beyond \+0\.0[0-9]+ m per step"):  # the starting gait scuffs on 10 cm stairs
+    with pytest.raises(
+        LimitCycleError, match=r"beyond \+0\.0[0-9]+ m per step"
+    ):  # the starting gait scuffs on 10 cm stairs
         follow_orbit(sm, fp.x, U_GAIT, 0.1, 0.05, 1e-8, 20, 1e-6)
 
 
@@ -279,11 +323,24 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
 
     csv = tmp_path / "course.csv"
     pd.DataFrame({"height_change": [0.01, -0.01, 0.0]}).to_csv(csv, index=False)
-    study = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain",
-                              "design.gait.max_iterations=2", "design.gait.robust_heights=[0.02]",
-                              "evaluation.terrain.n_terrains=2", "evaluation.terrain.max_steps=15", "executor.workers=1",
-                              "evaluation.terrain.efficiency_changes=[0.0]", f"evaluation.terrain.replay_csv={csv}",
-                              f"store={tmp_path / 'artifacts'}"]))
+    study = validate(
+        compose(
+            [
+                "robot=planar_biped",
+                "controller=hzd_bezier",
+                "design=hzd_robust_scaled",
+                "evaluation=terrain",
+                "design.gait.max_iterations=2",
+                "design.gait.robust_heights=[0.02]",
+                "evaluation.terrain.n_terrains=2",
+                "evaluation.terrain.max_steps=15",
+                "executor.workers=1",
+                "evaluation.terrain.efficiency_changes=[0.0]",
+                f"evaluation.terrain.replay_csv={csv}",
+                f"store={tmp_path / 'artifacts'}",
+            ]
+        )
+    )
     run = run_study(study, ArtifactStore(study.store))
     assert list(run.artifacts) == ["gait_design", "limit_cycle", "terrain_evaluation", "efficiency"]
     te = run.artifacts["terrain_evaluation"]
@@ -291,8 +348,12 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     assert set(te.summary["statistics"]) == {"step", "sloped", "replay"}
     assert all((te.table["steps"] <= 15) & (te.table["finished"] == (te.table["steps"] == 15)))
     # per step: the minimum angular momentum about the stance foot and the impact loss, one each per completed step
-    assert all(len(a) == len(b) == n for a, b, n in zip(te.table["per_step_min_angular_momentum"],
-                                                         te.table["per_step_impact_loss_J"], te.table["steps"]))
+    assert all(
+        len(a) == len(b) == n
+        for a, b, n in zip(
+            te.table["per_step_min_angular_momentum"], te.table["per_step_impact_loss_J"], te.table["steps"]
+        )
+    )
     assert "median_step_min_angular_momentum" in te.summary["statistics"]["step"]
     replay = te.table[te.table["kind"] == "replay"].iloc[0]
     assert len(replay["per_step_min_angular_momentum"]) == len(te.summary["replay"]["speed"]) == replay["steps"]
@@ -300,8 +361,16 @@ def test_gait_study_stages_run_report_and_rerun_from_the_store(tmp_path):
     assert len(gd.table) == gd.table["name"].nunique() > 100  # one row per constraint
     assert gd.summary["robust"] == "scaled"
     html = write_report(run, tmp_path / "report.html").read_text()
-    for text in ("Steps before falling", "Periodic efficiency", "S_4cm", "4616", "Constraints at the solution",
-                 "angular momentum about the stance foot", "phase start (tau = 0 at)", "each step&#x27;s impact"):
+    for text in (
+        "Steps before falling",
+        "Periodic efficiency",
+        "S_4cm",
+        "4616",
+        "Constraints at the solution",
+        "angular momentum about the stance foot",
+        "phase start (tau = 0 at)",
+        "each step&#x27;s impact",
+    ):
         assert text in html
     # two SNOPT iterations from the starting gait (which misses the retraction constraints) end outside them: the
     # report says so at its top, naming the worst constraint missed
@@ -319,15 +388,20 @@ def test_unmet_constraints_are_the_ones_past_the_tolerance_worst_first():
 
     from studies.planar_biped.gait_design import describe_unmet, unmet_constraints
 
-    table = pd.DataFrame([
-        {"name": "periodic_phase_rate", "value": -2.8e-5, "lower": 0.0, "upper": 0.0, "violation": 2.8e-5},
-        {"name": "friction_use@tau=0.988", "value": 1.2059, "lower": -np.inf, "upper": 0.6, "violation": 0.6059},
-        {"name": "speed", "value": 0.7499991, "lower": 0.75, "upper": np.inf, "violation": 8.9e-7},
-        {"name": "clearance_mid_stance", "value": 0.02, "lower": 0.05, "upper": np.inf, "violation": 0.03}])
+    table = pd.DataFrame(
+        [
+            {"name": "periodic_phase_rate", "value": -2.8e-5, "lower": 0.0, "upper": 0.0, "violation": 2.8e-5},
+            {"name": "friction_use@tau=0.988", "value": 1.2059, "lower": -np.inf, "upper": 0.6, "violation": 0.6059},
+            {"name": "speed", "value": 0.7499991, "lower": 0.75, "upper": np.inf, "violation": 8.9e-7},
+            {"name": "clearance_mid_stance", "value": 0.02, "lower": 0.05, "upper": np.inf, "violation": 0.03},
+        ]
+    )
     unmet = unmet_constraints(table, 1e-6)
     assert [r["name"] for r in unmet] == ["friction_use@tau=0.988", "clearance_mid_stance", "periodic_phase_rate"]
-    assert describe_unmet(unmet, limit=2) == ("friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61); "
-                                              "clearance_mid_stance = 0.02 (at least 0.05, off by 0.03); and 1 more")
+    assert describe_unmet(unmet, limit=2) == (
+        "friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61); "
+        "clearance_mid_stance = 0.02 (at least 0.05, off by 0.03); and 1 more"
+    )
     assert describe_unmet(unmet[2:]) == "periodic_phase_rate = -2.8e-05 (= 0, off by 2.8e-05)"
     assert unmet_constraints(table, 1.0) == []
 
@@ -342,18 +416,28 @@ def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
     from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore, stage_key
 
-    base = ["robot=planar_biped", "controller=hzd_bezier", "evaluation=terrain", "design.gait.max_iterations=1",
-            "design.gait.robust_heights=[0.02]", "evaluation.terrain.n_terrains=1", "evaluation.terrain.max_steps=3",
-            "evaluation.terrain.kinds=[step]", "evaluation.terrain.efficiency_changes=[0.0]", "executor.workers=1",
-            f"store={tmp_path / 'artifacts'}"]
+    base = [
+        "robot=planar_biped",
+        "controller=hzd_bezier",
+        "evaluation=terrain",
+        "design.gait.max_iterations=1",
+        "design.gait.robust_heights=[0.02]",
+        "evaluation.terrain.n_terrains=1",
+        "evaluation.terrain.max_steps=3",
+        "evaluation.terrain.kinds=[step]",
+        "evaluation.terrain.efficiency_changes=[0.0]",
+        "executor.workers=1",
+        f"store={tmp_path / 'artifacts'}",
+    ]
     nominal = validate(compose([*base, "design=hzd_nominal"]))
     robust = validate(compose([*base, "design=hzd_robust_scaled", "design.gait.start=nominal"]))
     given = validate(compose([*base, "design=hzd_robust_scaled"]))
     assert "start" not in stage_configs(given)["gait_design"]["design"]["gait"]
     assert stage_configs(robust)["gait_design"]["design"]["gait"]["start"] == "nominal"
     # the Nominal gait starts from controller.nominal whatever start says
-    assert stage_configs(validate(compose([*base, "design=hzd_nominal", "design.gait.start=nominal"]))) == \
-        stage_configs(nominal)
+    assert stage_configs(
+        validate(compose([*base, "design=hzd_nominal", "design.gait.start=nominal"]))
+    ) == stage_configs(nominal)
 
     nominal_design = run_study(nominal, ArtifactStore(nominal.store)).artifacts["gait_design"]
     run = run_study(robust, ArtifactStore(robust.store))
@@ -364,7 +448,9 @@ def test_a_robust_design_can_start_from_the_nominal_gaits_design(tmp_path, sm):
     assert gd.summary["x_guess"] == start.summary["x0"]
     assert gd.summary["started_from"] == f"the Nominal gait's design (gait_design/{start.key})"
     assert gd.summary["robust"] == "scaled"
-    assert gd.key != stage_key("gait_design", stage_configs(given)["gait_design"], {}, GAIT_STAGES["gait_design"].version)
+    assert gd.key != stage_key(
+        "gait_design", stage_configs(given)["gait_design"], {}, GAIT_STAGES["gait_design"].version
+    )
 
     # the start's beta times 1 + p, its phase range kept
     assert stage_configs(given)["gait_design"]["design"]["gait"]["start_perturbation"] == 0.0
@@ -384,15 +470,16 @@ def test_the_robust_deviation_reads_the_laws_switch_at_tau_1_on_each_side(sm):
     from studies.planar_biped.gait_design import GaitProblem
     from pipeline.schema import validate
 
-    g = validate(compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled",
-                          "evaluation=terrain"])).design.gait
+    g = validate(
+        compose(["robot=planar_biped", "controller=hzd_bezier", "design=hzd_robust_scaled", "evaluation=terrain"])
+    ).design.gait
     problem = GaitProblem(sm, g, robust="scaled")
     tr = problem.trace(ROBOT.x_guess(), U_GAIT, -0.03)
     tau0 = ROBOT.step_tau(tr.x[:, :5], U_GAIT)
     k = int(np.flatnonzero(tau0 >= 1.0)[0])
     assert tr.info.ok and tau0[-1] > 1.0 and 0 < k < len(tau0) - 1  # it runs past tau = 1 for several samples
     tau, x, torque = problem.phase_series(tr, U_GAIT)
-    assert len(tau) == len(tau0) + 2 and list(tau[k:k + 2]) == [1.0, 1.0]
+    assert len(tau) == len(tau0) + 2 and list(tau[k : k + 2]) == [1.0, 1.0]
     np.testing.assert_array_equal(np.delete(tau, [k, k + 1]), tau0)
     np.testing.assert_array_equal(x[k], x[k + 1])
     left, right = torque[k], torque[k + 1]

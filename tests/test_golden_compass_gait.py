@@ -10,6 +10,7 @@ map by Newton), its period and its Floquet multipliers.
 Drake's state is [stance, swing, stancedot, swingdot] with absolute angles; ours is
 [stance, hip, stance_rate, hip_rate] with swing = stance + hip. Units: rad, rad/s, s, m, J.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,6 +25,8 @@ ROBOT = make_robot("compass_gait")
 PAR = ROBOT.params
 ACCURACY = 1e-12
 FD_STEP = 1e-6  # central differences for the Jacobians
+
+
 def central_jacobian(f, x, h=FD_STEP):
     J = np.zeros((len(x), len(x)))
     for j in range(len(x)):
@@ -86,15 +89,27 @@ def drake_fixed_point(drake_map):
         d = d - np.linalg.solve(J - np.eye(4), residual)
     else:
         pytest.fail(f"Newton on Drake's map did not converge: residuals {history}")
-    return {"d": d, "period": period, "toe": toe, "residual": history[-1],
-            "history": history, "J": central_jacobian(P, d)}
+    return {
+        "d": d,
+        "period": period,
+        "toe": toe,
+        "residual": history[-1],
+        "history": history,
+        "J": central_jacobian(P, d),
+    }
 
 
 # ---- the model itself ---------------------------------------------------------------------
 def test_parameters_are_drakes_defaults(drake_map):
     mh, m, l, b, g, slope = drake_map.params
     assert (PAR.mass_hip, PAR.mass_leg, PAR.length_leg, PAR.center_of_mass_leg, PAR.gravity, PAR.slope) == (
-        mh, m, l, b, g, slope)
+        mh,
+        m,
+        l,
+        b,
+        g,
+        slope,
+    )
 
 
 def test_dynamics_and_energy_match_drake_closed_form():
@@ -119,11 +134,14 @@ def test_dynamics_and_energy_match_drake_closed_form():
         assert pe == pytest.approx(cg.EvalPotentialEnergy(ctx), abs=1e-11)  # both: stance foot at 0
 
 
-@pytest.mark.parametrize("x0, u", [
-    (ROBOT.x_guess(), 0.0),
-    (ROBOT.x_guess() + np.array([0.02, -0.03, 0.1, -0.05]), 0.0),
-    (ROBOT.x_guess(), 0.5),  # hip torque: same sign convention as Drake's input
-])
+@pytest.mark.parametrize(
+    "x0, u",
+    [
+        (ROBOT.x_guess(), 0.0),
+        (ROBOT.x_guess() + np.array([0.02, -0.03, 0.1, -0.05]), 0.0),
+        (ROBOT.x_guess(), 0.5),  # hip torque: same sign convention as Drake's input
+    ],
+)
 def test_one_step_matches_drake(ours, drake_map, x0, u):
     x1, info = _our_next(ours, x0, u)
     d1, period, toe = drake_map.step(to_drake(x0), u)

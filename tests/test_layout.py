@@ -1,5 +1,6 @@
 """The house rules that keep the code a core plus plug-ins: no import cycles, a core that imports no robot or
 study, and a repository whose text speaks to users (no work-log words, no links out of it, a short README)."""
+
 from __future__ import annotations
 
 import ast
@@ -24,8 +25,12 @@ def _module_name(path: Path) -> str:
 
 def import_graph() -> dict[str, set[str]]:
     """Module -> the project modules it imports anywhere in its body (function-level imports included)."""
-    files = {_module_name(p): p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
-             if p.relative_to(ROOT).as_posix() not in NOT_MODULES}
+    files = {
+        _module_name(p): p
+        for pkg in PACKAGES
+        for p in (ROOT / pkg).rglob("*.py")
+        if p.relative_to(ROOT).as_posix() not in NOT_MODULES
+    }
     graph: dict[str, set[str]] = {}
     for name, path in files.items():
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
@@ -92,11 +97,16 @@ def test_the_cycle_check_finds_a_cycle():
 def test_the_core_imports_no_robot_and_no_study():
     """pipeline/, reports/ and plants/engines/ reach robots and studies through registries only."""
     graph = import_graph()
-    robots = {m for m in graph if m.startswith("plants.") and m.split(".")[1] not in
-              ("engines", "contract", "registry", "params", "kernel_lib", "multibody")}
+    robots = {
+        m
+        for m in graph
+        if m.startswith("plants.")
+        and m.split(".")[1] not in ("engines", "contract", "registry", "params", "kernel_lib", "multibody")
+    }
     assert {m.split(".")[1] for m in robots} >= {"compass_gait", "planar_biped", "walker3d"}
-    bad = {m: sorted(t for t in graph[m] if t in robots or t.startswith("studies"))
-           for m in graph if m.startswith(CORE)}
+    bad = {
+        m: sorted(t for t in graph[m] if t in robots or t.startswith("studies")) for m in graph if m.startswith(CORE)
+    }
     assert {m: t for m, t in bad.items() if t} == {}
     # nor does it name them, but to register or describe: no robot or study name in the core's code
     named = []
@@ -157,7 +167,11 @@ def test_the_work_log_check_finds_what_it_looks_for(tmp_path, monkeypatch):
     bad = tmp_path / "notes.md"
     bad.write_text("found in session 31 (issue 5) on 2026-12-23 at 482a0a9\nfine: a key 2f049deaf280977e\n")
     assert [f.split(": ")[1] for f in work_log_findings([bad])] == [
-        "a session of work", "an issue number", "a date", "a commit hash"]
+        "a session of work",
+        "an issue number",
+        "a date",
+        "a commit hash",
+    ]
 
 
 def test_no_link_leaves_the_repository():

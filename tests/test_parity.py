@@ -1,4 +1,5 @@
 """Parity: the compiled engine and the Drake reference agree on every registered robot."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,7 +36,9 @@ def engines(request):
 
         from conftest import CONF
 
-        robot = make_robot(request.param, yaml.safe_load((CONF / "robot" / f"{request.param}.yaml").read_text())["params"])
+        robot = make_robot(
+            request.param, yaml.safe_load((CONF / "robot" / f"{request.param}.yaml").read_text())["params"]
+        )
         u = robot.u_guess()
         return robot, {name: make_step_map(robot, name, **s) for name, s in TIGHT_MULTI_PHASE.items()}, u
     robot, u = robot_from_conf(request.param)
@@ -97,7 +100,7 @@ def test_same_step_map_jacobian(engines, fixed_points):
         w = np.asarray(sm.zero_disturbance(), float)
         z0 = np.concatenate([x, u, w])  # the step's state, inputs and disturbance in one vector
         nx, nu = len(x), len(u)
-        J[name] = _forward_jacobian(lambda z: sm.step(z[:nx], z[nx:nx + nu], z[nx + nu:])[0], z0, 1e-5)
+        J[name] = _forward_jacobian(lambda z: sm.step(z[:nx], z[nx : nx + nu], z[nx + nu :])[0], z0, 1e-5)
     scale = np.max(np.abs(J["drake"]))
     assert np.max(np.abs(J["drake"] - J["compiled"])) / scale < 1e-6
 

@@ -1,4 +1,5 @@
 """The pipeline end to end on tiny budgets: stages, caching, resumption, report, CLI, DVC."""
+
 from __future__ import annotations
 
 import html.parser
@@ -151,7 +152,12 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
     s2 = study(["design=cmaes", "evaluation.holdout_patterns=3"], store)
     run = run_study(s2, ArtifactStore(store))
     assert {k: a.cached for k, a in run.artifacts.items()} == {
-        "limit_cycle": True, "linearize": True, "lqr": True, "cmaes": True, "evaluate": False}
+        "limit_cycle": True,
+        "linearize": True,
+        "lqr": True,
+        "cmaes": True,
+        "evaluate": False,
+    }
     ev = run.artifacts["evaluate"].summary
     assert ev["h_per_pattern"] == first.artifacts["evaluate"].summary["h_per_pattern"]  # the tuned pattern: as before
     held, seed = ev["held_out"], ev["held_out_seed"]
@@ -162,7 +168,9 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
     sm = cached_step_map("compiled", **s2.engine.settings)
     lc = run.artifacts["limit_cycle"]
     for gains, summary in ((run.artifacts["cmaes"].summary["K"], held), (run.artifacts["lqr"].matrix("K"), seed)):
-        law = Policy(lc.table["x_star"].to_numpy(), np.zeros(1), np.asarray(gains), tuple(s2.controller.limits), np.array([0]))
+        law = Policy(
+            lc.table["x_star"].to_numpy(), np.zeros(1), np.asarray(gains), tuple(s2.controller.limits), np.array([0])
+        )
         alone = [max_tolerable_disturbance(sm, law, dist, s2.evaluation, k).magnitude for k in (1, 2, 3)]
         assert summary["h_per_pattern"] == pytest.approx(alone, rel=1e-12)
         assert summary["h_mean"] == pytest.approx(np.mean(alone)) and len(summary["fall_beyond"]) == 3
@@ -171,7 +179,9 @@ def test_held_out_patterns_are_new_draws_evaluated_beside_the_tuned_one(cmaes_ru
         assert [r.magnitude for r in together] == alone and all(r.trials[0][0] == 0.0 for r in together)
         assert together[1].trials[0][1] is together[0].trials[0][1] is together[2].trials[0][1]
     # a deterministic probe has no other patterns to hold out
-    probe = run_study(study(["design=lqr", "disturbance=step_down", "evaluation.holdout_patterns=3"], store), ArtifactStore(store))
+    probe = run_study(
+        study(["design=lqr", "disturbance=step_down", "evaluation.holdout_patterns=3"], store), ArtifactStore(store)
+    )
     assert "held_out" not in probe.artifacts["evaluate"].summary
 
 
@@ -190,7 +200,7 @@ def test_cmaes_on_a_new_draw_each_generation(cmaes_run, monkeypatch):
     assert not cmaes.cached and cmaes.key != first.artifacts["cmaes"].key
     pop = s.design.cmaes.population
     assert seen[0] == (0,) and seen[-1] == (0,)  # the seed and the result: on the evaluation's pattern
-    by_generation = [set(seen[1 + g * pop: 1 + (g + 1) * pop]) for g in range(2)]
+    by_generation = [set(seen[1 + g * pop : 1 + (g + 1) * pop]) for g in range(2)]
     assert by_generation == [{(GENERATION_PATTERN_BASE + 1,)}, {(GENERATION_PATTERN_BASE + 2,)}]  # generations 1, 2
     assert len(seen) == 2 + 2 * pop
     hist = cmaes.table
@@ -265,15 +275,27 @@ def test_cmaes_stable_only_holds_for_the_seed_and_the_result(tmp_path, monkeypat
 
     ex = _ScoredExecutor()
     monkeypatch.setattr(design_module, "make_executor", lambda *a, **k: ex)
-    cfg = SimpleNamespace(population=6, sigma0=0.5, scale=None, scale_floor="mean", max_generations=4, seed=1,
-                          tolfun=0.0, tolflatfitness=10, tolfunhist=0.0, patterns=patterns, stable_only=True,
-                          cost="h")
+    cfg = SimpleNamespace(
+        population=6,
+        sigma0=0.5,
+        scale=None,
+        scale_floor="mean",
+        max_generations=4,
+        seed=1,
+        tolfun=0.0,
+        tolflatfitness=10,
+        tolfunhist=0.0,
+        patterns=patterns,
+        stable_only=True,
+        cost="h",
+    )
     spec = SimpleNamespace(evaluation={"patterns": 1})
 
     def run(name, admissible):
         ex.simulated.clear()
-        return design_module.run_cmaes(spec, np.ones((1, 2)), cfg, tmp_path / name, None, lambda m: None,
-                                       admissible=admissible)
+        return design_module.run_cmaes(
+            spec, np.ones((1, 2)), cfg, tmp_path / name, None, lambda m: None, admissible=admissible
+        )
 
     r = run("a.pkl", lambda K: not np.allclose(K, 1.0))  # the seed is "unstable"
     assert not any(np.allclose(K, 1.0) for K in ex.simulated)
@@ -283,7 +305,7 @@ def test_cmaes_stable_only_holds_for_the_seed_and_the_result(tmp_path, monkeypat
         # refuse that run's result too, the search's mean (never a candidate, so the search itself runs the same)
         mean = r["best"]["K"]
         r2 = run("b.pkl", lambda K: not (np.allclose(K, 1.0) or np.allclose(K, mean)))
-        last = ex.simulated[-1 - cfg.population:-1]  # the last generation's candidates, then the result's rescoring
+        last = ex.simulated[-1 - cfg.population : -1]  # the last generation's candidates, then the result's rescoring
         assert np.array_equal(ex.simulated[-1], r2["best"]["K"]) and not np.allclose(r2["best"]["K"], mean)
         assert any(np.array_equal(K, r2["best"]["K"]) for K in last)
         assert r2["best"]["K"][0] > 1.5 or all(K[0] <= 1.5 for K in last)  # the best of them (0.7 over 0.5)
@@ -317,9 +339,20 @@ def test_cmaes_graded_cost_ranks_what_the_study_cost_ties(tmp_path, monkeypatch)
     spec = SimpleNamespace(evaluation={"patterns": 1})
 
     def run(name, cost):
-        cfg = SimpleNamespace(population=8, sigma0=0.5, scale=None, scale_floor="mean", max_generations=8, seed=1,
-                              tolfun=0.0, tolflatfitness=20, tolfunhist=0.0, patterns="fixed", stable_only=False,
-                              cost=cost)
+        cfg = SimpleNamespace(
+            population=8,
+            sigma0=0.5,
+            scale=None,
+            scale_floor="mean",
+            max_generations=8,
+            seed=1,
+            tolfun=0.0,
+            tolflatfitness=20,
+            tolfunhist=0.0,
+            patterns="fixed",
+            stable_only=False,
+            cost=cost,
+        )
         return design_module.run_cmaes(spec, np.ones((1, 2)), cfg, tmp_path / name, None, lambda m: None)
 
     graded, plain = run("g.pkl", "graded_h"), run("h.pkl", "h")
@@ -447,7 +480,15 @@ def test_report_is_self_contained_and_complete(cmaes_run, tmp_path):
 
 def test_cli_runs_in_a_subprocess_and_reruns_from_cache(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "pipeline", *TINY, "design=lqr", f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipeline",
+        *TINY,
+        "design=lqr",
+        f"store={tmp_path / 'store'}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+    ]
     out = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert f"report: {tmp_path / 'run' / 'report.html'}" in out.stdout
@@ -482,14 +523,31 @@ def test_a_killed_run_takes_its_worker_processes_with_it(tmp_path, how):
 
     sig = getattr(signal, how)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "pipeline", *TINY, "design=cmaes", "executor.workers=2", "design.cmaes.population=4",
-           "design.cmaes.max_generations=100000", "design.cmaes.tolflatfitness=100000", "design.cmaes.tolfunhist=0",
-           f"store={tmp_path / 'store'}", f"hydra.run.dir={tmp_path / 'run'}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipeline",
+        *TINY,
+        "design=cmaes",
+        "executor.workers=2",
+        "design.cmaes.population=4",
+        "design.cmaes.max_generations=100000",
+        "design.cmaes.tolflatfitness=100000",
+        "design.cmaes.tolfunhist=0",
+        f"store={tmp_path / 'store'}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+    ]
     # SIGINT at its default (a shell's background job would start with it ignored); stderr to a file, not a pipe a
     # long log could fill
     with open(tmp_path / "stderr", "w") as err:
-        proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err,
-                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        proc = subprocess.Popen(
+            cmd,
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
     try:
         workers = _loky_workers(proc, 2, timeout=300)
         assert len(workers) == 2, "the run did not start its two CMA-ES workers"
@@ -520,7 +578,8 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
     import psutil
 
     script = tmp_path / "interrupted.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(
+        textwrap.dedent("""
         import signal, time
         from pipeline.executors import LocalExecutor
 
@@ -535,10 +594,13 @@ def test_a_generation_interrupted_while_it_waits_on_its_workers_exits_at_once(tm
             signal.signal(signal.SIGTERM, terminated)
             with LocalExecutor(None, workers=2, fn=slow) as executor:
                 executor.map(list(range(30)))  # 15 s of work on two workers
-    """))
+    """)
+    )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with open(tmp_path / "stderr", "w") as err:
-        proc = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen(
+            [sys.executable, str(script)], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err
+        )
     try:
         workers = _loky_workers(proc, 2, timeout=60)
         assert len(workers) == 2, "the script did not start its two workers"
@@ -584,8 +646,9 @@ def test_a_worker_whose_parent_dies_while_it_starts_exits_too(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     # to files, not pipes: the worker inherits them, and a pipe would stay open as long as the worker lives
     with open(tmp_path / "stdout", "w") as out, open(tmp_path / "stderr", "w") as err:
-        rc = subprocess.run([sys.executable, "-c", _DIES_WHILE_ITS_WORKER_STARTS], env=env, stdout=out, stderr=err,
-                            timeout=120).returncode
+        rc = subprocess.run(
+            [sys.executable, "-c", _DIES_WHILE_ITS_WORKER_STARTS], env=env, stdout=out, stderr=err, timeout=120
+        ).returncode
     assert rc == 0, (tmp_path / "stderr").read_text()
     worker = psutil.Process(int((tmp_path / "stdout").read_text().split()[0]))
     try:
@@ -646,11 +709,19 @@ def test_an_interrupted_shutdown_keeps_lokys_manager_thread_quiet():
 
 def test_cli_bad_config_fails_before_simulating(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    for bad, says in [("robot=compas_gait", "Did you mean 'compass_gait'"),
-                      ("evaluation.n_stepz=5", "Did you mean 'evaluation.n_steps'"),
-                      ("robot.params.slope=2.0", "'robot.params.slope' must be a number in [-0.5, 0.5] rad, got 2.0")]:
-        out = subprocess.run([sys.executable, "-m", "pipeline", bad, f"store={tmp_path}", f"hydra.run.dir={tmp_path / 'run'}"],
-                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    for bad, says in [
+        ("robot=compas_gait", "Did you mean 'compass_gait'"),
+        ("evaluation.n_stepz=5", "Did you mean 'evaluation.n_steps'"),
+        ("robot.params.slope=2.0", "'robot.params.slope' must be a number in [-0.5, 0.5] rad, got 2.0"),
+    ]:
+        out = subprocess.run(
+            [sys.executable, "-m", "pipeline", bad, f"store={tmp_path}", f"hydra.run.dir={tmp_path / 'run'}"],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert out.returncode == 2, (bad, out.stdout, out.stderr[-2000:])
         assert says in out.stderr
         assert not (tmp_path / "limit_cycle").exists()  # nothing was simulated
@@ -658,8 +729,13 @@ def test_cli_bad_config_fails_before_simulating(tmp_path):
 
 def test_dvc_repro_runs_then_does_nothing(tmp_path):
     dvc = shutil.which("dvc") or os.path.join(os.path.dirname(sys.executable), "dvc")
-    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
+    files = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     work = tmp_path / "repo"
     for f in files:
         (work / f).parent.mkdir(parents=True, exist_ok=True)
@@ -707,9 +783,13 @@ def test_a_search_without_a_fall_up_to_the_cap_is_a_lower_bound_and_says_so(tmp_
     from pipeline.registry import DISTURBANCES
 
     assert largest_magnitude_tried(s.evaluation, DISTURBANCES[s.disturbance.name]) == ev["h_per_pattern"][0]
-    assert ("no fall at any magnitude tried up to evaluation.max_magnitude = 0.002 m on the evaluation's patterns: "
-            "1 of 1; held-out patterns: 2 of 2") in caplog.text
+    assert (
+        "no fall at any magnitude tried up to evaluation.max_magnitude = 0.002 m on the evaluation's patterns: "
+        "1 of 1; held-out patterns: 2 of 2"
+    ) in caplog.text
     assert run.artifacts["evaluate"].table["survived"].all()  # capped: no bout fell
     page = write_report(run, tmp_path / "report.html").read_text()
-    assert ("<b>Lower bounds, not tolerances:</b> the search met no fall at any magnitude it tried up to "
-            "evaluation.max_magnitude (0.002 m) on the evaluation's patterns: 1 of 1; held-out patterns: 2 of 2") in page
+    assert (
+        "<b>Lower bounds, not tolerances:</b> the search met no fall at any magnitude it tried up to "
+        "evaluation.max_magnitude (0.002 m) on the evaluation's patterns: 1 of 1; held-out patterns: 2 of 2"
+    ) in page

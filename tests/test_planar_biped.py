@@ -1,4 +1,5 @@
 """The planar biped's virtual constraints: the Bezier reset, the orbit, the leg swap."""
+
 from __future__ import annotations
 
 import math
@@ -22,14 +23,21 @@ ROBOT_DESIGNED = make_robot("planar_biped", vars(replace(ROBOT.params, phase_sta
 def _basis(M, s):
     """The Bernstein basis of degree M at s, from its definition (not the kernel's ``bernstein``, which the reset
     itself uses: outputs built from it would vanish whatever it computed)."""
-    return np.array([math.comb(M, k) * s ** k * (1.0 - s) ** (M - k) for k in range(M + 1)])
+    return np.array([math.comb(M, k) * s**k * (1.0 - s) ** (M - k) for k in range(M + 1)])
 
 
 def _basis_rate(M, s):
     """d/ds of ``_basis``, differentiated term by term."""
-    return np.array([math.comb(M, k) * ((k * s ** (k - 1) * (1.0 - s) ** (M - k) if k else 0.0)
-                                        - ((M - k) * s ** k * (1.0 - s) ** (M - k - 1) if k < M else 0.0))
-                     for k in range(M + 1)])
+    return np.array(
+        [
+            math.comb(M, k)
+            * (
+                (k * s ** (k - 1) * (1.0 - s) ** (M - k) if k else 0.0)
+                - ((M - k) * s**k * (1.0 - s) ** (M - k - 1) if k < M else 0.0)
+            )
+            for k in range(M + 1)
+        ]
+    )
 
 
 def outputs(x, p):
@@ -37,12 +45,17 @@ def outputs(x, p):
     q, v = x[:5], x[5:]
     par = ROBOT.params
     M = par.bezier_degree
-    th_min, th_max = p[I_U + N_OUT * (M - 1):I_U + N_OUT * (M - 1) + 2]
+    th_min, th_max = p[I_U + N_OUT * (M - 1) : I_U + N_OUT * (M - 1) + 2]
     dth = th_max - th_min
     s = (PHASE @ q - th_min) / dth
     b0, b1 = _basis(M, s), _basis_rate(M, s)
-    alpha = np.column_stack([p[I_ALPHA0:I_ALPHA0 + N_OUT], p[I_ALPHA1:I_ALPHA1 + N_OUT],
-                             np.asarray(p[I_U:I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1)])
+    alpha = np.column_stack(
+        [
+            p[I_ALPHA0 : I_ALPHA0 + N_OUT],
+            p[I_ALPHA1 : I_ALPHA1 + N_OUT],
+            np.asarray(p[I_U : I_U + N_OUT * (M - 1)]).reshape(N_OUT, M - 1),
+        ]
+    )
     return H0 @ q - alpha @ b0, H0 @ v - (alpha @ b1) * (PHASE @ v) / dth
 
 
@@ -128,7 +141,9 @@ def test_the_phase_range_is_an_input_of_the_gait():
     np.testing.assert_allclose(H0 @ x[:5], beta[:, -1], atol=1e-12)
     M = ROBOT.params.bezier_degree
     np.testing.assert_allclose(H0 @ x[5:], M * (beta[:, -1] - beta[:, -2]) * 1.1 / 0.47, atol=1e-12)
-    assert ROBOT.tau(x[:5], u) == pytest.approx(1.0) and ROBOT.tau(x[:5], U_GAIT) == pytest.approx(0.25 / 0.28 / 2 + 0.5)
+    assert ROBOT.tau(x[:5], u) == pytest.approx(1.0) and ROBOT.tau(x[:5], U_GAIT) == pytest.approx(
+        0.25 / 0.28 / 2 + 0.5
+    )
     x0 = ROBOT.x_guess()
     p = ROBOT.kernel_params(u, np.zeros(1))
     ROBOT.step_start(x0[:5], x0[5:], p)

@@ -1,5 +1,6 @@
 """The artifact store: stable, sensitive keys (config and code); atomic, checksummed writes; metadata; locking;
 corrupt files quarantined and recomputed."""
+
 from __future__ import annotations
 
 import os
@@ -33,8 +34,11 @@ def test_key_is_stable_and_ignores_unrelated_fields():
 def test_a_disturbances_own_first_magnitude_keys_as_the_magnitude_its_search_starts_at():
     """evaluation.initial_magnitude_by_disturbance enters a key as the first magnitude of this study's search (the
     default study's disturbance is ground_height): naming another disturbance leaves the key as it was."""
-    assert _keys(["+evaluation.initial_magnitude_by_disturbance.ground_height=0.008"]) == \
-        _keys(["evaluation.initial_magnitude=0.008"]) != _keys([])
+    assert (
+        _keys(["+evaluation.initial_magnitude_by_disturbance.ground_height=0.008"])
+        == _keys(["evaluation.initial_magnitude=0.008"])
+        != _keys([])
+    )
     assert _keys(["+evaluation.initial_magnitude_by_disturbance.lateral_impulse=0.5"]) == _keys([])
 
 

@@ -3,6 +3,7 @@
 The sweeps run ``python -m pipeline -m ...`` in a subprocess on the smoke budgets; the
 second sweep reuses the first one's artifact store, so its good job is read, not computed.
 """
+
 from __future__ import annotations
 
 import html.parser
@@ -23,9 +24,14 @@ from reports.sweep_index import read_summaries, write_index
 
 def _cell_rows(page: str) -> list[list[str]]:
     """The text of every table row's cells in an HTML fragment, tags and entities stripped."""
+
     def text(c):
         return html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
-    return [[text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)] for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)]
+
+    return [
+        [text(c) for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", r, re.S)]
+        for r in re.findall(r"<tr>(.*?)</tr>", page, re.S)
+    ]
 
 
 def _findings(page: str) -> list[dict]:
@@ -104,8 +110,14 @@ def test_index_lists_every_job_with_a_link_to_its_report(sweep):
     assert f"sweep index: {index.resolve()}" in out.stdout
     page = IndexPage(index.read_text())
     assert page.headers[:3] == ["job", "status", "overrides"]
-    assert {"max. tolerable disturbance h", "gains from", "closed-loop max |Floquet|", "period (s)", "artifacts",
-            "report / error"} <= set(page.headers)
+    assert {
+        "max. tolerable disturbance h",
+        "gains from",
+        "closed-loop max |Floquet|",
+        "period (s)",
+        "artifacts",
+        "report / error",
+    } <= set(page.headers)
     assert [r["cells"][0] for r in page.rows] == ["0", "1"]
     for job, design in [(0, "lqr"), (1, "cmaes")]:
         row = page.row(job)
@@ -168,7 +180,9 @@ def test_a_failed_job_is_listed_with_its_error(sweep):
     log = (sweep_dir / "1" / "legsim.log").read_text()
     assert "computed artifact" not in log and log.count("cached artifact") == 4  # limit_cycle, linearize, lqr, evaluate
     s = json.loads((sweep_dir / "0" / "summary.json").read_text())
-    assert s["status"] == "failed" and s["error"]["type"] == "LimitCycleError" and "Traceback" in s["error"]["traceback"]
+    assert (
+        s["status"] == "failed" and s["error"]["type"] == "LimitCycleError" and "Traceback" in s["error"]["traceback"]
+    )
     assert s["results"] is None and s["report"] is None
 
 
@@ -184,9 +198,13 @@ def test_a_sweep_with_one_bad_job_fails_before_any_job_runs(tmp_path):
     assert not (tmp_path / "store").exists() and not (tmp_path / "sweep").exists()
     # a preset's sweep params are expanded as Hydra's sweeper expands them (walker3d/lqr: 20 jobs), the command
     # line's value of a key replacing the preset's
-    out = multirun(tmp_path, tmp_path / "sweep", "+experiment=walker3d/lqr", "controller=pushoff", "robot.params.gait=fast")
+    out = multirun(
+        tmp_path, tmp_path / "sweep", "+experiment=walker3d/lqr", "controller=pushoff", "robot.params.gait=fast"
+    )
     assert out.returncode == 2 and "config error in sweep job 0 (controller=pushoff" in out.stderr
-    assert "'robot.params.gait' must be one of 'slow', 'normal', got 'fast'" in out.stderr and "the 2 jobs'" in out.stderr
+    assert (
+        "'robot.params.gait' must be one of 'slow', 'normal', got 'fast'" in out.stderr and "the 2 jobs'" in out.stderr
+    )
 
 
 EDIT_CONF = """
@@ -213,10 +231,19 @@ def test_a_sweep_runs_the_configs_it_checked_when_conf_changes_under_it(tmp_path
     (tmp_path / "edited.yaml").write_text("# @package _global_\nevaluation:\n  growth: 1.0\n")
     (tmp_path / "edit_conf.py").write_text(EDIT_CONF)
     sweep_dir = tmp_path / "sweep"
-    out = multirun(tmp_path, sweep_dir, "design=lqr", "+experiment=smoke", "+probe=tol", "report_name=a.html,b.html",
-                   "hydra/launcher=basic", f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
-                   "+hydra.callbacks.edit._target_=edit_conf.EditConfAfterJob0",
-                   f"+hydra.callbacks.edit.src={tmp_path / 'edited.yaml'}", f"+hydra.callbacks.edit.dst={probe / 'tol.yaml'}")
+    out = multirun(
+        tmp_path,
+        sweep_dir,
+        "design=lqr",
+        "+experiment=smoke",
+        "+probe=tol",
+        "report_name=a.html,b.html",
+        "hydra/launcher=basic",
+        f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
+        "+hydra.callbacks.edit._target_=edit_conf.EditConfAfterJob0",
+        f"+hydra.callbacks.edit.src={tmp_path / 'edited.yaml'}",
+        f"+hydra.callbacks.edit.dst={probe / 'tol.yaml'}",
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
     assert "growth: 1.0" in (probe / "tol.yaml").read_text()  # the edit did land between the jobs
     s0, s1 = (json.loads((sweep_dir / str(j) / "summary.json").read_text()) for j in (0, 1))
@@ -225,12 +252,21 @@ def test_a_sweep_runs_the_configs_it_checked_when_conf_changes_under_it(tmp_path
     ran = (sweep_dir / "1" / ".hydra" / "config.yaml").read_text()
     assert "bisection_tolerance: 0.3" in ran and "growth: 3.0" in ran
     log1 = (sweep_dir / "1" / "legsim.log").read_text()
-    assert ("job 1: conf/ has changed since the sweep started (evaluation.bisection_tolerance, evaluation.growth); "
-            "this job runs the config checked then") in log1
+    assert (
+        "job 1: conf/ has changed since the sweep started (evaluation.bisection_tolerance, evaluation.growth); "
+        "this job runs the config checked then"
+    ) in log1
     assert "conf/ has changed" not in (sweep_dir / "0" / "legsim.log").read_text()
     # Without the checked configs, job 1 composes from conf/ as edited, and its own check refuses it.
-    out = multirun(tmp_path, tmp_path / "again", "design=lqr", "+experiment=smoke", "+probe=tol",
-                   "hydra/launcher=basic", f"hydra.searchpath=[file://{tmp_path / 'extra'}]")
+    out = multirun(
+        tmp_path,
+        tmp_path / "again",
+        "design=lqr",
+        "+experiment=smoke",
+        "+probe=tol",
+        "hydra/launcher=basic",
+        f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
+    )
     assert out.returncode == 2 and "'evaluation.growth' must be" in out.stderr
 
 
@@ -238,9 +274,16 @@ def test_index_escapes_text_and_shows_unfinished_jobs(tmp_path):
     """No simulation: summaries written by hand, as a job still running and a job with hostile text."""
     job = {"num": 0, "overrides": ["design=lqr", "robot.params.slope=<b>0.05</b>"]}
     write_summary(tmp_path / "0", {"status": "running", "job": job, "results": None, "error": None, "report": None})
-    write_summary(tmp_path / "a" / "b", {"status": "failed", "job": {**job, "num": 1}, "results": None, "report": None,
-                                         "error": {"type": "RuntimeError", "message": "x < y & <script>alert(1)</script>",
-                                                   "traceback": ""}})
+    write_summary(
+        tmp_path / "a" / "b",
+        {
+            "status": "failed",
+            "job": {**job, "num": 1},
+            "results": None,
+            "report": None,
+            "error": {"type": "RuntimeError", "message": "x < y & <script>alert(1)</script>", "traceback": ""},
+        },
+    )
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "summary.json").write_text('{"something": "else"}')  # not ours: ignored
     assert [s["job"]["num"] for _, s in read_summaries(tmp_path)] == [0, 1]
@@ -260,16 +303,34 @@ def test_a_sweep_folder_given_again_indexes_the_later_sweep_only(tmp_path):
     from omegaconf import OmegaConf
 
     for num, seed in enumerate((0, 1)):  # the earlier sweep: two completed jobs
-        write_summary(tmp_path / str(num), {"status": "completed", "job": {"num": num, "overrides": [f"evaluation.seed={seed}"]},
-                                            "results": None, "error": None, "report": None})
+        write_summary(
+            tmp_path / str(num),
+            {
+                "status": "completed",
+                "job": {"num": num, "overrides": [f"evaluation.seed={seed}"]},
+                "results": None,
+                "error": None,
+                "report": None,
+            },
+        )
     assert [s["job"]["num"] for _, s in read_summaries(tmp_path)] == [0, 1]  # no record of the check: all listed
     checked = tmp_path / ".legsim" / "jobs"
     checked.mkdir(parents=True)
     OmegaConf.save(OmegaConf.create({"overrides": ["evaluation.seed=5"], "config": {}}), checked / "0.yaml")
     assert read_summaries(tmp_path) == []  # the later sweep's job 0 has not started: neither old job is its
-    write_summary(tmp_path / "0", {"status": "running", "job": {"num": 0, "overrides": ["evaluation.seed=5"]},
-                                   "results": None, "error": None, "report": None})
-    assert [(s["job"]["num"], s["job"]["overrides"]) for _, s in read_summaries(tmp_path)] == [(0, ["evaluation.seed=5"])]
+    write_summary(
+        tmp_path / "0",
+        {
+            "status": "running",
+            "job": {"num": 0, "overrides": ["evaluation.seed=5"]},
+            "results": None,
+            "error": None,
+            "report": None,
+        },
+    )
+    assert [(s["job"]["num"], s["job"]["overrides"]) for _, s in read_summaries(tmp_path)] == [
+        (0, ["evaluation.seed=5"])
+    ]
     assert "1 job(s): 1 running" in write_index(tmp_path).read_text()
 
 
@@ -282,10 +343,26 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     from studies.planar_biped.report import sweep_tables
 
     def job(robust, step, sloped, flat):
-        stats = {k: {"mean": m, "median": m, "min": 1, "max": m, "coefficient_of_variation": 1.0, "finished": 0,
-                     "trials": 50} for k, m in (("step", step), ("sloped", sloped))}
-        return {"design": robust, "gait": {"robust": robust, "statistics": stats,
-                                           "efficiency": [{"step_change_m": 0.0, "J0_J_per_m": flat, "stable": True}]}}
+        stats = {
+            k: {
+                "mean": m,
+                "median": m,
+                "min": 1,
+                "max": m,
+                "coefficient_of_variation": 1.0,
+                "finished": 0,
+                "trials": 50,
+            }
+            for k, m in (("step", step), ("sloped", sloped))
+        }
+        return {
+            "design": robust,
+            "gait": {
+                "robust": robust,
+                "statistics": stats,
+                "efficiency": [{"step_change_m": 0.0, "J0_J_per_m": flat, "stable": True}],
+            },
+        }
 
     def check_row(page, terrain, quantity):
         """The cells of the check table's row (terrain, quantity): ours, study, holds?"""
@@ -311,11 +388,18 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     b["job_overrides"] = ["+experiment=planar_biped/gaits", "robot.params.ground_friction=0.8"]
     page = sweep_tables([a, b])
     eff = page.split("periodic efficiency")[1]
-    assert "Nominal (robot.params.ground_friction=0) (ours)" in eff and "Nominal (robot.params.ground_friction=0.8) (ours)" in eff
+    assert (
+        "Nominal (robot.params.ground_friction=0) (ours)" in eff
+        and "Nominal (robot.params.ground_friction=0.8) (ours)" in eff
+    )
     assert ">28.4<" in eff and ">99<" in eff
     # a replayed lab course has no study figures: the check leaves it out instead of failing on it
-    replayed = [dict(j, gait={**j["gait"], "statistics": {**j["gait"]["statistics"],
-                                                          "replay": j["gait"]["statistics"]["step"]}}) for j in jobs]
+    replayed = [
+        dict(
+            j, gait={**j["gait"], "statistics": {**j["gait"]["statistics"], "replay": j["gait"]["statistics"]["step"]}}
+        )
+        for j in jobs
+    ]
     page = sweep_tables(replayed)
     assert check_row(page, "step", "mean steps, S_4cm / Nominal")[2] == "yes (at least 10x)"
     assert "replay" not in page.split("finding, checked")[1] and "replay" in page.split("finding, checked")[0]
@@ -328,10 +412,12 @@ def test_the_gait_sweep_checks_the_study_finding_from_its_own_tables():
     assert ours == "Nominal: yes; NS_4cm: yes; S_4cm: no: friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61)"
     assert holds == "no: S_4cm outside, so the figures above are of that design as it stopped"
     assert check_row(sweep_tables(jobs), "step", "mean steps, S_4cm / Nominal")[2] == (
-        "yes (at least 10x), of S_4cm designed outside its constraints")
+        "yes (at least 10x), of S_4cm designed outside its constraints"
+    )
     jobs[1]["gait"]["unmet"] = "periodic_phase_rate = 0.07 (= 0, off by 0.07)"
     assert check_row(sweep_tables(jobs), "-", feasible)[2] == (
-        "no: NS_4cm, S_4cm outside, so the figures above are of those designs as they stopped")
+        "no: NS_4cm, S_4cm outside, so the figures above are of those designs as they stopped"
+    )
     jobs[1]["gait"]["unmet"] = jobs[2]["gait"]["unmet"] = ""
     assert check_row(sweep_tables(jobs), "-", feasible)[2] == "yes"
 
@@ -342,15 +428,46 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones(tmp_path):
     from studies.walker3d.report import sweep_tables
 
     def job(family, held):
-        return {"walker_control": {
-            "family": family, "variant": "normal", "section": "midstance", "gait": "normal", "disturbance": "ground_height",
-            "h": 0.068, "unit": "m", "gains_from": "cmaes", "max_floquet": 1.19, "gsn": 6.7, "h_lqr": 0.02,
-            "generations": 80, "wall_s": {"linearize": 9.4, "lqr": 0.0, "cmaes": 653.9, "evaluate": 0.4},
-            "fall_beyond": ["centre of pressure left the foot, in step 10"],
-            **({"undisturbed": {"steps": 100, "n_steps": 100, "max_period_change_s": 0.0234, "alternation_s": 0.0043,
-                                "left_gait": True}} if held else {}),
-            **({"held_out": {"mean": 0.04315, "std": 0.0096, "n": 20},
-                "held_out_lqr": {"mean": 0.0203, "std": 0.002, "n": 20}} if held else {})}, "artifacts": {"evaluate": "k"}}
+        return {
+            "walker_control": {
+                "family": family,
+                "variant": "normal",
+                "section": "midstance",
+                "gait": "normal",
+                "disturbance": "ground_height",
+                "h": 0.068,
+                "unit": "m",
+                "gains_from": "cmaes",
+                "max_floquet": 1.19,
+                "gsn": 6.7,
+                "h_lqr": 0.02,
+                "generations": 80,
+                "wall_s": {"linearize": 9.4, "lqr": 0.0, "cmaes": 653.9, "evaluate": 0.4},
+                "fall_beyond": ["centre of pressure left the foot, in step 10"],
+                **(
+                    {
+                        "undisturbed": {
+                            "steps": 100,
+                            "n_steps": 100,
+                            "max_period_change_s": 0.0234,
+                            "alternation_s": 0.0043,
+                            "left_gait": True,
+                        }
+                    }
+                    if held
+                    else {}
+                ),
+                **(
+                    {
+                        "held_out": {"mean": 0.04315, "std": 0.0096, "n": 20},
+                        "held_out_lqr": {"mean": 0.0203, "std": 0.002, "n": 20},
+                    }
+                    if held
+                    else {}
+                ),
+            },
+            "artifacts": {"evaluate": "k"},
+        }
 
     page = sweep_tables([job("foot_placement", True), job("step_width", False)])
     rows = _cell_rows(page)
@@ -369,7 +486,11 @@ def test_walker_table_sets_the_held_out_figures_beside_the_tuned_ones(tmp_path):
     # the index hands each completed job's number (its summary's job.num) to the walker table
     from reports.sweep_index import build_index
 
-    summary = {"status": "completed", "job": {"num": 3, "overrides": ["controller=pushoff"]}, "results": job("pushoff", True)}
+    summary = {
+        "status": "completed",
+        "job": {"num": 3, "overrides": ["controller=pushoff"]},
+        "results": job("pushoff", True),
+    }
     page = build_index(tmp_path, [(tmp_path / "3", summary)])
     rows = _cell_rows(page.split("maximum tolerable disturbance per controller family")[1])
     assert dict(zip(rows[0], rows[1]))["job"] == "3"
@@ -396,33 +517,69 @@ def test_walker_findings_check_the_ranking_per_setting_and_average_cmaes_seeds()
     from studies.walker3d.report import sweep_tables
 
     def job(family, h_lqr, h=None, seed=1, extra=()):
-        return {"walker_control": {
-            "family": family, "variant": "slow" if "robot.params.gait=slow" in extra else "normal", "section": "midstance",
-            "gait": "normal", "disturbance": "ground_height", "h": h_lqr if h is None else h, "unit": "m",
-            "gains_from": "lqr" if h is None else "cmaes", "max_floquet": 0.5, "gsn": 0.1, "h_lqr": h_lqr,
-            "generations": 0 if h is None else 80, "cmaes_seed": None if h is None else seed,
-            "wall_s": {}, "fall_beyond": []},
+        return {
+            "walker_control": {
+                "family": family,
+                "variant": "slow" if "robot.params.gait=slow" in extra else "normal",
+                "section": "midstance",
+                "gait": "normal",
+                "disturbance": "ground_height",
+                "h": h_lqr if h is None else h,
+                "unit": "m",
+                "gains_from": "lqr" if h is None else "cmaes",
+                "max_floquet": 0.5,
+                "gsn": 0.1,
+                "h_lqr": h_lqr,
+                "generations": 0 if h is None else 80,
+                "cmaes_seed": None if h is None else seed,
+                "wall_s": {},
+                "fall_beyond": [],
+            },
             "artifacts": {"evaluate": "k"},
             "job_overrides": [f"controller={family}", "+experiment=walker3d/table2", *extra]
-                             + ([] if h is None else [f"design.cmaes.seed={seed}"])}
+            + ([] if h is None else [f"design.cmaes.seed={seed}"]),
+        }
 
-    jobs = [job("pushoff", 0.05, 0.06, seed=1), job("pushoff", 0.05, 0.08, seed=2), job("foot_placement", 0.02, 0.05),
-            job("step_width", 0.025, 0.01),
-            job("pushoff", 0.03, extra=("robot.params.gait=slow",)), job("foot_placement", 0.04, extra=("robot.params.gait=slow",)),
-            job("pushoff", 0.09, extra=("evaluation.n_steps=50",)), job("foot_placement", 0.03, extra=("evaluation.n_steps=50",))]
+    jobs = [
+        job("pushoff", 0.05, 0.06, seed=1),
+        job("pushoff", 0.05, 0.08, seed=2),
+        job("foot_placement", 0.02, 0.05),
+        job("step_width", 0.025, 0.01),
+        job("pushoff", 0.03, extra=("robot.params.gait=slow",)),
+        job("foot_placement", 0.04, extra=("robot.params.gait=slow",)),
+        job("pushoff", 0.09, extra=("evaluation.n_steps=50",)),
+        job("foot_placement", 0.03, extra=("evaluation.n_steps=50",)),
+    ]
     page = sweep_tables(jobs)
     rows = _cell_rows(page.split("findings, checked")[1])
     head, body = rows[0], [dict(zip(rows[0], r)) for r in rows[1:]]
-    assert head == ["model", "disturbance", "setting", "gains", "scored on", "quantity", "ours", "study", "holds?", "runs"]
+    assert head == [
+        "model",
+        "disturbance",
+        "setting",
+        "gains",
+        "scored on",
+        "quantity",
+        "ours",
+        "study",
+        "holds?",
+        "runs",
+    ]
 
     def check(setting, gains, quantity, model="normal"):
-        return next(r for r in body if (r["model"], r["setting"], r["gains"], r["quantity"]) == (model, setting, gains, quantity))
+        return next(
+            r
+            for r in body
+            if (r["model"], r["setting"], r["gains"], r["quantity"]) == (model, setting, gains, quantity)
+        )
 
     po_fp = check("-", "CMA-ES", "push-off / foot placement")
     assert po_fp["ours"] == "1.40" and po_fp["study"] == "5.20" and po_fp["holds?"] == "push-off first, below 2x"
     assert po_fp["runs"] == f"pushoff: 2 ({0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})"
-    assert check("-", "CMA-ES / LQR", "pushoff")["runs"] == (f"LQR: 2 ({0.05 * 100 / 1.09:.3g}-{0.05 * 100 / 1.09:.3g}); "
-                                                            f"CMA-ES: 2 ({0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})")
+    assert check("-", "CMA-ES / LQR", "pushoff")["runs"] == (
+        f"LQR: 2 ({0.05 * 100 / 1.09:.3g}-{0.05 * 100 / 1.09:.3g}); "
+        f"CMA-ES: 2 ({0.06 * 100 / 1.09:.3g}-{0.08 * 100 / 1.09:.3g})"
+    )
     assert check("-", "LQR", "push-off / foot placement")["holds?"] == "yes (at least 2x)"
     assert check("-", "LQR", "best single family (of 3)")["ours"] == "pushoff"
     # with LQR step width comes second (0.025 against foot placement's 0.02): push-off's lead over it, too
@@ -458,26 +615,50 @@ def test_walker_findings_judge_cmaes_over_lqr_pattern_by_pattern_on_the_held_out
         def held(h):
             out = {"mean": float(np.mean(h)), "std": float(np.std(h)), "n": 20}
             return {**out, "patterns": patterns, "per_pattern": [float(x) for x in h]} if per_pattern else out
-        return {"walker_control": {
-            "family": family, "variant": "normal", "section": "midstance", "gait": "normal", "disturbance": "ground_height",
-            "h": 0.03, "unit": "m", "gains_from": "cmaes", "max_floquet": 0.5, "gsn": 0.1, "h_lqr": 0.02,
-            "generations": 80, "cmaes_seed": seed, "wall_s": {}, "fall_beyond": [],
-            "held_out": held(cma_h), "held_out_lqr": held(seed_h)},
+
+        return {
+            "walker_control": {
+                "family": family,
+                "variant": "normal",
+                "section": "midstance",
+                "gait": "normal",
+                "disturbance": "ground_height",
+                "h": 0.03,
+                "unit": "m",
+                "gains_from": "cmaes",
+                "max_floquet": 0.5,
+                "gsn": 0.1,
+                "h_lqr": 0.02,
+                "generations": 80,
+                "cmaes_seed": seed,
+                "wall_s": {},
+                "fall_beyond": [],
+                "held_out": held(cma_h),
+                "held_out_lqr": held(seed_h),
+            },
             "artifacts": {"evaluate": "k"},
-            "job_overrides": [f"controller={family}", "+experiment=walker3d/table2", f"design.cmaes.seed={seed}"]}
+            "job_overrides": [f"controller={family}", "+experiment=walker3d/table2", f"design.cmaes.seed={seed}"],
+        }
 
     # push-off: 1 mm better on every pattern; foot placement: the mean 0.1 mm higher, the patterns scattered by 2 mm
     # either way; step width: lower on every pattern; ankle roll: two CMA-ES seeds, +3 mm and -1 mm on each pattern
     # (together +1 mm: a 'yes' by their average); all inputs: higher on average but no per-pattern figures
     scatter = 0.002 * np.where(np.arange(20) % 2 == 0, 1.0, -1.0)
-    jobs = [job("pushoff", seed_h + 0.001), job("foot_placement", seed_h + 0.0001 + scatter),
-            job("step_width", seed_h - 0.0005), job("ankle_roll", seed_h + 0.003, seed=1),
-            job("ankle_roll", seed_h - 0.001, seed=2), job("all_inputs", seed_h + 0.0001 + scatter, per_pattern=False)]
+    jobs = [
+        job("pushoff", seed_h + 0.001),
+        job("foot_placement", seed_h + 0.0001 + scatter),
+        job("step_width", seed_h - 0.0005),
+        job("ankle_roll", seed_h + 0.003, seed=1),
+        job("ankle_roll", seed_h - 0.001, seed=2),
+        job("all_inputs", seed_h + 0.0001 + scatter, per_pattern=False),
+    ]
     page = sweep_tables(jobs)
     body = _findings(page)
 
     def verdict(family, scored="held-out patterns"):
-        return next(r["holds?"] for r in body if (r["gains"], r["quantity"], r["scored on"]) == ("CMA-ES / LQR", family, scored))
+        return next(
+            r["holds?"] for r in body if (r["gains"], r["quantity"], r["scored on"]) == ("CMA-ES / LQR", family, scored)
+        )
 
     assert verdict("pushoff") == "yes (+0.0917 ± 0.0000 % of the leg paired, higher on 20 of 20)"  # 1 mm of 1.09 m
     fp = verdict("foot_placement")
@@ -499,16 +680,37 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
 
     def job(family, h, capped, extra=()):
         held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
-        return {"walker_control": {
-            "family": family, "variant": "normal", "section": "midstance", "gait": "normal",
-            "disturbance": "lateral_impulse", "h": h, "unit": "N s", "gains_from": "lqr", "max_floquet": 0.8,
-            "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [] if capped else ["clearance, in step 5"],
-            "capped": 1 if capped else 0, "held_out": held, "held_out_lqr": held},
-            "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", *extra]}
+        return {
+            "walker_control": {
+                "family": family,
+                "variant": "normal",
+                "section": "midstance",
+                "gait": "normal",
+                "disturbance": "lateral_impulse",
+                "h": h,
+                "unit": "N s",
+                "gains_from": "lqr",
+                "max_floquet": 0.8,
+                "gsn": 0.1,
+                "h_lqr": h,
+                "generations": 0,
+                "wall_s": {},
+                "fall_beyond": [] if capped else ["clearance, in step 5"],
+                "capped": 1 if capped else 0,
+                "held_out": held,
+                "held_out_lqr": held,
+            },
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", *extra],
+        }
 
     at = "robot.params.lateral_impulse_at="
-    jobs = [job("pushoff", 65.536, True, (at + "before_strike",)), job("foot_placement", 65.536, True, (at + "before_strike",)),
-            job("pushoff", 15.5, False, (at + "toe_off",)), job("foot_placement", 9.3, False, (at + "toe_off",))]
+    jobs = [
+        job("pushoff", 65.536, True, (at + "before_strike",)),
+        job("foot_placement", 65.536, True, (at + "before_strike",)),
+        job("pushoff", 15.5, False, (at + "toe_off",)),
+        job("foot_placement", 9.3, False, (at + "toe_off",)),
+    ]
     page = sweep_tables(jobs)
     table = page.split("findings, checked")[0]
     rows = _cell_rows(table)
@@ -519,14 +721,25 @@ def test_walker_figures_without_a_fall_up_to_the_cap_are_lower_bounds_that_rank_
     body = _findings(page)
 
     def verdict(setting, quantity, scored):
-        return next(r["holds?"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (setting, quantity, scored))
+        return next(
+            r["holds?"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (setting, quantity, scored)
+        )
 
     for scored in ("the design's pattern", "held-out patterns"):
         assert verdict(at + "before_strike", "best single family (of 2)", scored) == (
-            "undecided: no fall up to evaluation.max_magnitude for foot_placement, pushoff (a lower bound, not a tolerance)")
+            "undecided: no fall up to evaluation.max_magnitude for foot_placement, pushoff (a lower bound, not a "
+            "tolerance)"
+        )
         assert verdict(at + "before_strike", "push-off / foot placement", scored).startswith("undecided")
-        assert next(r["ours"] for r in body if (r["setting"], r["quantity"], r["scored on"]) == (
-            at + "before_strike", "push-off / foot placement", scored)) == "1.00 (of lower bounds)"
+        assert (
+            next(
+                r["ours"]
+                for r in body
+                if (r["setting"], r["quantity"], r["scored on"])
+                == (at + "before_strike", "push-off / foot placement", scored)
+            )
+            == "1.00 (of lower bounds)"
+        )
         assert verdict(at + "toe_off", "best single family (of 2)", scored) == "yes"
         assert verdict(at + "toe_off", "push-off / foot placement", scored) == "push-off first, below 2x"
 
@@ -541,25 +754,60 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
 
     def job(family, h, capped, case, cmaes=None):
         held = {"mean": h, "std": 0.0 if capped else 0.1 * h, "n": 20, "capped": 20 if capped else 0}
-        w = {"family": family, "variant": "normal", "section": "midstance", "gait": "normal",
-             "disturbance": "lateral_impulse", "h": h, "unit": "N s", "gains_from": "lqr", "max_floquet": 0.8,
-             "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [] if capped else ["clearance, in step 5"],
-             "capped": 1 if capped else 0, "held_out": held, "held_out_lqr": held}
+        w = {
+            "family": family,
+            "variant": "normal",
+            "section": "midstance",
+            "gait": "normal",
+            "disturbance": "lateral_impulse",
+            "h": h,
+            "unit": "N s",
+            "gains_from": "lqr",
+            "max_floquet": 0.8,
+            "gsn": 0.1,
+            "h_lqr": h,
+            "generations": 0,
+            "wall_s": {},
+            "fall_beyond": [] if capped else ["clearance, in step 5"],
+            "capped": 1 if capped else 0,
+            "held_out": held,
+            "held_out_lqr": held,
+        }
         if cmaes is not None:  # CMA-ES from this LQR gain: its figure, capped on every pattern
-            w.update(gains_from="cmaes", h=cmaes, capped=1, generations=3,
-                     held_out={"mean": cmaes, "std": 0.0, "n": 20, "capped": 20})
-        return {"walker_control": w, "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", f"case={case}"]}
+            w.update(
+                gains_from="cmaes",
+                h=cmaes,
+                capped=1,
+                generations=3,
+                held_out={"mean": cmaes, "std": 0.0, "n": 20, "capped": 20},
+            )
+        return {
+            "walker_control": w,
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", f"case={case}"],
+        }
 
     seed_capped = job("ankle_roll", 65.536, True, "e", cmaes=65.536)
     seed_capped["walker_control"].update(capped_seed=True, held_out_lqr=seed_capped["walker_control"]["held_out"])
-    jobs = [seed_capped, job("pushoff", 65.536, True, "a"), job("foot_placement", 9.3, False, "a"),
-            job("pushoff", 15.5, False, "b"), job("foot_placement", 65.536, True, "b"),
-            job("pushoff", 12.0, True, "c"), job("foot_placement", 9.3, False, "c"),
-            job("ankle_roll", 4.0, False, "d", cmaes=65.536), job("pushoff", 5.0, False, "d")]
+    jobs = [
+        seed_capped,
+        job("pushoff", 65.536, True, "a"),
+        job("foot_placement", 9.3, False, "a"),
+        job("pushoff", 15.5, False, "b"),
+        job("foot_placement", 65.536, True, "b"),
+        job("pushoff", 12.0, True, "c"),
+        job("foot_placement", 9.3, False, "c"),
+        job("ankle_roll", 4.0, False, "d", cmaes=65.536),
+        job("pushoff", 5.0, False, "d"),
+    ]
     body = _findings(sweep_tables(jobs))
 
     def row(case, quantity, scored="held-out patterns", gains="LQR"):
-        return next(r for r in body if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains))
+        return next(
+            r
+            for r in body
+            if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains)
+        )
 
     for scored in ("the design's pattern", "held-out patterns"):
         assert row("a", "best single family (of 2)", scored)["holds?"] == "yes, with pushoff a lower bound"
@@ -567,11 +815,18 @@ def test_a_lower_bound_decides_a_comparison_wherever_every_value_it_allows_gives
         assert (r["ours"], r["holds?"]) == ("at least 7.05", "yes (at least 2x), with pushoff a lower bound")
         assert row("b", "best single family (of 2)", scored)["holds?"] == "no, with foot_placement a lower bound"
         r = row("b", "push-off / foot placement", scored)
-        assert (r["ours"], r["holds?"]) == ("at most 0.24", "no: foot_placement ahead, with foot_placement a lower bound")
+        assert (r["ours"], r["holds?"]) == (
+            "at most 0.24",
+            "no: foot_placement ahead, with foot_placement a lower bound",
+        )
         assert row("c", "best single family (of 2)", scored)["holds?"] == "yes, with pushoff a lower bound"
         r = row("c", "push-off / foot placement", scored)
-        assert r["ours"] == "at least 1.29" and r["holds?"].startswith("undecided: no fall up to evaluation.max_magnitude for pushoff")
-    assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["holds?"] == "yes, with CMA-ES's a lower bound"
+        assert r["ours"] == "at least 1.29" and r["holds?"].startswith(
+            "undecided: no fall up to evaluation.max_magnitude for pushoff"
+        )
+    assert (
+        row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["holds?"] == "yes, with CMA-ES's a lower bound"
+    )
     assert row("d", "ankle_roll", "the design's pattern", "CMA-ES / LQR")["ours"] == "at least 16.38"
     assert row("d", "ankle_roll", "held-out patterns", "CMA-ES / LQR")["holds?"].startswith("undecided")
     # CMA-ES's LQR seed met no fall on its own pattern either (capped_seed: generation 0's figure is the largest
@@ -593,28 +848,67 @@ def test_tolerances_of_zero_rank_nothing_and_a_refused_seed_is_no_measured_figur
 
     def job(family, h, case, extra=None):
         held = {"mean": h, "std": 0.0, "n": 20, "capped": 0}
-        w = {"family": family, "variant": "normal", "section": "midstance", "gait": "normal",
-             "disturbance": "ground_height", "h": h, "unit": "m", "gains_from": "lqr", "max_floquet": 0.8,
-             "gsn": 0.1, "h_lqr": h, "generations": 0, "wall_s": {}, "fall_beyond": [], "capped": 0,
-             "held_out": held, "held_out_lqr": held, **(extra or {})}
-        return {"walker_control": w, "artifacts": {"evaluate": "k"}, "job_overrides": [f"controller={family}", f"case={case}"]}
+        w = {
+            "family": family,
+            "variant": "normal",
+            "section": "midstance",
+            "gait": "normal",
+            "disturbance": "ground_height",
+            "h": h,
+            "unit": "m",
+            "gains_from": "lqr",
+            "max_floquet": 0.8,
+            "gsn": 0.1,
+            "h_lqr": h,
+            "generations": 0,
+            "wall_s": {},
+            "fall_beyond": [],
+            "capped": 0,
+            "held_out": held,
+            "held_out_lqr": held,
+            **(extra or {}),
+        }
+        return {
+            "walker_control": w,
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", f"case={case}"],
+        }
 
-    refused = {"seed_from": "regression", "gains_from": "cmaes", "h": 0.012, "h_lqr": None, "generations": 5,
-               "held_out": {"mean": 0.011, "std": 0.001, "n": 20, "capped": 0},
-               "held_out_lqr": {"mean": 0.002, "std": 0.001, "n": 20, "capped": 0}}
-    jobs = [job("pushoff", 0.0, "a"), job("foot_placement", 0.0, "a"), job("step_width", 0.0, "a"),
-            job("pushoff", 0.012, "b", refused)]
+    refused = {
+        "seed_from": "regression",
+        "gains_from": "cmaes",
+        "h": 0.012,
+        "h_lqr": None,
+        "generations": 5,
+        "held_out": {"mean": 0.011, "std": 0.001, "n": 20, "capped": 0},
+        "held_out_lqr": {"mean": 0.002, "std": 0.001, "n": 20, "capped": 0},
+    }
+    jobs = [
+        job("pushoff", 0.0, "a"),
+        job("foot_placement", 0.0, "a"),
+        job("step_width", 0.0, "a"),
+        job("pushoff", 0.012, "b", refused),
+    ]
     page = sweep_tables(jobs)
     body = _findings(page)
 
     def row(case, quantity, scored="the design's pattern", gains="LQR"):
-        return next(r for r in body if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains))
+        return next(
+            r
+            for r in body
+            if (r["setting"], r["quantity"], r["scored on"], r["gains"]) == (f"case={case}", quantity, scored, gains)
+        )
 
     assert row("a", "best single family (of 3)")["holds?"] == "no"
     r = row("a", "push-off / foot placement")
-    assert (r["ours"], r["holds?"]) == ("0 / 0", "no: neither push-off nor foot_placement tolerates any disturbance (0 / 0)")
-    assert not any(r["setting"] == "case=b" and r["scored on"] == "the design's pattern" and r["gains"].startswith("CMA-ES /")
-                   for r in body)  # no figure of the refused seed on its own pattern to set CMA-ES beside
+    assert (r["ours"], r["holds?"]) == (
+        "0 / 0",
+        "no: neither push-off nor foot_placement tolerates any disturbance (0 / 0)",
+    )
+    assert not any(
+        r["setting"] == "case=b" and r["scored on"] == "the design's pattern" and r["gains"].startswith("CMA-ES /")
+        for r in body
+    )  # no figure of the refused seed on its own pattern to set CMA-ES beside
     held = row("b", "pushoff", "held-out patterns", "CMA-ES / regression")
     assert held["ours"] == "5.50"
     assert "refused: not linearly stable (stable_only)" in page
@@ -640,22 +934,47 @@ def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_n
 
     def job(family, gait="normal"):
         held = {"mean": h[family], "std": 0.1 * h[family], "n": 20, "capped": 0}
-        return {"walker_control": {
-            "family": family, "variant": gait, "section": "midstance", "gait": gait, "disturbance": "ground_height",
-            "h": h[family], "unit": "m", "gains_from": "lqr", "max_floquet": floquet[family], "gsn": gsn[family],
-            "h_lqr": h[family], "generations": 0, "wall_s": {}, "fall_beyond": [], "capped": 0, "held_out": held,
-            "held_out_lqr": held}, "artifacts": {"evaluate": "k"},
-            "job_overrides": [f"controller={family}", f"robot.params.gait={gait}"]}
+        return {
+            "walker_control": {
+                "family": family,
+                "variant": gait,
+                "section": "midstance",
+                "gait": gait,
+                "disturbance": "ground_height",
+                "h": h[family],
+                "unit": "m",
+                "gains_from": "lqr",
+                "max_floquet": floquet[family],
+                "gsn": gsn[family],
+                "h_lqr": h[family],
+                "generations": 0,
+                "wall_s": {},
+                "fall_beyond": [],
+                "capped": 0,
+                "held_out": held,
+                "held_out_lqr": held,
+            },
+            "artifacts": {"evaluate": "k"},
+            "job_overrides": [f"controller={family}", f"robot.params.gait={gait}"],
+        }
 
     jobs = [job(f) for f in h] + [job(f, "slow") for f in h if f != "all_inputs"]
     body = _findings(sweep_tables(jobs))
 
     def row(model, what):
-        return next(r for r in body if r["model"] == model and r["quantity"].startswith(f"rank correlation of the tolerance with the {what}"))
+        return next(
+            r
+            for r in body
+            if r["model"] == model and r["quantity"].startswith(f"rank correlation of the tolerance with the {what}")
+        )
 
     r = row("normal", "gait sensitivity norm")
     assert (r["ours"], r["study"], r["holds?"], r["scored on"]) == (
-        "-1.00 (p = 0.017)", "+0.60", "no: they rank together (p = 0.017)", "held-out patterns")
+        "-1.00 (p = 0.017)",
+        "+0.60",
+        "no: they rank together (p = 0.017)",
+        "held-out patterns",
+    )
     assert "over 5 families" in r["quantity"]
     r = row("normal", "largest closed-loop multiplier")
     assert r["ours"] == "-0.40 (p = 0.517)" and r["holds?"] == "yes (p = 0.52)" and r["study"] == "-0.05"
@@ -667,8 +986,13 @@ def test_the_findings_test_whether_floquet_multipliers_or_the_gait_sensitivity_n
     table = [dict(zip(rows[0], r)) for r in rows[1:] if len(r) == len(rows[0])]
     pushoff = {t["model"]: t for t in table if t["family"] == "pushoff"}
     assert (pushoff["normal"]["max |Floquet| study (LQR)"], pushoff["normal"]["max |Floquet| ours / study"]) == (
-        "0.533", f"{0.89 / 0.533:.2f}")
-    assert (pushoff["normal"]["GSN study (LQR)"], pushoff["normal"]["GSN ours / study"]) == ("0.235", f"{1.3 / 0.235:.2f}")
+        "0.533",
+        f"{0.89 / 0.533:.2f}",
+    )
+    assert (pushoff["normal"]["GSN study (LQR)"], pushoff["normal"]["GSN ours / study"]) == (
+        "0.235",
+        f"{1.3 / 0.235:.2f}",
+    )
     assert pushoff["slow"]["GSN study (LQR)"] == pushoff["slow"]["GSN ours / study"] == "-"
     cmaes = [{**j, "walker_control": {**j["walker_control"], "gains_from": "cmaes"}} for j in jobs]
     assert "GSN study (LQR)" not in sweep_tables(cmaes)

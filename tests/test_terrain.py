@@ -1,4 +1,5 @@
 """Terrain generators, the Terrain profile, lab-course CSVs and steps-to-fall statistics."""
+
 from __future__ import annotations
 
 import csv
@@ -215,12 +216,18 @@ def _write(path, rows):
 def test_csv_round_trip_with_x(tmp_path):
     t = sloped_terrain(20.0, A, 0.25, 0.75, np.random.default_rng(4))
     changes = _changes(t)
-    path = _write(tmp_path / "course.csv", [["x", "height_change"], *zip(map(repr, t.edges.tolist()), map(repr, changes.tolist()))])
+    path = _write(
+        tmp_path / "course.csv",
+        [["x", "height_change"], *zip(map(repr, t.edges.tolist()), map(repr, changes.tolist()))],
+    )
     back = terrain_from_csv(path)
     np.testing.assert_array_equal(back.edges, t.edges)
     np.testing.assert_allclose(back.heights, t.heights, rtol=0, atol=1e-15)
     # Column order does not matter, and the str path works too.
-    path2 = _write(tmp_path / "swapped.csv", [["height_change", "x"], *zip(map(repr, changes.tolist()), map(repr, t.edges.tolist()))])
+    path2 = _write(
+        tmp_path / "swapped.csv",
+        [["height_change", "x"], *zip(map(repr, changes.tolist()), map(repr, t.edges.tolist()))],
+    )
     assert terrain_from_csv(str(path2)) == back
 
 
@@ -263,16 +270,24 @@ def test_csv_missing_file(tmp_path):
     [
         ([["x", "height"], ["1", "0.1"]], r"header \(line 1\): unexpected column 'height'"),
         ([["x"], ["1"]], r"header \(line 1\): missing column 'height_change'"),
-        ([["x", "height_change"], ["0.6", "0.01"], ["1.2", "abc"]],
-         r"line 3 \(data row 2\): height_change = 'abc' is not a number"),
+        (
+            [["x", "height_change"], ["0.6", "0.01"], ["1.2", "abc"]],
+            r"line 3 \(data row 2\): height_change = 'abc' is not a number",
+        ),
         ([["x", "height_change"], ["one", "0.01"]], r"line 2 \(data row 1\): x = 'one' is not a number"),
         ([["height_change"], ["0.01"], [""], ["nan"]], r"line 4 \(data row 2\): height_change = 'nan' is not finite"),
         ([["x", "height_change"], ["0.6", ""]], r"line 2 \(data row 1\): height_change is empty"),
-        ([["x", "height_change"], ["0.6", "0.01"], ["1.2", "0.01"], ["1.2", "0.02"]],
-         (r"line 4 \(data row 3\): x must be strictly increasing, got x = 1.2 after x = 1.2 on line 3; "
-         r"x must be greater than 1.2")),
-        ([["x", "height_change"], ["0.6", "0.01"], ["0.3", "0.01"]],
-         r"line 3 \(data row 2\): x must be strictly increasing, got x = 0.3 after x = 0.6"),
+        (
+            [["x", "height_change"], ["0.6", "0.01"], ["1.2", "0.01"], ["1.2", "0.02"]],
+            (
+                r"line 4 \(data row 3\): x must be strictly increasing, got x = 1.2 after x = 1.2 on line 3; "
+                r"x must be greater than 1.2"
+            ),
+        ),
+        (
+            [["x", "height_change"], ["0.6", "0.01"], ["0.3", "0.01"]],
+            r"line 3 \(data row 2\): x must be strictly increasing, got x = 0.3 after x = 0.6",
+        ),
         ([["x", "height_change"], ["0", "0.01"]], r"line 2 \(data row 1\): x must be > 0 m"),
         ([["x", "height_change"], ["0.6", "0.01", "7"]], r"line 2 \(data row 1\): expected 2 fields"),
         ([["x", "height_change", "x"], ["1", "0", "2"]], "column 'x' appears more than once"),

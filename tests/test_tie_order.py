@@ -5,6 +5,7 @@ default sort orders equal values by the CPU's instruction set (its AVX2 / AVX-51
 tests check the stable ranking against a reference that needs no sort of ties, and run one tie-ridden search in two
 processes, one with NumPy's AVX2 code disabled (``NPY_DISABLE_CPU_FEATURES=X86_V3``), as two machines would.
 """
+
 from __future__ import annotations
 
 import json
@@ -74,7 +75,8 @@ class Tied:  # every gain's h on a coarse grid of its sum: most candidates of a 
     def __enter__(self): return self
     def __exit__(self, *exc): return False
     def map(self, tasks):
-        return [{"h": 0.25 + 0.25 * float(np.floor(2 + np.tanh(np.sum(t) / 8))), "steps": 1, "seconds": 0.0} for t in tasks]
+        return [{"h": 0.25 + 0.25 * float(np.floor(2 + np.tanh(np.sum(t) / 8))), "steps": 1, "seconds": 0.0} for t in
+        tasks]
 
 design.make_executor = lambda *a, **k: Tied()
 if sys.argv[1] == "plain":  # pycma as it ranks on its own: NumPy's default sort of ties, and of the first axes
@@ -94,8 +96,14 @@ print(json.dumps({"mean": es.mean.tobytes().hex(), "sort": np.argsort(np.array([
 def _search(tmp_path, ranking, env_extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT), **env_extra}
     ckpt = tmp_path / f"{ranking}-{len(env_extra)}.pkl"
-    out = subprocess.run([sys.executable, "-c", _SEARCH, ranking, str(ckpt)], env=env, capture_output=True,
-                         text=True, timeout=300, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _SEARCH, ranking, str(ckpt)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

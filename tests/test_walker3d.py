@@ -1,5 +1,6 @@
 """The 3-D walker (plants/walker3d.py): its generated model against Drake, the phases' constraints
 and contact forces, the strike (re-rooting, mirror, momentum), energy balance, gaits and falls."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,8 +40,14 @@ def _positions(plant, ctx, q, points):
     import numpy as np
 
     plant.SetPositions(ctx, q)
-    return np.array([plant.CalcPointsPositions(ctx, plant.GetBodyByName(pt.body).body_frame(), np.array(pt.offset),
-                                               plant.world_frame())[:, 0] for pt in points])
+    return np.array(
+        [
+            plant.CalcPointsPositions(
+                ctx, plant.GetBodyByName(pt.body).body_frame(), np.array(pt.offset), plant.world_frame()
+            )[:, 0]
+            for pt in points
+        ]
+    )
 
 
 def test_generated_dynamics_and_mass_points_match_drake(walker):
@@ -61,10 +68,23 @@ def test_generated_dynamics_and_mass_points_match_drake(walker):
         rhs = plant.CalcGravityGeneralizedForces(ctx) - plant.CalcBiasTerm(ctx)
         assert np.max(np.abs(D[:, :6] - M)) < 1e-12 * np.max(np.abs(M))
         assert np.max(np.abs(D[:, 6] - rhs)) < 1e-10 * max(1.0, np.max(np.abs(rhs)))
-        Ms = sum(mass * (J.T @ J) for mass, J in (
-            (mk, plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, plant.GetBodyByName(pts[k].body).body_frame(),
-                                                          np.array(pts[k].offset), plant.world_frame(), plant.world_frame()))
-            for mk, k in zip(wm.mass_of_points(robot.params), wm.MASS_POINTS)))
+        Ms = sum(
+            mass * (J.T @ J)
+            for mass, J in (
+                (
+                    mk,
+                    plant.CalcJacobianTranslationalVelocity(
+                        ctx,
+                        JacobianWrtVariable.kV,
+                        plant.GetBodyByName(pts[k].body).body_frame(),
+                        np.array(pts[k].offset),
+                        plant.world_frame(),
+                        plant.world_frame(),
+                    ),
+                )
+                for mk, k in zip(wm.mass_of_points(robot.params), wm.MASS_POINTS)
+            )
+        )
         assert np.max(np.abs(Ms - M)) < 1e-12 * np.max(np.abs(M))  # the mass points are equimomental
 
 
@@ -88,7 +108,7 @@ def test_constraints_hold_in_every_phase(gait, walker):
     assert np.all(v[:, [wm.J1, wm.J2]] == 0.0)  # the abductions are rigid within a step
     assert np.all(q[ss1 | ds, wm.TP] == 0.0) and np.all(v[ss1 | ds, wm.TP] == 0.0)  # foot flat
     assert np.all(q[ss2, wm.TP] >= 0.0)  # on the toe: the heel above the ground
-    target = p[robot_slot("I_TOE"):robot_slot("I_TOE") + 3]
+    target = p[robot_slot("I_TOE") : robot_slot("I_TOE") + 3]
     worst = 0.0
     for row in np.flatnonzero(ds):
         P = _positions(kin, kctx, q[row], pts)
@@ -128,7 +148,9 @@ def _mass_state(robot, q, v):
         pt = robot.points[k]
         f = plant.GetBodyByName(pt.body).body_frame()
         r = plant.CalcPointsPositions(ctx, f, np.array(pt.offset), plant.world_frame())[:, 0]
-        J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, np.array(pt.offset), plant.world_frame(), plant.world_frame())
+        J = plant.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, f, np.array(pt.offset), plant.world_frame(), plant.world_frame()
+        )
         out.append((r, J @ v[:6]))
     return out
 
@@ -208,7 +230,7 @@ def _check_energy_balance(robot, tr, info):
         return plant.CalcKineticEnergy(ctx) + plant.CalcPotentialEnergy(ctx)
 
     na = len(robot.joint_names)
-    net = tr[-1, 18 + na:18 + 2 * na].sum()
+    net = tr[-1, 18 + na : 18 + 2 * na].sum()
     change = energy(tr[-1]) - energy(tr[0])
     assert change == pytest.approx(net - info.impact_loss, abs=1e-6 * (abs(net) + info.impact_loss))
     # and phase by phase, away from the strike: dE = work
@@ -217,7 +239,7 @@ def _check_energy_balance(robot, tr, info):
     for a, b in zip(cuts[:-1], cuts[1:]):
         if b - a < 3:
             continue
-        w = tr[b - 1, 18 + na:18 + 2 * na].sum() - tr[a, 18 + na:18 + 2 * na].sum()
+        w = tr[b - 1, 18 + na : 18 + 2 * na].sum() - tr[a, 18 + na : 18 + 2 * na].sum()
         assert energy(tr[b - 1]) - energy(tr[a]) == pytest.approx(w, abs=1e-6 * (abs(w) + 1.0))
 
 
@@ -238,7 +260,7 @@ def test_the_ball_toe_gives_double_support_the_studys_two_degrees_of_freedom(gai
     assert np.sum(floquet(sm, x, u, 1e-6) < 1e-3) == 3 and np.sum(floquet(bsm, xb, ub, 1e-6) < 1e-3) == 2
     trb, _, ib_t, pb = bsm.trace(xb, ub, bsm.zero_disturbance())
     kin, kctx = _drake(ball, True)
-    target = pb[robot_slot("I_TOE"):robot_slot("I_TOE") + 3]
+    target = pb[robot_slot("I_TOE") : robot_slot("I_TOE") + 3]
     ds = np.flatnonzero(trb[:, 1] == 0)
     P = [_positions(kin, kctx, trb[row, 2:10], ball.points[:3]) for row in ds]
     assert len(ds) > 5 and max(np.max(np.abs(Pr[0] - target)) for Pr in P) < 1e-8
@@ -269,8 +291,8 @@ def _landing_speed(robot, sm, trace, p):
     its patch) rate, by a central difference along the state's velocity."""
     k, nq, eps = _strike_row(trace), sm.module.NQ, 1e-6
     rows = np.array([trace[k], trace[k]])
-    rows[0, 2:2 + nq] += eps * trace[k, 2 + nq:2 + 2 * nq]
-    rows[1, 2:2 + nq] -= eps * trace[k, 2 + nq:2 + 2 * nq]
+    rows[0, 2 : 2 + nq] += eps * trace[k, 2 + nq : 2 + 2 * nq]
+    rows[1, 2 : 2 + nq] -= eps * trace[k, 2 + nq : 2 + 2 * nq]
     g = sm.quantities(rows, p.copy())["guards"][:, [g.name for g in robot.guards_spec].index("strike")]
     return -(g[0] - g[1]) / (2 * eps)
 
@@ -352,7 +374,7 @@ def test_a_centre_of_pressure_already_off_the_foot_where_a_phase_starts_is_a_fal
     g = sm.quantities(tr, pt)["guards"][:, cop]
     phase = tr[:, 1].astype(int)
     toe_off = np.flatnonzero((phase[:-1] == 0) & (phase[1:] == 1))[0] + 1
-    assert np.all(g[:np.flatnonzero(phase == 0)[0]] > 0.0) and g[toe_off] <= 0.0  # inside, then off at toe-off
+    assert np.all(g[: np.flatnonzero(phase == 0)[0]] > 0.0) and g[toe_off] <= 0.0  # inside, then off at toe-off
     tr300, _, walked300, pt300 = sm.trace(x, gains[300.0], np.zeros(2))
     assert walked300.ok and sm.quantities(tr300, pt300)["guards"][0, cop] <= 0.0  # off at the step's start
     on = Walker3d(type(robot.params)(phase_start_falls=True))
@@ -381,7 +403,12 @@ def test_large_disturbances_fall_with_a_reason(gait, walker, w):
             break
         steps += 1
     assert i.outcome is Outcome.FALL and i.reason, (steps, i)
-    valid = {g.reason for g in robot.guards_spec if g.kind == "fall"} | set(robot.strike_fall_reasons) | set(robot.extra_fall_reasons) | {"stall"}
+    valid = (
+        {g.reason for g in robot.guards_spec if g.kind == "fall"}
+        | set(robot.strike_fall_reasons)
+        | set(robot.extra_fall_reasons)
+        | {"stall"}
+    )
     assert i.reason in valid
 
 
@@ -442,8 +469,13 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
         def step(self, x, u, w):
             # deterministic, rough below 1e-9, and never below 5e-9 on all three targets at once
             e = 1e-8 * np.sin(1e9 * (np.sum(x) + np.sum(u)) + np.arange(3))
-            info = SimpleNamespace(ok=not self.falls, reason="a fall" if self.falls else "", speed=v + e[0],
-                                   step_length=L + e[1], step_width=W + e[2])
+            info = SimpleNamespace(
+                ok=not self.falls,
+                reason="a fall" if self.falls else "",
+                speed=v + e[0],
+                step_length=L + e[1],
+                step_width=W + e[2],
+            )
             return 0.5 * (x + robot.x_guess()), info  # contracts to the guess: a gait there, within the noise
 
     with pytest.raises(LimitCycleError, match="tighten engine.settings.tolerance"):
@@ -454,21 +486,40 @@ def test_a_gait_search_stalled_on_the_step_maps_noise_says_to_tighten_the_engine
     class Edge(Noisy):
         """the targets met at 1 N m more push-off than the guess, beyond a wall of falls at 1e-3 N m more: the
         search is pinned against the wall"""
+
         def step(self, x, u, w):
             xn, info = super().step(x, u, w)
             ok = u[4] < robot.u_guess()[4] + 1e-3  # push-off torque: more than this falls
-            return xn, SimpleNamespace(ok=ok, reason=None if ok else "swing foot did not clear the ground",
-                                       speed=v + 0.1 - 0.1 * (u[4] - robot.u_guess()[4]), step_length=L, step_width=W)
+            return xn, SimpleNamespace(
+                ok=ok,
+                reason=None if ok else "swing foot did not clear the ground",
+                speed=v + 0.1 - 0.1 * (u[4] - robot.u_guess()[4]),
+                step_length=L,
+                step_width=W,
+            )
 
-    with pytest.raises(LimitCycleError, match=r"of its steps fell \(most: 'swing foot did not clear the ground', \d+\), "
-                                              r"so it may have stopped at the edge.*studies.walker3d.continuation"):
+    with pytest.raises(
+        LimitCycleError,
+        match=r"of its steps fell \(most: 'swing foot did not clear the ground', \d+\), "
+        r"so it may have stopped at the edge.*studies.walker3d.continuation",
+    ):
         find_gait(Edge(), robot.x_guess(), robot.u_guess(), robot.targets, 1e-10)
 
 
 # ---- once-per-step control: families, LQR, bouts, disturbances ----------- --------------------------
-FAMILIES = {"step_width": ["hip_abduction"], "foot_placement": ["hip_abduction", "hip_flexion_target"],
-            "ankle_roll": ["ankle_roll_kp", "ankle_roll_kd"], "pushoff": ["pushoff_torque"]}
-SCALE = {"hip_abduction": 0.02, "hip_flexion_target": 0.05, "ankle_roll_kp": 50.0, "ankle_roll_kd": 5.0, "pushoff_torque": 5.0}
+FAMILIES = {
+    "step_width": ["hip_abduction"],
+    "foot_placement": ["hip_abduction", "hip_flexion_target"],
+    "ankle_roll": ["ankle_roll_kp", "ankle_roll_kd"],
+    "pushoff": ["pushoff_torque"],
+}
+SCALE = {
+    "hip_abduction": 0.02,
+    "hip_flexion_target": 0.05,
+    "ankle_roll_kp": 50.0,
+    "ankle_roll_kd": 5.0,
+    "pushoff_torque": 5.0,
+}
 
 
 @pytest.fixture(scope="module")
@@ -535,7 +586,9 @@ def test_the_compiled_bout_is_the_generic_closed_loop(controlled, walker):
     fast = sm.bout(x, x, u[cols], K, limits, cols, W, u_base=u)
     slow = StepMap.bout(sm, x, x, u[cols], K, limits, cols, W, u_base=u)
     assert fast[:3] == slow[:3] and fast[0] > 5
-    assert fast[4] == pytest.approx(slow[4], rel=1e-6)  # the feedback sums in another order: round-off, grown over 30 steps
+    assert fast[4] == pytest.approx(
+        slow[4], rel=1e-6
+    )  # the feedback sums in another order: round-off, grown over 30 steps
     assert all(fast[3][j] == pytest.approx(slow[3][j], rel=1e-6, abs=1e-9) for j in robot.joint_names)
 
 
@@ -588,7 +641,9 @@ def test_an_impulse_just_before_the_strike_is_in_the_strike_state(gait, walker, 
     x_halves, _ = mid.half_step(z_half, u, np.zeros(2))
     assert np.max(np.abs(x_whole - x_halves)) < 1e-9
     x0, _ = sm.step(x, u, np.zeros(2))
-    x_strike, _ = make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="strike")), "compiled", tolerance=TOL).step(x, u, imp)
+    x_strike, _ = make_step_map(
+        Walker3d(type(robot.params)(lateral_impulse_at="strike")), "compiled", tolerance=TOL
+    ).step(x, u, imp)
     assert np.linalg.norm(x_whole - x_strike) < 0.1 * np.linalg.norm(x_strike - x0)
     with pytest.raises(ValueError, match="before_strike"):
         make_step_map(Walker3d(type(robot.params)(lateral_impulse_at="before_strike")), "drake")
@@ -610,11 +665,15 @@ def test_the_strike_section_walks_the_same_gait(gait, walker, at_strike):
         assert getattr(inf, a) == pytest.approx(getattr(info, a), rel=1e-8), a
     # positive work integrates max(0, power): near a sign change of the hip's small late-stance power the
     # integrator's path (its first step) moves it by up to ~2e-4 J of 44 J, on either section
-    assert all(inf.positive_work[j] == pytest.approx(info.positive_work[j], rel=1e-5, abs=1e-9) for j in robot.joint_names)
+    assert all(
+        inf.positive_work[j] == pytest.approx(info.positive_work[j], rel=1e-5, abs=1e-9) for j in robot.joint_names
+    )
     m_mid, m_strike = floquet(sm, x, u, 1e-6), floquet(ss, xs, u, 1e-6)
     assert m_mid[0] > 1.0
     assert np.max(np.abs(m_strike[:3] - m_mid[:3])) < 1e-3
-    assert np.max(m_strike[3:]) < 0.02  # a nilpotent block (stance abduction <- swing abduction <- u) under finite differences
+    assert (
+        np.max(m_strike[3:]) < 0.02
+    )  # a nilpotent block (stance abduction <- swing abduction <- u) under finite differences
 
 
 def test_the_strike_section_is_the_same_walk_half_a_step_on(gait, walker, at_strike):
@@ -645,7 +704,9 @@ def test_the_strike_state_can_carry_the_step_period_as_a_sensor(gait, walker, at
     rs, ss, xs = at_strike
     rp = Walker3d(type(robot.params)(section="strike", period_in_state=True))
     sp = make_step_map(rp, "compiled", tolerance=TOL)
-    assert rp.state_names[-1] == "step_period" and len(rp.state_names) == 11 and rp.lqr_state_weight("step_period") == 0.0
+    assert (
+        rp.state_names[-1] == "step_period" and len(rp.state_names) == 11 and rp.lqr_state_weight("step_period") == 0.0
+    )
     w = np.array([0.004, 1.0])
     x10, i10 = ss.step(xs, u, w)
     x11, i11 = sp.step(np.append(xs, 0.3), u, w)  # the period in the state is not read
@@ -668,14 +729,24 @@ def test_swing_hip_settling_on_a_known_approach():
     q = np.where(t < ds, q0, phi + (q0 - phi) * np.exp(-(t - ds) / tc))
     strike = pd.DataFrame({"t": t, "phase": np.where(t < ds, 0, 1), "q_hip_flexion": q})
     r = swing_hip_settling(strike, phi, T)
-    assert r["settled"] == pytest.approx((ds + tc * np.log(50.0)) / T, abs=5e-4)  # the excursion is read a sample after toe-off
-    assert r["first_on_target"] is None and r["overshoot_rad"] <= 0.0 and r["excursion_rad"] == pytest.approx(1.3, rel=2e-3)
+    assert r["settled"] == pytest.approx(
+        (ds + tc * np.log(50.0)) / T, abs=5e-4
+    )  # the excursion is read a sample after toe-off
+    assert (
+        r["first_on_target"] is None
+        and r["overshoot_rad"] <= 0.0
+        and r["excursion_rad"] == pytest.approx(1.3, rel=2e-3)
+    )
     # the same step from mid-stance: the second half first, then the first half a period on (the strike's
     # post-impact row at the time of the pre-impact one, as in a trace)
     half = len(t) // 2
-    mid = pd.DataFrame({"t": np.r_[t[half:] - t[half], t[:half + 1] + T - t[half]],
-                        "phase": np.r_[strike.phase[half:], strike.phase[:half + 1]],
-                        "q_hip_flexion": np.r_[q[half:], q[:half + 1]]})
+    mid = pd.DataFrame(
+        {
+            "t": np.r_[t[half:] - t[half], t[: half + 1] + T - t[half]],
+            "phase": np.r_[strike.phase[half:], strike.phase[: half + 1]],
+            "q_hip_flexion": np.r_[q[half:], q[: half + 1]],
+        }
+    )
     assert swing_hip_settling(mid, phi, T)["settled"] == pytest.approx(r["settled"], abs=1e-4)
     assert r["settles"]
     slow = strike.assign(q_hip_flexion=np.where(t < ds, q0, phi + (q0 - phi) * np.exp(-(t - ds) / (5 * tc))))
@@ -693,8 +764,12 @@ def test_swing_hip_settling_reads_the_same_from_either_section(gait, walker, at_
     cols = ["t", "phase", *(f"q_{n}" for n in robot.coordinate_names)]
     import pandas as pd
 
-    reads = [swing_hip_settling(pd.DataFrame(m.trace(x0, u, m.zero_disturbance())[0][:, :len(cols)], columns=cols),
-                                u[0], info.period) for m, x0 in ((sm, x), (ss, xs))]
+    reads = [
+        swing_hip_settling(
+            pd.DataFrame(m.trace(x0, u, m.zero_disturbance())[0][:, : len(cols)], columns=cols), u[0], info.period
+        )
+        for m, x0 in ((sm, x), (ss, xs))
+    ]
     for r in reads:
         assert 0.5 < r["first_on_target"] < r["settled"] < 1.0 and r["overshoot_rad"] > 0.0
         assert abs(r["error_at_strike_rad"]) < 0.02 * r["excursion_rad"]
@@ -784,7 +859,9 @@ def split_walker(gait, walker):
     robot, sm = walker
     x, u, info, tr, p = gait
     ds = np.flatnonzero(tr[:, 1] == 0)[0]
-    rs = Walker3d(type(robot.params)(section="per_input", roll_rest_angle=tr[ds, 2 + wm.AI], roll_rest_rate=tr[ds, 2 + 8 + wm.AI]))
+    rs = Walker3d(
+        type(robot.params)(section="per_input", roll_rest_angle=tr[ds, 2 + wm.AI], roll_rest_rate=tr[ds, 2 + 8 + wm.AI])
+    )
     ss = make_step_map(rs, "compiled", tolerance=TOL)
     xs, half = ss.half_step(x, u, ss.zero_disturbance())
     assert half.ok
@@ -809,8 +886,9 @@ def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
     if not ia.ok:
         return None, ia, None
     zb = np.concatenate([xs, u[list(mid)]])
-    u[list(strike)] = np.clip(u_star[list(strike)] - K[list(strike), na:] @ (zb - z_star[na:]), lo[list(strike)],
-                              hi[list(strike)])
+    u[list(strike)] = np.clip(
+        u_star[list(strike)] - K[list(strike), na:] @ (zb - z_star[na:]), lo[list(strike)], hi[list(strike)]
+    )
     xm, ib = ss.half_step(xs, u, w)
     return (rs.per_input_state(xm, xs, u) if ib.ok else None), ia, ib
 
@@ -824,9 +902,12 @@ def test_the_split_section_is_two_half_steps_of_the_same_walk(gait, walker, at_s
     rs, ss, z, _, _ = split_walker
     _, _, xs_strike = at_strike
     nm = len(rs.midstance_state_names)
-    assert len(z) == len(rs.state_names) == 21 and rs.state_names[nm:nm + 3] == (
-        "held_ankle_roll_kp", "held_ankle_roll_kd", "held_pushoff_torque")
-    assert np.max(np.abs(z[nm + 3:nm + 13] - xs_strike)) < 1e-8
+    assert len(z) == len(rs.state_names) == 21 and rs.state_names[nm : nm + 3] == (
+        "held_ankle_roll_kp",
+        "held_ankle_roll_kd",
+        "held_pushoff_torque",
+    )
+    assert np.max(np.abs(z[nm + 3 : nm + 13] - xs_strike)) < 1e-8
     zn, inf = ss.step(z, u, ss.zero_disturbance())
     assert inf.ok and np.max(np.abs(zn - z)) < 1e-8
     for a in ("period", "speed", "step_length", "step_width", "impact_loss"):
@@ -852,7 +933,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
     index = list(range(5))
     m = split.model(rs, index, a.A, a.B, b.A, b.B)
     Q = np.array([0.0 if n.startswith("held_") else 1.0 for n in rs.state_names])
-    R = 1.0 / scale ** 2
+    R = 1.0 / scale**2
     K = split.periodic_lqr(m, Q, R)
     assert np.all(K[~split.mask(rs, index)] == 0.0)
     assert np.abs(split.closed_loop_multipliers(m, np.zeros_like(K))[0]) > 1.0
@@ -860,14 +941,19 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
     assert rho < 1.0
 
     def cost(Kt, n=400):  # sum over the two stages of z'Qz + u'Ru from each unit start z_a, on the linear model
-        Ka, Kb = Kt[m.mid_rows, :m.n_a], Kt[m.strike_rows, m.n_a:]
-        Qa, Qb, Ra, Rb = np.diag(Q[:m.n_a]), np.diag(Q[m.n_a:]), np.diag(R[m.mid_rows]), np.diag(R[m.strike_rows])
+        Ka, Kb = Kt[m.mid_rows, : m.n_a], Kt[m.strike_rows, m.n_a :]
+        Qa, Qb, Ra, Rb = np.diag(Q[: m.n_a]), np.diag(Q[m.n_a :]), np.diag(R[m.mid_rows]), np.diag(R[m.strike_rows])
         Za, total = np.eye(m.n_a), 0.0
         for _ in range(n):
             Ua = -Ka @ Za
             Zb = m.Fa @ Za + m.Ga @ Ua
             Ub = -Kb @ Zb
-            total += np.trace(Za.T @ Qa @ Za) + np.trace(Ua.T @ Ra @ Ua) + np.trace(Zb.T @ Qb @ Zb) + np.trace(Ub.T @ Rb @ Ub)
+            total += (
+                np.trace(Za.T @ Qa @ Za)
+                + np.trace(Ua.T @ Ra @ Ua)
+                + np.trace(Zb.T @ Qb @ Zb)
+                + np.trace(Ub.T @ Rb @ Ub)
+            )
             Za = m.Fb @ Zb + m.Gb @ Ub
         return total
 
@@ -882,11 +968,11 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
 
     def closed(za):
         zz = z.copy()
-        zz[:m.n_a] = za
+        zz[: m.n_a] = za
         zn, ia, ib = _split_law_step(ss, zz, K, z, u, w0)
-        return zn[:m.n_a]
+        return zn[: m.n_a]
 
-    lam = np.sort(np.abs(np.linalg.eigvals(jacobian(closed, z[:m.n_a], 1e-6))))[::-1]
+    lam = np.sort(np.abs(np.linalg.eigvals(jacobian(closed, z[: m.n_a], 1e-6))))[::-1]
     assert abs(lam[0] - rho) < 1e-3
     # the compiled bout (bout_per_input) against the Python loop of the same law, with limits and disturbances
     W = np.column_stack([0.012 * rng.uniform(-0.5, 0.5, 25), rng.uniform(-3.0, 3.0, 25)])
@@ -916,9 +1002,20 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     from reports.html import build_html
 
     store = tmp_path / "store"
-    study = validate(compose([
-        "robot=walker3d", "controller=all_inputs", "design=cmaes", "design.cmaes.max_generations=1",
-        "design.cmaes.population=4", "executor.workers=1", "evaluation.n_steps=10", f"store={store}"]))
+    study = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=all_inputs",
+                "design=cmaes",
+                "design.cmaes.max_generations=1",
+                "design.cmaes.population=4",
+                "executor.workers=1",
+                "evaluation.n_steps=10",
+                f"store={store}",
+            ]
+        )
+    )
     assert study.controller.section == "per_input" and len(study.state_names) == 21
     assert study.design.cmaes.scale_floor == "row_column"  # auto: the per-input law's gains have several units
     assert [q for n, q in zip(study.state_names, study.design.lqr.Q) if n.startswith("held_")] == [0.0] * 5
@@ -950,10 +1047,18 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     robot, sm = walker
     x, u, lin, gains = controlled
     cols, K = gains["pushoff"]
-    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=0.004, growth=2.0, bisection_tolerance=0.1, max_magnitude=1.0,
-                          initial_magnitude_by_disturbance={})
-    r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
-                                  DISTURBANCES["ground_height"], cfg, 0)
+    cfg = SimpleNamespace(
+        seed=0,
+        n_steps=15,
+        initial_magnitude=0.004,
+        growth=2.0,
+        bisection_tolerance=0.1,
+        max_magnitude=1.0,
+        initial_magnitude_by_disturbance={},
+    )
+    r = max_tolerable_disturbance(
+        sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u), DISTURBANCES["ground_height"], cfg, 0
+    )
     assert 0.0 < r.magnitude < r.first_failure < np.inf and not r.capped
     by_m = {m: b for m, b in r.trials}
     assert by_m[r.magnitude].survived and not by_m[r.first_failure].survived and by_m[r.first_failure].reason
@@ -964,8 +1069,9 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
     found = {}
     for start in (0.016, 0.512):  # below the tolerance, and above it: halved down to it, each bout a fall
         starts = SimpleNamespace(**{**vars(cfg), "initial_magnitude_by_disturbance": {"ground_height": start}})
-        found[start] = s = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u),
-                                                     DISTURBANCES["ground_height"], starts, 0)
+        found[start] = s = max_tolerable_disturbance(
+            sm, Policy(x, u[cols], K, [(-150.0, 150.0)], np.array(cols), u), DISTURBANCES["ground_height"], starts, 0
+        )
         assert (s.magnitude, s.first_failure) == (r.magnitude, r.first_failure), start
         assert s.trials[1][0] == start and all(walked[m] == b.steps for m, b in s.trials if m in walked)
         skipped = set(walked) - {m for m, _ in s.trials}
@@ -979,7 +1085,8 @@ def test_the_tolerance_search_brackets_a_fall(controlled, walker):
 # every family under both random disturbances, and push-off under each probe: (start, cap) of the search in the
 # disturbance's unit (m or N s); a 15-step bout, as above
 _SEARCHES = [(f, d) for f in FAMILIES for d in ("ground_height", "lateral_impulse")] + [
-    ("pushoff", d) for d in ("step_down", "steps_down", "single_impulse")]
+    ("pushoff", d) for d in ("step_down", "steps_down", "single_impulse")
+]
 
 
 @pytest.mark.parametrize("family, disturbance", _SEARCHES)
@@ -997,8 +1104,15 @@ def test_each_familys_tolerance_search_brackets_a_fall_under_each_disturbance(co
     cols, K = gains[family]
     d = DISTURBANCES[disturbance]
     start, cap = (0.004, 1.0) if d.unit == "m" else (0.5, 200.0)
-    cfg = SimpleNamespace(seed=0, n_steps=15, initial_magnitude=start, growth=2.0, bisection_tolerance=0.1,
-                          max_magnitude=cap, initial_magnitude_by_disturbance={})
+    cfg = SimpleNamespace(
+        seed=0,
+        n_steps=15,
+        initial_magnitude=start,
+        growth=2.0,
+        bisection_tolerance=0.1,
+        max_magnitude=cap,
+        initial_magnitude_by_disturbance={},
+    )
     r = max_tolerable_disturbance(sm, Policy(x, u[cols], K, [(-1e6, 1e6)] * len(cols), np.array(cols), u), d, cfg, 0)
     assert 0.0 < r.magnitude < r.first_failure <= cap and not r.capped, (r.magnitude, r.first_failure)
     assert r.first_failure - r.magnitude <= 0.1 * r.first_failure
@@ -1019,12 +1133,26 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
-    study = validate(compose([
-        "robot=walker3d", "controller=pushoff_reduced", "design=regression_cmaes", "disturbance=step_down",
-        "design.cmaes.max_generations=1", "design.cmaes.population=4", "executor.workers=1",
-        "design.regression.n_steps=20", "design.regression.patterns=2", "evaluation.n_steps=10",
-        "~evaluation.engine_settings.compiled", "evaluation.energy_levels=3", "evaluation.energy_magnitudes=[0.5]",
-        f"store={store}"]))
+    study = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=pushoff_reduced",
+                "design=regression_cmaes",
+                "disturbance=step_down",
+                "design.cmaes.max_generations=1",
+                "design.cmaes.population=4",
+                "executor.workers=1",
+                "design.regression.n_steps=20",
+                "design.regression.patterns=2",
+                "evaluation.n_steps=10",
+                "~evaluation.engine_settings.compiled",
+                "evaluation.energy_levels=3",
+                "evaluation.energy_magnitudes=[0.5]",
+                f"store={store}",
+            ]
+        )
+    )
     run = run_study(study, ArtifactStore(store))
     a = run.artifacts
     states = list(study.state_names)  # the section state at pushoff_reduced's section (heel strike)
@@ -1051,7 +1179,9 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     assert (walked["work_total_J"] > 0).all() and walked["survived"].all() and not energy["survived"].iloc[3]
     assert a["energy"].summary["survived"] == [1.0, 1.0, 1.0, 0.0]
     fell = energy.iloc[3]  # 0.5 m: a bout with no step has no work per step (NaN), not 0 J
-    assert int(fell["steps"]) == 0 and np.isnan(fell["work_total_J"]) and np.isnan(a["energy"].summary["total_work_J"][3])
+    assert (
+        int(fell["steps"]) == 0 and np.isnan(fell["work_total_J"]) and np.isnan(a["energy"].summary["total_work_J"][3])
+    )
     # The report names searched gains that do nothing: the full-state push-off law's on the abduction angles, which
     # neither push-off nor the disturbance moves; the reduced law searches its sensor's gain only.
     from reports.html import _inert_note
@@ -1065,13 +1195,14 @@ def test_reduced_order_law_probe_energy_and_sensitivity_stages(tmp_path):
     import html
     import re
 
-    from reports.elements import table as _table
     from studies.walker3d.report import _study_comparison
     from studies.walker3d.published import LEG_M, published
 
     page = _study_comparison(run)
-    cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", page, re.S)]
-    row = dict(zip(cells[:len(cells) // 2], cells[len(cells) // 2:]))
+    cells = [
+        html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<t[dh][^>]*>(.*?)</t[dh]>", page, re.S)
+    ]
+    row = dict(zip(cells[: len(cells) // 2], cells[len(cells) // 2 :]))
     assert row["study (% leg length)"] == "-" and row["ours (% leg length)"] == f"{ev['h_mean'] * 100 / LEG_M:.6g}"
     assert row["regression RMS error ours"] == f"{100 * a['regression'].summary['rms_error_relative']:.1f} %"
     assert row["regression RMS error study"] == "about 19.5 %" and row["sensors"] == "ankle_roll_rate"
@@ -1097,10 +1228,22 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
-    study = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr",
-                              "controller.limits=[[-0.4,0.25],[0.8,1.3]]", f"store={store}"]))
-    with pytest.raises(ConfigError, match=r"hip_flexion_target u\* = 0.72\d* lies outside \[0.8, 1.3\].*"
-                                          r"controller.limits=\[\[-0.4,0.25\],\[0.4709,0.9709\]\]"):
+    study = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=foot_placement",
+                "design=lqr",
+                "controller.limits=[[-0.4,0.25],[0.8,1.3]]",
+                f"store={store}",
+            ]
+        )
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"hip_flexion_target u\* = 0.72\d* lies outside \[0.8, 1.3\].*"
+        r"controller.limits=\[\[-0.4,0.25\],\[0.4709,0.9709\]\]",
+    ):
         run_study(study, ArtifactStore(store))
     assert sorted(p.name for p in store.iterdir()) == ["gait_trace", "limit_cycle"]
     # The same limits as offsets from u* (limits_about: nominal) follow the gait: the law's clip is u* + offsets,
@@ -1112,14 +1255,35 @@ def test_a_nominal_outside_the_input_limits_fails_before_the_design_and_keeps_th
 
     [lc_path] = (store / "limit_cycle").glob("*.parquet")
     lc = ArtifactStore(store).read("limit_cycle", lc_path.name.removesuffix(".parquet"))
-    about = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr", "controller.limits_about=nominal",
-                              "controller.limits=[[-0.1,0.2],[-0.25,0.25]]", f"store={store}"]))
+    about = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=foot_placement",
+                "design=lqr",
+                "controller.limits_about=nominal",
+                "controller.limits=[[-0.1,0.2],[-0.25,0.25]]",
+                f"store={store}",
+            ]
+        )
+    )
     (lo0, hi0), (lo1, hi1) = law_limits(about, lc)
-    assert (lo0, hi0) == pytest.approx((-0.1792, 0.1208), abs=1e-4) and (lo1, hi1) == pytest.approx((0.4709, 0.9709), abs=1e-4)
+    assert (lo0, hi0) == pytest.approx((-0.1792, 0.1208), abs=1e-4) and (lo1, hi1) == pytest.approx(
+        (0.4709, 0.9709), abs=1e-4
+    )
     assert policy(about, lc, np.zeros((2, len(about.state_names)))).limits == ((lo0, hi0), (lo1, hi1))
     # the same numbers read as absolute limits are another law: the mode enters the keys of the stages that clip
-    same_numbers = validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr", f"store={store}",
-                                     "controller.limits=[[-0.1,0.2],[-0.25,0.25]]"]))
+    same_numbers = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=foot_placement",
+                "design=lqr",
+                f"store={store}",
+                "controller.limits=[[-0.1,0.2],[-0.25,0.25]]",
+            ]
+        )
+    )
     a, b = ({n: stage_key(n, c, {}, 1) for n, c in stage_configs(s).items()} for s in (about, same_numbers))
     assert [n for n in a if a[n] != b[n]] == ["regression", "cmaes", "evaluate"]
 
@@ -1131,8 +1295,15 @@ def test_the_gait_continuation_walks_a_parameter_path_and_prints_each_gaits_gues
 
     from studies.walker3d.continuation import main, parse_path
 
-    assert parse_path(["hip_kp=150,200", "hip_kd=20,25"]) == [{"hip_kp": 150.0, "hip_kd": 20.0}, {"hip_kp": 200.0, "hip_kd": 25.0}]
-    for bad, says in ((["hip_kp=1,2", "hip_kd=3"], "as many values"), (["hip_kp"], "name=v1,v2"), (["hip_kp=a"], "numbers")):
+    assert parse_path(["hip_kp=150,200", "hip_kd=20,25"]) == [
+        {"hip_kp": 150.0, "hip_kd": 20.0},
+        {"hip_kp": 200.0, "hip_kd": 25.0},
+    ]
+    for bad, says in (
+        (["hip_kp=1,2", "hip_kd=3"], "as many values"),
+        (["hip_kp"], "name=v1,v2"),
+        (["hip_kp=a"], "numbers"),
+    ):
         with pytest.raises(SystemExit, match=says):
             parse_path(bad)
     assert main(["--set", "hip_kp=150,200", "--set", "hip_kd=20,20"]) == 0
@@ -1162,8 +1333,11 @@ def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     from studies.walker3d.report import _study_work_note
 
     m = 0.029 * 1.09
-    art = SimpleNamespace(table=pd.DataFrame({"magnitude": [0.0, m], "work_total_J": [80.0, 91.4],
-                                              "survived": [True, False], "steps": [100, 20]}))
+    art = SimpleNamespace(
+        table=pd.DataFrame(
+            {"magnitude": [0.0, m], "work_total_J": [80.0, 91.4], "survived": [True, False], "steps": [100, 20]}
+        )
+    )
     normal = validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr"]))
     note = _study_work_note(art, normal)
     assert "182.8 J" in note and "91.4 J" in note and "0.50x" in note and "fell (steps walked: 20)" in note
@@ -1173,8 +1347,13 @@ def test_the_energy_section_sets_our_pushoff_work_beside_the_studys():
     assert "evaluation.energy_magnitudes=[0.0316]" in _study_work_note(art, normal)
     # the study gives that figure for push-off under ground height only
     assert _study_work_note(art, validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr"]))) == ""
-    assert _study_work_note(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr",
-                                                   "disturbance=lateral_impulse"]))) == ""
+    assert (
+        _study_work_note(
+            art,
+            validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr", "disturbance=lateral_impulse"])),
+        )
+        == ""
+    )
 
 
 def test_the_energy_section_sets_our_changes_beside_the_studys_energy_findings():
@@ -1193,24 +1372,44 @@ def test_the_energy_section_sets_our_changes_beside_the_studys_energy_findings()
     leg = 1.09
     # % of the leg; the 1.5 % level's bouts all fell (no work: NaN), so the levels' labels and positions part there
     pct = [0.0, 0.5, 1.0, 1.5, 2.5, 4.5]
-    art = SimpleNamespace(table=pd.DataFrame({
-        "level": range(6), "magnitude": [p / 100 * leg for p in pct], "work_hip_J": [30.0, 30.3, 28.8, np.nan, 31.5, 33.0],
-        "work_stance_ankle_J": [50.0, 50.0, 50.0, np.nan, 75.0, 90.0], "work_swing_ankle_J": [0.0] * 3 + [np.nan, 0.0, 0.0],
-        "speed_mps": [1.25, 1.25, 1.26, np.nan, 1.40, 1.6], "no_heel_rise": [0.0, 0.0, 0.0, np.nan, 0.62, 1.0]}))
-    art.table["work_total_J"] = art.table[["work_hip_J", "work_stance_ankle_J", "work_swing_ankle_J"]].sum(axis=1, min_count=1)
-    rows = {r["finding"]: r for r in study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff",
-                                                                             "design=lqr"])))}
+    art = SimpleNamespace(
+        table=pd.DataFrame(
+            {
+                "level": range(6),
+                "magnitude": [p / 100 * leg for p in pct],
+                "work_hip_J": [30.0, 30.3, 28.8, np.nan, 31.5, 33.0],
+                "work_stance_ankle_J": [50.0, 50.0, 50.0, np.nan, 75.0, 90.0],
+                "work_swing_ankle_J": [0.0] * 3 + [np.nan, 0.0, 0.0],
+                "speed_mps": [1.25, 1.25, 1.26, np.nan, 1.40, 1.6],
+                "no_heel_rise": [0.0, 0.0, 0.0, np.nan, 0.62, 1.0],
+            }
+        )
+    )
+    art.table["work_total_J"] = art.table[["work_hip_J", "work_stance_ankle_J", "work_swing_ankle_J"]].sum(
+        axis=1, min_count=1
+    )
+    rows = {
+        r["finding"]: r
+        for r in study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr"])))
+    }
     assert rows["total work per step up to 1 % of the leg"]["ours"] == "-1.5% at 1.00 % (the largest change there)"
     assert rows["speed"]["ours"] == "1.250 -> 1.400 m/s at 2.50 % of the leg"
     assert rows["steps without heel rise"]["ours"] == "0% -> 62% at 2.50 % of the leg"
     assert rows["total work per step"]["ours"] == "+33.1% at 2.50 % of the leg (80.0 -> 106.5 J)"
-    assert rows["ankle work per step"]["ours"].startswith("+50.0%") and rows["hip work per step"]["ours"].startswith("+5.0%")
-    assert rows["ankle work per step"]["study"] == "about +60%" and rows["speed"]["study"].startswith("1.25 -> about 1.54")
+    assert rows["ankle work per step"]["ours"].startswith("+50.0%") and rows["hip work per step"]["ours"].startswith(
+        "+5.0%"
+    )
+    assert rows["ankle work per step"]["study"] == "about +60%" and rows["speed"]["study"].startswith(
+        "1.25 -> about 1.54"
+    )
     # another family: the small-disturbance finding only; the lateral impulse, the slow gait: nothing
     other = study_energy_rows(art, validate(compose(["robot=walker3d", "controller=foot_placement", "design=lqr"])))
     assert [r["finding"] for r in other] == ["total work per step up to 1 % of the leg"]
     for extra in (["disturbance=lateral_impulse"], ["robot.params.gait=slow"]):
-        assert study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr", *extra]))) == []
+        assert (
+            study_energy_rows(art, validate(compose(["robot=walker3d", "controller=pushoff", "design=lqr", *extra])))
+            == []
+        )
 
 
 def test_probes_are_deterministic_and_scaled():
@@ -1235,19 +1434,30 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
     from pipeline.store import ArtifactStore
 
     store = tmp_path / "store"
-    study = validate(compose([
-        "robot=walker3d", "controller=foot_placement", "design=lqr", "evaluation.n_steps=10",
-        "~evaluation.engine_settings.compiled", "evaluation.convergence_steps=[1,5]", "evaluation.convergence_patterns=2",
-        f"store={store}"]))
+    study = validate(
+        compose(
+            [
+                "robot=walker3d",
+                "controller=foot_placement",
+                "design=lqr",
+                "evaluation.n_steps=10",
+                "~evaluation.engine_settings.compiled",
+                "evaluation.convergence_steps=[1,5]",
+                "evaluation.convergence_patterns=2",
+                f"store={store}",
+            ]
+        )
+    )
     a = run_study(study, ArtifactStore(store)).artifacts
     la = a["linear_analysis"].summary
-    assert set(la["alignment"]) == {f"{i}|{d}" for i in ("hip_abduction", "hip_flexion_target")
-                                    for d in ("ground_height", "lateral_impulse")}
+    assert set(la["alignment"]) == {
+        f"{i}|{d}" for i in ("hip_abduction", "hip_flexion_target") for d in ("ground_height", "lateral_impulse")
+    }
     assert all(0.0 <= v <= 1.0 + 1e-12 for v in la["alignment"].values())
     assert 1.0 <= la["controllability_condition"] < np.inf
     # the figures from the stored linear model, by name: B's and W's columns on the centre-of-mass rows (angles
     # weighted 13.5 against rates), and [B, AB, A^2 B] on those rows
-    
+
     t = a["linearize"].table
     names = {m: list(dict.fromkeys(t[t["matrix"] == m]["col"])) for m in ("B", "W")}
     A, B, W = (a["linearize"].matrix(m) for m in ("A", "B", "W"))
@@ -1259,14 +1469,17 @@ def test_linear_analyses_and_bout_length_convergence(tmp_path):
         assert value == pytest.approx(abs(b @ w) / (np.linalg.norm(b) * np.linalg.norm(w)), rel=1e-9)
     C = wt * np.hstack([B, A @ B, A @ A @ B])[rows]
     assert la["controllability_condition"] == pytest.approx(np.linalg.cond(C), rel=1e-9)
-    assert all(0.0 < v < 1.0 for v in la["linear_range"].values())  # rad: beyond a hundredth of the scale, below a radian
+    assert all(
+        0.0 < v < 1.0 for v in la["linear_range"].values()
+    )  # rad: beyond a hundredth of the scale, below a radian
     conv = a["convergence"].table
     assert sorted(set(zip(conv["n_steps"], conv["pattern"]))) == [(1, 0), (1, 1), (5, 0), (5, 1)]
     assert (conv["h"] > 0).all() and a["convergence"].summary["n_steps"] == [1, 5]
 
 
 def test_the_studys_percent_of_leg_is_of_the_hip_to_sole_leg():
-    """Spec section 1: "% leg length" is of 1.09 m (7.8 % = 0.085 m, 1.5 % = 0.016 m); our model's hip to sole is the same."""
+    """Spec section 1: "% leg length" is of 1.09 m (7.8 % = 0.085 m, 1.5 % = 0.016 m); our model's hip to sole is "
+    "the same."""
     from studies.walker3d.published import LEG_M, percent_of_leg, published
 
     p = Walker3d().params

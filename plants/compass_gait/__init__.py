@@ -3,6 +3,7 @@
 ``robot``: its parameters, kernels and plants; ``reference``: Drake's own closed-form CompassGait as a
 step map, the golden reference of the tests and the benchmark.
 """
+
 from .robot import CompassGait, CompassGaitParams
 
 __all__ = ["CompassGait", "CompassGaitParams"]

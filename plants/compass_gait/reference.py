@@ -4,6 +4,7 @@
 witness and ``CollisionDynamics`` reset) stepped under Drake's ``Simulator``. Used by the
 golden test and by the benchmark, never by the pipeline.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -10,6 +10,7 @@ The ground is a ramp of angle ``slope`` descending toward +x through the stance 
 raised by the per-step ground-height disturbance ``w[0]`` (m) under the landing foot:
 the landing patch's height relative to the stance patch.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -32,15 +33,22 @@ class CompassGaitParams:
     center_of_mass_leg: float = param(0.5, "m", Interval(0, None), "hip to leg centre of mass (Drake's b)")
     gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "gravitational acceleration")
     slope: float = param(0.0525, "rad", Interval(-0.5, 0.5), "ramp angle, positive = downhill toward +x")
-    min_hip_height: float = param(0.5, "m", Interval(0, None), "chosen: hip lower than this above the stance foot is a fall")
+    min_hip_height: float = param(
+        0.5, "m", Interval(0, None), "chosen: hip lower than this above the stance foot is a fall"
+    )
     min_strike_distance: float = param(
-        0.1, "m", Interval(0, None),
-        "chosen: the swing foot can land only this far ahead of the stance foot; closer, it is over the stance patch")
+        0.1,
+        "m",
+        Interval(0, None),
+        "chosen: the swing foot can land only this far ahead of the stance foot; closer, it is over the stance patch",
+    )
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
     x_guess: list[float] = param(
-        [-0.219, 0.543, 1.09, -0.717], "rad, rad/s", None, "initial guess of the fixed point [stance, hip, stance rate, hip rate]"
+        [-0.219, 0.543, 1.09, -0.717],
+        "rad, rad/s",
+        None,
+        "initial guess of the fixed point [stance, hip, stance rate, hip rate]",
     )
-
 
 
 # Kernels over p = [constants (slots below), u = [hip torque (N m)], w = [ground height (m)]]: plain NumPy,
@@ -131,11 +139,15 @@ class CompassGait(WalkingRobot):
         # The swing leg's frame is at its foot; its mass is b below the hip, i.e. l - b above the foot.
         swing = plant.AddRigidBody("swing_leg", point(p.mass_leg, [0.0, 0.0, l - b]))
         plant.AddJoint(RevoluteJoint("stance", parent_frame, stance.body_frame(), [0.0, 1.0, 0.0]))
-        hip_on_stance = plant.AddFrame(FixedOffsetFrame("hip_on_stance", stance.body_frame(), RigidTransform([0.0, 0.0, l])))
+        hip_on_stance = plant.AddFrame(
+            FixedOffsetFrame("hip_on_stance", stance.body_frame(), RigidTransform([0.0, 0.0, l]))
+        )
         plant.AddJoint(WeldJoint("hip_mass", hip_on_stance, hip.body_frame(), RigidTransform()))
         # At hip = 0 the swing leg lies along the stance leg, foot at the stance foot's place
         # relative to the hip: the joint frame on the swing leg is l above its foot.
-        hip_on_swing = plant.AddFrame(FixedOffsetFrame("hip_on_swing", swing.body_frame(), RigidTransform([0.0, 0.0, l])))
+        hip_on_swing = plant.AddFrame(
+            FixedOffsetFrame("hip_on_swing", swing.body_frame(), RigidTransform([0.0, 0.0, l]))
+        )
         hip_joint = plant.AddJoint(RevoluteJoint("hip", hip_on_stance, hip_on_swing, [0.0, 1.0, 0.0]))
         plant.AddJointActuator("hip", hip_joint)
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.params.gravity])

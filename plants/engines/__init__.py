@@ -10,6 +10,7 @@ generic hybrid model (single support, one strike per step). A robot with a step 
 contact phases registers its own implementation of each engine (``WalkingRobot.engines``); the
 factory asks the robot first.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -45,7 +46,9 @@ def implementation(robot_cls: type[WalkingRobot], engine: str) -> str:
     ENGINES[engine]  # an unknown engine name: UnknownNameError with the near miss
     if robot_cls.engines:
         if engine not in robot_cls.engines:
-            raise KeyError(f"robot '{robot_cls.name}' runs on the engines {', '.join(robot_cls.engines)}, not '{engine}'")
+            raise KeyError(
+                f"robot '{robot_cls.name}' runs on the engines {', '.join(robot_cls.engines)}, not '{engine}'"
+            )
         return robot_cls.engines[engine]
     return ENGINES[engine].generic
 

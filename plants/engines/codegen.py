@@ -38,6 +38,7 @@ double-valued plant, the Drake version and ``CODEGEN_VERSION``), writes it atomi
 into a cache folder as ``<name>_<hash>.py`` and imports it, so a second process reuses
 both the source and numba's on-disk machine code.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -114,10 +115,21 @@ def _check_layout() -> None:
 
 # ---- the expression graph -----------------------------------------------------------------
 _UNARY = {
-    "Sin": "math.sin", "Cos": "math.cos", "Tan": "math.tan", "Sqrt": "math.sqrt", "Abs": "abs",
-    "Exp": "math.exp", "Log": "math.log", "Asin": "math.asin", "Acos": "math.acos",
-    "Atan": "math.atan", "Sinh": "math.sinh", "Cosh": "math.cosh", "Tanh": "math.tanh",
-    "Ceil": "math.ceil", "Floor": "math.floor",
+    "Sin": "math.sin",
+    "Cos": "math.cos",
+    "Tan": "math.tan",
+    "Sqrt": "math.sqrt",
+    "Abs": "abs",
+    "Exp": "math.exp",
+    "Log": "math.log",
+    "Asin": "math.asin",
+    "Acos": "math.acos",
+    "Atan": "math.atan",
+    "Sinh": "math.sinh",
+    "Cosh": "math.cosh",
+    "Tanh": "math.tanh",
+    "Ceil": "math.ceil",
+    "Floor": "math.floor",
 }
 _BINARY = {"Atan2": "math.atan2", "Max": "max", "Min": "min"}
 
@@ -282,8 +294,10 @@ class Graph:
             return self._node((name, self._ref(args[0])))
         if name in _BINARY:
             return self._node((name, self._ref(args[0]), self._ref(args[1])))
-        raise CodegenError(f"unsupported symbolic expression kind {name} (supported: Constant, Var, Add, Mul, Div, Pow, "
-                           f"{', '.join(sorted(set(_UNARY) | set(_BINARY)))})")
+        raise CodegenError(
+            f"unsupported symbolic expression kind {name} (supported: Constant, Var, Add, Mul, Div, Pow, "
+            f"{', '.join(sorted(set(_UNARY) | set(_BINARY)))})"
+        )
 
 
 # ---- emission -----------------------------------------------------------------------------
@@ -391,8 +405,10 @@ def _emit_function(g: Graph, out: _Output, decorator: str) -> str:
             names[i] = f"{node[1]}{node[2]}"
             inputs.append((node[1], node[2]))
     remap = out.inputs_from or {}
-    lines = [f"    {a}{k} = {remap[a][0]}[{remap[a][1] + k}]" if a in remap else f"    {a}{k} = {a}[{k}]"
-             for a, k in sorted(inputs)]
+    lines = [
+        f"    {a}{k} = {remap[a][0]}[{remap[a][1] + k}]" if a in remap else f"    {a}{k} = {a}[{k}]"
+        for a, k in sorted(inputs)
+    ]
     ops = temps = 0
     for i in sorted(need):
         if i in names:
@@ -412,11 +428,11 @@ def _emit_function(g: Graph, out: _Output, decorator: str) -> str:
     return (
         f"{decorator}\n"
         f"def {out.name}_into({args}, out):\n"
-        f"    \"\"\"{out.doc} Writes into out{list(out.shape)}; {ops} operations.\"\"\"\n"
+        f'    """{out.doc} Writes into out{list(out.shape)}; {ops} operations."""\n'
         + "\n".join(lines)
         + f"\n\n\n{decorator}\n"
         f"def {out.name}({args}):\n"
-        f"    \"\"\"{out.doc} Returns a new array of shape {out.shape}.\"\"\"\n"
+        f'    """{out.doc} Returns a new array of shape {out.shape}."""\n'
         f"    out = {alloc}\n"
         f"    {out.name}_into({args}, out)\n"
         f"    return out\n"
@@ -451,7 +467,8 @@ def _check_plant(plant) -> None:
         raise CodegenError("the plant must be finalized")
     if plant.num_positions() != plant.num_velocities():
         raise CodegenError(
-            f"codegen needs qdot = v; the plant has {plant.num_positions()} positions and {plant.num_velocities()} velocities"
+            f"codegen needs qdot = v; the plant has {plant.num_positions()} positions and {plant.num_velocities()} "
+            "velocities"
         )
 
 
@@ -523,7 +540,10 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
     G = _symbolic_gravity(splant, qs)
     P = [splant.CalcPointsPositions(ctx, f, p, world)[:, 0] for f, p in frames]
     J = [splant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, p, world, world) for f, p in frames]
-    A = [splant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, world, world)[:, 0] for f, p in frames]
+    A = [
+        splant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, world, world)[:, 0]
+        for f, p in frames
+    ]
     t1 = time.perf_counter()
 
     g = Graph(variables)
@@ -537,35 +557,67 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
                 m_entries.append(((j, i), k))  # M is symmetric: emit one triangle
     outs = [
         _Output("mass_matrix", ("q",), (nv, nv), m_entries, "Mass matrix M(q) (CalcMassMatrix)."),
-        _Output("bias", ("q", "v"), (nv,), [((i,), nm(C[i])) for i in range(nv)],
-                "Bias term C(q, v) v (CalcBiasTerm)."),
-        _Output("gravity", ("q",), (nv,), [((i,), nm(G[i])) for i in range(nv)],
-                "Generalized gravity forces tau_g(q) (CalcGravityGeneralizedForces)."),
-        _Output("points", ("q",), (len(pts), 3), [((k, r), nm(P[k][r])) for k in range(len(pts)) for r in range(3)],
-                "World positions of the points, one row each (CalcPointsPositions)."),
-        _Output("point_jacobians", ("q",), (len(pts) * nr, nv),
-                [((k * nr + a, j), nm(J[k][r, j])) for k in range(len(pts)) for a, r in enumerate(rows) for j in range(nv)],
-                f"Translational velocity Jacobians wrt v in world, rows {list(rows)} of each point."),
-        _Output("point_bias", ("q", "v"), (len(pts) * nr,),
-                [((k * nr + a,), nm(A[k][r])) for k in range(len(pts)) for a, r in enumerate(rows)],
-                f"Jdot v of the points in world, rows {list(rows)} of each point (CalcBiasTranslationalAcceleration)."),
+        _Output(
+            "bias", ("q", "v"), (nv,), [((i,), nm(C[i])) for i in range(nv)], "Bias term C(q, v) v (CalcBiasTerm)."
+        ),
+        _Output(
+            "gravity",
+            ("q",),
+            (nv,),
+            [((i,), nm(G[i])) for i in range(nv)],
+            "Generalized gravity forces tau_g(q) (CalcGravityGeneralizedForces).",
+        ),
+        _Output(
+            "points",
+            ("q",),
+            (len(pts), 3),
+            [((k, r), nm(P[k][r])) for k in range(len(pts)) for r in range(3)],
+            "World positions of the points, one row each (CalcPointsPositions).",
+        ),
+        _Output(
+            "point_jacobians",
+            ("q",),
+            (len(pts) * nr, nv),
+            [((k * nr + a, j), nm(J[k][r, j])) for k in range(len(pts)) for a, r in enumerate(rows) for j in range(nv)],
+            f"Translational velocity Jacobians wrt v in world, rows {list(rows)} of each point.",
+        ),
+        _Output(
+            "point_bias",
+            ("q", "v"),
+            (len(pts) * nr,),
+            [((k * nr + a,), nm(A[k][r])) for k in range(len(pts)) for a, r in enumerate(rows)],
+            f"Jdot v of the points in world, rows {list(rows)} of each point (CalcBiasTranslationalAcceleration).",
+        ),
     ]
     # tau_g - C v as one node per row, on our graph (its children are shared with gravity and bias)
     gmc = [g._sub_nodes(nm(G[i]), nm(C[i])) for i in range(nv)]
-    outs.append(_Output("dynamics", ("x",), (nv, nv + 1), m_entries + [((i, nv), gmc[i]) for i in range(nv)],
-                        "M(q) in columns 0..nv-1 and tau_g(q) - C(q, v) v in column nv, fused; x = [q, v, ...].",
-                        inputs_from={"q": ("x", 0), "v": ("x", nq)}))
+    outs.append(
+        _Output(
+            "dynamics",
+            ("x",),
+            (nv, nv + 1),
+            m_entries + [((i, nv), gmc[i]) for i in range(nv)],
+            "M(q) in columns 0..nv-1 and tau_g(q) - C(q, v) v in column nv, fused; x = [q, v, ...].",
+            inputs_from={"q": ("x", 0), "v": ("x", nq)},
+        )
+    )
     nh = min(HEAD_ROWS, nv)  # the first rows only: a floating base's forces (the ground reaction)
-    outs.append(_Output("dynamics_head", ("x",), (nh, nv + 1),
-                        [(ij, k) for ij, k in m_entries if ij[0] < nh] + [((i, nv), gmc[i]) for i in range(nh)],
-                        f"Rows 0..{nh - 1} of dynamics (for the forces on a base whose coordinates come first).",
-                        inputs_from={"q": ("x", 0), "v": ("x", nq)}))
+    outs.append(
+        _Output(
+            "dynamics_head",
+            ("x",),
+            (nh, nv + 1),
+            [(ij, k) for ij, k in m_entries if ij[0] < nh] + [((i, nv), gmc[i]) for i in range(nh)],
+            f"Rows 0..{nh - 1} of dynamics (for the forces on a base whose coordinates come first).",
+            inputs_from={"q": ("x", 0), "v": ("x", nq)},
+        )
+    )
     t2 = time.perf_counter()
 
-    decorator = "@njit(cache=True, error_model=\"numpy\", nogil=True)"
+    decorator = '@njit(cache=True, error_model="numpy", nogil=True)'
     # The fused dynamics has one caller in the compiled engine (its right-hand side), which
     # inlines it: no call overhead in the innermost loop, one copy of the code.
-    inline = "@njit(cache=True, error_model=\"numpy\", nogil=True, inline=\"always\")"
+    inline = '@njit(cache=True, error_model="numpy", nogil=True, inline="always")'
     bodies = [_emit_function(g, o, inline if o.name == "dynamics" else decorator) for o in outs]
     t3 = time.perf_counter()
     ops = {o.name: o.ops for o in outs}
@@ -590,7 +642,12 @@ def generate(plant, points, rows=None, name: str = "plant") -> GeneratedPlant:
     )
     source = header + "\n\n".join(bodies)
     return GeneratedPlant(
-        source=source, seconds=t3 - t0, ops=ops, temps=temps, nodes=len(g.nodes), visited=g.visited,
+        source=source,
+        seconds=t3 - t0,
+        ops=ops,
+        temps=temps,
+        nodes=len(g.nodes),
+        visited=g.visited,
         timings={"symbolic": t1 - t0, "walk": t2 - t1, "emit": t3 - t2},
     )
 
@@ -633,7 +690,9 @@ def model_key(plant, points, rows=None) -> str:
     # The generator's own source is part of the key: an edited emitter never reuses old code.
     source = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
     parts = [f"codegen {CODEGEN_VERSION} {source}", f"drake {version('drake')}", f"points {pts!r}", f"rows {rows!r}"]
-    parts.append(f"nq {plant.num_positions()} nv {plant.num_velocities()} gravity {_fh(plant.gravity_field().gravity_vector())}")
+    parts.append(
+        f"nq {plant.num_positions()} nv {plant.num_velocities()} gravity {_fh(plant.gravity_field().gravity_vector())}"
+    )
     for b in range(plant.num_bodies()):
         body = plant.get_body(BodyIndex(b))
         Sp = body.CalcSpatialInertiaInBodyFrame(ctx)
@@ -707,8 +766,15 @@ def import_source(path: Path, modname: str):
     return mod
 
 
-def load_plant_functions(plant, points, rows=None, cache_dir: str | os.PathLike | None = None,
-                         name: str = "plant", warmup: bool = True, compile_workers: int = 1):
+def load_plant_functions(
+    plant,
+    points,
+    rows=None,
+    cache_dir: str | os.PathLike | None = None,
+    name: str = "plant",
+    warmup: bool = True,
+    compile_workers: int = 1,
+):
     """The generated module for ``plant``, from the cache when it is there.
 
     The source lives at ``<cache_dir>/<name>_<model_key>.py`` (written atomically: a temp
@@ -774,7 +840,8 @@ spec.loader.exec_module(mod)
 import numpy as np
 q, v = np.zeros(mod.NQ), np.zeros(mod.NV)
 for fn in fns:
-    getattr(mod, fn)(*((q, v) if fn in ("bias", "point_bias") else (np.concatenate([q, v]),) if fn == "dynamics" else (q,)))
+    getattr(mod, fn)(*((q, v) if fn in ("bias", "point_bias") else (np.concatenate([q, v]),) if fn == "dynamics" else
+    (q,)))
 """
 
 
@@ -787,8 +854,11 @@ def compile_in_background(mod, functions: Sequence[str]):
 
     if mod.CODEGEN_INFO.get("cache_hit"):
         return None
-    return subprocess.Popen([sys.executable, "-c", _WORKER, mod.CODEGEN_INFO["path"], mod.__name__, *functions],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, "-c", _WORKER, mod.CODEGEN_INFO["path"], mod.__name__, *functions],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def _compile_in_workers(path: Path, modname: str, ops: dict[str, int], workers: int) -> None:
@@ -801,8 +871,13 @@ def _compile_in_workers(path: Path, modname: str, ops: dict[str, int], workers: 
         k = load.index(min(load))
         bins[k].append(fn)
         load[k] += ops.get(fn, 0) + 50
-    procs = [subprocess.Popen([sys.executable, "-c", _WORKER, str(path), modname, *b],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for b in bins if b]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _WORKER, str(path), modname, *b], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
+        for b in bins
+        if b
+    ]
     errors = []
     for p in procs:
         _, err = p.communicate()

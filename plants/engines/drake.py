@@ -3,6 +3,7 @@
 Readable and checked rather than fast: every derivative, guard and reset is a Python
 callback into the plant. The fast engine must agree with this one (parity tests).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,8 +27,13 @@ class PlantModel:
         self.B = self.plant.MakeActuationMatrix()  # nv x n_actuators
         self.E = robot.impact_embedding()
         self.S = robot.leg_swap()
-        self._guard_frames = [(self.plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float)) for p in robot.guard_points]
-        self._impact_frames = [(self.impact_plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float)) for p in robot.impact_points]
+        self._guard_frames = [
+            (self.plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float)) for p in robot.guard_points
+        ]
+        self._impact_frames = [
+            (self.impact_plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float))
+            for p in robot.impact_points
+        ]
         self._rows = list(robot.impact_rows)
 
     def _set(self, q, v):
@@ -54,7 +60,9 @@ class PlantModel:
         """World positions (m) of the robot's guard points, one row each."""
         self.plant.SetPositions(self.context, q)
         world = self.plant.world_frame()
-        return np.array([self.plant.CalcPointsPositions(self.context, f, p, world)[:, 0] for f, p in self._guard_frames])
+        return np.array(
+            [self.plant.CalcPointsPositions(self.context, f, p, world)[:, 0] for f, p in self._guard_frames]
+        )
 
     def energy(self, q, v):
         """(kinetic, potential) energy in J."""
@@ -75,16 +83,21 @@ class PlantModel:
         ip.SetPositions(ic, qi)
         ip.SetVelocities(ic, vi)
         M = ip.CalcMassMatrix(ic)
-        J = np.vstack([
-            ip.CalcJacobianTranslationalVelocity(ic, JacobianWrtVariable.kV, f, p, ip.world_frame(), ip.world_frame())[self._rows]
-            for f, p in self._impact_frames
-        ])
+        J = np.vstack(
+            [
+                ip.CalcJacobianTranslationalVelocity(
+                    ic, JacobianWrtVariable.kV, f, p, ip.world_frame(), ip.world_frame()
+                )[self._rows]
+                for f, p in self._impact_frames
+            ]
+        )
         n, m = M.shape[0], J.shape[0]
         kkt = np.block([[M, J.T], [J, np.zeros((m, m))]])
         sol = np.linalg.solve(kkt, np.concatenate([M @ vi, np.zeros(m)]))
         vi_plus = sol[:n]
         ke_before, ke_after = 0.5 * vi @ M @ vi, 0.5 * vi_plus @ M @ vi_plus
         return self.E.T @ vi_plus, ke_before, ke_after
+
 
 def _make_system(model: PlantModel):
     from pydrake.systems.framework import BasicVector, LeafSystem, UnrestrictedUpdateEvent, WitnessFunctionDirection
@@ -98,20 +111,35 @@ def _make_system(model: PlantModel):
         def __init__(self):
             super().__init__()
             self.DeclareContinuousState(nq, nv, na)
-            self.DeclareNumericParameter(BasicVector(np.zeros(len(robot.kernel_params(np.zeros(len(robot.input_names)), np.zeros(len(robot.disturbance_names)))))))
+            self.DeclareNumericParameter(
+                BasicVector(
+                    np.zeros(
+                        len(
+                            robot.kernel_params(
+                                np.zeros(len(robot.input_names)), np.zeros(len(robot.disturbance_names))
+                            )
+                        )
+                    )
+                )
+            )
             self.strike = None  # what the last strike reset saw: points, kinetic energy before/after
             self._witnesses = []
             for i, g in enumerate(robot.guards_spec):
                 calc = lambda ctx, i=i: self.guard_values(ctx)[i]
                 if g.kind == "strike":
-                    wf = self.MakeWitnessFunction(g.name, WitnessFunctionDirection.kPositiveThenNonPositive, calc, UnrestrictedUpdateEvent(self._strike_reset))
+                    wf = self.MakeWitnessFunction(
+                        g.name,
+                        WitnessFunctionDirection.kPositiveThenNonPositive,
+                        calc,
+                        UnrestrictedUpdateEvent(self._strike_reset),
+                    )
                 else:
                     wf = self.MakeWitnessFunction(g.name, WitnessFunctionDirection.kPositiveThenNonPositive, calc)
                 self._witnesses.append(wf)
 
         def _unpack(self, ctx):
             x = ctx.get_continuous_state_vector().CopyToVector()
-            return x[:nq], x[nq:nq + nv], x[nq + nv:]
+            return x[:nq], x[nq : nq + nv], x[nq + nv :]
 
         def guard_values(self, ctx):
             q, v, _ = self._unpack(ctx)
@@ -138,6 +166,7 @@ def _make_system(model: PlantModel):
             return self._witnesses
 
     return HybridWalker()
+
 
 class GuardedSimulation:
     """A Simulator over ``system`` (which has ``guard_values(ctx)``) whose monitor stops at the first
@@ -211,7 +240,7 @@ class DrakeStepMap(GuardedSimulation, StepMap):
         ctx.SetTime(0.0)
         ctx.get_mutable_continuous_state_vector().SetFromVector(np.concatenate([x, np.zeros(model.B.shape[1])]))
         p = robot.kernel_params(np.asarray(u, float), np.asarray(w, float))
-        robot.step_start(x[:nq], x[nq:robot.nx], p)
+        robot.step_start(x[:nq], x[nq : robot.nx], p)
         ctx.get_mutable_numeric_parameter(0).SetFromVector(p)
         self.start(ctx)
         self.system.strike = None
@@ -221,23 +250,25 @@ class DrakeStepMap(GuardedSimulation, StepMap):
             if not self._fired:
                 if status.reason().name == "kReachedBoundaryTime":
                     return x, StepInfo(Outcome.FALL, "stall", time=ctx.get_time())
-                return x, StepInfo(Outcome.SOLVER_FAILURE, status.message() or "integrator step budget", time=ctx.get_time())
+                return x, StepInfo(
+                    Outcome.SOLVER_FAILURE, status.message() or "integrator step budget", time=ctx.get_time()
+                )
             strike = next((i for i in self._fired if robot.guards_spec[i].kind == "strike"), None)
             falls = [robot.guards_spec[i].reason for i in self._fired if robot.guards_spec[i].kind == "fall"]
             if falls:  # a fall that coincides with a strike is still a fall
-                xs = ctx.get_continuous_state_vector().CopyToVector()[:robot.nx]
+                xs = ctx.get_continuous_state_vector().CopyToVector()[: robot.nx]
                 return xs, StepInfo(Outcome.FALL, falls[0], time=ctx.get_time())
             assert strike is not None
             q_pre = ctx.get_continuous_state_vector().CopyToVector()[:nq]
             check = int(robot.strike_check(model.points(q_pre), p))
             if check:
-                xs = ctx.get_continuous_state_vector().CopyToVector()[:robot.nx]
+                xs = ctx.get_continuous_state_vector().CopyToVector()[: robot.nx]
                 return xs, StepInfo(Outcome.FALL, robot.strike_fall_reasons[check - 1], time=ctx.get_time())
             self.simulator.AdvancePendingEvents()  # applies the strike reset (unrestricted update)
         except RuntimeError as err:  # minimum step size, non-finite derivatives, ...
             return x, StepInfo(Outcome.SOLVER_FAILURE, f"drake: {str(err).splitlines()[0]}", time=ctx.get_time())
         state = ctx.get_continuous_state_vector().CopyToVector()
-        x_next, work = state[:robot.nx], state[robot.nx:]
+        x_next, work = state[: robot.nx], state[robot.nx :]
         if not np.all(np.isfinite(x_next)):
             return x, StepInfo(Outcome.SOLVER_FAILURE, "non-finite state", time=ctx.get_time())
         strike_info = self.system.strike

@@ -1,5 +1,6 @@
 """The Bernstein basis of the Bezier virtual constraints and its derivatives, compiled (numba ``njit``) so the
 robot's kernels can call it (callable from Python too)."""
+
 from __future__ import annotations
 
 from numba import njit

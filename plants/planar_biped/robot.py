@@ -25,6 +25,7 @@ are recomputed at the start of every step so that y = 0 and ydot = 0 right after
 the rest (``beta``, 4 x (M - 1)) and the phase range are the once-per-step inputs the gait
 design chooses: ``u = [beta (output-major), theta_min, theta_max]``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,10 +41,9 @@ from ..registry import ROBOTS
 from .bezier import bernstein
 
 N_OUT = 4  # LA_st, LA_sw, KA_st, KA_sw
-H0 = np.array([[0.0, -0.5, -1.0, 0.0, 0.0],
-               [0.0, 0.0, 0.0, 1.0, 0.5],
-               [0.0, -1.0, 0.0, 0.0, 0.0],
-               [0.0, 0.0, 0.0, 0.0, 1.0]])
+H0 = np.array(
+    [[0.0, -0.5, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.5], [0.0, -1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0]]
+)
 PHASE = np.array([1.0, 0.5, 0.0, 0.0, 0.0])  # theta = PHASE @ q
 
 
@@ -55,7 +55,9 @@ class PlanarBipedParams:
     mass_torso: float = param(35.0, "kg", Interval(0, None, "neither"), "chosen: torso, boom share and motors")
     mass_thigh: float = param(6.0, "kg", Interval(0, None, "neither"), "chosen")
     mass_shin: float = param(4.0, "kg", Interval(0, None, "neither"), "chosen")
-    length_thigh: float = param(0.5, "m", Interval(0, None, "neither"), "hip to knee (equal to the shin: outputs are then linear)")
+    length_thigh: float = param(
+        0.5, "m", Interval(0, None, "neither"), "hip to knee (equal to the shin: outputs are then linear)"
+    )
     length_shin: float = param(0.5, "m", Interval(0, None, "neither"), "knee to foot")
     com_torso: float = param(0.20, "m", Interval(None, None), "chosen: hip to torso centre of mass, upward")
     com_thigh: float = param(0.20, "m", Interval(0, None), "chosen: hip to thigh centre of mass")
@@ -64,25 +66,56 @@ class PlanarBipedParams:
     inertia_thigh: float = param(0.12, "kg m^2", Interval(0, None, "neither"), "chosen")
     inertia_shin: float = param(0.08, "kg m^2", Interval(0, None, "neither"), "chosen")
     gear_ratio: float = param(50.0, "", Interval(1, None), "harmonic drives 50:1")
-    rotor_inertia: float = param(1.0e-4, "kg m^2", Interval(0, None), "chosen: motor rotor (reflected: gear_ratio^2 times this)")
+    rotor_inertia: float = param(
+        1.0e-4, "kg m^2", Interval(0, None), "chosen: motor rotor (reflected: gear_ratio^2 times this)"
+    )
     motor_torque_limit: float = param(2.5, "N m", Interval(0, None, "neither"), "peak motor torque")
     gravity: float = param(9.81, "m/s^2", Interval(0, None, "neither"), "")
     kp: float = param(1111.1111111111111, "1/s^2", Interval(0, None), "(1/0.03)^2, the study's PD gain on the outputs")
     kd: float = param(60.0, "1/s", Interval(0, None), "the study's D gain")
-    law: str = param("pd", "", Options(("pd", "full")), "pd: -(LgLf h)^-1 (Kp y + Kd ydot); full: with Lf^2 h (input-output linearization)")
+    law: str = param(
+        "pd",
+        "",
+        Options(("pd", "full")),
+        "pd: -(LgLf h)^-1 (Kp y + Kd ydot); full: with Lf^2 h (input-output linearization)",
+    )
     bezier_degree: int = param(5, "", Interval(2, 12), "M")
     min_hip_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower hip is a fall")
-    min_strike_distance: float = param(0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)")
+    min_strike_distance: float = param(
+        0.1, "m", Interval(0, None), "chosen: a strike nearer the stance foot than this is a scuff (a fall)"
+    )
     max_step_time: float = param(2.0, "s", Interval(0, None, "neither"), "chosen: no strike by then is a stall")
-    phase_start: str = param("impact", "", Options(("designed", "impact")),
-                             "impact: theta_min is re-set to the post-impact theta at every step start, so tau = 0 after "
-                             "every impact (theta_max stays); designed: tau = 0 at the gait's theta_min every step")
-    ground_friction: float = param(0.0, "", Interval(0, None), "Coulomb friction of the ground: the stance foot slips "
-                                   "(a fall) beyond it, lifts off if it would pull; 0: not checked")
+    phase_start: str = param(
+        "impact",
+        "",
+        Options(("designed", "impact")),
+        "impact: theta_min is re-set to the post-impact theta at every step start, so tau = 0 after "
+        "every impact (theta_max stays); designed: tau = 0 at the gait's theta_min every step",
+    )
+    ground_friction: float = param(
+        0.0,
+        "",
+        Interval(0, None),
+        "Coulomb friction of the ground: the stance foot slips "
+        "(a fall) beyond it, lifts off if it would pull; 0: not checked",
+    )
     x_guess: list[float] = param(
-        [-0.0172482691188, -0.451390701603, 0.516183695634, -0.0372808870305, 0.458587797609,
-         2.35978392393, -2.69324275764, 0.445940688701, 0.963113370264, -0.157449630984],
-        "rad, rad/s", None, "initial guess of the fixed point [q, v] (the hand-designed gait's, pd law)")
+        [
+            -0.0172482691188,
+            -0.451390701603,
+            0.516183695634,
+            -0.0372808870305,
+            0.458587797609,
+            2.35978392393,
+            -2.69324275764,
+            0.445940688701,
+            0.963113370264,
+            -0.157449630984,
+        ],
+        "rad, rad/s",
+        None,
+        "initial guess of the fixed point [q, v] (the hand-designed gait's, pd law)",
+    )
 
 
 # Kernels. p = [kp, kd, law (0 pd, 1 full), joint torque limit, M, min hip height, min strike
@@ -105,17 +138,17 @@ def _scratch(p, M):
     """Views of the kernels' workspace at the end of p (robot.kernel_scratch floats): no allocation per call."""
     o = I_U + N_OUT * (M - 1) + 3  # after u and d
     n = M + 1
-    b0, b1, b2 = p[o:o + n], p[o + n:o + 2 * n], p[o + 2 * n:o + 3 * n]
+    b0, b1, b2 = p[o : o + n], p[o + n : o + 2 * n], p[o + 2 * n : o + 3 * n]
     o += 3 * n
-    vec = p[o:o + 5 * N_OUT]
+    vec = p[o : o + 5 * N_OUT]
     o += 5 * N_OUT
-    Jy = p[o:o + N_OUT * 5].reshape((N_OUT, 5))
+    Jy = p[o : o + N_OUT * 5].reshape((N_OUT, 5))
     o += N_OUT * 5
-    A = p[o:o + 25].reshape((5, 5))
-    X = p[o + 25:o + 50].reshape((5, 5))
+    A = p[o : o + 25].reshape((5, 5))
+    X = p[o + 25 : o + 50].reshape((5, 5))
     o += 50
-    L = p[o:o + 16].reshape((4, 4))
-    r = p[o + 16:o + 20].reshape((4, 1))
+    L = p[o : o + 16].reshape((4, 4))
+    r = p[o + 16 : o + 20].reshape((4, 1))
     return b0, b1, b2, vec[0:4], vec[4:8], vec[8:12], vec[12:16], vec[16:20], Jy, A, X, L, r
 
 
@@ -253,7 +286,9 @@ def guards(q, v, points, p, g):
 
 
 def strike_check(points, p):
-    return 1 if points[0, 0] < p[I_MIN_STRIKE_DISTANCE] else 0  # the foot came down behind min_strike_distance: it scuffed
+    return (
+        1 if points[0, 0] < p[I_MIN_STRIKE_DISTANCE] else 0
+    )  # the foot came down behind min_strike_distance: it scuffed
 
 
 def step_geometry(points):
@@ -267,8 +302,18 @@ class PlanarBiped(WalkingRobot):
     Params = PlanarBipedParams
     name = "planar_biped"
     pivot_coordinate = 0  # the stance shin's absolute angle turns the whole robot about the foot
-    state_names = ("stance_shin", "stance_knee", "stance_hip", "swing_hip", "swing_knee",
-                   "stance_shin_rate", "stance_knee_rate", "stance_hip_rate", "swing_hip_rate", "swing_knee_rate")
+    state_names = (
+        "stance_shin",
+        "stance_knee",
+        "stance_hip",
+        "swing_hip",
+        "swing_knee",
+        "stance_shin_rate",
+        "stance_knee_rate",
+        "stance_hip_rate",
+        "swing_hip_rate",
+        "swing_knee_rate",
+    )
     disturbance_names = ("ground_height",)  # m: terrain height d under the landing foot, relative to the stance foot
     joint_names = ("stance_knee", "stance_hip", "swing_hip", "swing_knee")
     impact_rows = (0, 2)
@@ -290,7 +335,10 @@ class PlanarBiped(WalkingRobot):
     def __init__(self, params: PlanarBipedParams | None = None):
         super().__init__(params or PlanarBipedParams())
         M = self.params.bezier_degree
-        self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1)) + ("theta_min", "theta_max")
+        self.input_names = tuple(f"beta_{o}_{k}" for o in self.outputs for k in range(2, M + 1)) + (
+            "theta_min",
+            "theta_max",
+        )
         self.max_step_time = self.params.max_step_time
         self.kernel_scratch = 3 * (M + 1) + 5 * N_OUT + 5 * N_OUT + 50 + 20  # see _scratch
         self.contact_friction = self.params.ground_friction
@@ -319,7 +367,9 @@ class PlanarBiped(WalkingRobot):
         swing_thigh = self._add_body(plant, "swing_thigh", p.mass_thigh, -p.com_thigh, p.inertia_thigh)
         swing_shin = self._add_body(plant, "swing_shin", p.mass_shin, -p.com_shin, p.inertia_shin)
         y = [0.0, 1.0, 0.0]
-        at = lambda name, body, z: plant.AddFrame(FixedOffsetFrame(name, body.body_frame(), RigidTransform([0.0, 0.0, z])))
+        at = lambda name, body, z: plant.AddFrame(
+            FixedOffsetFrame(name, body.body_frame(), RigidTransform([0.0, 0.0, z]))
+        )
         joints = [
             RevoluteJoint("stance_ankle", parent_frame, stance_shin.body_frame(), y),
             RevoluteJoint("stance_knee", at("stance_knee_on_shin", stance_shin, ls), stance_thigh.body_frame(), y),
@@ -344,7 +394,8 @@ class PlanarBiped(WalkingRobot):
         return np.vstack([np.zeros((2, 5)), np.eye(5)])
 
     def leg_swap(self) -> np.ndarray:
-        # Absolute angles a = A q: (shin_st, thigh_st, torso, thigh_sw, shin_sw) -> (shin_sw, thigh_sw, torso, thigh_st, shin_st).
+        # Absolute angles a = A q: (shin_st, thigh_st, torso, thigh_sw, shin_sw) -> (shin_sw, thigh_sw, torso,
+        # thigh_st, shin_st).
         A = np.tril(np.ones((5, 5)))
         P = np.eye(5)[::-1]
         S = np.linalg.solve(A, P @ A)
@@ -355,8 +406,10 @@ class PlanarBiped(WalkingRobot):
         M = self.params.bezier_degree
         u = np.asarray(u, float)
         if u.shape != (len(self.input_names),):
-            raise ValueError(f"planar_biped inputs: expected {len(self.input_names)} numbers (beta, then theta_min, "
-                             f"theta_max), got shape {u.shape}")
+            raise ValueError(
+                f"planar_biped inputs: expected {len(self.input_names)} numbers (beta, then theta_min, "
+                f"theta_max), got shape {u.shape}"
+            )
         return u[:-2].reshape(N_OUT, M - 1), float(u[-2]), float(u[-1])
 
     def tau(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -407,7 +460,14 @@ class PlanarBiped(WalkingRobot):
 
     def constants(self) -> np.ndarray:
         p = self.params
-        head = [p.kp, p.kd, 1.0 if p.law == "full" else 0.0, p.motor_torque_limit * p.gear_ratio,
-                float(p.bezier_degree), p.min_hip_height, p.min_strike_distance,
-                1.0 if p.phase_start == "impact" else 0.0]
+        head = [
+            p.kp,
+            p.kd,
+            1.0 if p.law == "full" else 0.0,
+            p.motor_torque_limit * p.gear_ratio,
+            float(p.bezier_degree),
+            p.min_hip_height,
+            p.min_strike_distance,
+            1.0 if p.phase_start == "impact" else 0.0,
+        ]
         return np.array(head + [0.0] * (2 * N_OUT))  # alpha0, alpha1: filled by step_start

@@ -5,6 +5,7 @@ step, the low-level laws and the kernels; ``engine`` and ``engine_loop``: the co
 ``drake_engine``: the Drake reference engine of the same model. The robot registers both engines
 (``Walker3d.engines``).
 """
+
 from .robot import Walker3d, Walker3dParams
 
 __all__ = ["Walker3d", "Walker3dParams"]

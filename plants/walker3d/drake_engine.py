@@ -8,6 +8,7 @@ strike, toe-off, ...) is applied in Python between simulations. The robot's kern
 guards, the strike's coordinates) are the same plain functions the compiled engine compiles.
 Nothing here is generated or compiled: it is the independent check of ``plants.walker3d.engine`` (parity tests).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -31,7 +32,9 @@ class MultiPhasePlantModel:
         self.dyn, self.kin = robot.build_plant(False), robot.build_plant(True)
         self.dctx, self.kctx = self.dyn.CreateDefaultContext(), self.kin.CreateDefaultContext()
         pts = robot.points
-        frames = lambda plant, ps: [(plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float).reshape(3, 1)) for p in ps]
+        frames = lambda plant, ps: [
+            (plant.GetBodyByName(p.body).body_frame(), np.array(p.offset, float).reshape(3, 1)) for p in ps
+        ]
         self.dyn_frames = frames(self.dyn, pts[3:])
         self.kin_frames = frames(self.kin, pts[:3])
         self.mass_frames = frames(self.dyn, [pts[k] for k in wm.MASS_POINTS])
@@ -49,9 +52,9 @@ class MultiPhasePlantModel:
 
     # ---- plant evaluations ------------------------------------------------------------------
     def _dyn(self, q, v=None):
-        self.dyn.SetPositions(self.dctx, q[:self.nvd])
+        self.dyn.SetPositions(self.dctx, q[: self.nvd])
         if v is not None:
-            self.dyn.SetVelocities(self.dctx, v[:self.nvd])
+            self.dyn.SetVelocities(self.dctx, v[: self.nvd])
 
     def mass_and_forces(self, q, v):
         self._dyn(q, v)
@@ -68,13 +71,17 @@ class MultiPhasePlantModel:
         from pydrake.multibody.tree import JacobianWrtVariable
 
         w = plant.world_frame()
-        return np.vstack([plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, p, w, w) for f, p in frames])
+        return np.vstack(
+            [plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, p, w, w) for f, p in frames]
+        )
 
     def _bias(self, plant, ctx, frames):
         from pydrake.multibody.tree import JacobianWrtVariable
 
         w = plant.world_frame()
-        return np.concatenate([plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, w, w)[:, 0] for f, p in frames])
+        return np.concatenate(
+            [plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, f, p, w, w)[:, 0] for f, p in frames]
+        )
 
     def mass_jacobians(self, q):
         self._dyn(q)
@@ -98,7 +105,7 @@ class MultiPhasePlantModel:
     def accel(self, t, y, p, mode):
         """(accelerations (NQ), [multipliers (4), generalized force on each coordinate (NQ)], efforts)."""
         nq, nvd = self.nq, self.nvd
-        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        q, v = y[:nq].copy(), y[nq : 2 * nq].copy()
         M6, f6 = self.mass_and_forces(q, v)
         M = np.zeros((nq, nq))
         M[:nvd, :nvd] = M6
@@ -115,25 +122,25 @@ class MultiPhasePlantModel:
         if nc and stab > 0.0:
             from .robot import I_TOE
 
-            rhs_c = rhs_c - 2.0 * stab * (Jc @ v) - stab * stab * (Pc - p[I_TOE:I_TOE + nc])
+            rhs_c = rhs_c - 2.0 * stab * (Jc @ v) - stab * stab * (Pc - p[I_TOE : I_TOE + nc])
         A = np.block([[M[np.ix_(F, F)], -Jc[:, F].T], [Jc[:, F], np.zeros((nc, nc))]])
         sol = np.linalg.solve(A, np.concatenate([f[F], rhs_c]))
         acc = np.zeros(nq)
-        acc[F] = sol[:len(F)]
+        acc[F] = sol[: len(F)]
         lam = np.zeros(4 + nq)
-        lam[:nc] = sol[len(F):]
+        lam[:nc] = sol[len(F) :]
         lam[4:] = M @ acc - f - Jc.T @ lam[:nc]
         return acc, lam, tau
 
     def guard_values(self, t, y, p, mode):
         nq = self.nq
         acc, lam, tau = self.accel(t, y, p, mode)
-        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        q, v = y[:nq].copy(), y[nq : 2 * nq].copy()
         P = self.dyn_points(q)
         self._dyn(q, v)
         Jm = self._jac(self.dyn, self.dctx, self.mass_frames)
         bm = self._bias(self.dyn, self.dctx, self.mass_frames)
-        a = (Jm @ acc[:self.nvd] + bm).reshape(-1, 3)
+        a = (Jm @ acc[: self.nvd] + bm).reshape(-1, 3)
         F = self.masses @ a
         F[2] += self.masses.sum() * self.gravity
         g = np.empty(len(self.robot.guards_spec))
@@ -145,8 +152,13 @@ class MultiPhasePlantModel:
         if not self.active[mode, k]:
             return False
         a = self.activation[k]
-        return {0: True, 1: struck, 2: cleared and not struck, 3: not (passed or struck),
-                4: passed and not (cleared or struck)}[a]
+        return {
+            0: True,
+            1: struck,
+            2: cleared and not struck,
+            3: not (passed or struck),
+            4: passed and not (cleared or struck),
+        }[a]
 
     def impulse(self, mode, qn, pm):
         """Post-impact velocities (NQ) in ``mode`` at qn for generalized momentum pm (NVD), and the impulses."""
@@ -162,19 +174,19 @@ class MultiPhasePlantModel:
         A = np.block([[M[np.ix_(F, F)], -Jc[:, F].T], [Jc[:, F], np.zeros((nc, nc))]])
         sol = np.linalg.solve(A, np.concatenate([pfull[F], np.zeros(nc)]))
         v = np.zeros(nq)
-        v[F] = sol[:len(F)]
-        return v, sol[len(F):]
+        v[F] = sol[: len(F)]
+        return v, sol[len(F) :]
 
     def kinetic(self, q, v):
         M6, _ = self.mass_and_forces(q, v)
-        return 0.5 * v[:self.nvd] @ M6 @ v[:self.nvd]
+        return 0.5 * v[: self.nvd] @ M6 @ v[: self.nvd]
 
     def strike(self, y, p, hold_trailing=True):
         """The strike: the new tree's [q, v], the phase after it, the kinetic energy lost."""
         from .robot import I_IMPULSE, I_PUSH_AT_TOE_OFF
 
         nq, nvd = self.nq, self.nvd
-        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        q, v = y[:nq].copy(), y[nq : 2 * nq].copy()
         P = self.dyn_points(q)
         J_old = self.mass_jacobians(q)
         ke0 = self.kinetic(q, v)
@@ -185,7 +197,7 @@ class MultiPhasePlantModel:
         vel = (J_old @ v[:nvd]).reshape(-1, 3)
         pm = np.zeros(nvd)
         for k in range(len(self.masses)):
-            pm += self.masses[k] * J_new[3 * self.mirror[k]:3 * self.mirror[k] + 3].T @ (T @ vel[k])
+            pm += self.masses[k] * J_new[3 * self.mirror[k] : 3 * self.mirror[k] + 3].T @ (T @ vel[k])
         if p[I_PUSH_AT_TOE_OFF] == 0.0:
             pm += self.lateral_impulse(p[I_IMPULSE], Pn, J_new)
         mode = DS if hold_trailing else SS1
@@ -203,18 +215,18 @@ class MultiPhasePlantModel:
     def lateral_push(self, y, imp):
         """The lateral impulse in single support (foot flat) at y: the new [q, v]."""
         nq = self.nq
-        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        q, v = y[:nq].copy(), y[nq : 2 * nq].copy()
         M6, _ = self.mass_and_forces(q, v)
-        pm = M6 @ v[:self.nvd] + self.lateral_impulse(imp, self.dyn_points(q), self.mass_jacobians(q))
+        pm = M6 @ v[: self.nvd] + self.lateral_impulse(imp, self.dyn_points(q), self.mass_jacobians(q))
         vn, _ = self.impulse(SS1, q, pm)
         return np.concatenate([q, vn])
 
     def heel_down(self, y):
         nq = self.nq
-        q, v = y[:nq].copy(), y[nq:2 * nq].copy()
+        q, v = y[:nq].copy(), y[nq : 2 * nq].copy()
         M6, _ = self.mass_and_forces(q, v)
         q[0] = 0.0
-        vn, _ = self.impulse(SS1, q, M6 @ v[:self.nvd])
+        vn, _ = self.impulse(SS1, q, M6 @ v[: self.nvd])
         return np.concatenate([q, vn])
 
 
@@ -233,9 +245,14 @@ def _make_system(model: MultiPhasePlantModel, n_params: int):
             self.DeclareNumericParameter(BasicVector(np.zeros(n_params)))
             self.flags = {"struck": False, "passed": False, "cleared": False}
             self._memo = None
-            self._witnesses = [self.MakeWitnessFunction(g.name, WitnessFunctionDirection.kPositiveThenNonPositive,
-                                                        lambda ctx, i=i: self.guard_values(ctx)[i])
-                               for i, g in enumerate(robot.guards_spec)]
+            self._witnesses = [
+                self.MakeWitnessFunction(
+                    g.name,
+                    WitnessFunctionDirection.kPositiveThenNonPositive,
+                    lambda ctx, i=i: self.guard_values(ctx)[i],
+                )
+                for i, g in enumerate(robot.guards_spec)
+            ]
 
         def _p(self, ctx):
             return np.array(ctx.get_numeric_parameter(0).get_value())
@@ -266,7 +283,9 @@ def _make_system(model: MultiPhasePlantModel, n_params: int):
             nq = model.nq
             acc, _, tau = model.accel(ctx.get_time(), y, p, int(p[I_MODE]))
             pw = tau * y[nq + np.array(model.act)]
-            derivatives.get_mutable_vector().SetFromVector(np.concatenate([y[nq:2 * nq], acc, np.maximum(0.0, pw), pw]))
+            derivatives.get_mutable_vector().SetFromVector(
+                np.concatenate([y[nq : 2 * nq], acc, np.maximum(0.0, pw), pw])
+            )
 
         def DoGetWitnessFunctions(self, ctx):
             return self._witnesses
@@ -284,11 +303,15 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
 
         section = robot.params.section
         if section != "midstance":
-            raise ValueError(f"{robot.name}: the Drake engine's step runs from mid-stance to mid-stance; section "
-                             f"{section!r} is built in the compiled engine only (engine=compiled)")
+            raise ValueError(
+                f"{robot.name}: the Drake engine's step runs from mid-stance to mid-stance; section "
+                f"{section!r} is built in the compiled engine only (engine=compiled)"
+            )
         if robot.params.lateral_impulse_at == "before_strike":
-            raise ValueError(f"{robot.name}: lateral_impulse_at='before_strike' is built in the compiled engine only "
-                             "(engine=compiled); the Drake engine has 'strike' and 'toe_off'")
+            raise ValueError(
+                f"{robot.name}: lateral_impulse_at='before_strike' is built in the compiled engine only "
+                "(engine=compiled); the Drake engine has 'strike' and 'toe_off'"
+            )
         self.robot = robot
         self.settings = from_mapping(DrakeEngineSettings, settings, "engine")
         self.model = MultiPhasePlantModel(robot)
@@ -333,6 +356,7 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
             flags["passed"], p[I_PASSED] = True, 1.0
             if g[names.index("swing_clears")] <= 0.0:
                 flags["cleared"], p[I_CLEARED] = True, 1.0
+
         def start_fall(g, falls):  # as the compiled loop's _start_fall (those guards are active in any state)
             for k, gd in enumerate(robot.guards_spec):
                 if gd.name in falls and model.active[mode, k] and g[k] <= 0.0:
@@ -356,8 +380,11 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
             while True:
                 fired, t, y = self._advance(t, y, p, robot.max_step_time)
                 if isinstance(fired, str):
-                    return x, StepInfo(Outcome.FALL if fired == "stall" else Outcome.SOLVER_FAILURE,
-                                       "stall" if fired == "stall" else "integrator step budget", time=t)
+                    return x, StepInfo(
+                        Outcome.FALL if fired == "stall" else Outcome.SOLVER_FAILURE,
+                        "stall" if fired == "stall" else "integrator step budget",
+                        time=t,
+                    )
                 falls = [k for k in fired if model.is_fall[k]]
                 if falls:
                     return x, StepInfo(Outcome.FALL, robot.guards_spec[falls[0]].reason, time=t)
@@ -370,12 +397,24 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
                         return x, StepInfo(Outcome.FALL, robot.extra_fall_reasons[0], time=t)
                     x_next = np.zeros(len(x))
                     robot.section_state(y, x_next)
-                    work = y[2 * nq:2 * nq + na]
+                    work = y[2 * nq : 2 * nq + na]
                     return x_next, StepInfo(
-                        Outcome.STEP, period=t, speed=length / t, step_length=length, step_width=width, impact_loss=loss,
-                        time=t, positive_work=dict(zip(robot.joint_names, map(float, work))),
-                        extras={"time_double_support": t_mode[0], "time_foot_flat": t_mode[1], "time_on_toe": t_mode[2],
-                                "heel_rose": heel_rose, "double_support": ds})
+                        Outcome.STEP,
+                        period=t,
+                        speed=length / t,
+                        step_length=length,
+                        step_width=width,
+                        impact_loss=loss,
+                        time=t,
+                        positive_work=dict(zip(robot.joint_names, map(float, work))),
+                        extras={
+                            "time_double_support": t_mode[0],
+                            "time_foot_flat": t_mode[1],
+                            "time_on_toe": t_mode[2],
+                            "heel_rose": heel_rose,
+                            "double_support": ds,
+                        },
+                    )
                 if act == A_PASSED:
                     P = model.dyn_points(y[:nq])
                     check = int(robot.strike_check(y[:nq], P, p))
@@ -387,7 +426,7 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
                 elif act == A_STRIKE:
                     length, width = map(float, robot.step_geometry(model.dyn_points(y[:nq])))
                     post, mode, loss = model.strike(y, p)
-                    y = np.concatenate([post, y[2 * nq:]])
+                    y = np.concatenate([post, y[2 * nq :]])
                     flags["struck"] = True
                     p[I_STRUCK] = 1.0
                     ds = 1.0
@@ -398,12 +437,16 @@ class DrakeMultiPhaseStepMap(GuardedSimulation, StepMap):
                     y[nq + self.model.wm.C1] = 0.0
                     y[nq + self.model.wm.C2] = 0.0
                     if p[I_PUSH_AT_TOE_OFF] == 1.0 and p[I_IMPULSE] != 0.0:
-                        y = np.concatenate([model.lateral_push(y, p[I_IMPULSE]), y[2 * nq:]])
+                        y = np.concatenate([model.lateral_push(y, p[I_IMPULSE]), y[2 * nq :]])
                 elif act == A_HEEL_DOWN:
                     mode = SS1
-                    y = np.concatenate([model.heel_down(y), y[2 * nq:]])
+                    y = np.concatenate([model.heel_down(y), y[2 * nq :]])
                 p[I_MODE] = mode
-                if flags["passed"] and not flags["cleared"] and model.guard_values(t, y, p, mode)[names.index("swing_clears")] <= 0.0:
+                if (
+                    flags["passed"]
+                    and not flags["cleared"]
+                    and model.guard_values(t, y, p, mode)[names.index("swing_clears")] <= 0.0
+                ):
                     flags["cleared"], p[I_CLEARED] = True, 1.0  # passed with the sole already clear
                 if mode == SS1 and model.guard_values(t, y, p, mode)[robot.heel_guard] <= 0.0:
                     mode, heel_rose = SS2, 1.0

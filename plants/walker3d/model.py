@@ -28,6 +28,7 @@ flexion joint); its mass sits on the hip axis (two 27 kg points, see ``pelvis_po
 its rotation about that axis carries no energy and which leg carries it is immaterial, which
 keeps the strike and the leg swap consistent.
 """
+
 from __future__ import annotations
 
 import math
@@ -67,22 +68,22 @@ def points(p) -> tuple[Point, ...]:
     c = p.leg_length - p.leg_com_from_hip  # ankle to leg centre of mass
     L = p.leg_length
     return (
-        Point("trail_toe", "trail_foot", (tx, 0.0, tz)),        # 0: double-support constraint
-        Point("trail_toe_left", "trail_foot", (tx, w, tz)),     # 1: with 2, keeps the toe line level
-        Point("trail_toe_right", "trail_foot", (tx, -w, tz)),   # 2
-        Point("stance_heel", "stance_foot", (hx, 0.0, hz)),     # 3
-        Point("stance_ankle", "stance_leg", (0.0, 0.0, 0.0)),   # 4
-        Point("stance_hip", "stance_leg", (0.0, 0.0, L)),       # 5
-        Point("swing_ankle", "swing_leg", (0.0, 0.0, -L)),      # 6
-        Point("swing_ankle_x", "swing_leg", (1.0, 0.0, -L)),    # 7: with 6 and 8, the swing leg's frame
-        Point("swing_ankle_y", "swing_leg", (0.0, 1.0, -L)),    # 8
-        Point("pelvis_right", "pelvis", (0.0, -a, 0.0)),        # 9..14: the mass points (equimomental)
-        Point("pelvis_left", "pelvis", (0.0, a, 0.0)),          # 10
+        Point("trail_toe", "trail_foot", (tx, 0.0, tz)),  # 0: double-support constraint
+        Point("trail_toe_left", "trail_foot", (tx, w, tz)),  # 1: with 2, keeps the toe line level
+        Point("trail_toe_right", "trail_foot", (tx, -w, tz)),  # 2
+        Point("stance_heel", "stance_foot", (hx, 0.0, hz)),  # 3
+        Point("stance_ankle", "stance_leg", (0.0, 0.0, 0.0)),  # 4
+        Point("stance_hip", "stance_leg", (0.0, 0.0, L)),  # 5
+        Point("swing_ankle", "swing_leg", (0.0, 0.0, -L)),  # 6
+        Point("swing_ankle_x", "swing_leg", (1.0, 0.0, -L)),  # 7: with 6 and 8, the swing leg's frame
+        Point("swing_ankle_y", "swing_leg", (0.0, 1.0, -L)),  # 8
+        Point("pelvis_right", "pelvis", (0.0, -a, 0.0)),  # 9..14: the mass points (equimomental)
+        Point("pelvis_left", "pelvis", (0.0, a, 0.0)),  # 10
         Point("stance_mass_low", "stance_leg", (0.0, 0.0, c - d)),  # 11
         Point("stance_mass_high", "stance_leg", (0.0, 0.0, c + d)),  # 12
         Point("swing_mass_low", "swing_leg", (0.0, 0.0, -L + c - d)),  # 13
         Point("swing_mass_high", "swing_leg", (0.0, 0.0, -L + c + d)),  # 14
-        Point("swing_hip", "swing_leg", (0.0, 0.0, 0.0)),       # 15
+        Point("swing_hip", "swing_leg", (0.0, 0.0, 0.0)),  # 15
     )
 
 
@@ -123,14 +124,19 @@ def build_plant(p, trailing_foot: bool = True):
     stance_foot = plant.AddRigidBody("stance_foot", zero)
     stance_talus = plant.AddRigidBody("stance_talus", zero)
     stance_leg = leg("stance_leg", p.leg_length - p.leg_com_from_hip)
-    pelvis = plant.AddRigidBody("pelvis", SpatialInertia.MakeFromCentralInertia(
-        p.pelvis_mass, [0.0, 0.0, 0.0], RotationalInertia(p.pelvis_inertia, 0.0, p.pelvis_inertia)))
+    pelvis = plant.AddRigidBody(
+        "pelvis",
+        SpatialInertia.MakeFromCentralInertia(
+            p.pelvis_mass, [0.0, 0.0, 0.0], RotationalInertia(p.pelvis_inertia, 0.0, p.pelvis_inertia)
+        ),
+    )
     swing_thigh = plant.AddRigidBody("swing_hip_link", zero)
     swing_leg = leg("swing_leg", -p.leg_com_from_hip)
     if trailing_foot:
         trail_talus = plant.AddRigidBody("trail_talus", zero)
-        trail_foot = plant.AddRigidBody("trail_foot", SpatialInertia.MakeFromCentralInertia(
-            1.0, [0.0, 0.0, 0.0], RotationalInertia(1.0, 1.0, 1.0)))
+        trail_foot = plant.AddRigidBody(
+            "trail_foot", SpatialInertia.MakeFromCentralInertia(1.0, [0.0, 0.0, 0.0], RotationalInertia(1.0, 1.0, 1.0))
+        )
 
     def frame(name, body, xyz):
         return plant.AddFrame(FixedOffsetFrame(name, body.body_frame(), RigidTransform(list(xyz))))
@@ -141,14 +147,22 @@ def build_plant(p, trailing_foot: bool = True):
         RevoluteJoint("toe_pitch", plant.world_frame(), frame("stance_toe", stance_foot, (tx, 0.0, tz)), y),
         RevoluteJoint("ankle_pitch", stance_foot.body_frame(), stance_talus.body_frame(), y),
         RevoluteJoint("ankle_roll", stance_talus.body_frame(), stance_leg.body_frame(), x),
-        RevoluteJoint("stance_abduction", frame("stance_hip", stance_leg, (0.0, 0.0, p.leg_length)),
-                      frame("pelvis_stance_hip", pelvis, (0.0, -h, 0.0)), x),
-        RevoluteJoint("hip_flexion", frame("pelvis_swing_hip", pelvis, (0.0, h, 0.0)), swing_thigh.body_frame(), [0.0, -1.0, 0.0]),
+        RevoluteJoint(
+            "stance_abduction",
+            frame("stance_hip", stance_leg, (0.0, 0.0, p.leg_length)),
+            frame("pelvis_stance_hip", pelvis, (0.0, -h, 0.0)),
+            x,
+        ),
+        RevoluteJoint(
+            "hip_flexion", frame("pelvis_swing_hip", pelvis, (0.0, h, 0.0)), swing_thigh.body_frame(), [0.0, -1.0, 0.0]
+        ),
         RevoluteJoint("swing_abduction", swing_thigh.body_frame(), swing_leg.body_frame(), x),
     ]
     if trailing_foot:
         joints += [
-            RevoluteJoint("trail_roll", frame("swing_ankle", swing_leg, (0.0, 0.0, -p.leg_length)), trail_talus.body_frame(), x),
+            RevoluteJoint(
+                "trail_roll", frame("swing_ankle", swing_leg, (0.0, 0.0, -p.leg_length)), trail_talus.body_frame(), x
+            ),
             RevoluteJoint("trail_pitch", trail_talus.body_frame(), trail_foot.body_frame(), y),
         ]
     joints = [plant.AddJoint(j) for j in joints]

@@ -30,6 +30,7 @@ set at mid-stance), ankle roll Kp, ankle roll Kd, tau_p (push-off torque offset)
 Disturbances ``w = [height of the ground patch under the next footfall (m), lateral impulse
 on the pelvis at the strike (N s)]``.
 """
+
 from __future__ import annotations
 
 import math
@@ -52,9 +53,15 @@ I_ROLL_REST_ANGLE, I_ROLL_REST_RATE = 5, 6
 I_HEEL_TO_TOE, I_ANKLE_TO_TOE, I_SOLE_TO_ANKLE, I_HALF_FOOT_WIDTH = 7, 8, 9, 10
 I_MIN_PELVIS_HEIGHT, I_MIN_STRIKE_DISTANCE, I_GRAVITY, I_SWING_CLEARANCE = 11, 12, 13, 14
 N_CONST = 18
-I_PUSH_AT_TOE_OFF = 15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
-I_FOOT_COLLISION = 16  # constant: 1.0 if the swing foot passing through the stance foot is a fall (params.foot_collision)
-I_PHASE_START_FALLS = 17  # constant: 1.0 if a fall guard already <= 0 where a phase starts is a fall (params.phase_start_falls)
+I_PUSH_AT_TOE_OFF = (
+    15  # constant: when the lateral impulse acts: 0.0 at the strike, 1.0 at toe-off, 2.0 just before the strike
+)
+I_FOOT_COLLISION = (
+    16  # constant: 1.0 if the swing foot passing through the stance foot is a fall (params.foot_collision)
+)
+I_PHASE_START_FALLS = (
+    17  # constant: 1.0 if a fall guard already <= 0 where a phase starts is a fall (params.phase_start_falls)
+)
 I_U = N_CONST  # the inputs, in input_names order
 I_PHI_HF, I_PHI_HA, I_ROLL_KP, I_ROLL_KD, I_TAU_P = I_U, I_U + 1, I_U + 2, I_U + 3, I_U + 4
 I_D = I_U + 5
@@ -67,8 +74,18 @@ I_TOE = I_D + 6  # 4 floats: the trailing toe's place in double support, then th
 N_SCRATCH = 4 + 4
 # The section state at the strike (section "strike": the state just before the impact; the
 # swing foot is massless and held level, so its coordinates are not part of it)
-STRIKE_STATE_NAMES = ("toe_pitch", "ankle_pitch", "ankle_roll", "stance_abduction", "hip_flexion", "swing_abduction",
-                      "toe_pitch_rate", "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+STRIKE_STATE_NAMES = (
+    "toe_pitch",
+    "ankle_pitch",
+    "ankle_roll",
+    "stance_abduction",
+    "hip_flexion",
+    "swing_abduction",
+    "toe_pitch_rate",
+    "ankle_pitch_rate",
+    "ankle_roll_rate",
+    "hip_flexion_rate",
+)
 N_STRIKE_STATE = len(STRIKE_STATE_NAMES)
 
 # dynamics-plant points (model.points()[3:]): indices used by the kernels
@@ -80,14 +97,22 @@ class Walker3dParams:
     """The study's model (section 1 of the spec); values it does not state are marked chosen."""
 
     pelvis_mass: float = param(54.0, "kg", Interval(0, None, "neither"), "head, arms and trunk")
-    pelvis_inertia: float = param(10.0, "kg m^2", Interval(0, None, "neither"),
-                                  "about the roll and yaw axes; chosen: none about the hip axis (plants/walker3d/model.py)")
+    pelvis_inertia: float = param(
+        10.0,
+        "kg m^2",
+        Interval(0, None, "neither"),
+        "about the roll and yaw axes; chosen: none about the hip axis (plants/walker3d/model.py)",
+    )
     hip_width: float = param(0.30, "m", Interval(0, None, "neither"), "between the hip joints")
     leg_mass: float = param(10.0, "kg", Interval(0, None, "neither"), "each leg")
     leg_length: float = param(1.0, "m", Interval(0, None, "neither"), "hip to ankle")
     leg_com_from_hip: float = param(0.30, "m", Interval(0, None), "hip to the leg's centre of mass")
-    leg_inertia: float = param(10.0 / 12.0, "kg m^2", Interval(0, None, "neither"),
-                               "transverse, about the leg's centre of mass; chosen: a uniform rod (m L^2 / 12)")
+    leg_inertia: float = param(
+        10.0 / 12.0,
+        "kg m^2",
+        Interval(0, None, "neither"),
+        "transverse, about the leg's centre of mass; chosen: a uniform rod (m L^2 / 12)",
+    )
     heel_to_toe: float = param(0.25, "m", Interval(0, None, "neither"), "the foot's length")
     ankle_to_toe: float = param(0.19, "m", Interval(0, None, "neither"), "horizontal")
     sole_to_ankle: float = param(0.09, "m", Interval(0, None, "neither"), "the ankle's height above the sole")
@@ -96,44 +121,107 @@ class Walker3dParams:
     hip_kp: float = param(150.0, "N m/rad", Interval(0, None), "chosen: stiffness of the hip flexion PD toward phi_hf")
     hip_kd: float = param(20.0, "N m s/rad", Interval(0, None), "chosen: damping of the hip flexion PD")
     ankle_stiffness: float = param(400.0, "N m/rad", Interval(0, None), "chosen: k_ank of the push-off law")
-    ankle_rest_angle: float = param(0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)")
-    pushoff_rate_width: float = param(1.0, "rad/s", Interval(0, None, "neither"),
-                                      "chosen: the push-off law's max(0, sign(rate)) is (1 + tanh(rate / this)) / 2")
-    roll_rest_angle: float | None = param(None, "rad", Interval(-1, 1), "theta0 of the ankle roll law; null: the cycle's "
-                                          "stance ankle roll just after heel strike (set after the gait search)")
-    roll_rest_rate: float | None = param(None, "rad/s", Interval(None, None),
-                                         "thetadot0 of the ankle roll law; null: the cycle's, likewise")
+    ankle_rest_angle: float = param(
+        0.15, "rad", Interval(-1, 1), "chosen: theta0 of the push-off law (plantarflexion positive)"
+    )
+    pushoff_rate_width: float = param(
+        1.0,
+        "rad/s",
+        Interval(0, None, "neither"),
+        "chosen: the push-off law's max(0, sign(rate)) is (1 + tanh(rate / this)) / 2",
+    )
+    roll_rest_angle: float | None = param(
+        None,
+        "rad",
+        Interval(-1, 1),
+        "theta0 of the ankle roll law; null: the cycle's "
+        "stance ankle roll just after heel strike (set after the gait search)",
+    )
+    roll_rest_rate: float | None = param(
+        None, "rad/s", Interval(None, None), "thetadot0 of the ankle roll law; null: the cycle's, likewise"
+    )
     min_pelvis_height: float = param(0.6, "m", Interval(0, None), "chosen: a lower pelvis is a fall")
-    min_strike_distance: float = param(0.05, "m", Interval(0, None), "chosen: scuffing is ignored until the swing ankle "
-                                       "is this far ahead of the stance ankle")
-    swing_clearance: float = param(0.005, "m", Interval(0, None), "chosen: from there the sole must rise this far above "
-                                   "the ground patch before it can strike")
-    lateral_impulse_at: str = param("toe_off", "", Options(("strike", "toe_off", "before_strike")),
-                                    "chosen: when the lateral impulse acts: at the strike, at toe-off (the end of double "
-                                    "support) or an instant before the strike (compiled engine only)")
-    foot_collision: bool = param(False, "", None, "the swing foot passing through the stance foot is a fall (guard "
-                                 "feet_collide; not one of the spec's falls)")
-    trailing_toe: str = param("hinge", "", Options(("hinge", "ball")), "the trailing toe in double support: hinge, "
-                              "pitch and yaw about the toe line (1 DOF); ball, roll too (2 DOF, the study's count)")
-    phase_start_falls: bool = param(False, "", None, "a fall guard already inside its region where a phase starts is a "
-                                    "fall (a guard otherwise fires only on crossing into it)")
+    min_strike_distance: float = param(
+        0.05,
+        "m",
+        Interval(0, None),
+        "chosen: scuffing is ignored until the swing ankle is this far ahead of the stance ankle",
+    )
+    swing_clearance: float = param(
+        0.005,
+        "m",
+        Interval(0, None),
+        "chosen: from there the sole must rise this far above the ground patch before it can strike",
+    )
+    lateral_impulse_at: str = param(
+        "toe_off",
+        "",
+        Options(("strike", "toe_off", "before_strike")),
+        "chosen: when the lateral impulse acts: at the strike, at toe-off (the end of double "
+        "support) or an instant before the strike (compiled engine only)",
+    )
+    foot_collision: bool = param(
+        False,
+        "",
+        None,
+        "the swing foot passing through the stance foot is a fall (guard feet_collide; not one of the spec's falls)",
+    )
+    trailing_toe: str = param(
+        "hinge",
+        "",
+        Options(("hinge", "ball")),
+        "the trailing toe in double support: hinge, "
+        "pitch and yaw about the toe line (1 DOF); ball, roll too (2 DOF, the study's count)",
+    )
+    phase_start_falls: bool = param(
+        False,
+        "",
+        None,
+        "a fall guard already inside its region where a phase starts is a "
+        "fall (a guard otherwise fires only on crossing into it)",
+    )
     max_step_time: float = param(3.0, "s", Interval(0, None, "neither"), "chosen: no mid-stance by then is a stall")
-    constraint_stabilization: float = param(0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)")
-    gait: str = param("normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets")
+    constraint_stabilization: float = param(
+        0.0, "1/s", Interval(0, None), "Baumgarte rate on the double-support constraints (0: none)"
+    )
+    gait: str = param(
+        "normal", "", Options(("slow", "normal")), "which gait's targets (speed, step length) the limit cycle meets"
+    )
     target_speed: dict = param({"slow": 1.00, "normal": 1.25}, "m/s", None, "per gait, the study's")
     target_step_length: dict = param({"slow": 0.63, "normal": 0.70}, "m", None, "per gait, the study's")
     target_step_width: float = param(0.15, "m", Interval(0, None, "neither"), "the study's (0.20 with wide steps)")
-    section: str = param("midstance", "", Options(("midstance", "strike", "per_input")),
-                         "the step map's Poincare section, set from controller.section: midstance (6 states), strike "
-                         "(just before the impact, 10 states) or per_input (each input at its own section, 21 numbers)")
-    x_guess: list[float] = param([0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408], "rad, rad/s", None,
-                                 "guess of the mid-stance section state")
-    period_in_state: bool = param(False, "", None, "the strike state carries the period of the step that ended there "
-                                  "(a sensor, set when controller.sensors names step_period)")
-    x_guess_strike: list[float] = param([0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791,
-                                         -0.284567, -0.602661], "rad, rad/s", None, "guess of the strike section state")
-    u_guess: list[float] = param([0.720897, -0.079243, 0.0, 0.0, 1.148873], "rad, rad, N m/rad, N m s/rad, N m", None,
-                                 "guess of the inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]")
+    section: str = param(
+        "midstance",
+        "",
+        Options(("midstance", "strike", "per_input")),
+        "the step map's Poincare section, set from controller.section: midstance (6 states), strike "
+        "(just before the impact, 10 states) or per_input (each input at its own section, 21 numbers)",
+    )
+    x_guess: list[float] = param(
+        [0.103245, 0.002841, -0.079243, 1.219386, -0.072918, 6.422408],
+        "rad, rad/s",
+        None,
+        "guess of the mid-stance section state",
+    )
+    period_in_state: bool = param(
+        False,
+        "",
+        None,
+        "the strike state carries the period of the step that ended there "
+        "(a sensor, set when controller.sensors names step_period)",
+    )
+    x_guess_strike: list[float] = param(
+        [0.306201, 0.123667, 0.045418, -0.079243, 0.7215, -0.079243, 2.541668, -1.252791, -0.284567, -0.602661],
+        "rad, rad/s",
+        None,
+        "guess of the strike section state",
+    )
+    u_guess: list[float] = param(
+        [0.720897, -0.079243, 0.0, 0.0, 1.148873],
+        "rad, rad, N m/rad, N m s/rad, N m",
+        None,
+        "guess of the inputs [phi_hf, phi_ha, roll Kp, roll Kd, tau_p]",
+    )
 
 
 _HELPER = {"cache": True, "error_model": "numpy", "nogil": True, "inline": "always"}
@@ -166,7 +254,9 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     g[2] = heel
     g[3] = lam[2]  # double support: the trailing toe's vertical force
     g[4] = q[0]  # on the toe: the heel's pitch back to 0 (the heel lands)
-    g[5] = P[1, 0] + p[I_MIN_STRIKE_DISTANCE] - P[3, 0]  # the swing ankle gets min_strike_distance ahead of the stance ankle
+    g[5] = (
+        P[1, 0] + p[I_MIN_STRIKE_DISTANCE] - P[3, 0]
+    )  # the swing ankle gets min_strike_distance ahead of the stance ankle
     g[6] = F[2] - heel  # foot flat: the toe's share of the vertical force
     g[7] = F[2]  # any load at all on the stance foot
     # lateral centre of pressure under the stance foot from the ankle roll torque (the foot is massless)
@@ -177,7 +267,9 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     g[8] = p[I_HALF_FOOT_WIDTH] - abs(cop)
     g[9] = 0.5 * (P[6, 2] + P[7, 2]) - p[I_MIN_PELVIS_HEIGHT]
     g[10] = v[4]  # the swing leg stops advancing (active only while its foot has not cleared the ground)
-    g[11] = p[I_D] + p[I_SWING_CLEARANCE] - (P[3, 2] - p[I_SOLE_TO_ANKLE])  # the swing sole rises swing_clearance above the ground patch
+    g[11] = (
+        p[I_D] + p[I_SWING_CLEARANCE] - (P[3, 2] - p[I_SOLE_TO_ANKLE])
+    )  # the swing sole rises swing_clearance above the ground patch
     # > 0 while the swing foot is clear of the stance foot, <= 0 inside it (params.foot_collision; else 1). Each
     # foot is a box heel_to_toe long, foot_width wide, centred sideways on its ankle, from its sole up to its
     # ankle's height, both along the walking direction (their relative yaw, under 0.007 rad on the gait, is
@@ -189,8 +281,11 @@ def guards(mode, q, v, P, lam, F, tau, p, g):
     if p[I_FOOT_COLLISION] == 0.0:
         g[12] = 1.0
     else:
-        g[12] = max(abs(P[3, 0] - P[1, 0]) - p[I_HEEL_TO_TOE], P[3, 1] - P[1, 1] - 2.0 * p[I_HALF_FOOT_WIDTH],
-                    P[3, 2] - p[I_SOLE_TO_ANKLE] - P[1, 2])
+        g[12] = max(
+            abs(P[3, 0] - P[1, 0]) - p[I_HEEL_TO_TOE],
+            P[3, 1] - P[1, 1] - 2.0 * p[I_HALF_FOOT_WIDTH],
+            P[3, 2] - p[I_SOLE_TO_ANKLE] - P[1, 2],
+        )
 
 
 def start_state(x, p, y):
@@ -264,20 +359,40 @@ class Walker3d(WalkingRobot):
 
     Params = Walker3dParams
     name = "walker3d"
-    engines = {"compiled": "plants.walker3d.engine:MultiPhaseStepMap",
-               "drake": "plants.walker3d.drake_engine:DrakeMultiPhaseStepMap"}
+    engines = {
+        "compiled": "plants.walker3d.engine:MultiPhaseStepMap",
+        "drake": "plants.walker3d.drake_engine:DrakeMultiPhaseStepMap",
+    }
     act = ACT
-    midstance_state_names = ("ankle_roll", "hip_flexion", "stance_abduction",
-                             "ankle_pitch_rate", "ankle_roll_rate", "hip_flexion_rate")
+    midstance_state_names = (
+        "ankle_roll",
+        "hip_flexion",
+        "stance_abduction",
+        "ankle_pitch_rate",
+        "ankle_roll_rate",
+        "hip_flexion_rate",
+    )
     strike_state_names = STRIKE_STATE_NAMES
-    coordinate_names = ("toe_pitch", "ankle_pitch", "ankle_roll", "stance_abduction", "hip_flexion", "swing_abduction",
-                        "trailing_roll", "trailing_pitch")
+    coordinate_names = (
+        "toe_pitch",
+        "ankle_pitch",
+        "ankle_roll",
+        "stance_abduction",
+        "hip_flexion",
+        "swing_abduction",
+        "trailing_roll",
+        "trailing_pitch",
+    )
     input_names = ("hip_flexion_target", "hip_abduction", "ankle_roll_kp", "ankle_roll_kd", "pushoff_torque")
     disturbance_names = ("ground_height", "lateral_impulse")
     joint_names = ("ankle_pitch", "ankle_roll", "hip", "trailing_ankle_roll", "trailing_ankle_pitch")
     guards_spec = (
-        Guard("midstance", "section"), Guard("strike", "strike"), Guard("heel_rise", "phase"),
-        Guard("toe_off", "phase"), Guard("heel_down", "phase"), Guard("swing_passed", "phase"),
+        Guard("midstance", "section"),
+        Guard("strike", "strike"),
+        Guard("heel_rise", "phase"),
+        Guard("toe_off", "phase"),
+        Guard("heel_down", "phase"),
+        Guard("swing_passed", "phase"),
         Guard("foot_tipped_back", "fall", "stance foot tipped onto its heel"),
         Guard("lifted_off", "fall", "stance foot lifted off"),
         Guard("cop_outside_foot", "fall", "centre of pressure left the foot"),
@@ -294,11 +409,23 @@ class Walker3d(WalkingRobot):
     phase_start_fall_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot", "pelvis_low")
     # when a guard is active besides its phases: after the strike, once the swing foot has cleared
     # the ground (before the strike), before / after the swing ankle passed (and before it cleared)
-    activation = {"midstance": "after_strike", "strike": "cleared", "swing_passed": "before_passed",
-                  "swing_clears": "passed", "swing_not_clear": "passed"}
+    activation = {
+        "midstance": "after_strike",
+        "strike": "cleared",
+        "swing_passed": "before_passed",
+        "swing_clears": "passed",
+        "swing_not_clear": "passed",
+    }
     force_guards = ("heel_rise", "toe_off", "foot_tipped_back", "lifted_off", "cop_outside_foot")  # read contact forces
-    reaction_guards = ("foot_tipped_back", "lifted_off", "cop_outside_foot")  # of those, the ground reaction on the stance foot
-    disturbance_scale = (1.0, 10.0)  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
+    reaction_guards = (
+        "foot_tipped_back",
+        "lifted_off",
+        "cop_outside_foot",
+    )  # of those, the ground reaction on the stance foot
+    disturbance_scale = (
+        1.0,
+        10.0,
+    )  # m, N s: finite-difference steps of the linearization, relative to linearize.fd_step
     sections = ("midstance", "strike", "per_input")
     # section per_input (each input at its own time, the study's all-inputs law): these are decided just after heel
     # strike (from the state just before the impact), the others (step length and width) at mid-stance
@@ -324,19 +451,27 @@ class Walker3d(WalkingRobot):
         the step period adds it to the section state (``params.period_in_state``). Sections other than
         mid-stance and the impulse an instant before the strike are built in the compiled engine only."""
         if given.get("section") is not None and given["section"] != section:
-            raise ConfigError(f"'robot.params.section' is '{given['section']}' but the controller decides its inputs at "
-                              f"'{section}': set controller.section (the robot's section follows it)")
+            raise ConfigError(
+                f"'robot.params.section' is '{given['section']}' but the controller decides its inputs at "
+                f"'{section}': set controller.section (the robot's section follows it)"
+            )
         if section != "midstance" and engine != "compiled":
-            raise ConfigError(f"controller.section={section} is built in the compiled engine only: use engine=compiled, "
-                              f"not engine={engine} (or a family decided at mid-stance)")
+            raise ConfigError(
+                f"controller.section={section} is built in the compiled engine only: use engine=compiled, "
+                f"not engine={engine} (or a family decided at mid-stance)"
+            )
         if given.get("lateral_impulse_at") == "before_strike" and engine != "compiled":
-            raise ConfigError(f"robot.params.lateral_impulse_at=before_strike is built in the compiled engine only: use "
-                              f"engine=compiled, not engine={engine} (or lateral_impulse_at=strike|toe_off)")
+            raise ConfigError(
+                f"robot.params.lateral_impulse_at=before_strike is built in the compiled engine only: use "
+                f"engine=compiled, not engine={engine} (or lateral_impulse_at=strike|toe_off)"
+            )
         updates = {"section": section}
         if sensors and "step_period" in sensors:
             if section != "strike":
-                raise ConfigError(f"'controller.sensors' names step_period, which the walker measures at the strike: "
-                                  f"controller.section must be strike, not {section}")
+                raise ConfigError(
+                    f"'controller.sensors' names step_period, which the walker measures at the strike: "
+                    f"controller.section must be strike, not {section}"
+                )
             updates["period_in_state"] = True  # the strike state carries the period
         return updates
 
@@ -367,8 +502,12 @@ class Walker3d(WalkingRobot):
         """Section ``per_input``: [mid-stance state, the strike-decided inputs in force there, the state just before the
         impact (prefixed ``strike_``), the mid-stance-decided inputs in force there (prefixed ``held_``)]."""
         strike, mid = self.input_groups()
-        return (*self.midstance_state_names, *(f"held_{self.input_names[i]}" for i in strike),
-                *(f"strike_{n}" for n in self.strike_state_names), *(f"held_{self.input_names[i]}" for i in mid))
+        return (
+            *self.midstance_state_names,
+            *(f"held_{self.input_names[i]}" for i in strike),
+            *(f"strike_{n}" for n in self.strike_state_names),
+            *(f"held_{self.input_names[i]}" for i in mid),
+        )
 
     def input_groups(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Section ``per_input``: (indices of the inputs decided at the strike, of those decided at mid-stance)."""
@@ -412,11 +551,28 @@ class Walker3d(WalkingRobot):
 
     def constants(self) -> np.ndarray:
         p = self.params
-        return np.array([p.hip_kp, p.hip_kd, p.ankle_stiffness, p.ankle_rest_angle, p.pushoff_rate_width,
-                         p.roll_rest_angle or 0.0, p.roll_rest_rate or 0.0, p.heel_to_toe, p.ankle_to_toe, p.sole_to_ankle,
-                         0.5 * p.foot_width, p.min_pelvis_height, p.min_strike_distance, p.gravity, p.swing_clearance,
-                         {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at],
-                         1.0 if p.foot_collision else 0.0, 1.0 if p.phase_start_falls else 0.0])
+        return np.array(
+            [
+                p.hip_kp,
+                p.hip_kd,
+                p.ankle_stiffness,
+                p.ankle_rest_angle,
+                p.pushoff_rate_width,
+                p.roll_rest_angle or 0.0,
+                p.roll_rest_rate or 0.0,
+                p.heel_to_toe,
+                p.ankle_to_toe,
+                p.sole_to_ankle,
+                0.5 * p.foot_width,
+                p.min_pelvis_height,
+                p.min_strike_distance,
+                p.gravity,
+                p.swing_clearance,
+                {"strike": 0.0, "toe_off": 1.0, "before_strike": 2.0}[p.lateral_impulse_at],
+                1.0 if p.foot_collision else 0.0,
+                1.0 if p.phase_start_falls else 0.0,
+            ]
+        )
 
     kernel_scratch = N_SCRATCH
 

@@ -7,6 +7,7 @@ terrains and lab-course replay; ``schema`` and ``rules``: its config sections an
 the study's tables; ``report``: its report page and sweep tables. Spec and tables:
 docs/studies/planar_biped.md.
 """
+
 from pipeline.registry import DESIGNS, STUDIES, DesignMethod, Study
 
 from .schema import GaitDesignConfig, TerrainEvaluationConfig
@@ -46,16 +47,27 @@ def _sweep_tables(jobs):
 
 def _console(run):
     stats = run.artifacts["terrain_evaluation"].summary["statistics"]
-    line = "steps before falling (mean): " + ", ".join(f"{k} {v['mean']:.0f} ({v['finished']}/{v['trials']} finished)"
-                                                       for k, v in stats.items())
+    line = "steps before falling (mean): " + ", ".join(
+        f"{k} {v['mean']:.0f} ({v['finished']}/{v['trials']} finished)" for k, v in stats.items()
+    )
     import numpy as np
 
     return [line], float(np.mean([v["mean"] for v in stats.values()]))
 
 
 for _name in DESIGN_NAMES:  # the gait is the design, evaluated on terrains
-    DESIGNS.add(_name)(DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), run=_run))
-STUDIES.add("planar_biped")(Study(
-    "planar_biped", applies=lambda study: study.design.name in DESIGN_NAMES, validate=_validate, report=_report,
-    results=_results, sweep_tables=_sweep_tables, console=_console,
-    config_sections={("design", "gait"): GaitDesignConfig, ("evaluation", "terrain"): TerrainEvaluationConfig}))
+    DESIGNS.add(_name)(
+        DesignMethod(_name, ("gait_design", "limit_cycle", "terrain_evaluation", "efficiency"), run=_run)
+    )
+STUDIES.add("planar_biped")(
+    Study(
+        "planar_biped",
+        applies=lambda study: study.design.name in DESIGN_NAMES,
+        validate=_validate,
+        report=_report,
+        results=_results,
+        sweep_tables=_sweep_tables,
+        console=_console,
+        config_sections={("design", "gait"): GaitDesignConfig, ("evaluation", "terrain"): TerrainEvaluationConfig},
+    )
+)

@@ -9,7 +9,8 @@ gait is the robot's zero dynamics) the end of a step at tau = 1 is fixed by u an
 rate (``robot.pre_impact_state``), so the post-impact state x0 is its impact map and the
 gait is periodic when the step from x0 strikes again at tau = 1 with the same phase rate
 (and the step starts at tau = 0, where the re-fitted outputs are zero): three equations
-instead of the ten of P(x0) = x0 (which they imply; the full residual is reported). Every quantity comes from simulating the step on the compiled engine
+instead of the ten of P(x0) = x0 (which they imply; the full residual is reported). Every quantity comes from
+simulating the step on the compiled engine
 (``CompiledStepMap.trace``) with no torque clipping (the torque limit is a constraint).
 
 Constraints (``design.gait`` in the config), all from the trace of the nominal step:
@@ -48,6 +49,7 @@ evaluation). The 2 n simulations of a gradient are independent and run on ``thre
 threads (the compiled step map releases the GIL; nine tenths of a gradient's time is in
 it); the result does not depend on how many.
 """
+
 from __future__ import annotations
 
 import threading
@@ -61,8 +63,17 @@ from plants.contract import StepTrace
 from plants.planar_biped.robot import I_DEGREE, I_LAW, I_TORQUE_LIMIT, I_U, N_OUT
 
 EQ_NAMES = ("start_at_tau_0", "strike_at_tau_1", "periodic_phase_rate")
-GRID_NAMES = ("motor_torque_stance_knee", "motor_torque_stance_hip", "motor_torque_swing_hip", "motor_torque_swing_knee",
-              "normal_force", "friction_use", "phase_rate", "knee_bend_stance", "knee_bend_swing")
+GRID_NAMES = (
+    "motor_torque_stance_knee",
+    "motor_torque_stance_hip",
+    "motor_torque_swing_hip",
+    "motor_torque_swing_knee",
+    "normal_force",
+    "friction_use",
+    "phase_rate",
+    "knee_bend_stance",
+    "knee_bend_swing",
+)
 SCALAR_NAMES = ("clearance_mid_stance", "speed", "retraction", "retraction_rate")
 
 
@@ -141,7 +152,7 @@ class GaitProblem:
 
     def swing_rate(self, x: np.ndarray, eps: float = 1e-6) -> float:
         """d/dt of swing_angle at state x: central difference of the geometry along v (exact to ~1e-10)."""
-        q, v = x[: self.nx // 2], x[self.nx // 2:]
+        q, v = x[: self.nx // 2], x[self.nx // 2 :]
         return (self.swing_angle(q + eps * v) - self.swing_angle(q - eps * v)) / (2 * eps)
 
     def grid(self) -> np.ndarray:
@@ -159,7 +170,7 @@ class GaitProblem:
         r, par = self.robot, self.robot.params
         if not tr.info.ok:
             return GaitMetrics(ok=False, reason=tr.info.reason or tr.info.outcome.value)
-        q, v = tr.x[:, : self.nx // 2], tr.x[:, self.nx // 2:]
+        q, v = tr.x[:, : self.nx // 2], tr.x[:, self.nx // 2 :]
         tau = r.tau(q, u)
         foot, hip = tr.points[:, 0, :], tr.points[:, 1, :]
         swing = np.arctan2(foot[:, 0] - hip[:, 0], hip[:, 2] - foot[:, 2])  # swing leg from the vertical, forward +
@@ -167,16 +178,31 @@ class GaitProblem:
         leg = par.length_thigh + par.length_shin
         fz = tr.grf[:, -1]
         knees = r.knee_bend(q)
-        path = np.vstack([tr.torque.T / par.gear_ratio, fz, np.abs(tr.grf[:, 0]) / np.maximum(fz, 1e-9), r.phase(v), *knees])
+        path = np.vstack(
+            [tr.torque.T / par.gear_ratio, fz, np.abs(tr.grf[:, 0]) / np.maximum(fz, 1e-9), r.phase(v), *knees]
+        )
         g = self.grid()
-        grid = np.array([np.interp(g, tau, row) for row in path]) if np.all(np.diff(tau) > 0) else \
-            np.full((len(path), len(g)), -1e3)  # a phase that does not increase fails the phase-rate rows
+        grid = (
+            np.array([np.interp(g, tau, row) for row in path])
+            if np.all(np.diff(tau) > 0)
+            else np.full((len(path), len(g)), -1e3)
+        )  # a phase that does not increase fails the phase-rate rows
         return GaitMetrics(
-            ok=True, x_next=tr.x_next, J0=float(tr.work[-1].sum() / tr.info.step_length), period=tr.info.period,
-            step_length=tr.info.step_length, speed=tr.info.speed, tau_start=float(tau[0]), tau_end=float(tau[-1]),
-            grid=grid, clearance=float(np.interp(0.5, tau, foot[:, 2])), retraction=float(swing.max() - swing[-1]),
-            retraction_rate=float(rate * np.sqrt(leg / par.gravity)), impact_loss=tr.info.impact_loss,
-            motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio)
+            ok=True,
+            x_next=tr.x_next,
+            J0=float(tr.work[-1].sum() / tr.info.step_length),
+            period=tr.info.period,
+            step_length=tr.info.step_length,
+            speed=tr.info.speed,
+            tau_start=float(tau[0]),
+            tau_end=float(tau[-1]),
+            grid=grid,
+            clearance=float(np.interp(0.5, tau, foot[:, 2])),
+            retraction=float(swing.max() - swing[-1]),
+            retraction_rate=float(rate * np.sqrt(leg / par.gravity)),
+            impact_loss=tr.info.impact_loss,
+            motor_torque=np.abs(tr.torque).max(axis=0) / par.gear_ratio,
+        )
 
     def deviation(self, tr: StepTrace, reference, u: np.ndarray) -> float:
         """Phase-synchronized deviation of one step from the nominal step (both of gait u), averaged over its phase
@@ -212,7 +238,7 @@ class GaitProblem:
         row = (1.0 - f) * np.r_[tr.t[k - 1], tr.x[k - 1], tr.work[k - 1]] + f * np.r_[tr.t[k], tr.x[k], tr.work[k]]
         p = np.array(tr.p, float)
         o = I_U + N_OUT * (int(p[I_DEGREE]) - 1)  # this step's theta_min, theta_max (robot._phase_range)
-        theta = float(self.robot.phase(row[1:1 + nq]))
+        theta = float(self.robot.phase(row[1 : 1 + nq]))
         m = self.sm.module
         torques = []
         # the range stretched (shrunk) so that the state lies just inside (past) it: each branch's torque there
@@ -222,11 +248,14 @@ class GaitProblem:
             out = np.empty((1, m.NA + m.NB + 3 * m.NPTS))
             m.trace_quantities(row[None, :], q, out)
             torques.append(out[0, : tr.torque.shape[1]])
-        x1 = row[1:1 + self.nx]
+        x1 = row[1 : 1 + self.nx]
         if not keep_past:
             return np.r_[tau[:k], 1.0], np.vstack([tr.x[:k], x1]), np.vstack([tr.torque[:k], torques[0]])
-        return (np.r_[tau[:k], 1.0, 1.0, tau[k:]], np.vstack([tr.x[:k], x1, x1, tr.x[k:]]),
-                np.vstack([tr.torque[:k], torques[0], torques[1], tr.torque[k:]]))
+        return (
+            np.r_[tau[:k], 1.0, 1.0, tau[k:]],
+            np.vstack([tr.x[:k], x1, x1, tr.x[k:]]),
+            np.vstack([tr.torque[:k], torques[0], torques[1], tr.torque[k:]]),
+        )
 
     # ---- the problem's vector: [cost, equalities, inequalities] --------------------------------
     def split(self, z: np.ndarray) -> tuple[np.ndarray, float]:
@@ -241,7 +270,7 @@ class GaitProblem:
         tr = self.trace(np.asarray(x_guess, float), u)
         if not tr.info.ok:
             raise ValueError(f"the initial gait does not take a step from the robot's x_guess: {tr.info.reason}")
-        return np.r_[u, self.robot.phase(tr.x[-1, self.nx // 2:])]
+        return np.r_[u, self.robot.phase(tr.x[-1, self.nx // 2 :])]
 
     def variable_bounds(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of z: the phase range's two entries (free: -theta_min, theta_max within phase_bounds;
@@ -249,10 +278,10 @@ class GaitProblem:
         lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
         i = self.nb - 2  # theta_min, theta_max: the last two inputs
         if self.cfg.phase_range == "fixed":
-            lo[i:i + 2] = hi[i:i + 2] = z0[i:i + 2]
+            lo[i : i + 2] = hi[i : i + 2] = z0[i : i + 2]
         else:
             a, b = self.cfg.phase_bounds
-            lo[i:i + 2], hi[i:i + 2] = (-b, a), (-a, b)
+            lo[i : i + 2], hi[i : i + 2] = (-b, a), (-a, b)
         return lo, hi
 
     def vector(self, z: np.ndarray) -> np.ndarray:
@@ -265,10 +294,14 @@ class GaitProblem:
         m = self.metrics(tr, u)
         if not m.ok or not np.all(np.isfinite(x0)):  # no step: infeasible everywhere, and costly
             n_ineq = len(GRID_NAMES) * self.cfg.constraint_points + len(SCALAR_NAMES)
-            out = np.r_[self.cfg.fall_penalty, np.full(len(EQ_NAMES), self.cfg.fall_penalty), np.full(n_ineq, -self.cfg.fall_penalty)]
+            out = np.r_[
+                self.cfg.fall_penalty,
+                np.full(len(EQ_NAMES), self.cfg.fall_penalty),
+                np.full(n_ineq, -self.cfg.fall_penalty),
+            ]
         else:
             cost = m.J0 + self.robust_cost(x0, u, tr)
-            thd_end = float(self.robot.phase(tr.x[-1, self.nx // 2:]))
+            thd_end = float(self.robot.phase(tr.x[-1, self.nx // 2 :]))
             out = np.r_[cost, m.tau_start, m.tau_end - 1.0, thd_end - thd, m.inequalities()]
         self._cache[key] = out
         return out
@@ -298,7 +331,7 @@ class GaitProblem:
                 cost += self.deviation(tr, reference, u)
             else:
                 tau = self.robot.step_tau(tr.x[:, : self.nx // 2], u)
-                cost += (self.deviation(tr, reference, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0)
+                cost += self.deviation(tr, reference, u) if len(tr.t) > 2 and tau[-1] > tau[0] else 0.0
                 cost += self.cfg.fall_penalty * float(np.clip(1.0 - tau.max(), 0.0, 1.0) + 0.1)
         cost += self.cfg.fall_penalty * 1.1 * (2 - len(steps))
         return self.cfg.robust_weight * cost
@@ -319,7 +352,7 @@ class GaitProblem:
             e[i] += hs[i]
             points.append(e.copy())
             e[i] -= 2 * hs[i]  # (z + h) - 2 h, not z - h: the designs in the store were made so, and an ulp
-            points.append(e)   # in one difference moves SNOPT's path (Nominal: J0 27.227 instead of 27.221 J/m)
+            points.append(e)  # in one difference moves SNOPT's path (Nominal: J0 27.227 instead of 27.221 J/m)
         if self.threads > 1:
             with ThreadPoolExecutor(self.threads) as pool:
                 values = list(pool.map(self.vector, points))
@@ -335,9 +368,22 @@ class GaitProblem:
         """Lower and upper bounds of [equalities, inequalities]."""
         c, par, inf = self.cfg, self.robot.params, np.inf
         n, lim, knee = c.constraint_points, par.motor_torque_limit, np.deg2rad(c.min_knee_bend)
-        rows = [(-lim, lim)] * 4 + [(c.min_normal_force, inf), (-inf, c.friction), (c.min_phase_rate, inf), (knee, inf), (knee, inf)]
+        rows = [(-lim, lim)] * 4 + [
+            (c.min_normal_force, inf),
+            (-inf, c.friction),
+            (c.min_phase_rate, inf),
+            (knee, inf),
+            (knee, inf),
+        ]
         ne = len(EQ_NAMES)
-        lo = np.r_[np.zeros(ne), np.repeat([a for a, _ in rows], n), c.clearance, c.min_speed, np.deg2rad(c.min_retraction), -inf]
+        lo = np.r_[
+            np.zeros(ne),
+            np.repeat([a for a, _ in rows], n),
+            c.clearance,
+            c.min_speed,
+            np.deg2rad(c.min_retraction),
+            -inf,
+        ]
         hi = np.r_[np.zeros(ne), np.repeat([b for _, b in rows], n), inf, inf, inf, c.max_retraction_rate]
         return lo, hi
 
@@ -398,8 +444,14 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
         f = problem.vector(v)
         viol = _violation(f[1:], lo, hi)
         if not history or abs(history[-1]["cost"] - f[0]) > 0 or history[-1]["max_violation"] != viol:
-            history.append({"evaluation": problem.evaluations, "seconds": time.perf_counter() - t0,
-                            "cost": float(f[0]), "max_violation": viol})
+            history.append(
+                {
+                    "evaluation": problem.evaluations,
+                    "seconds": time.perf_counter() - t0,
+                    "cost": float(f[0]),
+                    "max_violation": viol,
+                }
+            )
         return out
 
     prog = MathematicalProgram()
@@ -413,14 +465,24 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
     options = SolverOptions()
     if cfg.solver == "snopt":
         solver = SnoptSolver()
-        settings = (("Major iterations limit", int(cfg.max_iterations)), ("Major optimality tolerance", float(cfg.tolerance)),
-                    ("Major feasibility tolerance", float(cfg.constraint_tolerance)), ("Iterations limit", 100000))
+        settings = (
+            ("Major iterations limit", int(cfg.max_iterations)),
+            ("Major optimality tolerance", float(cfg.tolerance)),
+            ("Major feasibility tolerance", float(cfg.constraint_tolerance)),
+            ("Iterations limit", 100000),
+        )
     else:
         solver = IpoptSolver()
-        settings = (("max_iter", int(cfg.max_iterations)), ("tol", float(cfg.tolerance)),
-                    ("constr_viol_tol", float(cfg.constraint_tolerance)), ("acceptable_tol", 10 * float(cfg.tolerance)),
-                    ("acceptable_constr_viol_tol", float(cfg.constraint_tolerance)), ("print_level", 0),
-                    ("hessian_approximation", "limited-memory"), ("nlp_scaling_method", "gradient-based"))
+        settings = (
+            ("max_iter", int(cfg.max_iterations)),
+            ("tol", float(cfg.tolerance)),
+            ("constr_viol_tol", float(cfg.constraint_tolerance)),
+            ("acceptable_tol", 10 * float(cfg.tolerance)),
+            ("acceptable_constr_viol_tol", float(cfg.constraint_tolerance)),
+            ("print_level", 0),
+            ("hessian_approximation", "limited-memory"),
+            ("nlp_scaling_method", "gradient-based"),
+        )
     if not solver.available() or not solver.enabled():
         raise RuntimeError(f"design.gait.solver={cfg.solver}: the solver is not available in this Drake build")
     for k, v in settings:
@@ -434,12 +496,28 @@ def solve_gait(problem: GaitProblem, u0: np.ndarray, x0: np.ndarray, log=print) 
         status += f" (SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')})"
     else:
         status += f" (IPOPT status {int(details.status)})"
-    return _solution(problem, zs, status, bool(result.is_success()), f"{cfg.solver.upper()} (Drake MathematicalProgram)",
-                     t0, history, log)
+    return _solution(
+        problem,
+        zs,
+        status,
+        bool(result.is_success()),
+        f"{cfg.solver.upper()} (Drake MathematicalProgram)",
+        t0,
+        history,
+        log,
+    )
 
 
-def _solution(problem: GaitProblem, zs: np.ndarray, status: str, solved: bool | None, solver: str, t0: float,
-              history: list[dict], log) -> GaitSolution:
+def _solution(
+    problem: GaitProblem,
+    zs: np.ndarray,
+    status: str,
+    solved: bool | None,
+    solver: str,
+    t0: float,
+    history: list[dict],
+    log,
+) -> GaitSolution:
     """The gait at z: its step, cost and every constraint's value (solved: the solver's verdict, None without one)."""
     cfg = problem.cfg
     lo, hi = problem.bounds()
@@ -451,21 +529,53 @@ def _solution(problem: GaitProblem, zs: np.ndarray, status: str, solved: bool | 
     m = problem.metrics(tr, u)
     periodicity = float(np.max(np.abs(tr.x_next - xs))) if tr.info.ok else float("inf")
     names = problem.constraint_names()
-    cons = [{"name": nm, "value": float(val), "lower": float(a), "upper": float(b),
-             "violation": float(max(a - val, val - b, 0.0))} for nm, val, a, b in zip(names, f[1:], lo, hi)]
-    sol = GaitSolution(u=u, x0=xs, theta_dot=thd, periodicity=periodicity, cost=float(f[0]), J0=m.J0, metrics=m,
-                       constraints=cons, max_violation=viol, solver=solver, status=status,
-                       success=bool(solved) or viol <= cfg.constraint_tolerance, iterations=-1,
-                       evaluations=problem.evaluations, seconds=time.perf_counter() - t0, history=history)
-    log(f"gait design ({problem.robust}): {status}, cost {sol.cost:.4g}, J0 {sol.J0:.4g} J/m, max constraint "
-        f"violation {viol:.2e}, |P(x0) - x0| {periodicity:.1e}, {problem.evaluations} simulated steps in {sol.seconds:.1f} s")
+    cons = [
+        {
+            "name": nm,
+            "value": float(val),
+            "lower": float(a),
+            "upper": float(b),
+            "violation": float(max(a - val, val - b, 0.0)),
+        }
+        for nm, val, a, b in zip(names, f[1:], lo, hi)
+    ]
+    sol = GaitSolution(
+        u=u,
+        x0=xs,
+        theta_dot=thd,
+        periodicity=periodicity,
+        cost=float(f[0]),
+        J0=m.J0,
+        metrics=m,
+        constraints=cons,
+        max_violation=viol,
+        solver=solver,
+        status=status,
+        success=bool(solved) or viol <= cfg.constraint_tolerance,
+        iterations=-1,
+        evaluations=problem.evaluations,
+        seconds=time.perf_counter() - t0,
+        history=history,
+    )
+    log(
+        f"gait design ({problem.robust}): {status}, cost {sol.cost:.4g}, J0 {sol.J0:.4g} J/m, max constraint "
+        f"violation {viol:.2e}, |P(x0) - x0| {periodicity:.1e}, {problem.evaluations} simulated steps in "
+        f"{sol.seconds:.1f} s"
+    )
     return sol
 
 
-_SNOPT_INFO = {1: "optimality conditions satisfied", 3: "requested accuracy could not be achieved",
-               13: "nonlinear infeasibilities minimized", 31: "iteration limit reached", 32: "major iteration limit reached",
-               41: "current point cannot be improved", 42: "singular basis", 43: "cannot satisfy the general constraints",
-               44: "ill-conditioned null-space basis"}
+_SNOPT_INFO = {
+    1: "optimality conditions satisfied",
+    3: "requested accuracy could not be achieved",
+    13: "nonlinear infeasibilities minimized",
+    31: "iteration limit reached",
+    32: "major iteration limit reached",
+    41: "current point cannot be improved",
+    42: "singular basis",
+    43: "cannot satisfy the general constraints",
+    44: "ill-conditioned null-space basis",
+}
 
 
 def unmet_constraints(table, tolerance: float) -> list[dict]:
@@ -478,10 +588,12 @@ def unmet_constraints(table, tolerance: float) -> list[dict]:
 def describe_unmet(unmet: list[dict], limit: int = 3) -> str:
     """'friction_use@tau=0.988 = 1.206 (at most 0.6, off by 0.61); ...': the worst ``limit`` of
     ``unmet_constraints``."""
+
     def bound(r):
         if r["lower"] == r["upper"]:
             return f"= {r['lower']:.4g}"
         return f"at most {r['upper']:.4g}" if r["value"] > r["upper"] else f"at least {r['lower']:.4g}"
+
     text = "; ".join(f"{r['name']} = {r['value']:.4g} ({bound(r)}, off by {r['violation']:.2g})" for r in unmet[:limit])
     return text + (f"; and {len(unmet) - limit} more" if len(unmet) > limit else "")
 

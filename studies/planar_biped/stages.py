@@ -19,6 +19,7 @@ the study's PD law by default) keeps the outputs on the virtual constraints with
   by continuation from the flat orbit), stable or not by its Floquet multipliers, or "unstable"
   where none is found.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -78,28 +79,53 @@ def run_trial(spec: TrialSpec, task: tuple[str, int]) -> dict:
     lim = (-1e9, 1e9)
     t0 = time.perf_counter()
     if kind == "step":
-        changes = seeded_terrains("step", index + 1, t["seed"], n_steps=t["max_steps"], max_change=t["max_change"])[index]
+        changes = seeded_terrains("step", index + 1, t["seed"], n_steps=t["max_steps"], max_change=t["max_change"])[
+            index
+        ]
         steps, outcome, reason, records = sm.bout_records(x, x, u, K, lim, idx, changes[:, None])
         extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan}
     else:
         if kind == "sloped":
             length = 1.5 * t["max_steps"] * spec.step_length + 10.0
-            terrain = seeded_terrains("sloped", index + 1, t["seed"], length=length, max_change=t["max_change"],
-                                      min_interval=t["min_interval"], max_interval=t["max_interval"])[index]
+            terrain = seeded_terrains(
+                "sloped",
+                index + 1,
+                t["seed"],
+                length=length,
+                max_change=t["max_change"],
+                min_interval=t["min_interval"],
+                max_interval=t["max_interval"],
+            )[index]
         else:  # replay
             terrain = terrain_from_csv(t["replay_csv"])
-        steps, outcome, reason, records, feet = sm.bout_terrain(x, x, u, K, lim, idx, terrain, t["max_steps"],
-                                                                length_guess=spec.step_length)
-        extra = {"mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan,
-                 "distance_m": float(feet[-1, 0] + records[-1, 1]) if steps else 0.0}
+        steps, outcome, reason, records, feet = sm.bout_terrain(
+            x, x, u, K, lim, idx, terrain, t["max_steps"], length_guess=spec.step_length
+        )
+        extra = {
+            "mean_speed_mps": float(np.mean(records[:, 3])) if steps else np.nan,
+            "distance_m": float(feet[-1, 0] + records[-1, 1]) if steps else 0.0,
+        }
         if kind == "replay":  # per step, for the report's plot of the course
-            extra["per_step"] = {"file": t["replay_csv"], "speed": records[:, 3].tolist(), "foot_x": feet[:, 0].tolist(),
-                                 "foot_z": feet[:, 1].tolist(), "terrain_x": [0.0, *terrain.edges.tolist()],
-                                 "terrain_z": [0.0, *terrain.heights.tolist()]}
-    return {"kind": kind, "terrain": index, "steps": int(steps), "finished": bool(steps >= t["max_steps"]),
-            "outcome": outcome.value, "reason": reason, "seconds": time.perf_counter() - t0,
-            "per_step_min_angular_momentum": records[:, 5].tolist(), "per_step_impact_loss_J": records[:, 4].tolist(),
-            **extra}
+            extra["per_step"] = {
+                "file": t["replay_csv"],
+                "speed": records[:, 3].tolist(),
+                "foot_x": feet[:, 0].tolist(),
+                "foot_z": feet[:, 1].tolist(),
+                "terrain_x": [0.0, *terrain.edges.tolist()],
+                "terrain_z": [0.0, *terrain.heights.tolist()],
+            }
+    return {
+        "kind": kind,
+        "terrain": index,
+        "steps": int(steps),
+        "finished": bool(steps >= t["max_steps"]),
+        "outcome": outcome.value,
+        "reason": reason,
+        "seconds": time.perf_counter() - t0,
+        "per_step_min_angular_momentum": records[:, 5].tolist(),
+        "per_step_impact_loss_J": records[:, 4].tolist(),
+        **extra,
+    }
 
 
 def _file_digest(path: str | None) -> str | None:
@@ -148,10 +174,12 @@ def stage_configs(s: StudyConfig) -> dict:
     gait = asdict(s.design.gait)
     if not starts_from_nominal(s.design.gait):  # where the design starts is read only by a robust one from Nominal
         del gait["start"]
-    return {"gait_design": {**design_model, "design": {"name": s.design.name, "gait": gait}},
-            "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), **evaluation_only},
-            "terrain_evaluation": {"terrain": t},
-            "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)}}
+    return {
+        "gait_design": {**design_model, "design": {"name": s.design.name, "gait": gait}},
+        "limit_cycle": {"limit_cycle": asdict(s.limit_cycle), **evaluation_only},
+        "terrain_evaluation": {"terrain": t},
+        "efficiency": {**eff, "limit_cycle": asdict(s.limit_cycle)},
+    }
 
 
 def stage_gait_design(step_map, s: StudyConfig, start: Artifact | None = None) -> tuple[pd.DataFrame, dict]:
@@ -172,17 +200,36 @@ def stage_gait_design(step_map, s: StudyConfig, start: Artifact | None = None) -
     sol = solve_gait(problem, u0, x0, log.info)
     m = sol.metrics
     table = pd.DataFrame(sol.constraints)
-    summary = {"robust": g.robust, "optimized": g.optimize, "u": sol.u.tolist(), "x0": sol.x0.tolist(),
-               "inputs": list(s.controller.inputs),
-               "theta_dot_pre_impact": sol.theta_dot, "periodicity_residual": sol.periodicity,
-               "cost": sol.cost, "J0_J_per_m": sol.J0, "max_violation": sol.max_violation, "status": sol.status,
-               "success": sol.success, "solver": sol.solver, "iterations": sol.iterations,
-               "simulated_steps": sol.evaluations, "optimizer_seconds": sol.seconds, "gradient_threads": problem.threads, "history": sol.history,
-               "design_law": "full (input-output linearization)", "period_s": m.period, "speed_mps": m.speed,
-               "step_length_m": m.step_length, "peak_motor_torque_Nm": m.motor_torque.tolist(),
-               "impact_loss_J": m.impact_loss, "started_from": started,
-               # the starting point: the robot's x_guess and controller.nominal, or the Nominal design's x0 and u
-               "x_guess": [float(v) for v in x0], "u_initial": [float(v) for v in u0]}
+    summary = {
+        "robust": g.robust,
+        "optimized": g.optimize,
+        "u": sol.u.tolist(),
+        "x0": sol.x0.tolist(),
+        "inputs": list(s.controller.inputs),
+        "theta_dot_pre_impact": sol.theta_dot,
+        "periodicity_residual": sol.periodicity,
+        "cost": sol.cost,
+        "J0_J_per_m": sol.J0,
+        "max_violation": sol.max_violation,
+        "status": sol.status,
+        "success": sol.success,
+        "solver": sol.solver,
+        "iterations": sol.iterations,
+        "simulated_steps": sol.evaluations,
+        "optimizer_seconds": sol.seconds,
+        "gradient_threads": problem.threads,
+        "history": sol.history,
+        "design_law": "full (input-output linearization)",
+        "period_s": m.period,
+        "speed_mps": m.speed,
+        "step_length_m": m.step_length,
+        "peak_motor_torque_Nm": m.motor_torque.tolist(),
+        "impact_loss_J": m.impact_loss,
+        "started_from": started,
+        # the starting point: the robot's x_guess and controller.nominal, or the Nominal design's x0 and u
+        "x_guess": [float(v) for v in x0],
+        "u_initial": [float(v) for v in u0],
+    }
     return table, summary
 
 
@@ -192,9 +239,11 @@ def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFr
     try:
         fp = fixed_point(step_map, np.array(gd.summary["x0"]), u, w, lc.tolerance, lc.max_iterations, lc.fd_step)
     except LimitCycleError as err:
-        raise LimitCycleError(f"the designed gait (design {gd.key}: {gd.summary['status']}, max. constraint violation "
-                              f"{gd.summary['max_violation']:.2g}) has no periodic orbit under the evaluation law "
-                              f"robot.params.law={s.robot_params.law}: {err}") from err
+        raise LimitCycleError(
+            f"the designed gait (design {gd.key}: {gd.summary['status']}, max. constraint violation "
+            f"{gd.summary['max_violation']:.2g}) has no periodic orbit under the evaluation law "
+            f"robot.params.law={s.robot_params.law}: {err}"
+        ) from err
     A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, lc.fd_step)
     eig = np.sort(np.abs(np.linalg.eigvals(A)))[::-1]
     i = fp.info
@@ -208,18 +257,39 @@ def stage_limit_cycle(step_map, s: StudyConfig, gd: Artifact) -> tuple[pd.DataFr
         momentum = [float(m._pivot_momentum(np.ascontiguousarray(xk, float), D)) for xk in tr.x]
     else:
         momentum = []
-    trace = {"t": tr.t.tolist(), "swing_foot_x": (tr.points[:, 0, 0] - 0.0).tolist(), "swing_foot_z": tr.points[:, 0, 2].tolist(),
-             "angular_momentum": momentum,
-             "joints": {n: tr.x[:, k].tolist() for k, n in enumerate(robot.state_names[:nq])},
-             "torques": {n: tr.torque[:, k].tolist() for k, n in enumerate(robot.joint_names)}}
-    summary = {"law": s.robot_params.law, "residual": fp.residual, "iterations": fp.iterations, "residual_history": fp.history,
-               "period_s": i.period, "speed_mps": i.speed, "step_length_m": i.step_length,
-               "positive_work_J": i.positive_work, "impact_loss_J": i.impact_loss,
-               "min_angular_momentum": i.extras.get("min_angular_momentum", np.nan),
-               "J0_J_per_m": sum(i.positive_work.values()) / i.step_length,
-               "floquet_abs": eig.tolist(), "max_floquet": float(eig[0]), "u": u.tolist(), "trace": trace}
-    log.info("limit cycle (%s law): |P(x) - x| = %.2e; period %.4f s, speed %.4f m/s, max |Floquet| %.3f",
-             s.robot_params.law, fp.residual, i.period, i.speed, eig[0])
+    trace = {
+        "t": tr.t.tolist(),
+        "swing_foot_x": (tr.points[:, 0, 0] - 0.0).tolist(),
+        "swing_foot_z": tr.points[:, 0, 2].tolist(),
+        "angular_momentum": momentum,
+        "joints": {n: tr.x[:, k].tolist() for k, n in enumerate(robot.state_names[:nq])},
+        "torques": {n: tr.torque[:, k].tolist() for k, n in enumerate(robot.joint_names)},
+    }
+    summary = {
+        "law": s.robot_params.law,
+        "residual": fp.residual,
+        "iterations": fp.iterations,
+        "residual_history": fp.history,
+        "period_s": i.period,
+        "speed_mps": i.speed,
+        "step_length_m": i.step_length,
+        "positive_work_J": i.positive_work,
+        "impact_loss_J": i.impact_loss,
+        "min_angular_momentum": i.extras.get("min_angular_momentum", np.nan),
+        "J0_J_per_m": sum(i.positive_work.values()) / i.step_length,
+        "floquet_abs": eig.tolist(),
+        "max_floquet": float(eig[0]),
+        "u": u.tolist(),
+        "trace": trace,
+    }
+    log.info(
+        "limit cycle (%s law): |P(x) - x| = %.2e; period %.4f s, speed %.4f m/s, max |Floquet| %.3f",
+        s.robot_params.law,
+        fp.residual,
+        i.period,
+        i.speed,
+        eig[0],
+    )
     return table, summary
 
 
@@ -228,8 +298,16 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
     settings = dict(s.engine.settings)
     if t["engine_tolerance"] is not None:
         settings["tolerance"] = t["engine_tolerance"]
-    spec = TrialSpec(s.robot.name, dict(s.robot.params), s.engine.name, settings,
-                     tuple(lc.table["x_star"]), tuple(lc.summary["u"]), float(lc.summary["step_length_m"]), t)
+    spec = TrialSpec(
+        s.robot.name,
+        dict(s.robot.params),
+        s.engine.name,
+        settings,
+        tuple(lc.table["x_star"]),
+        tuple(lc.summary["u"]),
+        float(lc.summary["step_length_m"]),
+        t,
+    )
     tasks = [(k, i) for k in t["kinds"] for i in range(t["n_terrains"])]
     if t["replay_csv"]:
         tasks.append(("replay", 0))
@@ -251,17 +329,38 @@ def stage_terrain_evaluation(s: StudyConfig, lc: Artifact) -> tuple[pd.DataFrame
         stats[kind]["min_angular_momentum"] = float(per_step_l.min()) if per_step_l.size else np.nan
         stats[kind]["median_step_min_angular_momentum"] = float(np.median(per_step_l)) if per_step_l.size else np.nan
         stats[kind]["mean_impact_loss_J"] = float(per_step_loss.mean()) if per_step_loss.size else np.nan
-        log.info("terrain %s: mean %.0f steps, median %.0f, min %d, max %d, %d of %d finished", kind,
-                 stats[kind]["mean"], stats[kind]["median"], stats[kind]["min"], stats[kind]["max"],
-                 stats[kind]["finished"], stats[kind]["trials"])
-    summary = {"statistics": stats, "trials": len(rows), "steps_total": int(table["steps"].sum()),
-               "evaluation_wall_s": wall, "workers": s.executor.workers,
-               "steps_per_second": float(table["steps"].sum() / wall) if wall > 0 else np.nan, "replay": replay}
+        log.info(
+            "terrain %s: mean %.0f steps, median %.0f, min %d, max %d, %d of %d finished",
+            kind,
+            stats[kind]["mean"],
+            stats[kind]["median"],
+            stats[kind]["min"],
+            stats[kind]["max"],
+            stats[kind]["finished"],
+            stats[kind]["trials"],
+        )
+    summary = {
+        "statistics": stats,
+        "trials": len(rows),
+        "steps_total": int(table["steps"].sum()),
+        "evaluation_wall_s": wall,
+        "workers": s.executor.workers,
+        "steps_per_second": float(table["steps"].sum() / wall) if wall > 0 else np.nan,
+        "replay": replay,
+    }
     return table, summary
 
 
-def follow_orbit(step_map, x_flat: np.ndarray, u: np.ndarray, change: float, increment: float, tolerance: float,
-                 max_iterations: int, fd_step: float):
+def follow_orbit(
+    step_map,
+    x_flat: np.ndarray,
+    u: np.ndarray,
+    change: float,
+    increment: float,
+    tolerance: float,
+    max_iterations: int,
+    fd_step: float,
+):
     """The periodic orbit of a constant step change (every footfall ``change`` higher), followed from the
     flat ground's orbit ``x_flat`` by Newton at every ``increment`` of the change, each from the last
     orbit (natural-parameter continuation). LimitCycleError says the last change reached."""
@@ -271,7 +370,9 @@ def follow_orbit(step_map, x_flat: np.ndarray, u: np.ndarray, change: float, inc
         try:
             fp = fixed_point(step_map, x, u, np.array([level]), tolerance, max_iterations, fd_step)
         except LimitCycleError as err:
-            raise LimitCycleError(f"no periodic orbit found beyond {reached:+.4f} m per step (at {level:+.4f}: {err})") from err
+            raise LimitCycleError(
+                f"no periodic orbit found beyond {reached:+.4f} m per step (at {level:+.4f}: {err})"
+            ) from err
         x, reached = fp.x, level
     return fp
 
@@ -290,8 +391,17 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
     rows = []
     for change in s.evaluation.terrain.efficiency_changes:
         w = np.array([change])
-        row = {"step_change_m": change, "J0_J_per_m": np.nan, "stable": False, "max_floquet": np.nan, "speed_mps": np.nan,
-               "walks_onto_it": False, "found_by": "", "x_orbit": None, "note": ""}
+        row = {
+            "step_change_m": change,
+            "J0_J_per_m": np.nan,
+            "stable": False,
+            "max_floquet": np.nan,
+            "speed_mps": np.nan,
+            "walks_onto_it": False,
+            "found_by": "",
+            "x_orbit": None,
+            "note": "",
+        }
         notes, fp = [], None
         x = x_star.copy()
         for _ in range(30):
@@ -302,27 +412,47 @@ def stage_efficiency(step_map, s: StudyConfig, lc: Artifact) -> tuple[pd.DataFra
         else:
             row["walks_onto_it"] = True
             try:
-                fp, row["found_by"] = fixed_point(step_map, x, u, w, tol, c.max_iterations, c.fd_step), "walking onto it"
+                fp, row["found_by"] = (
+                    fixed_point(step_map, x, u, w, tol, c.max_iterations, c.fd_step),
+                    "walking onto it",
+                )
             except LimitCycleError as err:
                 notes.append(f"Newton from the state walked to: {err}")
         if fp is None:
             try:
-                fp, row["found_by"] = follow_orbit(step_map, x_star, u, change, inc, tol, c.max_iterations, c.fd_step), "continuation"
+                fp, row["found_by"] = (
+                    follow_orbit(step_map, x_star, u, change, inc, tol, c.max_iterations, c.fd_step),
+                    "continuation",
+                )
             except LimitCycleError as err:
                 notes.append(f"continuation: {err}")
         if fp is not None:
             A = jacobian(lambda z: step_map.step(z, u, w)[0], fp.x, c.fd_step)
             rho = float(np.max(np.abs(np.linalg.eigvals(A))))
             i = fp.info
-            row.update(J0_J_per_m=sum(i.positive_work.values()) / i.step_length, stable=rho < 1.0, max_floquet=rho,
-                       speed_mps=i.speed, x_orbit=fp.x.tolist())
+            row.update(
+                J0_J_per_m=sum(i.positive_work.values()) / i.step_length,
+                stable=rho < 1.0,
+                max_floquet=rho,
+                speed_mps=i.speed,
+                x_orbit=fp.x.tolist(),
+            )
             if rho >= 1.0:
                 notes.append("periodic but unstable")
         row["note"] = "; ".join(n[:200] for n in notes)
         rows.append(row)
-        log.info("efficiency at %+.3f m per step: %s", change,
-                 f"J0 {row['J0_J_per_m']:.2f} J/m (found by {row['found_by']})" if row["stable"] else row["note"] or "unstable")
-    return pd.DataFrame(rows), {"changes": list(s.evaluation.terrain.efficiency_changes), "increment_m": inc, "tolerance": tol}
+        log.info(
+            "efficiency at %+.3f m per step: %s",
+            change,
+            f"J0 {row['J0_J_per_m']:.2f} J/m (found by {row['found_by']})"
+            if row["stable"]
+            else row["note"] or "unstable",
+        )
+    return pd.DataFrame(rows), {
+        "changes": list(s.evaluation.terrain.efficiency_changes),
+        "increment_m": inc,
+        "tolerance": tol,
+    }
 
 
 def run_gait_study(ctx) -> None:
@@ -333,22 +463,49 @@ def run_gait_study(ctx) -> None:
     if starts_from_nominal(study.design.gait):
         # the Nominal gait first (read from the store when a sweep's Nominal job has designed it), then this one from it
         nominal = _nominal_study(study)
-        start = ctx.stage(GAIT_STAGES["gait_design"], stage_configs(nominal)["gait_design"], {},
-                          lambda k: stage_gait_design(ctx.step_map, nominal))
+        start = ctx.stage(
+            GAIT_STAGES["gait_design"],
+            stage_configs(nominal)["gait_design"],
+            {},
+            lambda k: stage_gait_design(ctx.step_map, nominal),
+        )
         run.artifacts["nominal_gait_design"] = run.artifacts.pop("gait_design")
         upstream = {"start": start}
-    gd = ctx.stage(GAIT_STAGES["gait_design"], configs["gait_design"], upstream,
-                   lambda k: stage_gait_design(ctx.step_map, study, start))
+    gd = ctx.stage(
+        GAIT_STAGES["gait_design"],
+        configs["gait_design"],
+        upstream,
+        lambda k: stage_gait_design(ctx.step_map, study, start),
+    )
     unmet = unmet_text(gd.table, study.design.gait)
     if unmet:  # on every run, from the store too: the trials below walk this gait, not one the constraints admit
-        log.warning("the gait %s (%s, artifact gait_design/%s) %s outside its constraints: %s. %s. The limit cycle "
-                    "and the trials walk this gait as it is; it is not a gait the design's constraints admit "
-                    "(design.gait.constraint_tolerance = %g)", "design" if study.design.gait.optimize else "as given",
-                    study.design.name, gd.key, "stopped" if study.design.gait.optimize else "(not optimized) lies",
-                    unmet, gd.summary["status"], study.design.gait.constraint_tolerance)
-    lc = ctx.stage(GAIT_STAGES["limit_cycle"], configs["limit_cycle"], {"gait_design": gd},
-                   lambda k: stage_limit_cycle(ctx.step_map, study, gd))
-    ctx.stage(GAIT_STAGES["terrain_evaluation"], configs["terrain_evaluation"], {"limit_cycle": lc},
-              lambda k: stage_terrain_evaluation(study, lc))
-    ctx.stage(GAIT_STAGES["efficiency"], configs["efficiency"], {"limit_cycle": lc},
-              lambda k: stage_efficiency(ctx.step_map, study, lc))
+        log.warning(
+            "the gait %s (%s, artifact gait_design/%s) %s outside its constraints: %s. %s. The limit cycle "
+            "and the trials walk this gait as it is; it is not a gait the design's constraints admit "
+            "(design.gait.constraint_tolerance = %g)",
+            "design" if study.design.gait.optimize else "as given",
+            study.design.name,
+            gd.key,
+            "stopped" if study.design.gait.optimize else "(not optimized) lies",
+            unmet,
+            gd.summary["status"],
+            study.design.gait.constraint_tolerance,
+        )
+    lc = ctx.stage(
+        GAIT_STAGES["limit_cycle"],
+        configs["limit_cycle"],
+        {"gait_design": gd},
+        lambda k: stage_limit_cycle(ctx.step_map, study, gd),
+    )
+    ctx.stage(
+        GAIT_STAGES["terrain_evaluation"],
+        configs["terrain_evaluation"],
+        {"limit_cycle": lc},
+        lambda k: stage_terrain_evaluation(study, lc),
+    )
+    ctx.stage(
+        GAIT_STAGES["efficiency"],
+        configs["efficiency"],
+        {"limit_cycle": lc},
+        lambda k: stage_efficiency(ctx.step_map, study, lc),
+    )

@@ -7,6 +7,7 @@ horizontal positions independent of the steps (more than one can fall inside one
 Every generator draws from a ``np.random.Generator`` passed in; :func:`seeded_terrains`
 gives terrain ``i`` its own child of ``np.random.SeedSequence(seed)``.
 """
+
 from __future__ import annotations
 
 import csv
@@ -90,15 +91,19 @@ class Terrain:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Terrain):
             return NotImplemented
-        return bool(np.array_equal(self.edges, other.edges) and np.array_equal(self.heights, other.heights)
-                    and self.profile == other.profile)
+        return bool(
+            np.array_equal(self.edges, other.edges)
+            and np.array_equal(self.heights, other.heights)
+            and self.profile == other.profile
+        )
 
     def __hash__(self) -> int:
         return hash((self.edges.tobytes(), self.heights.tobytes(), self.profile))
 
 
 def step_terrain(n_steps: int, max_change: float, rng: np.random.Generator) -> np.ndarray:
-    """Per-step height changes (m) of step terrain: ``n_steps`` independent draws uniform in ``[-max_change, max_change]``.
+    """Per-step height changes (m) of step terrain: ``n_steps`` independent draws uniform in ``[-max_change,
+    max_change]``.
 
     Change ``k`` is the height of the ground under the foot landing at the end of step ``k``,
     relative to the ground under the stance foot of step ``k`` (the study: ``max_change = 0.04``).
@@ -193,9 +198,7 @@ def terrain_from_csv(path: str | Path, *, spacing: float = 0.61) -> Terrain:
             data_row += 1
             where = f"terrain CSV {str(path)!r}, line {reader.line_num} (data row {data_row})"
             if len(row) != len(header):
-                raise ValueError(
-                    f"{where}: expected {len(header)} fields ({','.join(header)}), got {len(row)}: {row}."
-                )
+                raise ValueError(f"{where}: expected {len(header)} fields ({','.join(header)}), got {len(row)}: {row}.")
             for name, j in columns.items():
                 values[name].append(_parse_number(row[j], name, where))
             lines.append(reader.line_num)
@@ -231,7 +234,8 @@ def seeded_terrains(kind: str, n_terrains: int, seed: int, **kwargs: Any) -> lis
     so it is the same whatever ``n_terrains`` is. ``kwargs`` are those of :func:`step_terrain`
     or :func:`sloped_terrain` without ``rng``. The stream does not depend on ``kind``: step terrain ``i``
     and sloped terrain ``i`` of a seed share their draws (the sloped one's height changes are the step one's
-    changes 1, 3, 5, ..., counting from 0), so the two kinds' results are paired, not independent; every stored figure was
+    changes 1, 3, 5, ..., counting from 0), so the two kinds' results are paired, not independent; every stored
+    figure was
     drawn so (a kind-dependent stream would change the terrains, and the ``terrain_evaluation`` version).
     """
     makers = {"step": step_terrain, "sloped": sloped_terrain}
@@ -262,7 +266,9 @@ def steps_to_fall_statistics(steps: np.ndarray, cap: int) -> dict[str, float | i
         bad = np.flatnonzero(~np.isfinite(s) | (s != np.round(s)))
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"steps_to_fall_statistics: steps must be whole numbers, got steps[{i}] = {float(s[i])!r}.")
+            raise ValueError(
+                f"steps_to_fall_statistics: steps must be whole numbers, got steps[{i}] = {float(s[i])!r}."
+            )
     s = s.astype(np.int64)
     if (s < 0).any():
         i = int(np.flatnonzero(s < 0)[0])
@@ -312,16 +318,20 @@ def _count(n: Any, name: str) -> int:
 
 
 def _nonnegative(v: Any, name: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-        math.isfinite(v) and v >= 0
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float, np.integer, np.floating))
+        or not (math.isfinite(v) and v >= 0)
     ):
         raise ValueError(f"{name} must be a finite number >= 0 (m), got {v!r}.")
     return float(v)
 
 
 def _positive(v: Any, name: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-        math.isfinite(v) and v > 0
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float, np.integer, np.floating))
+        or not (math.isfinite(v) and v > 0)
     ):
         raise ValueError(f"{name} must be a finite number > 0 (m), got {v!r}.")
     return float(v)

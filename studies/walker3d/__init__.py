@@ -6,6 +6,7 @@ continuation along a parameter path (``python -m studies.walker3d.continuation``
 study's figures; ``findings``: its findings checked on a sweep; ``results`` and ``report``: what a run's
 summary holds, its report page and the sweep tables. Spec and tables: docs/studies/walker3d.md.
 """
+
 from pipeline.registry import SECTION_LAWS, STUDIES, Study
 
 from .sections import PerInputSections
@@ -43,11 +44,23 @@ def _sweep_tables(jobs):
 
 def _console(run):
     L = run.artifacts["limit_cycle"].summary
-    return [f"walker3d {L['gait']} gait: {L['speed_mps']:.4f} m/s, step length {L['step_length_m']:.4f} m, width "
-            f"{L['step_width_m']:.4f} m (targets {L['targets']}); largest Floquet multiplier {L['max_floquet']:.3f}"], None
+    return [
+        f"walker3d {L['gait']} gait: {L['speed_mps']:.4f} m/s, step length {L['step_length_m']:.4f} m, width "
+        f"{L['step_width_m']:.4f} m (targets {L['targets']}); largest Floquet multiplier {L['max_floquet']:.3f}"
+    ], None
 
 
 SECTION_LAWS.add("per_input")(PerInputSections())
-STUDIES.add("walker3d")(Study(
-    "walker3d", applies=lambda study: study.robot.name == "walker3d", finds_gait=True, limit_cycle=_limit_cycle,
-    after_linearize=_after_linearize, report=_report, results=_results, sweep_tables=_sweep_tables, console=_console))
+STUDIES.add("walker3d")(
+    Study(
+        "walker3d",
+        applies=lambda study: study.robot.name == "walker3d",
+        finds_gait=True,
+        limit_cycle=_limit_cycle,
+        after_linearize=_after_linearize,
+        report=_report,
+        results=_results,
+        sweep_tables=_sweep_tables,
+        console=_console,
+    )
+)

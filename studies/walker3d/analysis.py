@@ -1,6 +1,7 @@
 """The walker study's analyses on the linear model at the controller's section (spec section 6): alignment of
 each input's effect on the centre of mass with each disturbance's, the controllability condition number on the
 centre-of-mass states, and each input's linear range."""
+
 from __future__ import annotations
 
 import logging
@@ -44,7 +45,9 @@ def stage_linear_analysis(ctx, lc: Artifact, lin: Artifact) -> tuple[pd.DataFram
     table_rows = []
     for j, name in enumerate(inputs):
         for k, d in enumerate(dists):
-            table_rows.append({"kind": "alignment", "input": name, "with": d, "value": float(abs(unit(B[:, j]) @ unit(W[:, k])))})
+            table_rows.append(
+                {"kind": "alignment", "input": name, "with": d, "value": float(abs(unit(B[:, j]) @ unit(W[:, k])))}
+            )
     C = np.hstack([B, A @ B, A @ A @ B])[rows_s] * weight[:, None]
     sv = np.linalg.svd(C, compute_uv=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
@@ -73,11 +76,18 @@ def stage_linear_analysis(ctx, lc: Artifact, lin: Artifact) -> tuple[pd.DataFram
         ranges[name] = good
         table_rows.append({"kind": "linear_range", "input": name, "with": "", "value": good})
     table_rows.append({"kind": "controllability_condition", "input": ",".join(inputs), "with": "", "value": cond})
-    summary = {"alignment": {f"{r['input']}|{r['with']}": r["value"] for r in table_rows if r["kind"] == "alignment"},
-               "controllability_condition": cond, "linear_range": ranges, "com_states": list(COM_STATES),
-               "angle_weight": COM_ANGLE_WEIGHT}
-    log.info("linear analysis: centre-of-mass controllability condition %.3g; linear range %s", cond,
-             ", ".join(f"{k} {v:.3g}" for k, v in ranges.items()))
+    summary = {
+        "alignment": {f"{r['input']}|{r['with']}": r["value"] for r in table_rows if r["kind"] == "alignment"},
+        "controllability_condition": cond,
+        "linear_range": ranges,
+        "com_states": list(COM_STATES),
+        "angle_weight": COM_ANGLE_WEIGHT,
+    }
+    log.info(
+        "linear analysis: centre-of-mass controllability condition %.3g; linear range %s",
+        cond,
+        ", ".join(f"{k} {v:.3g}" for k, v in ranges.items()),
+    )
     return pd.DataFrame(table_rows), summary
 
 
@@ -86,5 +96,9 @@ LINEAR_ANALYSIS = StageDef("linear_analysis", 2, ("studies.walker3d.analysis", "
 
 def after_linearize(ctx, lc: Artifact, lin: Artifact) -> None:
     """The study's linear analyses, as a stage of every walker run (their inputs and scales are in linearize's key)."""
-    ctx.stage(LINEAR_ANALYSIS, {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE}, {"linearize": lin},
-              lambda k: stage_linear_analysis(ctx, lc, lin))
+    ctx.stage(
+        LINEAR_ANALYSIS,
+        {"linear_range_tolerance": LINEAR_RANGE_TOLERANCE},
+        {"linearize": lin},
+        lambda k: stage_linear_analysis(ctx, lc, lin),
+    )

@@ -10,6 +10,7 @@ per step, the gait's work per step and the ``x_guess`` / ``u_guess`` a config ne
 Each ``--set name=v1,v2,...`` gives one robot parameter's values along the path (all the same length); the
 arguments after ``--`` are the usual config overrides. A step that does not converge ends the walk with its error.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,9 +37,13 @@ def parse_path(sets: list[str]) -> list[dict[str, float]]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     i = argv.index("--") if "--" in argv else len(argv)
-    parser = argparse.ArgumentParser(prog="python -m studies.walker3d.continuation", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m studies.walker3d.continuation", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...", required=True)
-    parser.add_argument("--tolerance", type=float, default=1e-10, help="the gait search's residual (limit_cycle.tolerance)")
+    parser.add_argument(
+        "--tolerance", type=float, default=1e-10, help="the gait search's residual (limit_cycle.tolerance)"
+    )
     args = parser.parse_args(argv[:i])
     path = parse_path(args.set)
 
@@ -48,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from .gait import _midstance_step_map, find_gait
 
-    overrides = ["robot=walker3d", "design=lqr", *argv[i + 1:]]
+    overrides = ["robot=walker3d", "design=lqr", *argv[i + 1 :]]
     try:  # the same checks and messages as python -m pipeline's
         check_overrides(overrides)
         study = validate(_compose(overrides))
@@ -71,11 +76,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label}: no gait ({err})", flush=True)
             return 1
         w = info.positive_work
-        print(f"{label}: positive work per step {sum(w.values()):.1f} J (hip {w['hip']:.1f}, ankles "
-              f"{w['ankle_pitch'] + w['trailing_ankle_pitch']:.1f}), impact loss {info.impact_loss:.1f} J, "
-              f"phi_hf {u[0]:.4f} rad, tau_p {u[4]:+.2f} N m (residual {residual:.1e}, {steps} steps)\n"
-              f"  robot.params.x_guess=[{','.join(f'{v:.9g}' for v in x)}]\n"
-              f"  robot.params.u_guess=[{','.join(f'{v:.9g}' for v in u)}]", flush=True)
+        print(
+            f"{label}: positive work per step {sum(w.values()):.1f} J (hip {w['hip']:.1f}, ankles "
+            f"{w['ankle_pitch'] + w['trailing_ankle_pitch']:.1f}), impact loss {info.impact_loss:.1f} J, "
+            f"phi_hf {u[0]:.4f} rad, tau_p {u[4]:+.2f} N m (residual {residual:.1e}, {steps} steps)\n"
+            f"  robot.params.x_guess=[{','.join(f'{v:.9g}' for v in x)}]\n"
+            f"  robot.params.u_guess=[{','.join(f'{v:.9g}' for v in u)}]",
+            flush=True,
+        )
     return 0
 
 

@@ -2,6 +2,7 @@
 the study's, CMA-ES over its seed (paired on the held-out patterns), Spearman's rank correlations with their exact
 p-values, lower bounds where a search met no fall, and the energy findings of one run. Rows of verdicts; the
 HTML is ``studies.walker3d.report``'s."""
+
 from __future__ import annotations
 
 from dataclasses import asdict
@@ -55,8 +56,9 @@ def _censored(w: dict) -> set[tuple[str, str]]:
 
 
 def _undecided(families: list[str]) -> str:
-    return (f"undecided: no fall up to evaluation.max_magnitude for {', '.join(families)} (a lower bound, not a "
-            f"tolerance)")
+    return (
+        f"undecided: no fall up to evaluation.max_magnitude for {', '.join(families)} (a lower bound, not a tolerance)"
+    )
 
 
 def _ratio_bounds(num: float, den: float, num_low: bool, den_low: bool) -> tuple[float, float]:
@@ -148,7 +150,8 @@ def _ranking_verdict(ratio: float, other: str) -> str:
 def spearman(a, b) -> tuple[float, float]:
     """Spearman's rank correlation of ``a`` and ``b`` (mean ranks for ties) and its exact two-sided p-value: the
     share of the n! orderings of b's ranks whose correlation is at least as far from 0 (a few families: n <= 8).
-    With 5 families the smallest p is 2/120 = 0.017 (a correlation of +-1); with fewer than 5 no ordering reaches 0.05."""
+    With 5 families the smallest p is 2/120 = 0.017 (a correlation of +-1); with fewer than 5 no ordering reaches
+    0.05."""
     from itertools import permutations
 
     from scipy.stats import rankdata
@@ -161,6 +164,7 @@ def spearman(a, b) -> tuple[float, float]:
         x, y = x - x.mean(), y - y.mean()
         d = np.sqrt((x @ x) * (y @ y))
         return float(x @ y / d) if d > 0 else 0.0
+
     r = rho(ra, rb)
     perms = [rho(ra, np.asarray(q)) for q in permutations(rb)]
     return r, float(np.mean([abs(q) >= abs(r) - 1e-12 for q in perms]))
@@ -171,8 +175,10 @@ def _study_correlations() -> dict[str, float]:
     Floquet multiplier and with the gait sensitivity norm, over its five families (spec section 7: "neither
     correlates with the tolerance ranking")."""
     h = [GROUND_HEIGHT["normal"][f][0] for f in FAMILIES]
-    return {name: spearman(h, [FLOQUET_GSN_LQR[f][i] for f in FAMILIES])[0]
-            for i, name in enumerate(("largest closed-loop multiplier", "gait sensitivity norm"))}
+    return {
+        name: spearman(h, [FLOQUET_GSN_LQR[f][i] for f in FAMILIES])[0]
+        for i, name in enumerate(("largest closed-loop multiplier", "gait sensitivity norm"))
+    }
 
 
 def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: dict) -> list[dict]:
@@ -182,10 +188,18 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
     exact p-value; 'no' where p < 0.05."""
     out = []
     for gains, kind in (("LQR", "lqr"), ("CMA-ES", "cmaes")):
+
         def finite(v):
             return v is not None and bool(np.isfinite(v))
-        ws = {f: [w for w in families.get(f, []) if w["gains_from"] == kind and finite(w.get("gsn"))
-                  and finite(w.get("max_floquet"))] for f in FAMILIES}  # NaN: a step of the norm's bout fell
+
+        ws = {
+            f: [
+                w
+                for w in families.get(f, [])
+                if w["gains_from"] == kind and finite(w.get("gsn")) and finite(w.get("max_floquet"))
+            ]
+            for f in FAMILIES
+        }  # NaN: a step of the norm's bout fell
         ws = {f: v for f, v in ws.items() if v}
         if len(ws) < 3:
             continue
@@ -193,7 +207,11 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
         scored = "held-out patterns" if all(w.get(held) for v in ws.values() for w in v) else "the design's pattern"
         h = [np.mean([w[held]["mean"] if scored == "held-out patterns" else w["h"] for w in v]) for v in ws.values()]
         low = [f for f in ws if (gains, scored) in censored.get(f, set())]
-        study = _study_correlations() if (gains, row["disturbance"], row["model"]) == ("LQR", "ground_height", "normal") else {}
+        study = (
+            _study_correlations()
+            if (gains, row["disturbance"], row["model"]) == ("LQR", "ground_height", "normal")
+            else {}
+        )
         for name, key in (("largest closed-loop multiplier", "max_floquet"), ("gait sensitivity norm", "gsn")):
             r, p = spearman(h, [np.mean([w[key] for w in v]) for v in ws.values()])
             if low:
@@ -202,10 +220,18 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
                 holds = f"untested: {len(ws)} families (p < 0.05 needs 5)"
             else:
                 holds = f"no: they rank together (p = {p:.3f})" if p < 0.05 else f"yes (p = {p:.2f})"
-            out.append({**row, "gains": gains, "scored on": scored,
-                        "quantity": f"rank correlation of the tolerance with the {name} (over {len(ws)} families)",
-                        "ours": f"{r:+.2f} (p = {p:.3f})", "study": f"{study[name]:+.2f}" if name in study else "-",
-                        "holds?": holds, "runs": "; ".join(f"{f}: {len(v)}" for f, v in ws.items() if len(v) > 1) or "1"})
+            out.append(
+                {
+                    **row,
+                    "gains": gains,
+                    "scored on": scored,
+                    "quantity": f"rank correlation of the tolerance with the {name} (over {len(ws)} families)",
+                    "ours": f"{r:+.2f} (p = {p:.3f})",
+                    "study": f"{study[name]:+.2f}" if name in study else "-",
+                    "holds?": holds,
+                    "runs": "; ".join(f"{f}: {len(v)}" for f, v in ws.items() if len(v) > 1) or "1",
+                }
+            )
     return out
 
 
@@ -218,8 +244,10 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
     walker = [res for res in jobs if res.get("walker_control")]
     # the overrides a group's jobs share beyond the family and the CMA-ES seed (a sweep over anything else, the
     # speed or CMA-ES's budget say, makes groups of its own); shown as the group's setting, less what all share
-    setting = {id(res): tuple(o for o in res.get("job_overrides") or [] if not o.startswith(REPLICATE_OVERRIDES))
-               for res in walker}
+    setting = {
+        id(res): tuple(o for o in res.get("job_overrides") or [] if not o.startswith(REPLICATE_OVERRIDES))
+        for res in walker
+    }
     shared = set.intersection(*(set(v) for v in setting.values())) if walker else set()
     groups: dict[tuple, dict[str, list[dict]]] = {}
     for res in walker:
@@ -238,9 +266,17 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
         def lower_bounds(key, fams):
             """those of these families whose figure is a lower bound (a mean over jobs of which any is one is one)"""
             return [f for f in fams if key in censored.get(f, set())]
-        figures = [k for k in (("LQR", "the design's pattern"), ("LQR", "held-out patterns"),
-                               ("CMA-ES", "the design's pattern"), ("CMA-ES", "held-out patterns"))
-                   if any(k in d for ds in per.values() for d in ds)]
+
+        figures = [
+            k
+            for k in (
+                ("LQR", "the design's pattern"),
+                ("LQR", "held-out patterns"),
+                ("CMA-ES", "the design's pattern"),
+                ("CMA-ES", "held-out patterns"),
+            )
+            if any(k in d for ds in per.values() for d in ds)
+        ]
 
         def value(family, key):
             """mean over the family's jobs that have this figure, and how many (None if none)"""
@@ -252,7 +288,11 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
 
         def runs(**values):
             """'1', or each figure averaged over several jobs: its name, how many, their range"""
-            many = [f"{name}: {len(vs)} ({min(vs) * scale:.3g}-{max(vs) * scale:.3g})" for name, vs in values.items() if len(vs) > 1]
+            many = [
+                f"{name}: {len(vs)} ({min(vs) * scale:.3g}-{max(vs) * scale:.3g})"
+                for name, vs in values.items()
+                if len(vs) > 1
+            ]
             return "; ".join(many) or "1"
 
         for gains, scored in figures:
@@ -263,12 +303,17 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
             if "pushoff" in have and len(have) >= 2:
                 best = max(have, key=have.get)
                 theirs = {f: study(f, gains) for f in have}
-                study_best = (max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
-                              if sum(t is not None for t in theirs.values()) >= 2 else "pushoff")
+                study_best = (
+                    max((f for f in theirs if theirs[f] is not None), key=lambda f: theirs[f])
+                    if sum(t is not None for t in theirs.values()) >= 2
+                    else "pushoff"
+                )
                 # push-off is the best where it is above each other family: decided by the ratios' ranges where a
                 # figure is a lower bound ("no" as soon as one family is surely at or above it)
                 low = lower_bounds(key, list(have))
-                spans = [_ratio_bounds(have["pushoff"], have[f], "pushoff" in low, f in low) for f in have if f != "pushoff"]
+                spans = [
+                    _ratio_bounds(have["pushoff"], have[f], "pushoff" in low, f in low) for f in have if f != "pushoff"
+                ]
                 if not low:  # strictly above every other family: a tie (both 0, say) is not a lead
                     holds = "yes" if all(have["pushoff"] > v for f, v in have.items() if f != "pushoff") else "no"
                 elif all(lo > 1.0 for lo, _ in spans):
@@ -277,9 +322,16 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
                     holds = f"no, with {', '.join(low)} a lower bound"
                 else:
                     holds = _undecided(low)
-                checks.append({**row, "quantity": f"best single family (of {len(have)})",
-                               "ours": f"{best} (of lower bounds)" if low else best, "study": study_best,
-                               "holds?": holds, "runs": runs(**{f: vals[f][1] for f in have})})
+                checks.append(
+                    {
+                        **row,
+                        "quantity": f"best single family (of {len(have)})",
+                        "ours": f"{best} (of lower bounds)" if low else best,
+                        "study": study_best,
+                        "holds?": holds,
+                        "runs": runs(**{f: vals[f][1] for f in have}),
+                    }
+                )
                 second = max((f for f in have if f != "pushoff"), key=have.get)
                 pairs = [("foot_placement", "push-off / foot placement")] if "foot_placement" in have else []
                 if second != "foot_placement":
@@ -289,24 +341,43 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
                     t_po, t_o = study("pushoff", gains), study(other, gains)
                     low = lower_bounds(key, ["pushoff", other])
                     lo, hi = _ratio_bounds(have["pushoff"], have[other], "pushoff" in low, other in low)
-                    holds = (_ranking_verdict(ratio, other) if not low else
-                             _bounded(lambda r: _ranking_verdict(r, other), lo, hi, low) or _undecided(low))
-                    checks.append({**row, "quantity": what,
-                                   "ours": _bounded_text(ratio, lo, hi) if low else _ratio(ratio),
-                                   "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
-                                   "holds?": holds, "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)})})
+                    holds = (
+                        _ranking_verdict(ratio, other)
+                        if not low
+                        else _bounded(lambda r: _ranking_verdict(r, other), lo, hi, low) or _undecided(low)
+                    )
+                    checks.append(
+                        {
+                            **row,
+                            "quantity": what,
+                            "ours": _bounded_text(ratio, lo, hi) if low else _ratio(ratio),
+                            "study": "-" if (t_po is None or not t_o) else _ratio(t_po / t_o),
+                            "holds?": holds,
+                            "runs": runs(**{f: vals[f][1] for f in ("pushoff", other)}),
+                        }
+                    )
         checks += _correlation_checks({"model": model, "disturbance": dist, "setting": own}, families, censored)
         for scored in ("the design's pattern", "held-out patterns"):
-            for family in sorted(per, key=lambda f: (SINGLE_FAMILIES + ("all_inputs",)).index(f)
-                                 if f in SINGLE_FAMILIES + ("all_inputs",) else 99):
+            for family in sorted(
+                per,
+                key=lambda f: (
+                    (SINGLE_FAMILIES + ("all_inputs",)).index(f) if f in SINGLE_FAMILIES + ("all_inputs",) else 99
+                ),
+            ):
                 seed = "LQR" if value(family, ("LQR", scored))[0] is not None else "regression"
                 (lqr, lv), (cma, cv) = value(family, (seed, scored)), value(family, ("CMA-ES", scored))
                 if lqr is None or cma is None:
                     continue
                 t_l, t_c = (study(family, "LQR"), study(family, "CMA-ES")) if seed == "LQR" else (None, None)
-                paired = (_paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
-                          if scored == "held-out patterns" else None)
-                cma_low, seed_low = bool(lower_bounds(("CMA-ES", scored), [family])), bool(lower_bounds((seed, scored), [family]))
+                paired = (
+                    _paired_gain([w for w in families[family] if w["gains_from"] == "cmaes"])
+                    if scored == "held-out patterns"
+                    else None
+                )
+                cma_low, seed_low = (
+                    bool(lower_bounds(("CMA-ES", scored), [family])),
+                    bool(lower_bounds((seed, scored), [family])),
+                )
                 r = _div(cma, lqr)
                 lo, hi = _ratio_bounds(cma, lqr, cma_low, seed_low)
                 if not (cma_low or seed_low):
@@ -315,13 +386,27 @@ def finding_rows(jobs: list[dict]) -> list[dict]:
                     # a lower bound decides where the ranges do: CMA-ES surely no higher than its seed is a "no"; surely
                     # higher on the one pattern a "yes" (held out, the paired test needs every pattern's figure)
                     which = ", ".join(n for n, c in ((f"{seed}'s", seed_low), ("CMA-ES's", cma_low)) if c)
-                    holds = (f"no, with {which} a lower bound" if hi <= 1.0 else
-                             f"yes, with {which} a lower bound" if lo > 1.0 and scored == "the design's pattern" else
-                             _undecided([family]))
-                checks.append({"model": model, "disturbance": dist, "setting": own, "gains": f"CMA-ES / {seed}", "scored on": scored,
-                               "quantity": family, "ours": _bounded_text(r, lo, hi) if (cma_low or seed_low) else _ratio(r),
-                               "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
-                               "holds?": holds, "runs": runs(**{seed: lv, "CMA-ES": cv})})
+                    holds = (
+                        f"no, with {which} a lower bound"
+                        if hi <= 1.0
+                        else f"yes, with {which} a lower bound"
+                        if lo > 1.0 and scored == "the design's pattern"
+                        else _undecided([family])
+                    )
+                checks.append(
+                    {
+                        "model": model,
+                        "disturbance": dist,
+                        "setting": own,
+                        "gains": f"CMA-ES / {seed}",
+                        "scored on": scored,
+                        "quantity": family,
+                        "ours": _bounded_text(r, lo, hi) if (cma_low or seed_low) else _ratio(r),
+                        "study": "-" if (t_l is None or t_c is None) else _ratio(t_c / t_l),
+                        "holds?": holds,
+                        "runs": runs(**{seed: lv, "CMA-ES": cv}),
+                    }
+                )
     return checks
 
 
@@ -352,25 +437,45 @@ def study_energy_rows(art, s) -> list[dict]:
     if not small.empty:
         change = (small["work_total_J"] - base["work_total_J"]) / base["work_total_J"]
         i = int(np.argmax(np.abs(change.to_numpy())))
-        rows.append({"finding": f"total work per step up to {ENERGY['negligible_below_percent']:g} % of the leg",
-                     "ours": f"{change.iloc[i]:+.1%} at {pct[small.index[i]]:.2f} % (the largest change there)",
-                     "study": "negligible (every family)"})
+        rows.append(
+            {
+                "finding": f"total work per step up to {ENERGY['negligible_below_percent']:g} % of the leg",
+                "ours": f"{change.iloc[i]:+.1%} at {pct[small.index[i]]:.2f} % (the largest change there)",
+                "study": "negligible (every family)",
+            }
+        )
     lo, hi = ENERGY["pushoff_band_percent"]
     band = g[(pct >= lo - 1e-9) & (pct <= hi + 1e-9)]
     if s.controller.name == "pushoff" and not band.empty:
         at, k = band.iloc[-1], band.index[-1]
         where = f"at {pct[k]:.2f} % of the leg"
         v0, v1 = ENERGY["speed_mps"]
-        rows.append({"finding": "speed", "ours": f"{base['speed_mps']:.3f} -> {at['speed_mps']:.3f} m/s {where}",
-                     "study": f"{v0:g} -> about {v1:g} m/s between {lo:g} and {hi:g} %"})
+        rows.append(
+            {
+                "finding": "speed",
+                "ours": f"{base['speed_mps']:.3f} -> {at['speed_mps']:.3f} m/s {where}",
+                "study": f"{v0:g} -> about {v1:g} m/s between {lo:g} and {hi:g} %",
+            }
+        )
         if np.isfinite(base["no_heel_rise"]) and np.isfinite(at["no_heel_rise"]):
-            rows.append({"finding": "steps without heel rise",
-                         "ours": f"{base['no_heel_rise']:.0%} -> {at['no_heel_rise']:.0%} {where}",
-                         "study": f"{ENERGY['no_heel_rise'][0]:.0%} -> over {ENERGY['no_heel_rise'][1]:.0%}"})
-        parts = [("total work per step", g["work_total_J"], f"about {ENERGY['total_work_change']:+.0%}"),
-                 ("ankle work per step", g["work_ankles_J"], f"about {ENERGY['ankle_work_change']:+.0%}"),
-                 ("hip work per step", g["work_hip_J"], "about none (the total's rise is all ankle work)")]
+            rows.append(
+                {
+                    "finding": "steps without heel rise",
+                    "ours": f"{base['no_heel_rise']:.0%} -> {at['no_heel_rise']:.0%} {where}",
+                    "study": f"{ENERGY['no_heel_rise'][0]:.0%} -> over {ENERGY['no_heel_rise'][1]:.0%}",
+                }
+            )
+        parts = [
+            ("total work per step", g["work_total_J"], f"about {ENERGY['total_work_change']:+.0%}"),
+            ("ankle work per step", g["work_ankles_J"], f"about {ENERGY['ankle_work_change']:+.0%}"),
+            ("hip work per step", g["work_hip_J"], "about none (the total's rise is all ankle work)"),
+        ]
         for name, col, theirs in parts:
-            rows.append({"finding": name, "ours": f"{col[k] / col.iloc[0] - 1.0:+.1%} {where} "
-                                                  f"({col.iloc[0]:.1f} -> {col[k]:.1f} J)", "study": theirs})
+            rows.append(
+                {
+                    "finding": name,
+                    "ours": f"{col[k] / col.iloc[0] - 1.0:+.1%} {where} ({col.iloc[0]:.1f} -> {col[k]:.1f} J)",
+                    "study": theirs,
+                }
+            )
     return rows

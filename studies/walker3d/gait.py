@@ -11,6 +11,7 @@ the nested search's; the joint form needs one trust-region least-squares solve
 (``scipy.optimize.least_squares``, finite-difference Jacobian) instead of a Newton solve per outer
 iterate.
 """
+
 from __future__ import annotations
 
 import logging
@@ -69,8 +70,18 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
     x0 = np.asarray(x0, float)
     z0 = np.clip(np.array([*x0[list(_X_FREE)], u0[0], u0[4], u0[1]]), _LOWER + 1e-9, _UPPER - 1e-9)
     t0 = time.perf_counter()
-    sol = least_squares(residual, z0, method="trf", bounds=(_LOWER, _UPPER), x_scale=_SCALE, diff_step=1e-7,
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_evaluations)
+    sol = least_squares(
+        residual,
+        z0,
+        method="trf",
+        bounds=(_LOWER, _UPPER),
+        x_scale=_SCALE,
+        diff_step=1e-7,
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        max_nfev=max_evaluations,
+    )
     seconds = time.perf_counter() - t0
     x, u = _unpack(sol.x, u_rest)
     xn, info = step_map.step(x, u, w)
@@ -81,19 +92,26 @@ def find_gait(step_map, x0, u0, targets, tolerance: float = 1e-10, max_evaluatio
         noise = info.ok and sol.status in (2, 3, 4) and r < 100 * tolerance
         reason, k = falls.most_common(1)[0] if falls else (None, 0)
         if noise:
-            hint = ("the search stalled near the tolerance, where the step map's own integration noise may lie: tighten "
-                    "engine.settings.tolerance (1e-12 where 1e-10 stalls at 2.7e-10) or relax limit_cycle.tolerance")
+            hint = (
+                "the search stalled near the tolerance, where the step map's own integration noise may lie: tighten "
+                "engine.settings.tolerance (1e-12 where 1e-10 stalls at 2.7e-10) or relax limit_cycle.tolerance"
+            )
         elif falls and info.ok:
             # it ended on a step that walks beside steps that fell: pinned against the fall, not lost far from a gait
-            hint = (f"{sum(falls.values())} of its steps fell (most: '{reason}', {k}), so it may have stopped at the "
-                    f"edge of the region where the step falls, and these parameters may have no gait at the targets; "
-                    f"continue a gait towards them in small steps to find where it ends (python -m "
-                    f"studies.walker3d.continuation), or give a guess nearer the gait (robot.params.x_guess, u_guess)")
+            hint = (
+                f"{sum(falls.values())} of its steps fell (most: '{reason}', {k}), so it may have stopped at the "
+                f"edge of the region where the step falls, and these parameters may have no gait at the targets; "
+                f"continue a gait towards them in small steps to find where it ends (python -m "
+                f"studies.walker3d.continuation), or give a guess nearer the gait (robot.params.x_guess, u_guess)"
+            )
         else:
             hint = "give a guess nearer the gait (robot.params.x_guess, u_guess)" + (
-                f"; its last step fell ('{info.reason or reason}')" if not info.ok else "")
-        raise LimitCycleError(f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
-                              f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); {hint}")
+                f"; its last step fell ('{info.reason or reason}')" if not info.ok else ""
+            )
+        raise LimitCycleError(
+            f"walker3d gait search from the config's guess did not reach targets {targets}: max residual "
+            f"{r:.2e} > limit_cycle.tolerance={tolerance:g} after {n[0]} steps ({sol.message}); {hint}"
+        )
     return x, u, info, r, n[0], seconds
 
 
@@ -165,9 +183,16 @@ def swing_hip_settling(table: pd.DataFrame, phi_hf: float, period: float, band: 
         first_on = float(rs[i] + err[i] / (err[i] - err[i + 1]) * (rs[i + 1] - rs[i])) / period
     else:
         first_on = None
-    return {"toe_off": ds_end / period, "first_on_target": first_on,
-            "overshoot_rad": float(np.max(np.sign(-err[0]) * err)), "excursion_rad": excursion, "band": band,
-            "settles": bool(settles), "settled": settled / period, "error_at_strike_rad": float(err[-1])}
+    return {
+        "toe_off": ds_end / period,
+        "first_on_target": first_on,
+        "overshoot_rad": float(np.max(np.sign(-err[0]) * err)),
+        "excursion_rad": excursion,
+        "band": band,
+        "settles": bool(settles),
+        "settled": settled / period,
+        "error_at_strike_rad": float(err[-1]),
+    }
 
 
 def _midstance_step_map(ctx):
@@ -176,8 +201,9 @@ def _midstance_step_map(ctx):
     from plants.engines import make_step_map
 
     s = ctx.study
-    return make_step_map(make_robot(s.robot.name, {**ctx.robot_params(), "section": "midstance"}), s.engine.name,
-                         **s.engine.settings)
+    return make_step_map(
+        make_robot(s.robot.name, {**ctx.robot_params(), "section": "midstance"}), s.engine.name, **s.engine.settings
+    )
 
 
 def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
@@ -188,7 +214,9 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
     targets = robot.targets
     at_strike, per_input = robot.params.section == "strike", robot.params.section == "per_input"
     search = _midstance_step_map(ctx) if at_strike or per_input else sm
-    x, u, info, r, n, seconds = find_gait(search, search.robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance)
+    x, u, info, r, n, seconds = find_gait(
+        search, search.robot.x_guess(), robot.u_guess(), targets, s.limit_cycle.tolerance
+    )
     extra = {}
     if per_input:
         # the state just before the impact is the first half step's end from the mid-stance fixed point
@@ -205,30 +233,70 @@ def stage_walker_limit_cycle(ctx) -> tuple[pd.DataFrame, dict]:
         x0 = strike_state(search, x, u)
         if robot.params.period_in_state:  # the strike state's sensor: the period of the step that ended there
             x0 = np.append(x0, info.period)
-        fp = fixed_point(sm, x0, u, sm.zero_disturbance(), s.limit_cycle.tolerance,
-                         s.limit_cycle.max_iterations, s.limit_cycle.fd_step)
-        extra = {"x_star_midstance": x.tolist(), "residual_midstance": r, "residual": fp.residual,
-                 "strike_newton_iterations": fp.iterations}
+        fp = fixed_point(
+            sm,
+            x0,
+            u,
+            sm.zero_disturbance(),
+            s.limit_cycle.tolerance,
+            s.limit_cycle.max_iterations,
+            s.limit_cycle.fd_step,
+        )
+        extra = {
+            "x_star_midstance": x.tolist(),
+            "residual_midstance": r,
+            "residual": fp.residual,
+            "strike_newton_iterations": fp.iterations,
+        }
         x, info, r = fp.x, fp.info, fp.residual
     mult = floquet(sm, x, u, s.limit_cycle.fd_step)
     work = info.positive_work
     table = pd.DataFrame({"state": list(robot.state_names), "x_star": x})
     summary = {
-        "gait": robot.params.gait, "targets": {"speed_mps": targets[0], "step_length_m": targets[1], "step_width_m": targets[2]},
-        "residual": r, "evaluations": n, "search_s": seconds,
-        "x_star": x.tolist(), "u_star": u.tolist(), "u_full": u.tolist(), "inputs": list(robot.input_names),
-        "period_s": info.period, "speed_mps": info.speed, "step_length_m": info.step_length, "step_width_m": info.step_width,
-        "phase_durations_s": {"double_support": info.extras["time_double_support"], "foot_flat": info.extras["time_foot_flat"],
-                              "on_toe": info.extras["time_on_toe"]},
-        "heel_rose": bool(info.extras["heel_rose"]), "impact_loss_J": info.impact_loss,
+        "gait": robot.params.gait,
+        "targets": {"speed_mps": targets[0], "step_length_m": targets[1], "step_width_m": targets[2]},
+        "residual": r,
+        "evaluations": n,
+        "search_s": seconds,
+        "x_star": x.tolist(),
+        "u_star": u.tolist(),
+        "u_full": u.tolist(),
+        "inputs": list(robot.input_names),
+        "period_s": info.period,
+        "speed_mps": info.speed,
+        "step_length_m": info.step_length,
+        "step_width_m": info.step_width,
+        "phase_durations_s": {
+            "double_support": info.extras["time_double_support"],
+            "foot_flat": info.extras["time_foot_flat"],
+            "on_toe": info.extras["time_on_toe"],
+        },
+        "heel_rose": bool(info.extras["heel_rose"]),
+        "impact_loss_J": info.impact_loss,
         "positive_work_J": work,
-        "positive_work_by_joint_J": {"hip": work["hip"], "ankle": work["ankle_pitch"] + work["trailing_ankle_pitch"],
-                                     "ankle_roll": work["ankle_roll"] + work["trailing_ankle_roll"]},
-        "floquet_abs": mult.tolist(), "max_floquet": float(mult[0]), "section": robot.params.section, **extra,
+        "positive_work_by_joint_J": {
+            "hip": work["hip"],
+            "ankle": work["ankle_pitch"] + work["trailing_ankle_pitch"],
+            "ankle_roll": work["ankle_roll"] + work["trailing_ankle_roll"],
+        },
+        "floquet_abs": mult.tolist(),
+        "max_floquet": float(mult[0]),
+        "section": robot.params.section,
+        **extra,
     }
-    log.info("walker3d %s gait: %.4f m/s, step %.4f m, width %.4f m, period %.4f s (residual %.1e, %d steps, %.1f s); "
-             "largest Floquet multiplier %.3f", robot.params.gait, info.speed, info.step_length, info.step_width,
-             info.period, r, n, seconds, mult[0])
+    log.info(
+        "walker3d %s gait: %.4f m/s, step %.4f m, width %.4f m, period %.4f s (residual %.1e, %d steps, %.1f s); "
+        "largest Floquet multiplier %.3f",
+        robot.params.gait,
+        info.speed,
+        info.step_length,
+        info.step_width,
+        info.period,
+        r,
+        n,
+        seconds,
+        mult[0],
+    )
     return table, summary
 
 
@@ -245,7 +313,14 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     q_names = [f"q_{n}" for n in robot.coordinate_names]
     v_names = [f"v_{n}" for n in robot.coordinate_names]
     na = len(robot.joint_names)
-    cols = ["t", "phase", *q_names, *v_names, *(f"work_{j}" for j in robot.joint_names), *(f"net_work_{j}" for j in robot.joint_names)]
+    cols = [
+        "t",
+        "phase",
+        *q_names,
+        *v_names,
+        *(f"work_{j}" for j in robot.joint_names),
+        *(f"net_work_{j}" for j in robot.joint_names),
+    ]
     table = pd.DataFrame(tr, columns=cols)
     quantities = sm.quantities(tr, p)
     for j, name in enumerate(robot.joint_names):
@@ -256,12 +331,24 @@ def stage_gait_trace(ctx, lc) -> tuple[pd.DataFrame, dict]:
     table["heel_fz"] = quantities["heel_fz"]
     # the stance ankle's roll just after the strike (the first double-support row): the roll law's rest state
     ds = np.flatnonzero(table["phase"].to_numpy() == 0)
-    after = {"ankle_roll": float(table["q_ankle_roll"].iloc[ds[0]]), "ankle_roll_rate": float(table["v_ankle_roll"].iloc[ds[0]]),
-             "t": float(table["t"].iloc[ds[0]])} if len(ds) else None
-    summary = {"rows": len(table), "period_s": info.period, "x_next": x_next.tolist(),
-               # (on section per_input the traced step is a whole step from the mid-stance part of x)
-               "residual_after_one_step": float(np.max(np.abs(x_next - x[:len(x_next)]))), "n_actuators": na,
-               "after_strike": after}
+    after = (
+        {
+            "ankle_roll": float(table["q_ankle_roll"].iloc[ds[0]]),
+            "ankle_roll_rate": float(table["v_ankle_roll"].iloc[ds[0]]),
+            "t": float(table["t"].iloc[ds[0]]),
+        }
+        if len(ds)
+        else None
+    )
+    summary = {
+        "rows": len(table),
+        "period_s": info.period,
+        "x_next": x_next.tolist(),
+        # (on section per_input the traced step is a whole step from the mid-stance part of x)
+        "residual_after_one_step": float(np.max(np.abs(x_next - x[: len(x_next)]))),
+        "n_actuators": na,
+        "after_strike": after,
+    }
     return table, summary
 
 
@@ -276,20 +363,30 @@ def apply_cycle_params(ctx, trace) -> None:
         values["roll_rest_rate"] = after["ankle_roll_rate"]
     if values:
         ctx.set_params(**values)
-        log.info("ankle roll law: rest angle %.5f rad, rate %.5f rad/s (the cycle's, just after heel strike)",
-                 after["ankle_roll"], after["ankle_roll_rate"])
+        log.info(
+            "ankle roll law: rest angle %.5f rad, rate %.5f rad/s (the cycle's, just after heel strike)",
+            after["ankle_roll"],
+            after["ankle_roll_rate"],
+        )
 
 
 _CODE = ("studies.walker3d.gait", "pipeline.limit_cycle")
-GAIT_STAGES = {"limit_cycle": StageDef("limit_cycle", 3, _CODE, model=True), "gait_trace": StageDef("gait_trace", 3, _CODE)}
+GAIT_STAGES = {
+    "limit_cycle": StageDef("limit_cycle", 3, _CODE, model=True),
+    "gait_trace": StageDef("gait_trace", 3, _CODE),
+}
 
 
 def limit_cycle(ctx):
     """The gait and a traced step of it (artifacts limit_cycle and gait_trace); the roll law's rest state from the
     trace. The limit_cycle artifact is the one the controller's stages read."""
     s = ctx.study
-    lc = ctx.stage(GAIT_STAGES["limit_cycle"], {**model_config(s), "limit_cycle": asdict(s.limit_cycle)}, {},
-                   lambda k: stage_walker_limit_cycle(ctx))
+    lc = ctx.stage(
+        GAIT_STAGES["limit_cycle"],
+        {**model_config(s), "limit_cycle": asdict(s.limit_cycle)},
+        {},
+        lambda k: stage_walker_limit_cycle(ctx),
+    )
     trace = ctx.stage(GAIT_STAGES["gait_trace"], {}, {"limit_cycle": lc}, lambda k: stage_gait_trace(ctx, lc))
     apply_cycle_params(ctx, trace)
     return lc

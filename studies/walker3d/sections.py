@@ -13,6 +13,7 @@ z_a = [x_m, c_s] at mid-stance, z_b = [x_s, c_m] at the strike (robot.per_input_
 The LQR gain of this period-2 system comes from its periodic Riccati equation; the closed loop's
 Floquet multipliers are the eigenvalues of the product of the two halves' closed-loop maps.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -64,7 +65,7 @@ def half_linearizations(step_map, x_star, u_full, input_index, h, input_scale) -
     half = HalfStepMap(step_map)
     x_star = np.asarray(x_star, float)
     a = linearize(half, x_star[:nm], u_full, input_index, h, input_scale)
-    b = linearize(half, x_star[nm + ngs:nm + ngs + ns], u_full, input_index, h, input_scale)
+    b = linearize(half, x_star[nm + ngs : nm + ngs + ns], u_full, input_index, h, input_scale)
     return a, b
 
 
@@ -110,18 +111,19 @@ def lifted(robot, input_index, A1, B1, W1, A2, B2, W2) -> tuple[np.ndarray, np.n
     A[:na, :na] = m.Fb @ m.Fa
     B[:na, m.mid_rows] = m.Fb @ m.Ga
     B[:na, m.strike_rows] = m.Gb
-    W[na:na + ns] = W1
+    W[na : na + ns] = W1
     W[:nm] = A2 @ W1 + W2
     return A, B, W
 
 
-def periodic_lqr(m: TwoSectionModel, Q: np.ndarray, R: np.ndarray, max_iterations: int = 100_000,
-                 tolerance: float = 1e-13) -> np.ndarray:
+def periodic_lqr(
+    m: TwoSectionModel, Q: np.ndarray, R: np.ndarray, max_iterations: int = 100_000, tolerance: float = 1e-13
+) -> np.ndarray:
     """K (controller inputs x per-input state) minimizing sum z_a'Q_a z_a + u_a'R_a u_a + z_b'Q_b z_b + u_b'R_b u_b
     (Q, R: diagonals over the per-input state and the controller's inputs), by the periodic Riccati recursion
     run backwards to its fixed point."""
     Q, R = np.asarray(Q, float), np.asarray(R, float)
-    Qa, Qb = np.diag(Q[:m.n_a]), np.diag(Q[m.n_a:])
+    Qa, Qb = np.diag(Q[: m.n_a]), np.diag(Q[m.n_a :])
     Ra, Rb = np.diag(R[m.mid_rows]), np.diag(R[m.strike_rows])
 
     def gain(Rs, G, P, F):
@@ -141,11 +143,13 @@ def periodic_lqr(m: TwoSectionModel, Q: np.ndarray, R: np.ndarray, max_iteration
         if change < tolerance:
             break
     else:
-        raise RuntimeError(f"the periodic Riccati recursion did not converge in {max_iterations} iterations "
-                           f"(relative change {change:.1e}): is the per-input system stabilizable?")
+        raise RuntimeError(
+            f"the periodic Riccati recursion did not converge in {max_iterations} iterations "
+            f"(relative change {change:.1e}): is the per-input system stabilizable?"
+        )
     K = np.zeros((len(R), m.n_a + m.Fb.shape[1]))
-    K[m.mid_rows, :m.n_a] = Ka
-    K[m.strike_rows, m.n_a:] = Kb
+    K[m.mid_rows, : m.n_a] = Ka
+    K[m.strike_rows, m.n_a :] = Kb
     return K
 
 
@@ -161,7 +165,7 @@ def mask(robot, input_index) -> np.ndarray:
 
 def closed_loop_multipliers(m: TwoSectionModel, K: np.ndarray) -> np.ndarray:
     """Eigenvalues of the closed loop over a whole step (z_a to z_a), largest modulus first."""
-    Ka, Kb = K[m.mid_rows, :m.n_a], K[m.strike_rows, m.n_a:]
+    Ka, Kb = K[m.mid_rows, : m.n_a], K[m.strike_rows, m.n_a :]
     M = (m.Fb - m.Gb @ Kb) @ (m.Fa - m.Ga @ Ka)
     eig = np.linalg.eigvals(M)
     return eig[np.argsort(-np.abs(eig))]
@@ -175,12 +179,20 @@ class PerInputSections:
     def linearize(self, step_map, x_star, u_full, input_index, h, input_scale):
         r = step_map.robot
         a, b = half_linearizations(step_map, x_star, u_full, input_index, h, input_scale)
-        lin = Linearization(*lifted(r, input_index, a.A, a.B, a.W, b.A, b.B, b.W), max(a.halving_change, b.halving_change))
+        lin = Linearization(
+            *lifted(r, input_index, a.A, a.B, a.W, b.A, b.B, b.W), max(a.halving_change, b.halving_change)
+        )
         mid, strike = list(r.midstance_state_names), [f"strike_{n}" for n in r.strike_state_names]
         inputs = [r.input_names[i] for i in input_index]
         dists = list(r.disturbance_names)
-        return lin, [("A1", a.A, strike, mid), ("B1", a.B, strike, inputs), ("W1", a.W, strike, dists),
-                     ("A2", b.A, mid, strike), ("B2", b.B, mid, inputs), ("W2", b.W, mid, dists)]
+        return lin, [
+            ("A1", a.A, strike, mid),
+            ("B1", a.B, strike, inputs),
+            ("W1", a.W, strike, dists),
+            ("A2", b.A, mid, strike),
+            ("B2", b.B, mid, inputs),
+            ("W2", b.W, mid, dists),
+        ]
 
     @staticmethod
     def _model(robot, input_index, lin) -> TwoSectionModel:

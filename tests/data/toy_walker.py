@@ -3,6 +3,7 @@
 Coordinates as the compass gait's: q = [stance angle from the vertical, hip angle]; the spring pulls the hip
 angle toward 0 with ``hip_spring`` N m/rad, on top of the once-per-step hip torque.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -63,8 +64,11 @@ class ToyWalker(WalkingRobot):
     guard_points = (Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)), Point("hip", "hip", (0.0, 0.0, 0.0)))
     impact_points = (Point("swing_foot", "swing_leg", (0.0, 0.0, 0.0)),)
     impact_rows = (0, 2)
-    guards_spec = (Guard("foot_strike", "strike"), Guard("stance_rate", "fall", "fell_backward"),
-                   Guard("hip_height", "fall", "hip_too_low"))
+    guards_spec = (
+        Guard("foot_strike", "strike"),
+        Guard("stance_rate", "fall", "fell_backward"),
+        Guard("hip_height", "fall", "hip_too_low"),
+    )
 
     def __init__(self, params: ToyWalkerParams | None = None):
         super().__init__(params or ToyWalkerParams())
