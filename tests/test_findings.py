@@ -114,7 +114,8 @@ def test_walker3d_cmaes_improves_pushoff_on_its_lqr_seed(walker_store):
     ),
 )
 def test_planar_biped_s4cm_outlives_nominal_on_random_terrain(tmp_path):
-    """The planar biped study's finding (spec planar_biped.md): the gait designed against step changes of +-2 and
+    """The planar biped study's finding (docs/studies/planar_biped.md): the gait designed against step changes of +-2
+    and
     +-4 cm (S_4cm) survives far longer on random terrain than the nominal gait, each designed within the spec's
     constraints. With the preset's designs (docs/studies/planar_biped.md; 50 step and 50 sloped terrains) S_4cm walks
     a mean 5.02 and 8.06 steps against Nominal's 2.82 and 3.08. The study's S_4cm survives thousands of steps: only

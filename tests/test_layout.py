@@ -203,3 +203,11 @@ def test_the_readme_is_a_front_door():
 @pytest.mark.parametrize("name", ["LICENSE", "CITATION.cff", "CHANGELOG.md"])
 def test_the_project_files_exist(name):
     assert (ROOT / name).is_file()
+
+
+def test_the_configuration_reference_is_the_schemas():
+    """docs/configuration.md is what ``python -m pipeline.describe`` writes from the schemas: regenerate it when a
+    field changes."""
+    from pipeline.describe import reference
+
+    assert (ROOT / "docs" / "configuration.md").read_text() == reference()

@@ -1,4 +1,4 @@
-# The reduced-order push-off law's design (spec walker3d.md section 4): the full-state LQR law of the
+# The reduced-order push-off law's design (docs/studies/walker3d.md section 4): the full-state LQR law of the
 # same inputs is run on disturbed bouts, its commands are regressed (least squares) onto the sensors the
 # controller lists (controller.sensors), and CMA-ES then refines those few gains (cost 1/h, seeded with
 # the regression). Needs a controller with sensors, e.g. controller=pushoff_reduced.

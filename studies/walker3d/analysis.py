@@ -23,7 +23,7 @@ LINEAR_RANGE_TOLERANCE = 0.1  # the study's: B within 10 % of the small-perturba
 
 
 def stage_linear_analysis(ctx, lc: Artifact, lin: Artifact) -> tuple[pd.DataFrame, dict]:
-    """The study's analyses on the linear model at the section (spec walker3d.md section 6), for this
+    """The study's analyses on the linear model at the section (docs/studies/walker3d.md section 6), for this
     family's inputs: how each input's effect on the centre-of-mass states aligns with each disturbance's
     (angles weighted against rates by ``COM_ANGLE_WEIGHT``, vectors normalised); the condition
     number of the centre-of-mass controllability matrix [B, A B, A^2 B] on those states; each input's

@@ -236,7 +236,8 @@ def _correlation_checks(row: dict, families: dict[str, list[dict]], censored: di
 
 
 def finding_rows(jobs: list[dict]) -> list[dict]:
-    """The study's findings, ours beside theirs, per model variant and disturbance (spec walker3d.md section 7, the
+    """The study's findings, ours beside theirs, per model variant and disturbance (docs/studies/walker3d.md section
+    7, the
     issue's figures to reach): push-off the best single family, by at least 2x over foot placement and over the next
     best, with LQR and with CMA-ES; CMA-ES above LQR for every family. Judged on each figure the jobs have: the
     tolerance on the design's own pattern and on the held-out patterns. Jobs that repeat a family in a group (a

@@ -1,4 +1,4 @@
-"""The published figures of Kim & Collins' 3-D walker study (``../shared/spec/walker3d.md`` section 7)
+"""The published figures of Kim & Collins' 3-D walker study (``docs/studies/walker3d.md``, section 7)
 that our walker3d runs are compared with, keyed by what a run's config selects."""
 
 from __future__ import annotations

@@ -245,7 +245,7 @@ def _study_comparison(run) -> str:
         "per_input": "each at its own time (push-off and the roll law at heel strike, the others at mid-stance)",
     }[s.controller.section]
     note = (
-        "<p class='note'>The study's figures: ../shared/spec/walker3d.md section 7; ground height in % of the "
+        "<p class='note'>The study's figures: docs/studies/walker3d.md, section 7; ground height in % of the "
         f"{LEG_M} m leg (hip to sole). This run decides its inputs {where} (the study: push-off and ankle roll just "
         "after heel strike, the others at mid-stance); the model's unstated parameters are ours "
         "(conf/robot/walker3d.yaml). A dash: the study gives no figure for this case. The study's reduced-order "
@@ -390,7 +390,8 @@ def sweep_tables(jobs: list[dict]) -> str:
         "<h2 id='walker-table'>3-D walker: maximum tolerable disturbance per controller family</h2>"
         + table(rows)
         + figure(fig, "Tolerance per family, ours beside the study's (like its Fig. 6); a missing bar: no figure.")
-        + "<p class='note'>Study values: Kim and Collins (spec walker3d.md section 7); ground height in % of the "
+        + "<p class='note'>Study values: Kim and Collins (docs/studies/walker3d.md section 7); ground height in % of "
+        "the "
         f"{LEG_M} m leg, hip to sole (the range of the patch heights). LQR ours: the LQR gain's tolerance on the same "
         "random pattern (CMA-ES generation 0 when CMA-ES ran); for a reduced-order law the seed is the regression's "
         "gain instead, in the regression columns. Decided at: the Poincare section the inputs are "
@@ -424,7 +425,8 @@ def finding_checks(jobs: list[dict]) -> str:
     return (
         "<h2 id='walker-findings'>3-D walker: the study's findings, checked</h2>"
         + table(checks)
-        + "<p class='note'>Computed from the table above. The study's findings (spec walker3d.md section 7; the "
+        + "<p class='note'>Computed from the table above. The study's findings (docs/studies/walker3d.md section 7; "
+        "the "
         "issue's figures to reach): push-off is the best single-input family for both disturbances at both speeds, "
         "with LQR and with CMA-ES, tolerating at least twice what foot placement does (the spec: at least 2x the "
         "others), and CMA-ES improves on LQR for every family; and neither the largest closed-loop Floquet "
@@ -537,7 +539,7 @@ def _study_energy_table(art, s) -> str:
         + table(rows, source(art))
         + f"<p class='note'>Ours: this run's {s.design.name} gain, the mean over the evaluation's patterns at each "
         "level, each level against the undisturbed one; work per step over the steps a bout walked. The study's: "
-        "../shared/spec/walker3d.md section 7 (which design it measured them with it does not say).</p>"
+        "docs/studies/walker3d.md, section 7 (which design it measured them with it does not say).</p>"
     )
 
 
