@@ -212,7 +212,7 @@ class ValidateSweep(Callback):
     Another sweeper than Hydra's basic one (which expands its jobs as it goes) is left to check each job as it
     starts, and its jobs compose from ``conf/`` as Hydra does. Hydra's basic sweeper composes each job once more
     before launching it (``validate_batch_is_legal``, without our schema), so each job is composed twice (this
-    check: about 2 s for the 20 jobs of walker3d/lqr)."""
+    check: about 2 s for a sweep of 20 jobs)."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         import sys

@@ -39,8 +39,8 @@ DISTURBANCES.add("ground_height")(GroundHeight())
 class LateralImpulse:
     """An impulse on the pelvis along its lateral axis at each heel strike, uniform in [-m, m] (m in N s).
 
-    The step map's channel is the impulse of that step's strike (walker3d: in the frame of the
-    stance leg of the step, so its sign alternates with the leg in the world; the draw is symmetric).
+    The step map's channel is the impulse of that step's strike (a robot may read it in the frame of the step's
+    stance leg, so that its sign alternates with the leg in the world; the draw is symmetric).
     """
 
     name: str = "lateral_impulse"

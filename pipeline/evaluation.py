@@ -141,9 +141,9 @@ def max_tolerable_disturbance(
         lo = m
     if not np.isfinite(hi):
         return ToleranceResult(pattern, lo, np.inf, True, trials)
-    # Bisect until (hi - lo) <= bisection_tolerance * hi. While lo is still 0 the relative width stays 1, so a gain
-    # that falls at every magnitude tried runs all 60 halvings (magnitude 0; first failure about 2^-60 of the start);
-    # kept so, since stopping sooner would change CMA-ES's costs of such candidates and so its stored paths.
+    # Bisect until (hi - lo) <= bisection_tolerance * hi. While lo is still 0 the relative width stays 1: a gain that
+    # falls at every magnitude tried is searched down to 2^-60 of the start, where any magnitude it survives, however
+    # small, is its tolerance (and CMA-ES's cost 1/h ranks it); one that survives none has h = 0.
     for _ in range(60):
         if hi - lo <= cfg.bisection_tolerance * hi:
             break
@@ -221,9 +221,9 @@ def gait_sensitivity(step_map: StepMap, policy: Policy, n_steps: int = 20, step_
     ((T_0 - T*) / step_down: the disturbed step's own term, s/m) and ``norm_after_first`` (the norm over the
     steps after it, the recovery's share), or None if the robot has no ground-height channel. The first step
     starts at x*, so a law decided at its section walks it under u*: its term does not depend on the gain and
-    bounds the norm from below (on the walker's strike section it is the strike's delay, about 1 / v_z with v_z the
-    landing foot's downward speed: tests/test_walker3d.py). A per-input law's strike inputs act within the first step,
-    on the disturbed landing, so there the first term is the gain's too."""
+    bounds the norm from below (at a section just before the strike it is the strike's delay, about 1 / v_z with
+    v_z the landing foot's downward speed). A law whose inputs are decided at several sections may act within the
+    first step, on the disturbed landing, so there the first term is the gain's too."""
     names = step_map.robot.disturbance_names
     if "ground_height" not in names:
         return None

@@ -110,9 +110,8 @@ class StageContext:
         self._step_map = None
         self._eval_step_map = None
         self.build_seconds = 0.0  # generating, compiling or loading the engine (not a stage's work)
-        self.param_overrides: dict[
-            str, Any
-        ] = {}  # robot parameters an upstream stage set (walker3d: the roll law's rest state)
+        # robot parameters an upstream stage set (a study's gait stage: a low-level law's rest state, say)
+        self.param_overrides: dict[str, Any] = {}
 
     def robot_params(self) -> dict[str, Any]:
         """The robot's parameters as the stages use them: the config's, with the upstream stages' settings."""

@@ -36,8 +36,7 @@ class ControllerConfig:
         [],
         "",
         None,
-        "u*, one per input (input units); null: the limit cycle's (a robot whose "
-        "gait search sets its inputs, walker3d)",
+        "u*, one per input (input units); null: the limit cycle's (where a study's gait search sets the inputs)",
     )
     limits: list = param(
         [-1e9, 1e9], "", None, "[low, high] clip of every commanded input, or one [low, high] per input"
@@ -59,8 +58,7 @@ class ControllerConfig:
         "post_impact",
         "",
         None,
-        "where the inputs are decided: the robot's Poincare section "
-        "(post_impact for the planar robots, midstance for walker3d)",
+        "where the inputs are decided: one of the robot's Poincare sections (WalkingRobot.sections)",
     )
     sensors: list[str] | None = param(
         None,
@@ -91,11 +89,8 @@ class CmaesConfig:
         "auto",
         "",
         Options(("auto", "mean", "row_column")),
-        "the floor added to |K_lqr| in the gain scale: 0.1 mean |K_lqr| over every searched gain "
-        "(mean), or 0.1 sqrt(mean of its row x mean of its column) over the searched gains "
-        "(row_column: gains whose inputs or states have other units get floors of their own size); "
-        "auto: row_column for a law decided at two sections (controller.section=per_input, whose gains on "
-        "held inputs are in other units than those on states), else mean",
+        "the floor added to |K_lqr| in the gain scale: mean, 0.1 mean |K_lqr|; row_column, 0.1 sqrt(row mean x "
+        "column mean), for gains of mixed units; auto: row_column for a law decided at several sections, else mean",
     )
     max_generations: int = param(12, "", Interval(1, None), "generation cap")
     seed: int = param(1, "", Interval(0, None), "CMA-ES random seed")
@@ -114,31 +109,22 @@ class CmaesConfig:
         "fixed",
         "",
         Options(("fixed", "per_generation")),
-        "the random patterns the candidates are scored on: fixed, the evaluation's own (0 .. "
-        "evaluation.patterns - 1) for every generation (the gain that wins is partly that pattern's); "
-        "per_generation, a new draw each generation, the same for all its candidates (so they are "
-        "ranked on common random numbers), never one of the evaluation's or its held-out patterns: the "
-        "result is then the search distribution's mean after the last generation, not the best single "
-        "score, which on changing patterns would be the luckiest draw's",
+        "what candidates are scored on: fixed, the evaluation's own patterns (the result: the best candidate); "
+        "per_generation, a new draw each generation, common to its candidates (the result: the search's mean)",
     )
     cost: str = param(
         "h",
         "",
         Options(("h", "graded_h")),
-        "what the cost 1/x is of: h, the mean maximum tolerable disturbance over the patterns (the "
-        "study's); graded_h, each pattern's h plus the bracket up to its first failing magnitude times the "
-        "fraction of evaluation.n_steps its falling bout lasted (a tie-break below the bisection's "
-        "resolution: h is quantized, and candidates of equal h give CMA-ES nothing to rank). Reported "
-        "tolerances are h either way",
+        "the cost is 1/x of: h, the mean maximum tolerable disturbance (the study's); graded_h, h raised within its "
+        "bisection bracket by how far the failing bout got (breaks ties of h); reported tolerances are h either way",
     )
     stable_only: bool = param(
         False,
         "",
         None,
-        "true: a candidate gain under which the designed gait is not linearly stable (a closed-loop "
-        "Floquet multiplier of modulus 1 or more on the linearized step map) scores as a fall without "
-        "being simulated; its tolerance would be that of another gait the closed loop settles into "
-        "(foot placement's CMA-ES gains walk a period-2 gait). false: any gain that survives counts",
+        "true: a gain under which the designed gait is not linearly stable (a closed-loop multiplier of modulus "
+        ">= 1) scores as a fall, unsimulated (it would walk another gait); false: any gain that survives counts",
     )
 
 
@@ -160,9 +146,7 @@ class DesignConfig:
     lqr: LqrConfig = dataclasses.field(default_factory=LqrConfig)
     cmaes: CmaesConfig | None = None
     regression: RegressionConfig | None = None
-    gait: dict | None = param(
-        None, "", None, "a study's gait design (the planar biped's: studies/planar_biped/schema.py)"
-    )
+    gait: dict | None = param(None, "", None, "a study's gait design (its schema: Study.config_sections)")
 
 
 @dataclass
@@ -176,10 +160,8 @@ class EvaluationConfig:
         {},
         "",
         None,
-        "per disturbance name, the first magnitude tried in "
-        "place of initial_magnitude (the disturbances' units differ: m, N s), "
-        "e.g. {lateral_impulse: 0.512}; initial_magnitude times a power of "
-        "growth keeps the search's magnitudes (pipeline/evaluation.py)",
+        "per disturbance name, the first magnitude tried in place of initial_magnitude (units differ: m, N s), "
+        "e.g. {lateral_impulse: 0.512}",
     )
     growth: float = param(2.0, "", Interval(1, None, "neither"), "magnitude multiplier while no fall")
     bisection_tolerance: float = param(
@@ -193,10 +175,8 @@ class EvaluationConfig:
         0,
         "",
         Interval(0, None),
-        "the evaluate stage also finds the tolerance on this many "
-        "patterns no design saw (indices patterns .. patterns + n - 1 of the same seed; random "
-        "disturbances only): CMA-ES tunes its gain on the evaluation's own patterns, and these say "
-        "how much of its figure is those patterns' (0: none)",
+        "the evaluate stage also finds the tolerance on this many random patterns no design saw (indices after the "
+        "evaluation's own; 0: none)",
     )
     convergence_steps: list[int] = param(
         [],
@@ -227,16 +207,14 @@ class EvaluationConfig:
         {},
         "",
         None,
-        "per engine name, settings of the bouts (evaluate, CMA-ES) over engine.settings, "
-        "e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}: the limit cycle and linearization keep "
-        "engine.settings; an engine not named uses engine.settings",
+        "per engine name, the bouts' settings over engine.settings (the limit cycle and linearization keep "
+        "engine.settings), e.g. {compiled: {method: dp5, tolerance: 3.0e-7}}",
     )
     terrain: dict | None = param(
         None,
         "",
         None,
-        "a study's terrain evaluation (the planar biped's: "
-        "studies/planar_biped/schema.py, conf/evaluation/terrain.yaml)",
+        "a study's terrain evaluation (its schema: Study.config_sections; conf/evaluation/terrain.yaml)",
     )
 
 
@@ -303,7 +281,7 @@ def _controller_robot(option: str) -> str | None:
 
 
 def group_options(group: str) -> list[str]:
-    """The options of config group ``group``, those in subfolders by their path (``walker3d/lqr``)."""
+    """The options of config group ``group``, those in subfolders by their path (``<study>/<preset>``)."""
     folder = CONF_DIR / group
     return sorted(p.relative_to(folder).with_suffix("").as_posix() for p in folder.rglob("*.yaml"))
 

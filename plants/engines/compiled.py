@@ -59,8 +59,7 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
         "# function once per distinct literal argument, and _stages inlines the whole dynamics.",
         "_ROWS = np.arange(32, dtype=np.int64)",
         "",
-        "# Without numba's reference counting (_nrt=False; see plants/walker3d/engine_loop.py's _HOT): it allocates "
-        "nothing.",
+        "# Without numba's reference counting (_nrt=False): it allocates nothing.",
         "@njit(cache=True, error_model='numpy', nogil=True, _nrt=False)",
         "def _stages(t, y, h, p, K, first, last, ytmp, y1, D, tau, qb, vb):",
         "    m = y.shape[0]",
@@ -87,9 +86,8 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
 
 
 # The step and its size control, and the bouts' once-per-step law (the loop defines SAFETY, R_NONFINITE and
-# R_MIN_STEP, the method's
-# aliases EXPO and FSAL). plants/walker3d/engine_loop.py calls _rk_attempt; compiled_loop.py writes the control out,
-# which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
+# R_MIN_STEP, the method's aliases EXPO and FSAL). A robot's own loop may call _rk_attempt; compiled_loop.py writes
+# the control out, which measured 5-10 % faster on the compass gait's short steps than calling it (inlined or not).
 _STEP_CONTROL = '''
 @njit(cache=True, error_model='numpy', nogil=True, _nrt=False)
 def _rk_step(t, y, h, p, K, ytmp, y1, D, tau, qb, vb):
@@ -543,8 +541,8 @@ class CompiledStepMap(StepMap):
         disturbance: str = "ground_height",
         u_base=None,
     ):
-        """Closed-loop bout over a ground profile (``studies.planar_biped.terrain.Terrain``-like: edges, heights,
-        profile).
+        """Closed-loop bout over a ground profile (``terrain``: ``edges``, ``heights`` and ``profile``, as a study's
+        terrain model has them).
 
         Returns (steps, Outcome, reason, records (steps x record), stance feet (steps x 2)).
         """

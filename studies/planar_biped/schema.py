@@ -68,10 +68,8 @@ class GaitDesignConfig:
         "given",
         "",
         Options(("given", "nominal")),
-        "where a robust gait's design starts. given: "
-        "controller.nominal and the robot's x_guess, as the Nominal gait's does; nominal: the Nominal "
-        "gait's design (this design.gait with robust: none, an artifact of its own that a sweep's Nominal "
-        "job shares). The Nominal gait always starts from controller.nominal",
+        "where a robust gait's design starts: given, controller.nominal and the robot's x_guess (as Nominal's "
+        "always does); nominal, the Nominal gait's design (an artifact a sweep's Nominal job shares)",
     )
     start_perturbation: float = param(
         0.0,
