@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from plants.params import ConfigError
 from plants.registry import Registry, import_subpackages
 
 
@@ -87,5 +88,8 @@ def study_of(config: Any) -> Study | None:
     """The registered study whose runs include ``config`` (a validated ``StudyConfig``), or None."""
     found = [s for s in STUDIES.values() if s.applies(config)]
     if len(found) > 1:
-        raise RuntimeError(f"studies {', '.join(s.name for s in found)} all claim this run; each run is one study's")
+        raise ConfigError(
+            f"robot '{config.robot.name}' with design '{config.design.name}' is a run of the studies "
+            f"{' and '.join(s.name for s in found)} at once; a run belongs to one study"
+        )
     return found[0] if found else None

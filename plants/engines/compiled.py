@@ -24,11 +24,11 @@ from .settings import CompiledEngineSettings
 _LOOP_SOURCE = Path(__file__).with_name("compiled_loop.py")
 
 
-def _array(name: str, a: np.ndarray, dtype: str = "np.float64") -> str:
+def array_source(name: str, a: np.ndarray, dtype: str = "np.float64") -> str:
     return f"{name} = np.array({np.asarray(a).tolist()!r}, dtype={dtype})\n"
 
 
-def _kernel_import(robot: WalkingRobot, kernel: str, inline: str = "always") -> str:
+def kernel_import_source(robot: WalkingRobot, kernel: str, inline: str = "always") -> str:
     fn = getattr(type(robot), kernel)
     return (
         f"from {fn.__module__} import {fn.__name__} as _py_{kernel}\n"
@@ -54,7 +54,7 @@ def _stages_source(A: np.ndarray, C: np.ndarray) -> str:
     """
     L = [
         "",
-        _array("RK_C", C),
+        array_source("RK_C", C),
         "# Stage bounds are passed as elements of this array, not as literals: numba compiles a",
         "# function once per distinct literal argument, and _stages inlines the whole dynamics.",
         "_ROWS = np.arange(32, dtype=np.int64)",
@@ -178,7 +178,7 @@ def _dp5_dense(R, th, out):
 '''
 
 
-def _dp5_source() -> str:
+def dp5_source() -> str:
     """DP5's stage arguments, from SciPy's table of Dormand-Prince 5(4) (row 6: the solution), its
     error estimate and its continuous extension (order 4)."""
     from scipy.integrate._ivp.rk import RK45
@@ -194,7 +194,7 @@ def _dp5_source() -> str:
     )
 
 
-def _dop853_source() -> str:
+def dop853_source() -> str:
     """DOP853's stage arguments, error norm and dense output, with the coefficients baked in.
 
     The numbers are read from SciPy's table of Dormand-Prince 8(5,3) (Hairer, Norsett &
@@ -257,12 +257,12 @@ def _dop853_source() -> str:
     return "\n".join(L)
 
 
-_DP5_ALIASES = """
+DP5_ALIASES = """
 # ---- the integrator of this module: Dormand-Prince 5(4) ----
 METHOD, EXPO, FSAL = DP5, 1.0 / 5.0, 6
 _rk_error, _rk_dense_coefficients, _rk_dense = _dp5_error, _dp5_dense_coefficients, _dp5_dense
 """
-_DOP853_ALIASES = """
+DOP853_ALIASES = """
 # ---- the integrator of this module: Dormand-Prince 8(5,3) ----
 METHOD, EXPO, FSAL = DOP853, 1.0 / 8.0, 12
 _rk_error, _rk_dense_coefficients, _rk_dense = _dop853_error, _dop853_dense_coefficients, _dop853_dense
@@ -295,29 +295,29 @@ def build_module(robot: WalkingRobot, cache_dir: str | None = None, method: str 
         f"from {im.__name__} import mass_matrix_into as im_mass_matrix_into\n",
         f"from {im.__name__} import point_jacobians_into as im_point_jacobians_into\n",
         f"from {im.__name__} import dynamics_head_into as im_dynamics_head_into\n",
-        *(_kernel_import(robot, k) for k in ("control", "step_start", "guards", "strike_check", "step_geometry")),
+        *(kernel_import_source(robot, k) for k in ("control", "step_start", "guards", "strike_check", "step_geometry")),
         f"NQ, NV = {ss_plant.num_positions()}, {ss_plant.num_velocities()}\n",
         f"NA = {ss_plant.num_actuators()}\n",
         f"NG = {len(robot.guards_spec)}\n",
         f"NPTS = {len(robot.guard_points)}\n",
         f"CONTROL_USES_DYNAMICS = {bool(robot.control_uses_dynamics)}\n",
         f"STRIKE = {[g.kind for g in robot.guards_spec].index('strike')}\n",
-        _array("IS_FALL_GUARD", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
-        _array("B_ACT", ss_plant.MakeActuationMatrix()),
-        _array("E_IMP", robot.impact_embedding()),
-        _array("S_SWAP", robot.leg_swap()),
-        _array("IMPACT_ROWS", impact_rows, "np.int64"),
+        array_source("IS_FALL_GUARD", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
+        array_source("B_ACT", ss_plant.MakeActuationMatrix()),
+        array_source("E_IMP", robot.impact_embedding()),
+        array_source("S_SWAP", robot.leg_swap()),
+        array_source("IMPACT_ROWS", impact_rows, "np.int64"),
         f"NPTS_IMP = {len(robot.impact_points)}\n",
         f"N_STRIKE_CHECKS = {len(robot.strike_fall_reasons)}\n",
         f"NSCRATCH = {int(robot.kernel_scratch)}\n",
         f"CONTACT_CHECK = {bool(robot.contact_friction > 0.0)}\n",
         # the coordinate whose generalized momentum is the angular momentum about the stance foot (-1: not tracked)
         f"PIVOT_ROW = {-1 if robot.pivot_coordinate is None else int(robot.pivot_coordinate)}\n",
-        _dop853_source() if method == "dop853" else _dp5_source(),
+        dop853_source() if method == "dop853" else dp5_source(),
         "\n# ---- the loop (plants/engines/compiled_loop.py) ----\n",
     ]
     loop = _LOOP_SOURCE.read_text()
-    source = "".join(header) + loop + (_DOP853_ALIASES if method == "dop853" else _DP5_ALIASES)
+    source = "".join(header) + loop + (DOP853_ALIASES if method == "dop853" else DP5_ALIASES)
     mod = import_module_source(source, kernels_module, cache_dir, f"{robot.name}_robot_{method}")
     mod.BUILD_INFO = {
         "path": mod.__file__,

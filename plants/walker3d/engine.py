@@ -20,12 +20,12 @@ from ..contract import Outcome, StepInfo, StepMap, input_limits
 from ..engines import codegen
 from ..engines.compiled import (
     METHODS,
-    _DOP853_ALIASES,
-    _DP5_ALIASES,
-    _array,
-    _dop853_source,
-    _dp5_source,
-    _kernel_import,
+    array_source,
+    DOP853_ALIASES,
+    DP5_ALIASES,
+    dop853_source,
+    dp5_source,
+    kernel_import_source,
     import_module_source,
 )
 from ..engines.settings import CompiledEngineSettings
@@ -106,29 +106,29 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"from {kernels_module.__name__} import I_PHASE_START_FALLS\n",
         # the control law is inlined into the right-hand side (its one call site, in the innermost
         # loop); the other kernels are called (compiled once each instead of at every call site)
-        *(_kernel_import(robot, k, "always" if k == "control" else "never") for k in KERNELS),
+        *(kernel_import_source(robot, k, "always" if k == "control" else "never") for k in KERNELS),
         f"NQ, NVD = {kin_plant.num_positions()}, {dyn_plant.num_velocities()}\n",
         f"NA = {kin_plant.num_actuators()}\n",
-        _array("ACT", list(type(robot).act), "np.int64"),
+        array_source("ACT", list(type(robot).act), "np.int64"),
         f"NPD, NPK = {len(pts) - npk}, {npk}\n",
         f"N_SCRATCH_P = {int(robot.kernel_scratch)}\n",
-        _array("MASSES", masses),
+        array_source("MASSES", masses),
         f"TOTAL_MASS = {float(masses.sum())!r}\n",
         f"GRAVITY = {float(robot.params.gravity)!r}\n",
-        _array("MIRROR", [wm.MASS_POINTS.index(wm.MIRROR_MASS[j]) for j in wm.MASS_POINTS], "np.int64"),
-        _array("PELVIS_ROWS", [wm.MASS_POINTS[0] - npk, wm.MASS_POINTS[1] - npk], "np.int64"),
+        array_source("MIRROR", [wm.MASS_POINTS.index(wm.MIRROR_MASS[j]) for j in wm.MASS_POINTS], "np.int64"),
+        array_source("PELVIS_ROWS", [wm.MASS_POINTS[0] - npk, wm.MASS_POINTS[1] - npk], "np.int64"),
         f"NMODES = {nmodes}\n",
-        _array("FREE", free, "np.int64"),
-        _array("NFREE", [len(F) for F in robot.free], "np.int64"),
-        _array("NCONS", [len(c) for c in robot.constraints], "np.int64"),
-        _array("CONS_A", cons_a, "np.int64"),
-        _array("CONS_B", cons_b, "np.int64"),
+        array_source("FREE", free, "np.int64"),
+        array_source("NFREE", [len(F) for F in robot.free], "np.int64"),
+        array_source("NCONS", [len(c) for c in robot.constraints], "np.int64"),
+        array_source("CONS_A", cons_a, "np.int64"),
+        array_source("CONS_B", cons_b, "np.int64"),
         f"NG = {len(robot.guards_spec)}\n",
-        _array("ACTIVE", np.array(robot.active, bool), "np.bool_"),
-        _array("ACTION", actions, "np.int64"),
-        _array("IS_FALL", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
-        _array("FORCE_GUARD", [g.name in robot.force_guards for g in robot.guards_spec], "np.bool_"),
-        _array(
+        array_source("ACTIVE", np.array(robot.active, bool), "np.bool_"),
+        array_source("ACTION", actions, "np.int64"),
+        array_source("IS_FALL", [g.kind == "fall" for g in robot.guards_spec], "np.bool_"),
+        array_source("FORCE_GUARD", [g.name in robot.force_guards for g in robot.guards_spec], "np.bool_"),
+        array_source(
             "REACTION_IN_MODE",
             [
                 any(a and g.name in robot.reaction_guards for a, g in zip(act, robot.guards_spec))
@@ -136,13 +136,15 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
             ],
             "np.bool_",
         ),
-        _array(
+        array_source(
             "ACTIVATION", [ACTIVATIONS[robot.activation.get(g.name, "always")] for g in robot.guards_spec], "np.int64"
         ),
         # fall guards checked where the swing leg's abduction is set (robot.swing_start_falls; see _start_fall)
-        _array("SWING_START_FALL", [g.name in robot.swing_start_falls for g in robot.guards_spec], "np.bool_"),
+        array_source("SWING_START_FALL", [g.name in robot.swing_start_falls for g in robot.guards_spec], "np.bool_"),
         # fall guards that are falls already <= 0 where any phase starts, when p[I_PHASE_START_FALLS] is set
-        _array("PHASE_START_FALL", [g.name in robot.phase_start_fall_guards for g in robot.guards_spec], "np.bool_"),
+        array_source(
+            "PHASE_START_FALL", [g.name in robot.phase_start_fall_guards for g in robot.guards_spec], "np.bool_"
+        ),
         f"HEEL_GUARD = {robot.heel_guard}\n",
         f"PASSED_GUARD = {[g.name for g in robot.guards_spec].index('swing_passed')}\n",
         f"CLEARS_GUARD = {[g.name for g in robot.guards_spec].index('swing_clears')}\n",
@@ -154,10 +156,10 @@ def build_module(robot, cache_dir: str | None = None, method: str = "dop853"):
         f"N_STRIKE_STATE = {len(robot.strike_state_names)}\n",
         f"N_MID_STATE = {len(robot.midstance_state_names)}\n",
         "DP5, DOP853 = 0, 1\n",
-        _dop853_source() if method == "dop853" else _dp5_source(),
+        dop853_source() if method == "dop853" else dp5_source(),
         "\n# ---- the loop (plants/walker3d/engine_loop.py) ----\n",
     ]
-    source = "".join(header) + _LOOP_SOURCE.read_text() + (_DOP853_ALIASES if method == "dop853" else _DP5_ALIASES)
+    source = "".join(header) + _LOOP_SOURCE.read_text() + (DOP853_ALIASES if method == "dop853" else DP5_ALIASES)
     mod = import_module_source(source, kernels_module, cache_dir, f"{robot.name}_multiphase_{method}")
     mod.BACKGROUND_COMPILES = [w for w in workers if w is not None]
     mod.BUILD_INFO = {
