@@ -7,15 +7,15 @@ Simulator (given its best: integrator target accuracy set, RK3 and RK5 both trie
 Every engine's bout is compiled / warmed up before it is timed; each engine's figure is its
 fastest timed call (calls of tens of milliseconds or more, repeated for the time per
 setting). Our compiled engine runs at its defaults (max step 0.25 s) with both of its
-integrators, DOP853 and DP5; it and Drake's C++ get the same grid of tolerances / target accuracies. Achieved
-accuracy is the largest
-error of the state after the strike, over several starts near the limit cycle, against our
-Drake engine at accuracy 1e-13. Prints one table and the ratios.
+integrators, DOP853 and DP5; it and Drake's C++ get the same grid of tolerances / target
+accuracies. Achieved accuracy is the largest error of the state after the strike, over several
+starts near the limit cycle, against our Drake engine at accuracy 1e-13. Prints one table and
+the ratios.
 
     python benchmarks/steps_per_second.py [--robot compass_gait] [--quick]
     python benchmarks/steps_per_second.py --robot walker3d [--quick]
 
-walker3d (a step with several contact phases, on the modal forms of the engines) has no
+walker3d (a step with several contact phases, on the walker's own engines) has no
 Drake C++ model; its achieved accuracy is measured against the compiled engine at tolerance
 1e-13 (which agrees with our Drake reference engine: tests/test_parity.py), and it is timed
 over 30-step bouts of its compiled closed loop (``bout``, as the pipeline's evaluations run it;

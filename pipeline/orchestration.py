@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from plants import ROBOTS, make_robot
@@ -24,6 +24,7 @@ from plants.engines import implementation, make_step_map
 from .evaluation import initial_magnitude
 from .registry import DESIGNS, DISTURBANCES, Study, study_of
 from .schema import StudyConfig
+from .sections import section_law
 from .stages import (
     check_nominal_within_limits,
     stage_cmaes,
@@ -257,9 +258,14 @@ def run_study(study: StudyConfig, store: ArtifactStore) -> StudyRun:
         design.run(ctx)
         return run
     configs = stage_configs(study)
+    # the stages after the limit cycle run the section law's code too (a study's, where it registers one)
+    law = type(section_law(study.controller.section)).__module__
 
     def stage(name, upstream, compute):
-        return ctx.stage(CORE_STAGES[name], configs[name], upstream, compute)
+        defn = CORE_STAGES[name]
+        if name != "limit_cycle":
+            defn = replace(defn, code=(*defn.code, law))
+        return ctx.stage(defn, configs[name], upstream, compute)
 
     plugin = run.plugin
     if plugin is not None and plugin.limit_cycle is not None:
