@@ -62,7 +62,7 @@ class Study:
     - ``limit_cycle(ctx) -> Artifact``: the stages that give the gait the controller is designed around,
       in place of the core's fixed point of ``controller.nominal``.
     - ``after_linearize(ctx, lc, lin)``: stages of its own once the step map is linearized.
-    - ``report(run, page) -> str``: the run's HTML report (``page`` holds the core's sections).
+    - ``report(run, overrides) -> str``: the run's whole HTML report (it may use ``reports.html``'s sections).
     - ``results(run) -> dict``: what the run's ``summary.json`` holds for its sweep index (merged in).
     - ``sweep_tables(jobs) -> str``: the study's tables on a sweep index, from the jobs' results.
     - ``console(run) -> (lines, value)``: what the command line prints of the run, and the value it returns

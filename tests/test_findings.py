@@ -33,7 +33,7 @@ def _run(store, *overrides: str) -> dict:
 
 
 def _lqr_evaluation(store, controller: str, *overrides: str) -> dict:
-    """The evaluate summary of the LQR gain on the toe-off-checked walker, ground height, normal speed."""
+    """The evaluate summary of the LQR gain on the phase-start-falls walker, ground height, normal speed."""
     return _run(
         store,
         "+experiment=[walker3d/lqr,walker3d/phase_start_falls]",

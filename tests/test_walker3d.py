@@ -302,7 +302,7 @@ def test_a_step_down_delays_the_strike_by_its_depth_over_the_soles_landing_speed
     strike by h / v_z to first order, v_z the swing sole's downward speed at the nominal strike (the strike guard's
     rate), and a patch h higher hastens it as much. Measured: v_z 0.722 m/s, the delay within 0.011 % of h / v_z at
     0.1 mm and 0.11 % at 1 mm. 1 / v_z is the first term of the gait sensitivity norm of a family decided at the
-    strike (1.38 s/m here, 1.15 on the toe-off-checked model), against the study's whole norms of 0.07-0.31."""
+    strike (1.38 s/m here, 1.15 on the phase-start-falls model), against the study's whole norms of 0.07-0.31."""
     robot, sm = walker
     x, u, info, tr, p = gait
     v_z = _landing_speed(robot, sm, tr, p)
@@ -434,7 +434,7 @@ def test_slow_gait_and_wide_steps(walker):
         assert info.step_width == pytest.approx(width, rel=1e-6)
 
 
-def test_the_toe_off_checked_slow_gait_is_found_at_the_presets_engine_tolerance():
+def test_the_phase_start_falls_slow_gait_is_found_at_the_presets_engine_tolerance():
     """conf/experiment/walker3d/phase_start_falls.yaml integrates the gait search at 1e-12: with the ankle spring at
     200 N m/rad the slow gait's search at 1e-10 stalled at 2.7e-10, the step map's own noise there."""
     from studies.walker3d.gait import find_gait
@@ -851,10 +851,10 @@ def test_the_gait_sensitivity_norms_first_term_on_the_strike_section_is_the_stri
 
 
 @pytest.fixture(scope="module")
-def split_walker(gait, walker):
+def per_input_walker(gait, walker):
     """The step map on section per_input (each input at its own time), the roll law's rest state from the cycle, the
-    gait's split state, and the half steps' linearization on all five inputs."""
-    from studies.walker3d import sections as split
+    gait's per-input state, and the half steps' linearization on all five inputs."""
+    from studies.walker3d import sections
 
     robot, sm = walker
     x, u, info, tr, p = gait
@@ -867,11 +867,11 @@ def split_walker(gait, walker):
     assert half.ok
     z = rs.per_input_state(x, xs, u)
     scale = np.array([SCALE[n] for n in rs.input_names])
-    a, b = split.half_linearizations(ss, z, u, list(range(5)), 1e-5, scale)
+    a, b = sections.half_linearizations(ss, z, u, list(range(5)), 1e-5, scale)
     return rs, ss, z, (a, b), scale
 
 
-def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
+def _per_input_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
     """One step of the per-input law in Python (the kernel's bout_per_input does this in compiled code): the mid-stance
     inputs from [x_m, c_s], half a step, the strike inputs from [x_s, c_m], the other half. (z', info of each half)."""
     rs = ss.robot
@@ -893,13 +893,13 @@ def _split_law_step(ss, z, K, z_star, u_star, w, lo=-np.inf, hi=np.inf):
     return (rs.per_input_state(xm, xs, u) if ib.ok else None), ia, ib
 
 
-def test_the_split_section_is_two_half_steps_of_the_same_walk(gait, walker, at_strike, split_walker):
-    """Section split's step is two half steps: mid-stance to just before the impact (the strike section's state),
+def test_the_per_input_section_is_two_half_steps_of_the_same_walk(gait, walker, at_strike, per_input_walker):
+    """Section per_input's step is two half steps: mid-stance to just before the impact (the strike section's state),
     then on to mid-stance. On the gait its state is a fixed point with the gait's period; with every gain zero its
     compiled bout walks the mid-stance map's bout under disturbances."""
     robot, sm = walker
     x, u, info = gait[:3]
-    rs, ss, z, _, _ = split_walker
+    rs, ss, z, _, _ = per_input_walker
     _, _, xs_strike = at_strike
     nm = len(rs.midstance_state_names)
     assert len(z) == len(rs.state_names) == 21 and rs.state_names[nm : nm + 3] == (
@@ -921,23 +921,23 @@ def test_the_split_section_is_two_half_steps_of_the_same_walk(gait, walker, at_s
     assert np.allclose(halves[3], whole[3], rtol=1e-5, atol=1e-8)
 
 
-def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait, split_walker):
+def test_per_input_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait, per_input_walker):
     """All five inputs each at its own time: the periodic Riccati gain stabilizes the period-2 model, no nearby gain
     of its structure costs less, the nonlinear closed loop's multipliers are the model's, and the compiled bout
     takes the Python loop's steps."""
-    from studies.walker3d import sections as split
+    from studies.walker3d import sections
     from pipeline.limit_cycle import jacobian
 
     u = gait[1]
-    rs, ss, z, (a, b), scale = split_walker
+    rs, ss, z, (a, b), scale = per_input_walker
     index = list(range(5))
-    m = split.model(rs, index, a.A, a.B, b.A, b.B)
+    m = sections.model(rs, index, a.A, a.B, b.A, b.B)
     Q = np.array([0.0 if n.startswith("held_") else 1.0 for n in rs.state_names])
     R = 1.0 / scale**2
-    K = split.periodic_lqr(m, Q, R)
-    assert np.all(K[~split.mask(rs, index)] == 0.0)
-    assert np.abs(split.closed_loop_multipliers(m, np.zeros_like(K))[0]) > 1.0
-    rho = np.abs(split.closed_loop_multipliers(m, K)[0])
+    K = sections.periodic_lqr(m, Q, R)
+    assert np.all(K[~sections.mask(rs, index)] == 0.0)
+    assert np.abs(sections.closed_loop_multipliers(m, np.zeros_like(K))[0]) > 1.0
+    rho = np.abs(sections.closed_loop_multipliers(m, K)[0])
     assert rho < 1.0
 
     def cost(Kt, n=400):  # sum over the two stages of z'Qz + u'Ru from each unit start z_a, on the linear model
@@ -959,7 +959,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
 
     J = cost(K)
     rng = np.random.default_rng(0)
-    where = split.mask(rs, index)
+    where = sections.mask(rs, index)
     for _ in range(3):
         D = np.where(where, rng.normal(size=K.shape), 0.0) * 1e-3 * np.abs(K).max()
         assert cost(K + D) > J and cost(K - D) > J
@@ -969,7 +969,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
     def closed(za):
         zz = z.copy()
         zz[: m.n_a] = za
-        zn, ia, ib = _split_law_step(ss, zz, K, z, u, w0)
+        zn, ia, ib = _per_input_law_step(ss, zz, K, z, u, w0)
         return zn[: m.n_a]
 
     lam = np.sort(np.abs(np.linalg.eigvals(jacobian(closed, z[: m.n_a], 1e-6))))[::-1]
@@ -981,7 +981,7 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
     steps, outcome, reason, rec = ss.bout_records(z, z, u, K, list(zip(lo, hi)), index, W, u)
     zz, periods = z.copy(), []
     for w in W:
-        zz, ia, ib = _split_law_step(ss, zz, K, z, u, w, lo, hi)
+        zz, ia, ib = _per_input_law_step(ss, zz, K, z, u, w, lo, hi)
         if zz is None:
             break
         periods.append(ia.period + ib.period)
@@ -991,10 +991,10 @@ def test_split_lqr_is_the_periodic_optimum_and_the_compiled_loop_is_the_law(gait
 
 def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     """controller=all_inputs (section per_input) end to end on tiny budgets: the fixed point on both sections, the
-    periodic LQR, CMA-ES searching only the gains of the split structure, the evaluation and the report's note."""
+    periodic LQR, CMA-ES searching only the gains of the per-input structure, the evaluation and the report's note."""
     from conftest import compose
 
-    from studies.walker3d import sections as split
+    from studies.walker3d import sections
     from pipeline.schema import validate
     from pipeline.orchestration import run_study
     from pipeline.store import ArtifactStore
@@ -1026,7 +1026,7 @@ def test_all_inputs_each_at_its_own_time_through_the_pipeline(tmp_path):
     assert a["lqr"].summary["closed_loop_max_multiplier"] < 1.0
     K0, K = a["lqr"].matrix("K"), np.asarray(a["cmaes"].summary["K"])
     index = [study.robot_inputs.index(n) for n in study.controller.inputs]
-    outside = ~split.mask(ROBOTS["walker3d"](study.robot_params), index)
+    outside = ~sections.mask(ROBOTS["walker3d"](study.robot_params), index)
     # neither gain lets an input read the other section's state
     assert np.all(K0[outside] == 0.0) and np.all(K[outside] == 0.0) and a["cmaes"].summary["generations"] == 1
     assert a["evaluate"].summary["h_mean"] > 0.0 and np.isfinite(a["evaluate"].summary["gait_sensitivity_norm"])

@@ -97,7 +97,7 @@ def model(robot, input_index, A1, B1, A2, B2) -> TwoSectionModel:
 
 def lifted(robot, input_index, A1, B1, W1, A2, B2, W2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The whole step on the per-input state with the inputs open loop (what MultiPhaseStepMap.step does on section
-    split): z' = A z + B u + W w, u all of the controller's inputs (mid-stance ones from the start, strike ones
+    per_input): z' = A z + B u + W w, u all of the controller's inputs (mid-stance ones from the start, strike ones
     from the strike on)."""
     m = model(robot, input_index, A1, B1, A2, B2)
     nu = B1.shape[1]
